@@ -1,0 +1,18 @@
+"""Node `peakforce_planner` (executable `planner_node`): placeholder until its behaviour lands; starts, spins, stops on SIGINT."""
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = Node("peakforce_planner")
+    node.get_logger().info("started")
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
