@@ -1,6 +1,6 @@
 # peakforce_ros: one entry point.  make setup | make demo | make test
 SHELL := /bin/bash
-.SHELLFLAGS := -eu -o pipefail -c
+.SHELLFLAGS := -e -o pipefail -c
 .DEFAULT_GOAL := help
 
 PYTHON_FOR_VENV ?= $(shell command -v python3.11 || command -v python3)
