@@ -1,0 +1,146 @@
+"""The three ways to find the minimal peak bound M for *fixed* via times.
+
+Each method combines a peak bound (:mod:`peak_bounds`) with a backend (:mod:`backends`) and
+a way of using it; the via-time search (:mod:`via_search`) is shared.
+
+- :class:`ExactMethod`: true circle/sphere (second-order cones), M minimised directly (Clarabel).
+- :class:`LinearProgramMethod`: inscribed polygon, M minimised directly, one LP (HiGHS).
+- :class:`PaperMethod`: inscribed polygon, bisection on M over LP feasibility problems (objective
+  all zeros), as the paper describes: grow M until feasible, then halve the bracket.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from peakforce_ros.cm_planner.backends import ClarabelBackend, HighsBackend
+from peakforce_ros.cm_planner.peak_bounds import ConeBound, PolygonBound
+from peakforce_ros.errors import PlanningTimeoutError
+
+# Relative width of the final bisection bracket on M in the paper method.
+BISECTION_RELATIVE_TOLERANCE = 1e-6
+# Growth steps allowed while looking for a feasible M before declaring the problem infeasible.
+BISECTION_MAX_DOUBLINGS = 60
+
+
+class SolverCalls:
+    """Counts solver calls and enforces the deadline (``time.monotonic()``) before each one."""
+
+    def __init__(self, deadline: float | None):
+        self.deadline = deadline
+        self.count = 0
+
+    def solve(self, backend, program):
+        if self.deadline is not None and time.monotonic() > self.deadline:
+            raise PlanningTimeoutError(
+                f"CM planning passed its deadline after {self.count} solver calls"
+            )
+        self.count += 1
+        return backend.solve(program)
+
+
+@dataclass
+class FixedViaSolution:
+    """Minimal M (m/s^2; inf when infeasible) and the decision vector for fixed via times."""
+
+    peak_accel: float
+    x: np.ndarray | None
+    status: str
+
+    @property
+    def feasible(self) -> bool:
+        return self.x is not None
+
+
+class ExactMethod:
+    name = "exact"
+
+    def __init__(self):
+        self.bound = ConeBound()
+        self.backend = ClarabelBackend()
+
+    def solve(self, transcription, via_times, calls: SolverCalls) -> FixedViaSolution:
+        program = transcription.build(via_times, self.bound)
+        solution = calls.solve(self.backend, program)
+        if not solution.optimal:
+            return FixedViaSolution(np.inf, None, solution.status)
+        return FixedViaSolution(float(solution.x[transcription.peak_index]), solution.x, "optimal")
+
+
+class LinearProgramMethod:
+    name = "lp"
+
+    def __init__(self, circle_segments: int):
+        self.bound = PolygonBound(circle_segments)
+        self.backend = HighsBackend()
+
+    def solve(self, transcription, via_times, calls: SolverCalls) -> FixedViaSolution:
+        program = transcription.build(via_times, self.bound)
+        solution = calls.solve(self.backend, program)
+        if not solution.optimal:
+            return FixedViaSolution(np.inf, None, solution.status)
+        return FixedViaSolution(float(solution.x[transcription.peak_index]), solution.x, "optimal")
+
+
+class PaperMethod:
+    """Bisection on M; every step is an LP feasibility problem with M fixed and zero objective."""
+
+    name = "paper"
+
+    def __init__(self, circle_segments: int, relative_tolerance: float = BISECTION_RELATIVE_TOLERANCE):
+        self.bound = PolygonBound(circle_segments)
+        self.backend = HighsBackend()
+        self.relative_tolerance = relative_tolerance
+
+    def solve(self, transcription, via_times, calls: SolverCalls) -> FixedViaSolution:
+        program = transcription.build(via_times, self.bound)
+        program.c = np.zeros_like(program.c)
+        index = transcription.peak_index
+
+        def feasible(peak):
+            program.lower[index] = peak
+            program.upper[index] = peak
+            solution = calls.solve(self.backend, program)
+            return solution.x if solution.optimal else None
+
+        problem = transcription.problem
+        guess = max(problem.rest_to_rest_peak_accel(), float(np.linalg.norm(problem.gravity_vector)), 1e-6)
+        x_hi = feasible(guess)
+        if x_hi is not None:
+            high, low = guess, guess / 2.0
+            for _ in range(BISECTION_MAX_DOUBLINGS):
+                x_low = feasible(low)
+                if x_low is None:
+                    break
+                high, x_hi, low = low, x_low, low / 2.0
+            else:
+                return FixedViaSolution(0.0, x_hi, "optimal")
+        else:
+            low, high = guess, guess * 2.0
+            for _ in range(BISECTION_MAX_DOUBLINGS):
+                x_hi = feasible(high)
+                if x_hi is not None:
+                    break
+                low, high = high, high * 2.0
+            else:
+                return FixedViaSolution(np.inf, None, "infeasible")
+        while high - low > self.relative_tolerance * high:
+            middle = 0.5 * (low + high)
+            x_middle = feasible(middle)
+            if x_middle is None:
+                low = middle
+            else:
+                high, x_hi = middle, x_middle
+        return FixedViaSolution(high, x_hi, "optimal")
+
+
+def make_method(options):
+    """The fixed-via-time method object for ``options.method``."""
+    if options.method == "exact":
+        return ExactMethod()
+    if options.method == "lp":
+        return LinearProgramMethod(options.circle_segments)
+    return PaperMethod(options.circle_segments)

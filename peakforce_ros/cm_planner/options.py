@@ -1,0 +1,101 @@
+"""Planner options: which method and at which resolution.
+
+Resolutions are validated before anything is allocated, so an absurd request is refused at once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from peakforce_ros.errors import InvalidRequestError
+
+METHODS = ("exact", "paper", "lp")
+DISCRETISATIONS = ("euler", "zoh")
+
+CIRCLE_SEGMENTS_RANGE = (1, 64)
+TIME_STEPS_RANGE = (4, 5000)
+VIA_SAMPLES_RANGE = (1, 1000)
+
+# Defaults per method: (time_steps, via_samples). The paper uses the via grid as the time grid
+# (the via sits on a step of the discretised dynamics); 18 intervals as in its Table 1.
+PAPER_VIA_SAMPLES = 18
+EXACT_TIME_STEPS = 200
+EXACT_VIA_SAMPLES = 12
+
+
+def _check_int(value, name: str, allowed: tuple[int, int]) -> int | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int,)) and not (
+        isinstance(value, float) and value.is_integer()
+    ):
+        raise InvalidRequestError(f"{name} must be an integer in {allowed[0]}..{allowed[1]}, got {value!r}")
+    value = int(value)
+    if not allowed[0] <= value <= allowed[1]:
+        raise InvalidRequestError(f"{name} must be in {allowed[0]}..{allowed[1]}, got {value}")
+    return value
+
+
+@dataclass(frozen=True)
+class PlannerOptions:
+    """How to solve a :class:`~peakforce_ros.cm_planner.problem.CMProblem`.
+
+    - ``method``: ``"exact"`` (second-order cone, continuous via-time search), ``"paper"``
+      (polygon, via-time grid, bisection on M over LP feasibility) or ``"lp"`` (polygon, M as an
+      LP variable, via-time grid).
+    - ``circle_segments``: polygon segments per quadrant, n (paper/lp only), 1..64.
+    - ``time_steps``: K steps of the time grid, 4..5000 (default 200 for exact; for paper/lp
+      the via grid: ``via_samples``).
+    - ``via_samples``: number of intervals of the via-time grid, 1..1000 (default 18 for paper/lp,
+      12 for exact's coarse grid).
+    - ``discretisation``: ``"euler"`` or ``"zoh"`` (default euler for paper, zoh otherwise).
+    - ``deadline``: absolute ``time.monotonic()`` value; past it planning raises
+      :class:`peakforce_ros.errors.PlanningTimeoutError` (checked before every solver call).
+    """
+
+    method: str = "exact"
+    circle_segments: int = 5
+    time_steps: int | None = None
+    via_samples: int | None = None
+    discretisation: str | None = None
+    deadline: float | None = None
+
+    def __post_init__(self):
+        if self.method not in METHODS:
+            raise InvalidRequestError(f"method must be one of {METHODS}, got {self.method!r}")
+        object.__setattr__(
+            self, "circle_segments", _check_int(self.circle_segments, "circle_segments", CIRCLE_SEGMENTS_RANGE)
+        )
+        if self.circle_segments is None:
+            raise InvalidRequestError("circle_segments must be an integer in 1..64, got None")
+        object.__setattr__(self, "time_steps", _check_int(self.time_steps, "time_steps", TIME_STEPS_RANGE))
+        object.__setattr__(self, "via_samples", _check_int(self.via_samples, "via_samples", VIA_SAMPLES_RANGE))
+        if self.discretisation is not None and self.discretisation not in DISCRETISATIONS:
+            raise InvalidRequestError(
+                f"discretisation must be one of {DISCRETISATIONS}, got {self.discretisation!r}"
+            )
+        if self.deadline is not None:
+            try:
+                object.__setattr__(self, "deadline", float(self.deadline))
+            except (TypeError, ValueError) as exc:
+                raise InvalidRequestError(f"deadline must be a time.monotonic() value, got {self.deadline!r}") from exc
+
+    @property
+    def resolved_via_samples(self) -> int:
+        if self.via_samples is not None:
+            return self.via_samples
+        return EXACT_VIA_SAMPLES if self.method == "exact" else PAPER_VIA_SAMPLES
+
+    @property
+    def resolved_time_steps(self) -> int:
+        if self.time_steps is not None:
+            return self.time_steps
+        if self.method == "exact":
+            return EXACT_TIME_STEPS
+        return max(self.resolved_via_samples, TIME_STEPS_RANGE[0])
+
+    @property
+    def resolved_discretisation(self) -> str:
+        if self.discretisation is not None:
+            return self.discretisation
+        return "euler" if self.method == "paper" else "zoh"

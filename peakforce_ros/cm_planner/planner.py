@@ -1,0 +1,174 @@
+"""``plan`` (fixed duration) and ``minimum_time`` (fixed peak-force limit): the public entry points."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+from scipy.optimize import brentq
+
+from peakforce_ros.cm_planner.cm_plan import CMPlan
+from peakforce_ros.cm_planner.methods import SolverCalls, make_method
+from peakforce_ros.cm_planner.options import PlannerOptions
+from peakforce_ros.cm_planner.problem import CMProblem, ViaConstraint
+from peakforce_ros.cm_planner.transcription import Transcription
+from peakforce_ros.cm_planner.via_search import search_via_times
+from peakforce_ros.errors import InvalidRequestError
+
+
+def _check_inputs(problem, options):
+    if not isinstance(problem, CMProblem):
+        raise InvalidRequestError(f"problem must be a CMProblem, got {type(problem).__name__}")
+    if options is None:
+        options = PlannerOptions()
+    if not isinstance(options, PlannerOptions):
+        raise InvalidRequestError(f"options must be PlannerOptions, got {type(options).__name__}")
+    return options
+
+
+def _plan(problem: CMProblem, options: PlannerOptions, calls: SolverCalls) -> CMPlan:
+    started = time.perf_counter()
+    transcription = Transcription(problem, options.resolved_time_steps, options.resolved_discretisation)
+    method = make_method(options)
+
+    def evaluate(via_times):
+        return method.solve(transcription, via_times, calls)
+
+    if problem.vias:
+        search = search_via_times(
+            problem, evaluate, options.resolved_via_samples, continuous=options.method == "exact"
+        )
+        best, via_times = search.best, search.via_times
+        curve_times, curve_values = search.curve_times, search.curve_peak_accel
+    else:
+        best, via_times = evaluate(()), ()
+        curve_times, curve_values = np.zeros(0), np.zeros(0)
+    K, dim = transcription.time_steps, transcription.dim
+    common = dict(
+        method=options.method,
+        duration=problem.duration,
+        mass=problem.mass,
+        via_curve_times=curve_times,
+        via_curve_peak_accel=curve_values,
+        discretisation=transcription.discretisation,
+        time_steps=K,
+        circle_segments=None if options.method == "exact" else options.circle_segments,
+        start_position=problem.start.copy(),
+        start_velocity=problem.start_velocity.copy(),
+    )
+    if best is None or not best.feasible:
+        reason = "no trajectory meets the start, goal"
+        reason += ", via constraints" if problem.vias else ""
+        reason += " and jerk limit" if problem.jerk_limit is not None else ""
+        reason += f" in {problem.duration} s (solver status: {None if best is None else best.status})"
+        return CMPlan(
+            feasible=False, reason=reason, peak_accel=np.inf, peak_force=np.inf, via_times=tuple(via_times),
+            times=transcription.times, positions=np.zeros((0, dim)), velocities=np.zeros((0, dim)),
+            accelerations=np.zeros((0, dim)), solve_time_s=time.perf_counter() - started,
+            solver_calls=calls.count, **common,
+        )
+    controls = best.x[: transcription.num_controls].reshape(K, dim)
+    positions, velocities = transcription.grid_states(controls)
+    peak = float(best.peak_accel)
+    achieved = float(np.max(np.linalg.norm(controls - problem.gravity_vector[None, :], axis=1)))
+    return CMPlan(
+        feasible=True, reason="", peak_accel=peak, peak_force=problem.mass * peak, via_times=tuple(via_times),
+        times=transcription.times, positions=positions, velocities=velocities, accelerations=controls,
+        solve_time_s=time.perf_counter() - started, solver_calls=calls.count, achieved_peak_accel=achieved,
+        **common,
+    )
+
+
+def plan(problem: CMProblem, options: PlannerOptions | None = None) -> CMPlan:
+    """Minimal-peak-force CM trajectory for ``problem`` (fixed duration) with ``options``.
+
+    Returns a :class:`CMPlan`; an infeasible problem gives ``feasible=False`` and a reason.
+    Raises InvalidRequestError for malformed input, PlanningTimeoutError past ``options.deadline``.
+    """
+    options = _check_inputs(problem, options)
+    return _plan(problem, options, SolverCalls(options.deadline))
+
+
+def _rescaled(problem: CMProblem, duration: float) -> CMProblem:
+    """``problem`` with a new duration; via windows scaled in proportion (s)."""
+    scale = duration / problem.duration
+    vias = tuple(
+        dataclasses.replace(
+            via,
+            earliest=None if via.earliest is None else via.earliest * scale,
+            latest=None if via.latest is None else via.latest * scale,
+        )
+        for via in problem.vias
+    )
+    return dataclasses.replace(problem, duration=duration, vias=vias)
+
+
+# Minimum-time mode: relative tolerance on the duration.
+MINIMUM_TIME_RELATIVE_TOLERANCE = 1e-6
+
+
+def minimum_time(problem: CMProblem, peak_force_limit: float, options: PlannerOptions | None = None) -> CMPlan:
+    """The shortest maneuver whose peak base force ``mass * M`` stays within ``peak_force_limit`` (N).
+
+    ``problem.duration`` serves as the first guess; via windows, if given, are scaled with the
+    duration. Uses the fixed-duration planner in a 1-D root search on the duration
+    (M*(T) decreases with T; rest to rest without gravity M* scales as 1/T^2 exactly, which
+    gives the first step). Infeasible (feasible=False) when no duration reaches the limit.
+    """
+    options = _check_inputs(problem, options)
+    try:
+        limit = float(peak_force_limit)
+    except (TypeError, ValueError) as exc:
+        raise InvalidRequestError(f"peak force limit must be a number in N, got {peak_force_limit!r}") from exc
+    if not np.isfinite(limit) or limit <= 0.0:
+        raise InvalidRequestError(f"peak force limit must be finite and > 0 N, got {peak_force_limit!r}")
+    started = time.perf_counter()
+    calls = SolverCalls(options.deadline)
+    target = limit / problem.mass
+    plans = {}
+
+    def excess(duration):
+        if duration not in plans:
+            plans[duration] = _plan(_rescaled(problem, duration), options, calls)
+        result = plans[duration]
+        peak = result.peak_accel if result.feasible else np.inf
+        return np.log(peak / target) if np.isfinite(peak) else 50.0
+
+    T0 = problem.duration
+    first = excess(T0)
+    peak0 = plans[T0].peak_accel
+    guess = T0 * np.sqrt(peak0 / target) if np.isfinite(peak0) and peak0 > 0 else T0
+    guess = float(np.clip(guess, T0 * 1e-3, T0 * 1e3))
+    low, high = (T0, guess) if guess > T0 else (guess, T0)
+    f_low, f_high = excess(low), excess(high)
+    for _ in range(60):
+        if f_low > 0 >= f_high:
+            break
+        if f_high > 0:  # still too strong: longer
+            low, f_low = high, f_high
+            high *= 1.5
+            f_high = excess(high)
+        else:  # both within the limit: shorter
+            high, f_high = low, f_low
+            low /= 1.5
+            f_low = excess(low)
+        if high > 1e6 * T0:
+            break
+    if not (f_low > 0 >= f_high):
+        result = plans[high]
+        reason = (
+            f"no duration up to {high:.6g} s keeps the peak base force within {limit} N"
+            f" (mass {problem.mass} kg; best {problem.mass * (result.peak_accel if result.feasible else np.inf):.6g} N)"
+        )
+        return dataclasses.replace(
+            result, feasible=False, reason=reason, solve_time_s=time.perf_counter() - started, solver_calls=calls.count
+        )
+    del first
+    duration = brentq(excess, low, high, xtol=MINIMUM_TIME_RELATIVE_TOLERANCE * low, rtol=1e-12)
+    excess(duration)
+    # the feasible side of the bracket: the shortest duration known to respect the limit
+    candidates = [d for d, p in plans.items() if p.feasible and p.peak_force <= limit * (1 + 1e-9)]
+    best = min(candidates, key=lambda d: d) if candidates else duration
+    result = plans[best]
+    return dataclasses.replace(result, solve_time_s=time.perf_counter() - started, solver_calls=calls.count)

@@ -1,0 +1,207 @@
+"""Transcription of a CM problem into a convex program over the piecewise-constant controls.
+
+Decision vector ``x = [u_0, u_1, ..., u_{K-1}, M]``: the CM acceleration (m/s^2) held constant
+on each of K equal steps of ``dt = T / K`` (``dim`` components each), then the peak bound M.
+The states are not variables: the CM position and velocity at *any* time t are affine in the
+controls, ``c(t) = c0 + v0 t + sum_k w_k(t) u_k``, so start and goal states, via constraints at
+arbitrary (off-grid) times and the dynamics are all linear rows in ``x``. This keeps the program
+small (K * dim + 1 variables) and every matrix is built with numpy, no Python loop over steps.
+
+Two discretisations of the double integrator:
+
+- ``"zoh"``: exact zero-order hold, the CM acceleration really is piecewise constant;
+  ``w_k(t) = tau (t - s_k) - tau^2 / 2`` with ``tau = clip(t - s_k, 0, dt)``, ``s_k = k dt``.
+- ``"euler"``: forward Euler, ``c_{k+1} = c_k + dt v_k``, ``v_{k+1} = v_k + dt u_k`` (the paper's
+  fidelity mode); between grid points the position is linear, ``w_k(t) = dt max(t - s_{k+1}, 0)``.
+
+A peak bound (:mod:`peakforce_ros.cm_planner.peak_bounds`) adds the rows that bound ``u_k - g``
+by M; each via constraint adds its own rows. The result is a :class:`ConvexProgram` that any
+backend (:mod:`peakforce_ros.cm_planner.backends`) can solve.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+from peakforce_ros.cm_planner.problem import CMProblem, ViaConstraint
+
+
+@dataclass
+class ConvexProgram:
+    """``minimise c.x`` s.t. ``A_eq x = b_eq``, ``A_ub x <= b_ub``, and second-order cones.
+
+    ``soc_A``, ``soc_b``, ``soc_dims``: ``soc_b - soc_A x`` stacked into cones of sizes
+    ``soc_dims`` (each ``(t, z)`` with ``|z| <= t``). ``lower``, ``upper``: bounds on x
+    (``None`` entries mean unbounded; LP backends use them, cone backends turn them into rows).
+    """
+
+    c: np.ndarray
+    A_eq: sp.csc_matrix
+    b_eq: np.ndarray
+    A_ub: sp.csc_matrix
+    b_ub: np.ndarray
+    soc_A: sp.csc_matrix | None = None
+    soc_b: np.ndarray | None = None
+    soc_dims: list = field(default_factory=list)
+    lower: np.ndarray | None = None
+    upper: np.ndarray | None = None
+
+    @property
+    def num_variables(self) -> int:
+        return self.c.size
+
+
+class Transcription:
+    """The time grid and the affine maps from controls to CM position and velocity.
+
+    ``time_steps`` K equal steps on ``[0, problem.duration]``; ``discretisation`` "zoh" or "euler".
+    """
+
+    def __init__(self, problem: CMProblem, time_steps: int, discretisation: str):
+        self.problem = problem
+        self.time_steps = int(time_steps)
+        self.discretisation = discretisation
+        self.dim = problem.dim
+        self.duration = problem.duration
+        self.dt = self.duration / self.time_steps
+        steps = np.arange(self.time_steps + 1, dtype=np.float64)
+        self.times = steps * self.duration / self.time_steps
+        self.step_starts = self.times[:-1]
+        self.step_ends = self.times[1:]
+        self.num_controls = self.time_steps * self.dim
+        self.num_variables = self.num_controls + 1
+        self.peak_index = self.num_controls
+
+    # --- affine maps, one scalar weight per step; the same weight applies to every component
+    def position_weights(self, t) -> np.ndarray:
+        """Weights ``w_k(t)`` (shape ``(len(t), K)``, s^2) of each step's control in ``c(t)``."""
+        t = np.atleast_1d(np.asarray(t, dtype=np.float64))[:, None]
+        if self.discretisation == "zoh":
+            since_start = t - self.step_starts[None, :]
+            tau = np.clip(since_start, 0.0, self.dt)
+            return tau * since_start - 0.5 * tau**2
+        return self.dt * np.maximum(t - self.step_ends[None, :], 0.0)
+
+    def velocity_weights(self, t) -> np.ndarray:
+        """Weights (shape ``(len(t), K)``, s) of each step's control in ``v(t)``."""
+        t = np.atleast_1d(np.asarray(t, dtype=np.float64))[:, None]
+        if self.discretisation == "zoh":
+            return np.clip(t - self.step_starts[None, :], 0.0, self.dt)
+        tolerance = 1e-12 * self.duration
+        return np.where(t >= self.step_ends[None, :] - tolerance, self.dt, 0.0)
+
+    def free_position(self, t) -> np.ndarray:
+        """CM position (m) at times t with all controls zero: ``c0 + v0 t``, shape ``(len(t), dim)``."""
+        t = np.atleast_1d(np.asarray(t, dtype=np.float64))[:, None]
+        return self.problem.start[None, :] + t * self.problem.start_velocity[None, :]
+
+    def position_rows(self, t: float, projection: np.ndarray | None = None) -> np.ndarray:
+        """Dense rows (``(rows, num_variables)``) giving ``projection @ (c(t) - c0 - v0 t)``.
+
+        ``projection`` (``(rows, dim)``) defaults to the identity (all components).
+        """
+        projection = np.eye(self.dim) if projection is None else np.atleast_2d(projection)
+        weights = self.position_weights(t)[0]
+        rows = np.zeros((projection.shape[0], self.num_variables))
+        # column k*dim + j carries w_k * projection[:, j]
+        rows[:, : self.num_controls] = (weights[None, :, None] * projection[:, None, :]).reshape(
+            projection.shape[0], -1
+        )
+        return rows
+
+    def velocity_rows(self, t: float) -> np.ndarray:
+        """Dense rows (``(dim, num_variables)``) giving ``v(t) - v0``."""
+        weights = self.velocity_weights(t)[0]
+        rows = np.zeros((self.dim, self.num_variables))
+        rows[:, : self.num_controls] = np.kron(weights[None, :], np.eye(self.dim))
+        return rows
+
+    # --- constraint rows
+    def boundary_rows(self) -> tuple[np.ndarray, np.ndarray]:
+        """Goal position and velocity at t = T as equality rows ``(A, b)``."""
+        problem = self.problem
+        T = self.duration
+        A = np.vstack([self.position_rows(T), self.velocity_rows(T)])
+        b = np.concatenate(
+            [
+                problem.goal - problem.start - problem.start_velocity * T,
+                problem.goal_velocity - problem.start_velocity,
+            ]
+        )
+        return A, b
+
+    def via_rows(self, via: ViaConstraint, via_time: float):
+        """Rows of one via at ``via_time``: ``(A_eq, b_eq, A_ub, b_ub)`` (dense)."""
+        offset = via.position - self.free_position(via_time)[0]
+        if via.kind == "equality":
+            A_eq = self.position_rows(via_time)
+            return A_eq, offset, np.zeros((0, self.num_variables)), np.zeros(0)
+        direction = via.direction
+        orthogonal = orthogonal_complement(direction)
+        A_eq = self.position_rows(via_time, orthogonal)
+        b_eq = orthogonal @ offset
+        # direction . c(t) >= direction . position  <=>  -direction . (c - c0 - v0 t) <= -direction . offset
+        A_ub = -self.position_rows(via_time, direction[None, :])
+        b_ub = np.array([-direction @ offset])
+        return A_eq, b_eq, A_ub, b_ub
+
+    def jerk_rows(self) -> tuple[sp.csc_matrix, np.ndarray]:
+        """``|u_{k+1,j} - u_{k,j}| <= jerk_limit * dt`` for every component j, as ``A_ub x <= b_ub``."""
+        K, dim = self.time_steps, self.dim
+        if self.problem.jerk_limit is None or K < 2:
+            return sp.csc_matrix((0, self.num_variables)), np.zeros(0)
+        difference = sp.diags([-np.ones(K - 1), np.ones(K - 1)], [0, 1], shape=(K - 1, K))
+        D = sp.kron(difference, sp.identity(dim))
+        D = sp.hstack([D, sp.csc_matrix((D.shape[0], 1))])
+        A = sp.vstack([D, -D]).tocsc()
+        b = np.full(A.shape[0], self.problem.jerk_limit * self.dt)
+        return A, b
+
+    def build(self, via_times, peak_bound) -> ConvexProgram:
+        """The program for fixed via times (one per via, s) and a peak bound (see peak_bounds)."""
+        A_eq_parts, b_eq_parts = [], []
+        A_ub_parts, b_ub_parts = [], []
+        A, b = self.boundary_rows()
+        A_eq_parts.append(A)
+        b_eq_parts.append(b)
+        for via, via_time in zip(self.problem.vias, via_times):
+            A_e, b_e, A_u, b_u = self.via_rows(via, via_time)
+            A_eq_parts.append(A_e)
+            b_eq_parts.append(b_e)
+            A_ub_parts.append(A_u)
+            b_ub_parts.append(b_u)
+        A_eq = sp.csc_matrix(np.vstack(A_eq_parts))
+        b_eq = np.concatenate(b_eq_parts)
+        dense_ub = np.vstack(A_ub_parts) if A_ub_parts else np.zeros((0, self.num_variables))
+        jerk_A, jerk_b = self.jerk_rows()
+        bound_A, bound_b = peak_bound.linear_rows(self)
+        A_ub = sp.vstack([sp.csc_matrix(dense_ub), jerk_A, bound_A]).tocsc()
+        b_ub = np.concatenate([np.concatenate(b_ub_parts) if b_ub_parts else np.zeros(0), jerk_b, bound_b])
+        soc_A, soc_b, soc_dims = peak_bound.cone_rows(self)
+        c = np.zeros(self.num_variables)
+        c[self.peak_index] = 1.0
+        lower = np.full(self.num_variables, -np.inf)
+        upper = np.full(self.num_variables, np.inf)
+        lower[self.peak_index] = 0.0
+        return ConvexProgram(c, A_eq, b_eq, A_ub, b_ub, soc_A, soc_b, soc_dims, lower, upper)
+
+    # --- trajectories from a solution
+    def grid_states(self, controls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """CM positions and velocities on the time grid (``(K+1, dim)`` each) for controls ``(K, dim)``."""
+        problem = self.problem
+        dt = self.dt
+        velocities = np.vstack([problem.start_velocity, problem.start_velocity + dt * np.cumsum(controls, axis=0)])
+        increments = dt * velocities[:-1]
+        if self.discretisation == "zoh":
+            increments = increments + 0.5 * dt**2 * controls
+        positions = np.vstack([problem.start, problem.start + np.cumsum(increments, axis=0)])
+        return positions, velocities
+
+
+def orthogonal_complement(direction: np.ndarray) -> np.ndarray:
+    """An orthonormal basis (rows, ``(dim-1, dim)``) of the plane orthogonal to unit ``direction``."""
+    _, _, vt = np.linalg.svd(direction[None, :])
+    return vt[1:]

@@ -1,0 +1,57 @@
+"""The exact (second-order cone, zero-order hold) CM planner against closed forms and refinement."""
+
+import numpy as np
+import pytest
+
+from peakforce_ros.cm_planner import CMProblem, PlannerOptions, ViaConstraint, plan
+
+GENERAL_VIA = ViaConstraint([0.5, 0.5])
+
+
+def general_problem(**changes):
+    fields = dict(start=[0.0, 0.0], goal=[1.0, 0.0], duration=1.0, vias=(GENERAL_VIA,))
+    fields.update(changes)
+    return CMProblem(**fields)
+
+
+@pytest.mark.parametrize(
+    "start, goal, duration",
+    [([0.0, 0.0], [1.0, 0.0], 1.0), ([2.5, -0.2], [3.45, 1.2], 5.0), ([0.1, -0.3, 0.2], [1.0, 0.5, -0.4], 2.0)],
+)
+def test_closed_form_without_vias(start, goal, duration):
+    result = plan(CMProblem(start, goal, duration))
+    expected = 4.0 * np.linalg.norm(np.subtract(goal, start)) / duration**2
+    assert result.feasible
+    assert result.peak_accel == pytest.approx(expected, rel=1e-6)
+    # bang-bang along the straight line: accelerate for T/2, decelerate for T/2
+    direction = np.subtract(goal, start) / np.linalg.norm(np.subtract(goal, start))
+    K = result.accelerations.shape[0]
+    np.testing.assert_allclose(result.accelerations[: K // 2], expected * direction[None, :] * np.ones((K // 2, 1)), atol=1e-4 * expected)
+    np.testing.assert_allclose(result.positions[-1], goal, atol=1e-7)
+    np.testing.assert_allclose(result.velocities[-1], 0.0, atol=1e-7)
+
+
+def test_general_problem_meets_via_start_and_goal():
+    result = plan(general_problem())
+    assert result.feasible
+    assert len(result.via_times) == 1
+    # symmetric problem: the via is reached half-way
+    assert result.via_times[0] == pytest.approx(0.5, abs=2e-3)
+    c, v, a = result.sample(np.array([0.0, result.via_times[0], 1.0]))
+    np.testing.assert_allclose(c[0], [0.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose(c[1], [0.5, 0.5], atol=1e-6)
+    np.testing.assert_allclose(c[2], [1.0, 0.0], atol=1e-6)
+    np.testing.assert_allclose(v[2], [0.0, 0.0], atol=1e-6)
+    assert np.max(np.linalg.norm(result.accelerations, axis=1)) <= result.peak_accel * (1 + 1e-6)
+    assert result.peak_force == pytest.approx(result.peak_accel * result.mass)
+
+
+def test_sample_matches_grid_states():
+    result = plan(general_problem(start_velocity=[0.2, -0.1]))
+    c, v, a = result.sample(result.times)
+    np.testing.assert_allclose(c, result.positions, atol=1e-10)
+    np.testing.assert_allclose(v, result.velocities, atol=1e-10)
+    np.testing.assert_allclose(a[:-1], result.accelerations, atol=0)
+    # accelerations are right-continuous: just after a grid time the next step's value holds
+    _, _, a_inside = result.sample(result.times[:-1] + 1e-9)
+    np.testing.assert_allclose(a_inside, result.accelerations)
