@@ -1,0 +1,69 @@
+"""Dense joint trajectories and their interpolation between samples.
+
+A joint trajectory controller that receives positions, velocities and accelerations per point
+interpolates each segment with the quintic polynomial matching all three at both ends;
+:func:`quintic_resample` does the same, so tests and the checker node see what the arm executes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from peakforce_ros.errors import InvalidRequestError
+
+
+@dataclass(frozen=True)
+class JointTrajectorySamples:
+    """``t`` (N,) s from the start; ``positions``/``velocities``/``accelerations`` (N, nq), rad, rad/s, rad/s^2."""
+
+    t: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray
+    accelerations: np.ndarray
+
+    def resample(self, rate_hz: float):
+        """Quintic resampling at ``rate_hz`` (see :func:`quintic_resample`)."""
+        return JointTrajectorySamples(*quintic_resample(self.t, self.positions, self.velocities, self.accelerations, rate_hz))
+
+
+def quintic_resample(t, q, qd, qdd, rate_hz):
+    """Evaluate the piecewise quintic (Hermite in q, qd, qdd) through the samples at ``rate_hz``.
+
+    Returns ``(t_new, q_new, qd_new, qdd_new)`` with ``t_new`` uniform from t[0] to t[-1]
+    (the last sample included, the final step may be shorter). Arrays (N, nq); t strictly increasing.
+    """
+    t = np.asarray(t, dtype=float).reshape(-1)
+    q = np.asarray(q, dtype=float)
+    qd = np.asarray(qd, dtype=float)
+    qdd = np.asarray(qdd, dtype=float)
+    if q.ndim == 1:
+        q, qd, qdd = q[:, None], qd[:, None], qdd[:, None]
+    if len(t) < 2 or np.any(np.diff(t) <= 0.0):
+        raise InvalidRequestError("quintic_resample needs at least two samples with strictly increasing times")
+    if not rate_hz > 0.0:
+        raise InvalidRequestError(f"rate_hz must be > 0, got {rate_hz}")
+    step = 1.0 / float(rate_hz)
+    count = int(np.floor((t[-1] - t[0]) / step + 1e-9))
+    t_new = t[0] + step * np.arange(count + 1)
+    if t[-1] - t_new[-1] > 1e-9:
+        t_new = np.append(t_new, t[-1])
+    else:
+        t_new[-1] = t[-1]
+    seg = np.clip(np.searchsorted(t, t_new, side="right") - 1, 0, len(t) - 2)
+    h = (t[seg + 1] - t[seg])[:, None]
+    s = (t_new - t[seg])[:, None] / h
+    p0, v0, a0 = q[seg], qd[seg] * h, qdd[seg] * h**2
+    p1, v1, a1 = q[seg + 1], qd[seg + 1] * h, qdd[seg + 1] * h**2
+    # Quintic coefficients on s in [0, 1] (scaled derivatives).
+    c0 = p0
+    c1 = v0
+    c2 = 0.5 * a0
+    c3 = 10 * (p1 - p0) - 6 * v0 - 4 * v1 - 1.5 * a0 + 0.5 * a1
+    c4 = -15 * (p1 - p0) + 8 * v0 + 7 * v1 + 1.5 * a0 - a1
+    c5 = 6 * (p1 - p0) - 3 * v0 - 3 * v1 - 0.5 * a0 + 0.5 * a1
+    pos = c0 + s * (c1 + s * (c2 + s * (c3 + s * (c4 + s * c5))))
+    vel = (c1 + s * (2 * c2 + s * (3 * c3 + s * (4 * c4 + s * 5 * c5)))) / h
+    acc = (2 * c2 + s * (6 * c3 + s * (12 * c4 + s * 20 * c5))) / h**2
+    return t_new, pos, vel, acc

@@ -1,0 +1,311 @@
+"""The robot description: Pinocchio kinematic/dynamic model, collision geometry, CM coordinates.
+
+A :class:`RobotModel` is immutable after construction (do not modify ``model`` or
+``collision_model``); per-call scratch space (``pin.Data``) is kept per thread.
+All positions are in metres in the robot's base frame (the URDF root link, which
+Pinocchio calls the universe frame), angles in radians.
+
+CM coordinates: planar arms (every joint revolute, all axes parallel) plan in 2-D, in the plane
+spanned by ``cm_basis`` (3 x 2, orthonormal columns in the base frame; the base x and y axes
+when the joint axes are along base z). Spatial arms plan in 3-D with ``cm_basis`` the identity.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import threading
+
+import numpy as np
+import pinocchio as pin
+
+from peakforce_ros.errors import InvalidGoalError, InvalidRequestError, InvalidStartError
+
+#: Velocities with a magnitude above this (rad/s or m/s) are "not at rest".
+REST_VELOCITY_TOLERANCE = 1e-6
+#: Positions may exceed a joint limit by this much (rad or m) and still count as inside.
+LIMIT_TOLERANCE = 1e-9
+
+_REPO_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def _default_locked(model: pin.Model) -> list[str]:
+    """Joints locked by default: the gripper fingers (names containing 'finger')."""
+    return [name for name in list(model.names)[1:] if "finger" in name.lower()]
+
+
+def _revolute_axis_local(joint) -> np.ndarray | None:
+    """Unit rotation axis of a 1-DoF revolute joint in its own frame, or None if not revolute."""
+    short = joint.shortname()
+    if short in ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"):
+        if short == "JointModelRX":
+            return np.array([1.0, 0.0, 0.0])
+        if short == "JointModelRY":
+            return np.array([0.0, 1.0, 0.0])
+        if short == "JointModelRZ":
+            return np.array([0.0, 0.0, 1.0])
+        return np.array(joint.axis, dtype=float)
+    return None
+
+
+class RobotModel:
+    """An arm fixed to its base: kinematics, dynamics, collision geometry and CM coordinates.
+
+    Attributes: ``name``; ``model`` (``pin.Model``, gravity set to zero: gravity is passed to
+    the functions that need it); ``collision_model`` (``pin.GeometryModel``); ``joint_names``
+    (planning joints, in configuration order); ``lower_limits`` / ``upper_limits`` (rad or m;
+    a URDF limit pair lower == upper, as in example-robot-data's double_pendulum, means
+    unlimited and becomes -inf/+inf); ``total_mass`` (kg, of the moving links, excluding the
+    base link); ``cm_dim`` (2 planar, 3 spatial); ``cm_basis`` (3 x cm_dim); ``plane_normal``
+    (planar arms: the joint axis, else None); ``base_frame`` (the root link name);
+    ``locked_joint_names`` (joints fixed by ``pin.buildReducedModel``, e.g. the Panda fingers).
+    """
+
+    def __init__(self, model, collision_model, name=None, base_frame=None, locked_joint_names=(), source=None):
+        if model.nq != model.nv:
+            raise InvalidRequestError(
+                f"robot '{name or model.name}': only revolute and prismatic joints are supported "
+                f"(nq={model.nq} != nv={model.nv}; continuous joints are not)"
+            )
+        if model.nv == 0:
+            raise InvalidRequestError(f"robot '{name or model.name}' has no movable joint")
+        for j in range(1, model.njoints):
+            if model.joints[j].nv != 1:
+                raise InvalidRequestError(
+                    f"robot '{name or model.name}': joint '{model.names[j]}' has {model.joints[j].nv} "
+                    "degrees of freedom; only 1-DoF joints are supported"
+                )
+        model.gravity = pin.Motion.Zero()
+        self.model = model
+        self.collision_model = collision_model
+        self.name = name or model.name
+        self.source = source or {}
+        self.joint_names = [model.names[j] for j in range(1, model.njoints)]
+        self.locked_joint_names = list(locked_joint_names)
+        lower = np.array(model.lowerPositionLimit, dtype=float)
+        upper = np.array(model.upperPositionLimit, dtype=float)
+        unlimited = ~(upper > lower)
+        lower[unlimited] = -np.inf
+        upper[unlimited] = np.inf
+        self.lower_limits = lower
+        self.upper_limits = upper
+        self.total_mass = float(sum(model.inertias[j].mass for j in range(1, model.njoints)))
+        if not self.total_mass > 0.0:
+            raise InvalidRequestError(f"robot '{self.name}': the moving links have no mass")
+        if base_frame is None:
+            base_frame = "universe"
+            for frame in model.frames:
+                if frame.parentJoint == 0 and frame.type == pin.FrameType.BODY:
+                    base_frame = frame.name
+                    break
+        self.base_frame = base_frame
+        self.root_joints = [j for j in range(1, model.njoints) if model.parents[j] == 0]
+        self._local = threading.local()
+        self.plane_normal = self._planar_axis()
+        if self.plane_normal is None:
+            self.cm_dim = 3
+            self.cm_basis = np.eye(3)
+        else:
+            self.cm_dim = 2
+            self.cm_basis = self._plane_basis(self.plane_normal)
+        # Size of the robot (m): a scale for search steps in CM space.
+        data = self.data
+        pin.forwardKinematics(model, data, pin.neutral(model))
+        reach = max(np.linalg.norm(data.oMi[j].translation) for j in range(1, model.njoints))
+        self.reach_scale = float(max(reach, 0.1))
+
+    # ----------------------------------------------------------------- constructors
+    @classmethod
+    def from_urdf_string(cls, xml: str, name=None, package_dirs=(), locked_joints=None):
+        """From a URDF document (the ROS ``robot_description``). Meshes resolve via ``package_dirs``."""
+        try:
+            model = pin.buildModelFromXML(xml)
+        except Exception as exc:  # pinocchio raises ValueError/RuntimeError on bad XML
+            raise InvalidRequestError(f"cannot parse the robot URDF: {exc}") from exc
+        collision = pin.buildGeomFromUrdfString(model, xml, pin.GeometryType.COLLISION, package_dirs=list(package_dirs))
+        return cls._finish(model, collision, name, locked_joints, {"urdf_string": True})
+
+    @classmethod
+    def from_urdf_file(cls, path, name=None, package_dirs=None, locked_joints=None):
+        """From a URDF file; meshes resolve relative to ``package_dirs`` (default: two folders up)."""
+        path = os.fspath(path)
+        if not os.path.isfile(path):
+            raise InvalidRequestError(f"URDF file not found: {path}")
+        if package_dirs is None:
+            package_dirs = [os.path.dirname(os.path.dirname(os.path.abspath(path)))]
+        model = pin.buildModelFromUrdf(path)
+        collision = pin.buildGeomFromUrdf(model, path, pin.GeometryType.COLLISION, package_dirs=list(package_dirs))
+        return cls._finish(model, collision, name, locked_joints, {"urdf_path": path})
+
+    @classmethod
+    def from_example_robot_data(cls, name: str, locked_joints=None):
+        """From example-robot-data (``example_robot_data.load(name)``); Panda fingers are locked."""
+        import example_robot_data
+
+        try:
+            wrapper = example_robot_data.load(name)
+        except Exception as exc:
+            raise InvalidRequestError(f"unknown example-robot-data robot {name!r}: {exc}") from exc
+        q_ref = np.array(getattr(wrapper, "q0", pin.neutral(wrapper.model)), dtype=float)
+        return cls._finish(wrapper.model, wrapper.collision_model, name, locked_joints, {"name": name}, q_ref)
+
+    @classmethod
+    def paper_two_link(cls):
+        """The paper's planar two-link arm (``config/urdf/two_link.urdf``)."""
+        return cls.from_urdf_file(os.path.join(_REPO_ROOT, "config", "urdf", "two_link.urdf"), name="two_link")
+
+    @classmethod
+    def _finish(cls, model, collision, name, locked_joints, source, q_ref=None):
+        if locked_joints is None:
+            locked_joints = _default_locked(model)
+        locked_joints = list(locked_joints)
+        if locked_joints:
+            ids = []
+            for joint in locked_joints:
+                if not model.existJointName(joint):
+                    raise InvalidRequestError(f"cannot lock joint {joint!r}: the robot has no such joint")
+                ids.append(model.getJointId(joint))
+            if q_ref is None:
+                q_ref = pin.neutral(model)
+            q_ref = np.clip(q_ref, model.lowerPositionLimit, model.upperPositionLimit)
+            model, collision = pin.buildReducedModel(model, collision, ids, q_ref)
+        return cls(model, collision, name=name or model.name, locked_joint_names=locked_joints, source=source)
+
+    # ----------------------------------------------------------------- scratch space
+    @property
+    def data(self) -> pin.Data:
+        """This thread's ``pin.Data`` for ``model``."""
+        data = getattr(self._local, "data", None)
+        if data is None:
+            data = self.model.createData()
+            self._local.data = data
+        return data
+
+    @property
+    def nq(self) -> int:
+        return self.model.nq
+
+    # ----------------------------------------------------------------- planar detection
+    def _planar_axis(self):
+        model = self.model
+        data = model.createData()
+        pin.forwardKinematics(model, data, pin.neutral(model))
+        axis0 = None
+        for j in range(1, model.njoints):
+            local = _revolute_axis_local(model.joints[j])
+            if local is None:
+                return None
+            axis = data.oMi[j].rotation @ local
+            axis /= np.linalg.norm(axis)
+            if axis0 is None:
+                axis0 = axis
+            elif abs(abs(float(axis @ axis0)) - 1.0) > 1e-9:
+                return None
+        dominant = int(np.argmax(np.abs(axis0)))
+        return axis0 if axis0[dominant] > 0 else -axis0
+
+    @staticmethod
+    def _plane_basis(normal):
+        candidates = np.eye(3)
+        for e in candidates:
+            e1 = e - (e @ normal) * normal
+            if np.linalg.norm(e1) > 1e-6:
+                e1 /= np.linalg.norm(e1)
+                break
+        e2 = np.cross(normal, e1)
+        return np.column_stack([e1, e2])
+
+    # ----------------------------------------------------------------- joint vectors
+    def joint_vector(self, names, positions, velocities=(), role="start") -> np.ndarray:
+        """Positions as a vector in ``joint_names`` order, validated (rad or m).
+
+        ``names`` and ``positions`` are parallel sequences (as in ``sensor_msgs/JointState``);
+        names of locked joints are accepted and ignored. ``velocities`` (empty or parallel) must
+        be zero within 1e-6. Raises InvalidStartError (role "start") or InvalidGoalError (role
+        "goal") for unknown, missing or duplicated names, a length mismatch, non-finite values,
+        a position outside the joint limits, or a nonzero velocity.
+        """
+        if role not in ("start", "goal"):
+            raise InvalidRequestError(f"role must be 'start' or 'goal', got {role!r}")
+        error = InvalidStartError if role == "start" else InvalidGoalError
+        names = list(names)
+        try:
+            positions = np.array(positions, dtype=float).reshape(-1)
+            velocities = np.array(velocities, dtype=float).reshape(-1)
+        except (TypeError, ValueError) as exc:
+            raise error(f"{role} joint positions/velocities must be numbers: {exc}") from exc
+        if len(positions) != len(names):
+            raise error(f"{role} has {len(names)} joint names but {len(positions)} positions")
+        if len(velocities) not in (0, len(names)):
+            raise error(f"{role} has {len(names)} joint names but {len(velocities)} velocities")
+        seen = set()
+        for name in names:
+            if name in seen:
+                raise error(f"{role} joint {name!r} is given more than once")
+            seen.add(name)
+            if name not in self.joint_names and name not in self.locked_joint_names:
+                raise error(f"{role} joint {name!r} is not a joint of robot '{self.name}' (joints: {self.joint_names})")
+        missing = [n for n in self.joint_names if n not in seen]
+        if missing:
+            raise error(f"{role} is missing joints {missing} of robot '{self.name}'")
+        index = {name: i for i, name in enumerate(names)}
+        q = np.empty(len(self.joint_names))
+        for k, name in enumerate(self.joint_names):
+            value = positions[index[name]]
+            if not math.isfinite(value):
+                raise error(f"{role} joint {name!r} position is not finite: {value}")
+            lo, hi = self.lower_limits[k], self.upper_limits[k]
+            if value < lo - LIMIT_TOLERANCE or value > hi + LIMIT_TOLERANCE:
+                raise error(f"{role} joint {name!r} is outside its limit [{lo:.6g}, {hi:.6g}]: {value:.6g}")
+            q[k] = value
+            if len(velocities):
+                speed = velocities[index[name]]
+                if not math.isfinite(speed) or abs(speed) > REST_VELOCITY_TOLERANCE:
+                    raise error(
+                        f"{role} joint {name!r} velocity must be zero (rest-to-rest maneuvers), got {speed:.6g}"
+                    )
+        return q
+
+    def within_limits(self, q) -> bool:
+        return bool(np.all(q >= self.lower_limits - LIMIT_TOLERANCE) and np.all(q <= self.upper_limits + LIMIT_TOLERANCE))
+
+    # ----------------------------------------------------------------- CM functions
+    def cm_position_3d(self, q) -> np.ndarray:
+        """CM of the moving links (m, base frame, 3-D)."""
+        return np.array(pin.centerOfMass(self.model, self.data, np.asarray(q, dtype=float), False))
+
+    def cm_position(self, q) -> np.ndarray:
+        """CM in CM coordinates (``cm_dim``; m)."""
+        return self.cm_basis.T @ self.cm_position_3d(q)
+
+    def cm_jacobian(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """(CM in CM coordinates, its Jacobian ``cm_dim x nq``)."""
+        jac = pin.jacobianCenterOfMass(self.model, self.data, np.asarray(q, dtype=float), False)
+        return self.cm_basis.T @ np.array(self.data.com[0]), self.cm_basis.T @ jac
+
+    def cm_drift(self, q, qd) -> np.ndarray:
+        """``Jdot(q, qd) qd`` in CM coordinates (m/s^2): the CM acceleration at zero joint acceleration."""
+        zero = np.zeros(self.model.nv)
+        pin.centerOfMass(self.model, self.data, np.asarray(q, dtype=float), np.asarray(qd, dtype=float), zero, False)
+        return self.cm_basis.T @ np.array(self.data.acom[0])
+
+    def to_base_frame(self, cm, q_reference=None) -> np.ndarray:
+        """CM coordinates back to a 3-D base-frame point (planar: plus the constant out-of-plane part)."""
+        cm = np.asarray(cm, dtype=float)
+        if self.cm_dim == 3:
+            return cm.copy()
+        q0 = pin.neutral(self.model) if q_reference is None else q_reference
+        offset = float(self.plane_normal @ self.cm_position_3d(q0))
+        return self.cm_basis @ cm + offset * self.plane_normal
+
+    def cm_from_base_frame(self, point) -> np.ndarray:
+        """A base-frame point (3,) or CM coordinates (cm_dim,) as CM coordinates."""
+        point = np.asarray(point, dtype=float).reshape(-1)
+        if point.size == self.cm_dim:
+            return point.copy()
+        if point.size == 3:
+            return self.cm_basis.T @ point
+        raise InvalidRequestError(f"a CM point needs {self.cm_dim} or 3 components, got {point.size}")
+
+    def __repr__(self):
+        return f"RobotModel({self.name!r}, joints={self.joint_names}, cm_dim={self.cm_dim}, mass={self.total_mass:.4g} kg)"

@@ -1,0 +1,146 @@
+"""Obstacle boxes and collision checking of the robot's collision geometry against them (coal).
+
+Only robot-versus-box pairs are checked (no self-collision). A configuration is "in collision"
+when some robot geometry comes closer than ``margin`` (m) to some box (coal's security margin).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from peakforce_ros.errors import InvalidObstacleError
+
+
+@dataclass(frozen=True)
+class ObstacleBox:
+    """A box no part of the robot may touch.
+
+    ``center`` (m) and ``quaternion`` (x, y, z, w; unit) give its pose in ``frame`` ("" means
+    the robot's base frame); ``size`` (m) are the full edge lengths along its own axes.
+    Validation (:meth:`validated`) happens where the box is used, against a robot.
+    """
+
+    id: str
+    center: tuple
+    quaternion: tuple = (0.0, 0.0, 0.0, 1.0)
+    size: tuple = (1.0, 1.0, 1.0)
+    frame: str = ""
+
+    def validated(self, base_frame: str) -> "ObstacleBox":
+        """This box with numpy fields, or InvalidObstacleError naming the bad value."""
+        label = f"obstacle box {self.id!r}"
+        try:
+            center = np.array(self.center, dtype=float).reshape(-1)
+            quat = np.array(self.quaternion, dtype=float).reshape(-1)
+            size = np.array(self.size, dtype=float).reshape(-1)
+        except (TypeError, ValueError) as exc:
+            raise InvalidObstacleError(f"{label}: center, quaternion and size must be numbers ({exc})") from exc
+        if center.size != 3 or not np.all(np.isfinite(center)):
+            raise InvalidObstacleError(f"{label}: center must be 3 finite numbers, got {center.tolist()}")
+        if size.size != 3 or not np.all(np.isfinite(size)) or np.any(size <= 0.0):
+            raise InvalidObstacleError(f"{label}: size must be 3 finite numbers > 0 (m), got {size.tolist()}")
+        if quat.size != 4 or not np.all(np.isfinite(quat)):
+            raise InvalidObstacleError(f"{label}: quaternion must be 4 finite numbers (x, y, z, w), got {quat.tolist()}")
+        norm = float(np.linalg.norm(quat))
+        if abs(norm - 1.0) > 1e-3:
+            raise InvalidObstacleError(
+                f"{label}: quaternion (x, y, z, w) must have unit length (within 1e-3), got norm {norm:.6g}"
+            )
+        if self.frame not in ("", base_frame):
+            raise InvalidObstacleError(
+                f"{label}: frame {self.frame!r} is not the robot's base frame {base_frame!r} (or empty)"
+            )
+        return ObstacleBox(str(self.id), center, quat / norm, size, self.frame)
+
+    def placement(self) -> pin.SE3:
+        """Pose of the box in the base frame."""
+        x, y, z, w = (float(v) for v in self.quaternion)
+        rotation = pin.Quaternion(w, x, y, z).toRotationMatrix()
+        return pin.SE3(rotation, np.array(self.center, dtype=float))
+
+
+def validate_boxes(boxes, base_frame: str) -> tuple:
+    """Validate every box; ids must be unique. Returns the validated boxes."""
+    validated = []
+    seen = set()
+    for box in boxes:
+        if not isinstance(box, ObstacleBox):
+            raise InvalidObstacleError(f"obstacles must be ObstacleBox, got {type(box).__name__}")
+        if box.id in seen:
+            raise InvalidObstacleError(f"obstacle box id {box.id!r} is used more than once")
+        seen.add(box.id)
+        validated.append(box.validated(base_frame))
+    return tuple(validated)
+
+
+class CollisionChecker:
+    """Robot collision geometry against a set of boxes, with a safety margin (m).
+
+    ``in_collision(q)`` is one coal collision query per robot-geometry/box pair (stops at the
+    first hit). ``colliding_pairs(q)`` names the pairs in contact. Not thread safe: one
+    checker per thread.
+    """
+
+    def __init__(self, robot, boxes, margin: float):
+        self.robot = robot
+        self.boxes = tuple(boxes)
+        self.margin = float(margin)
+        geometry = pin.GeometryModel()
+        robot_ids = []
+        for geom in robot.collision_model.geometryObjects:
+            robot_ids.append(geometry.addGeometryObject(geom.copy()))
+        box_ids = []
+        for box in self.boxes:
+            shape = coal.Box(*[float(s) for s in box.size])
+            obj = pin.GeometryObject(f"box:{box.id}", 0, 0, box.placement(), shape)
+            box_ids.append(geometry.addGeometryObject(obj))
+        for r in robot_ids:
+            for b in box_ids:
+                geometry.addCollisionPair(pin.CollisionPair(r, b))
+        self.geometry = geometry
+        self.geometry_data = geometry.createData()
+        for request in self.geometry_data.collisionRequests:
+            request.security_margin = self.margin
+            request.break_distance = 0.0
+        self.model_data = robot.model.createData()
+        self.checks = 0
+
+    @property
+    def empty(self) -> bool:
+        return not self.boxes or len(self.geometry.collisionPairs) == 0
+
+    def in_collision(self, q) -> bool:
+        """True if any robot geometry is closer than ``margin`` to any box at configuration q."""
+        if self.empty:
+            return False
+        self.checks += 1
+        return bool(
+            pin.computeCollisions(self.robot.model, self.model_data, self.geometry, self.geometry_data, q, True)
+        )
+
+    def first_collision(self, qs) -> int:
+        """Index of the first configuration (rows of qs) in collision, or -1."""
+        if self.empty:
+            return -1
+        for k, q in enumerate(qs):
+            if self.in_collision(q):
+                return k
+        return -1
+
+    def colliding_pairs(self, q) -> list[tuple[str, str]]:
+        """(robot geometry name, box id) of every pair closer than the margin at q."""
+        if self.empty:
+            return []
+        self.checks += 1
+        pin.computeCollisions(self.robot.model, self.model_data, self.geometry, self.geometry_data, q, False)
+        pairs = []
+        for index, pair in enumerate(self.geometry.collisionPairs):
+            if self.geometry_data.collisionResults[index].isCollision():
+                first = self.geometry.geometryObjects[pair.first].name
+                second = self.geometry.geometryObjects[pair.second].name
+                pairs.append((first, second.removeprefix("box:")))
+        return pairs

@@ -1,0 +1,78 @@
+"""The wrench an arm exerts on its base, by inverse dynamics (Pinocchio RNEA).
+
+Sign convention: ``force`` and ``torque`` are what the arm exerts ON the base (the reaction the
+base must resist), in the base frame, torque about the base-frame origin. It is the negative of
+the spatial force that the base transmits to the arm through the root joints. With gravity
+``g`` (m/s^2, base frame) the force is ``F = -m (a_cm - g)``; with zero gravity ``F = -m a_cm``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+
+@dataclass(frozen=True)
+class WrenchProfile:
+    """Samples of the base wrench: ``t`` (N,) s, ``force`` (N, 3) N, ``torque`` (N, 3) N m, ``frame``."""
+
+    t: np.ndarray
+    force: np.ndarray
+    torque: np.ndarray
+    frame: str
+
+    @property
+    def force_norm(self) -> np.ndarray:
+        return np.linalg.norm(self.force, axis=1)
+
+    @property
+    def torque_norm(self) -> np.ndarray:
+        return np.linalg.norm(self.torque, axis=1)
+
+    @property
+    def peak_force(self) -> float:
+        """Largest force magnitude over the samples (N)."""
+        return float(self.force_norm.max()) if len(self.t) else 0.0
+
+    @property
+    def peak_torque(self) -> float:
+        """Largest torque magnitude over the samples (N m)."""
+        return float(self.torque_norm.max()) if len(self.t) else 0.0
+
+
+def base_wrench(robot, t, q, qd, qdd, gravity=(0.0, 0.0, 0.0)) -> WrenchProfile:
+    """Wrench the arm exerts on its base at each sample (RNEA on q, qd, qdd: rad, rad/s, rad/s^2).
+
+    ``t`` (N,), ``q``/``qd``/``qdd`` (N, nq) in ``robot.joint_names`` order, ``gravity`` (3,) m/s^2
+    in the base frame. Returns a :class:`WrenchProfile` in ``robot.base_frame``.
+    """
+    model = robot.model
+    data = model.createData()
+    t = np.asarray(t, dtype=float).reshape(-1)
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    qd = np.atleast_2d(np.asarray(qd, dtype=float))
+    qdd = np.atleast_2d(np.asarray(qdd, dtype=float))
+    gravity = np.asarray(gravity, dtype=float).reshape(3)
+    with_gravity = bool(np.any(gravity != 0.0))
+    n = len(t)
+    force = np.empty((n, 3))
+    torque = np.empty((n, 3))
+    mass = robot.total_mass
+    roots = robot.root_joints
+    for k in range(n):
+        pin.rnea(model, data, q[k], qd[k], qdd[k])
+        total = pin.Force.Zero()
+        for j in roots:
+            total += data.liMi[j].act(data.f[j])
+        f = -np.array(total.linear)
+        tau = -np.array(total.angular)
+        if with_gravity:
+            # The model's gravity is zero; a uniform field adds m g at the CM.
+            com = np.array(pin.centerOfMass(model, data, q[k], False))
+            f += mass * gravity
+            tau += np.cross(com, mass * gravity)
+        force[k] = f
+        torque[k] = tau
+    return WrenchProfile(t, force, torque, robot.base_frame)

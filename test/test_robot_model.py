@@ -1,0 +1,160 @@
+"""Robot loading, CM coordinates, joint-vector validation, obstacle validation, base wrench (RNEA)."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from peakforce_ros.errors import InvalidGoalError, InvalidObstacleError, InvalidStartError
+from peakforce_ros.robot import CollisionChecker, ObstacleBox, RobotModel, base_wrench, quintic_resample
+
+Q_START = np.array([0.2389, -2.2374])
+Q_GOAL = np.array([0.5641, -0.9799])
+
+
+@pytest.fixture(scope="module")
+def two_link():
+    return RobotModel.paper_two_link()
+
+
+@pytest.fixture(scope="module")
+def ur5():
+    return RobotModel.from_example_robot_data("ur5")
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return RobotModel.from_example_robot_data("panda")
+
+
+def test_two_link_cm_matches_the_paper(two_link):
+    assert two_link.cm_dim == 2
+    assert two_link.total_mass == pytest.approx(1.0)
+    assert two_link.joint_names == ["joint1", "joint2"]
+    assert two_link.base_frame == "base_link"
+    np.testing.assert_allclose(two_link.cm_position(Q_START), [2.5, -0.2], atol=1e-3)
+    np.testing.assert_allclose(two_link.cm_position(Q_GOAL), [3.45, 1.2], atol=1e-3)
+    q = np.array([0.7, -1.1])
+    expected = 3 * np.array([np.cos(q[0]), np.sin(q[0])]) + np.array([np.cos(q.sum()), np.sin(q.sum())])
+    np.testing.assert_allclose(two_link.cm_position(q), expected, atol=1e-12)
+
+
+def test_double_pendulum_is_planar_in_its_joint_plane():
+    robot = RobotModel.from_example_robot_data("double_pendulum")
+    assert robot.cm_dim == 2
+    np.testing.assert_allclose(robot.plane_normal, [1.0, 0.0, 0.0])
+    # CM coordinates are the base y and z components.
+    q = np.array([0.3, -0.4])
+    np.testing.assert_allclose(robot.cm_position(q), robot.cm_position_3d(q)[1:], atol=1e-12)
+    # limits lower == upper == 0 in its URDF mean unlimited
+    assert np.all(np.isinf(robot.lower_limits)) and np.all(np.isinf(robot.upper_limits))
+
+
+def test_spatial_arms_and_panda_fingers_locked(ur5, panda):
+    assert ur5.cm_dim == 3 and len(ur5.joint_names) == 6
+    assert panda.cm_dim == 3
+    assert panda.joint_names == [f"panda_joint{i}" for i in range(1, 8)]
+    assert set(panda.locked_joint_names) == {"panda_finger_joint1", "panda_finger_joint2"}
+    # moving-link mass excludes the fixed base link
+    assert ur5.total_mass == pytest.approx(16.9939, rel=1e-6)
+
+
+def test_from_urdf_string_equals_file(two_link):
+    with open("config/urdf/two_link.urdf") as handle:
+        robot = RobotModel.from_urdf_string(handle.read())
+    np.testing.assert_allclose(robot.cm_position(Q_GOAL), two_link.cm_position(Q_GOAL))
+    assert robot.collision_model.ngeoms == two_link.collision_model.ngeoms == 2
+
+
+def test_joint_vector_orders_by_joint_names(two_link):
+    q = two_link.joint_vector(["joint2", "joint1"], [-1.0, 0.5], [0.0, 0.0])
+    np.testing.assert_array_equal(q, [0.5, -1.0])
+
+
+@pytest.mark.parametrize(
+    "names, positions, velocities, fragment",
+    [
+        (["joint1", "jointX"], [0.0, 0.0], [], "jointX"),
+        (["joint1"], [0.0], [], "missing"),
+        (["joint1", "joint1", "joint2"], [0.0, 0.0, 0.0], [], "more than once"),
+        (["joint1", "joint2"], [0.0], [], "positions"),
+        (["joint1", "joint2"], [0.0, np.nan], [], "not finite"),
+        (["joint1", "joint2"], [0.0, 3.5], [], "[-3.14159, 3.14159]: 3.5"),
+        (["joint1", "joint2"], [0.0, 0.0], [0.0, 0.1], "velocity"),
+        (["joint1", "joint2"], [0.0, 0.0], [0.0], "velocities"),
+    ],
+)
+def test_joint_vector_rejects_bad_input(two_link, names, positions, velocities, fragment):
+    with pytest.raises(InvalidStartError, match=None) as info:
+        two_link.joint_vector(names, positions, velocities, role="start")
+    assert fragment in str(info.value)
+    with pytest.raises(InvalidGoalError):
+        two_link.joint_vector(names, positions, velocities, role="goal")
+
+
+def test_panda_accepts_locked_finger_names(panda):
+    names = panda.joint_names + ["panda_finger_joint1"]
+    q = panda.joint_vector(names, [0.0, 0.0, 0.0, -1.5, 0.0, 1.5, 0.0, 0.02])
+    assert q.shape == (7,)
+
+
+@pytest.mark.parametrize(
+    "box, fragment",
+    [
+        (ObstacleBox("a", (1, 0, 0), size=(1, 0, 1)), "size"),
+        (ObstacleBox("a", (1, 0, 0), size=(1, np.inf, 1)), "size"),
+        (ObstacleBox("a", (1, 0, 0), quaternion=(0, 0, 0, 0)), "unit length"),
+        (ObstacleBox("a", (1, 0, 0), quaternion=(0, 0, 0.1, 1)), "unit length"),
+        (ObstacleBox("a", (1, 0, np.nan)), "center"),
+        (ObstacleBox("a", (1, 0, 0), frame="map"), "base frame"),
+    ],
+)
+def test_obstacle_box_validation(two_link, box, fragment):
+    with pytest.raises(InvalidObstacleError) as info:
+        box.validated(two_link.base_frame)
+    assert fragment in str(info.value)
+
+
+def test_collision_margin_is_a_distance(two_link):
+    # link1 lies along +x (radius 0.05 m); the box top is 0.1 m below the axis: clearance 0.05 m
+    box = ObstacleBox("b", (2.0, -0.6, 0.0), size=(1.0, 1.0, 1.0)).validated(two_link.base_frame)
+    assert not CollisionChecker(two_link, [box], 0.045).in_collision(np.zeros(2))
+    assert CollisionChecker(two_link, [box], 0.055).in_collision(np.zeros(2))
+    rotated = ObstacleBox("r", (2.0, -0.6, 0.0), quaternion=(0, 0, np.sin(np.pi / 8), np.cos(np.pi / 8)),
+                          size=(1.0, 1.0, 1.0)).validated(two_link.base_frame)
+    # rotated by 45 deg the corner rises to -0.6 + 0.707 = 0.107 > 0: it meets the link
+    assert CollisionChecker(two_link, [rotated], 0.0).in_collision(np.zeros(2))
+
+
+@pytest.mark.parametrize("name", ["two_link", "ur5", "panda"])
+def test_base_wrench_is_minus_mass_times_cm_acceleration(name, two_link, ur5, panda):
+    robot = {"two_link": two_link, "ur5": ur5, "panda": panda}[name]
+    rng = np.random.default_rng(1)
+    q = rng.uniform(-1, 1, (4, robot.nq))
+    q = np.clip(q, robot.lower_limits, robot.upper_limits)
+    qd, qdd = rng.normal(size=(2, 4, robot.nq))
+    gravity = np.array([0.0, 0.0, -9.81])
+    zero_g = base_wrench(robot, np.arange(4.0), q, qd, qdd)
+    with_g = base_wrench(robot, np.arange(4.0), q, qd, qdd, gravity)
+    model = robot.model.copy()
+    model.gravity = pin.Motion(np.r_[gravity, 0, 0, 0])
+    data = model.createData()
+    for k in range(4):
+        pin.centerOfMass(robot.model, robot.data, q[k], qd[k], qdd[k])
+        np.testing.assert_allclose(zero_g.force[k], -robot.total_mass * robot.data.acom[0], atol=1e-9)
+        np.testing.assert_allclose(with_g.force[k], -robot.total_mass * (robot.data.acom[0] - gravity), atol=1e-9)
+        # the torque with gravity agrees with Pinocchio's own gravity handling
+        pin.rnea(model, data, q[k], qd[k], qdd[k])
+        total = sum((data.liMi[j].act(data.f[j]) for j in robot.root_joints), pin.Force.Zero())
+        np.testing.assert_allclose(with_g.torque[k], -total.angular, atol=1e-9)
+    assert with_g.frame == robot.base_frame
+
+
+def test_quintic_resample_reproduces_a_quintic():
+    t = np.array([0.0, 0.13, 0.4, 0.41, 1.0])
+    coeffs = np.array([1.0, 2.0, -1.0, 3.0, -1.0, 0.5])
+    poly = np.polynomial.Polynomial(coeffs)
+    t_new, q, qd, qdd = quintic_resample(t, poly(t), poly.deriv(1)(t), poly.deriv(2)(t), 1000.0)
+    assert len(t_new) == 1001 and t_new[-1] == 1.0
+    np.testing.assert_allclose(q[:, 0], poly(t_new), atol=1e-12)
+    np.testing.assert_allclose(qd[:, 0], poly.deriv(1)(t_new), atol=1e-10)
+    np.testing.assert_allclose(qdd[:, 0], poly.deriv(2)(t_new), atol=1e-8)
