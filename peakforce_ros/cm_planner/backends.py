@@ -15,7 +15,16 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from peakforce_ros.cm_planner.transcription import ConvexProgram
+from peakforce_ros.cm_planner.transcription import ConvexProgram, dense_rows_as_sparse
+
+
+def _block_data(block) -> np.ndarray:
+    """Values of a block in CSC order (a dense block is stored with its full pattern)."""
+    return block.T.ravel() if isinstance(block, np.ndarray) else block.data
+
+
+def _block_pattern(block):
+    return ("dense", block.shape) if isinstance(block, np.ndarray) else block.indices
 
 
 @dataclass
@@ -26,23 +35,49 @@ class BackendSolution:
     x: np.ndarray | None
     objective: float
     message: str = ""
+    eq_duals: np.ndarray | None = None
+    ub_duals: np.ndarray | None = None
 
     @property
     def optimal(self) -> bool:
         return self.status == "optimal"
 
 
+def _same_pattern(a, b) -> bool:
+    if isinstance(a, tuple) or isinstance(b, tuple):
+        return a == b if isinstance(a, tuple) and isinstance(b, tuple) else False
+    return np.array_equal(a, b)
+
+
 class ClarabelBackend:
-    """Clarabel (conic interior point). Finite variable bounds become inequality rows."""
+    """Clarabel (conic interior point). Finite variable bounds become inequality rows.
+
+    With ``reuse`` the backend keeps one solver per sparsity pattern and, when a later program
+    has the same pattern (only values changed, as when a via time moves), updates its data in
+    place instead of setting up a new solver.
+    """
 
     name = "clarabel"
 
-    def __init__(self, tolerance: float = 1e-9):
+    def __init__(self, tolerance: float = 1e-9, reuse: bool = True):
         self.tolerance = tolerance
+        self.reuse = reuse
+        self._solvers = {}
 
-    def solve(self, program: ConvexProgram) -> BackendSolution:
+    def _settings(self):
         import clarabel
 
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        settings.tol_gap_abs = self.tolerance
+        settings.tol_gap_rel = self.tolerance
+        settings.tol_feas = self.tolerance
+        # presolve would drop rows and forbid in-place data updates
+        settings.presolve_enable = False
+        return settings
+
+    @staticmethod
+    def _blocks(program: ConvexProgram):
         n = program.num_variables
         bound_rows, bound_b = [], []
         if program.lower is not None:
@@ -53,31 +88,66 @@ class ClarabelBackend:
             finite = np.flatnonzero(np.isfinite(program.upper))
             bound_rows.append(sp.csc_matrix((np.ones(finite.size), (np.arange(finite.size), finite)), shape=(finite.size, n)))
             bound_b.append(program.upper[finite])
-        A_ub = sp.vstack([program.A_ub] + bound_rows)
-        b_ub = np.concatenate([program.b_ub] + bound_b)
-        blocks = [program.A_eq, A_ub]
-        b_parts = [program.b_eq, b_ub]
-        cones = [clarabel.ZeroConeT(program.A_eq.shape[0])]
-        if A_ub.shape[0]:
-            cones.append(clarabel.NonnegativeConeT(A_ub.shape[0]))
+        A_eq = program.A_eq if isinstance(program.A_eq, np.ndarray) else program.A_eq.tocsc()
+        blocks = [A_eq, program.A_ub.tocsc()] + bound_rows
+        b_parts = [program.b_eq, program.b_ub] + bound_b
         if program.soc_A is not None and program.soc_A.shape[0]:
-            blocks.append(program.soc_A)
+            blocks.append(program.soc_A.tocsc())
             b_parts.append(program.soc_b)
+        return blocks, np.concatenate(b_parts), sum(block.shape[0] for block in blocks[1:-1 if program.soc_dims else None])
+
+    def solve(self, program: ConvexProgram) -> BackendSolution:
+        import clarabel
+
+        n = program.num_variables
+        blocks, b, inequality_count = self._blocks(program)
+        signature = (
+            n,
+            tuple(block.shape[0] for block in blocks),
+            tuple(block.size if isinstance(block, np.ndarray) else block.nnz for block in blocks),
+            tuple(program.soc_dims),
+        )
+        cached = self._solvers.get(signature) if self.reuse else None
+        if cached is not None and all(
+            _same_pattern(_block_pattern(block), pattern) for block, pattern in zip(blocks, cached["patterns"])
+        ):
+            data = np.concatenate([_block_data(block) for block in blocks])[cached["permutation"]]
+            solver = cached["solver"]
+            solver.update(q=program.c, A=data, b=b)
+        else:
+            patterns = [_block_pattern(block) for block in blocks]
+            patterns = [p if isinstance(p, tuple) else p.copy() for p in patterns]
+            blocks = [dense_rows_as_sparse(block) if isinstance(block, np.ndarray) else block for block in blocks]
+            A = sp.vstack(blocks, format="csc")
+            # where each block entry lands in the stacked matrix's data, for later in-place updates
+            offsets = np.cumsum([0] + [block.nnz for block in blocks])
+            numbered = [
+                sp.csc_matrix((np.arange(offsets[i], offsets[i + 1], dtype=np.float64) + 1.0, block.indices, block.indptr), shape=block.shape)
+                for i, block in enumerate(blocks)
+            ]
+            permutation = sp.vstack(numbered, format="csc").data.astype(np.int64) - 1
+            cones = [clarabel.ZeroConeT(program.A_eq.shape[0])]
+            if inequality_count:
+                cones.append(clarabel.NonnegativeConeT(inequality_count))
             cones.extend(clarabel.SecondOrderConeT(size) for size in program.soc_dims)
-        A = sp.vstack(blocks).tocsc()
-        b = np.concatenate(b_parts)
-        P = sp.csc_matrix((n, n))
-        settings = clarabel.DefaultSettings()
-        settings.verbose = False
-        settings.tol_gap_abs = self.tolerance
-        settings.tol_gap_rel = self.tolerance
-        settings.tol_feas = self.tolerance
-        solver = clarabel.DefaultSolver(P, program.c, A, b, cones, settings)
+            solver = clarabel.DefaultSolver(sp.csc_matrix((n, n)), program.c, A, b, cones, self._settings())
+            if self.reuse:
+                self._solvers[signature] = {
+                    "solver": solver,
+                    "permutation": permutation,
+                    "patterns": patterns,
+                }
         result = solver.solve()
         status = str(result.status)
         if status in ("Solved", "AlmostSolved"):
             x = np.asarray(result.x)
-            return BackendSolution("optimal", x, float(program.c @ x), status)
+            z = np.asarray(result.z)
+            m_eq = program.A_eq.shape[0]
+            m_ub = program.A_ub.shape[0]
+            solution = BackendSolution("optimal", x, float(program.c @ x), status)
+            solution.eq_duals = z[:m_eq]
+            solution.ub_duals = z[m_eq : m_eq + m_ub]
+            return solution
         if "Infeasible" in status:
             return BackendSolution("infeasible", None, np.inf, status)
         return BackendSolution("failed", None, np.inf, status)

@@ -17,7 +17,8 @@ class CMPlan:
     ``times`` (K+1,), ``positions`` and ``velocities`` (K+1, dim) on the time grid, in the
     plan's discretisation; ``accelerations`` (K, dim) is constant on each step.
     ``via_times`` one time (s) per via; ``via_curve_times`` / ``via_curve_peak_accel`` the
-    minimal M at each sampled time of the first via (inf where infeasible).
+    minimal M at each sampled time of the first via (inf where infeasible), computed with
+    ``via_curve_time_steps`` time steps (the exact method samples it in its coarse pass).
     When ``feasible`` is False, ``reason`` says why and the arrays may be empty.
     """
 
@@ -37,6 +38,7 @@ class CMPlan:
     accelerations: np.ndarray
     solve_time_s: float
     solver_calls: int
+    via_curve_time_steps: int = 0
     discretisation: str = "zoh"
     time_steps: int = 0
     circle_segments: int | None = None

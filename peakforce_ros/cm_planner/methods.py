@@ -49,6 +49,7 @@ class FixedViaSolution:
     peak_accel: float
     x: np.ndarray | None
     status: str
+    gradient: np.ndarray | None = None  # dM/d(via time), m/s^3, one per via (exact method only)
 
     @property
     def feasible(self) -> bool:
@@ -67,7 +68,10 @@ class ExactMethod:
         solution = calls.solve(self.backend, program)
         if not solution.optimal:
             return FixedViaSolution(np.inf, None, solution.status)
-        return FixedViaSolution(float(solution.x[transcription.peak_index]), solution.x, "optimal")
+        gradient = transcription.via_time_gradient(
+            via_times, solution.x, solution.eq_duals, solution.ub_duals, program.via_rows
+        )
+        return FixedViaSolution(float(solution.x[transcription.peak_index]), solution.x, "optimal", gradient)
 
 
 class LinearProgramMethod:

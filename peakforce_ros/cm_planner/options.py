@@ -20,7 +20,9 @@ VIA_SAMPLES_RANGE = (1, 1000)
 # (the via sits on a step of the discretised dynamics); 18 intervals as in its Table 1.
 PAPER_VIA_SAMPLES = 18
 EXACT_TIME_STEPS = 200
-EXACT_VIA_SAMPLES = 12
+EXACT_VIA_SAMPLES = 8
+# exact: time steps of the coarse pass that locates the via times before the full-resolution search
+EXACT_COARSE_TIME_STEPS = 20
 
 
 def _check_int(value, name: str, allowed: tuple[int, int]) -> int | None:
@@ -47,8 +49,10 @@ class PlannerOptions:
     - ``time_steps``: K steps of the time grid, 4..5000 (default 200 for exact; for paper/lp
       the via grid: ``via_samples``).
     - ``via_samples``: number of intervals of the via-time grid, 1..1000 (default 18 for paper/lp,
-      12 for exact's coarse grid).
+      8 for exact's coarse grid).
     - ``discretisation``: ``"euler"`` or ``"zoh"`` (default euler for paper, zoh otherwise).
+    - ``coarse_time_steps``: time steps of the exact method's coarse via-time pass, 4..5000
+      (default ``min(time_steps, 20)``).
     - ``deadline``: absolute ``time.monotonic()`` value; past it planning raises
       :class:`peakforce_ros.errors.PlanningTimeoutError` (checked before every solver call).
     """
@@ -59,6 +63,7 @@ class PlannerOptions:
     via_samples: int | None = None
     discretisation: str | None = None
     deadline: float | None = None
+    coarse_time_steps: int | None = None
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -69,6 +74,9 @@ class PlannerOptions:
         if self.circle_segments is None:
             raise InvalidRequestError("circle_segments must be an integer in 1..64, got None")
         object.__setattr__(self, "time_steps", _check_int(self.time_steps, "time_steps", TIME_STEPS_RANGE))
+        object.__setattr__(
+            self, "coarse_time_steps", _check_int(self.coarse_time_steps, "coarse_time_steps", TIME_STEPS_RANGE)
+        )
         object.__setattr__(self, "via_samples", _check_int(self.via_samples, "via_samples", VIA_SAMPLES_RANGE))
         if self.discretisation is not None and self.discretisation not in DISCRETISATIONS:
             raise InvalidRequestError(
@@ -93,6 +101,12 @@ class PlannerOptions:
         if self.method == "exact":
             return EXACT_TIME_STEPS
         return max(self.resolved_via_samples, TIME_STEPS_RANGE[0])
+
+    @property
+    def resolved_coarse_time_steps(self) -> int:
+        if self.coarse_time_steps is not None:
+            return min(self.coarse_time_steps, self.resolved_time_steps)
+        return min(EXACT_COARSE_TIME_STEPS, self.resolved_time_steps)
 
     @property
     def resolved_discretisation(self) -> str:

@@ -35,9 +35,17 @@ def _plan(problem: CMProblem, options: PlannerOptions, calls: SolverCalls) -> CM
     def evaluate(via_times):
         return method.solve(transcription, via_times, calls)
 
+    continuous = options.method == "exact"
+    coarse_evaluate = None
+    if continuous and options.resolved_coarse_time_steps < transcription.time_steps:
+        coarse = Transcription(problem, options.resolved_coarse_time_steps, transcription.discretisation)
+
+        def coarse_evaluate(via_times):
+            return method.solve(coarse, via_times, calls)
+
     if problem.vias:
         search = search_via_times(
-            problem, evaluate, options.resolved_via_samples, continuous=options.method == "exact"
+            problem, evaluate, options.resolved_via_samples, continuous=continuous, coarse_evaluate=coarse_evaluate
         )
         best, via_times = search.best, search.via_times
         curve_times, curve_values = search.curve_times, search.curve_peak_accel
@@ -51,6 +59,7 @@ def _plan(problem: CMProblem, options: PlannerOptions, calls: SolverCalls) -> CM
         mass=problem.mass,
         via_curve_times=curve_times,
         via_curve_peak_accel=curve_values,
+        via_curve_time_steps=(options.resolved_coarse_time_steps if coarse_evaluate is not None else transcription.time_steps),
         discretisation=transcription.discretisation,
         time_steps=K,
         circle_segments=None if options.method == "exact" else options.circle_segments,

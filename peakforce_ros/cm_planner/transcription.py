@@ -33,13 +33,16 @@ from peakforce_ros.cm_planner.problem import CMProblem, ViaConstraint
 class ConvexProgram:
     """``minimise c.x`` s.t. ``A_eq x = b_eq``, ``A_ub x <= b_ub``, and second-order cones.
 
+    ``A_eq`` is a dense array (few rows, each touching every step) or a sparse matrix; the
+    other matrices are sparse.
+
     ``soc_A``, ``soc_b``, ``soc_dims``: ``soc_b - soc_A x`` stacked into cones of sizes
     ``soc_dims`` (each ``(t, z)`` with ``|z| <= t``). ``lower``, ``upper``: bounds on x
     (``None`` entries mean unbounded; LP backends use them, cone backends turn them into rows).
     """
 
     c: np.ndarray
-    A_eq: sp.csc_matrix
+    A_eq: np.ndarray | sp.csc_matrix
     b_eq: np.ndarray
     A_ub: sp.csc_matrix
     b_ub: np.ndarray
@@ -48,6 +51,7 @@ class ConvexProgram:
     soc_dims: list = field(default_factory=list)
     lower: np.ndarray | None = None
     upper: np.ndarray | None = None
+    via_rows: list = field(default_factory=list)
 
     @property
     def num_variables(self) -> int:
@@ -161,32 +165,85 @@ class Transcription:
         return A, b
 
     def build(self, via_times, peak_bound) -> ConvexProgram:
-        """The program for fixed via times (one per via, s) and a peak bound (see peak_bounds)."""
-        A_eq_parts, b_eq_parts = [], []
+        """The program for fixed via times (one per via, s) and a peak bound (see peak_bounds).
+
+        The rows that depend on the via times (goal and via rows) are stored with a full, fixed
+        sparsity pattern (explicit zeros kept), so a backend can update values in place when
+        only the via times change. ``program.via_rows[i]`` holds the row slices of via i in
+        ``A_eq`` and ``A_ub``.
+        """
+        static = self._static_parts(peak_bound)
+        A_eq_parts, b_eq_parts = [static["boundary_A"]], [static["boundary_b"]]
         A_ub_parts, b_ub_parts = [], []
-        A, b = self.boundary_rows()
-        A_eq_parts.append(A)
-        b_eq_parts.append(b)
+        via_rows = []
+        eq_count, ub_count = static["boundary_A"].shape[0], 0
         for via, via_time in zip(self.problem.vias, via_times):
             A_e, b_e, A_u, b_u = self.via_rows(via, via_time)
             A_eq_parts.append(A_e)
             b_eq_parts.append(b_e)
             A_ub_parts.append(A_u)
             b_ub_parts.append(b_u)
-        A_eq = sp.csc_matrix(np.vstack(A_eq_parts))
+            via_rows.append((slice(eq_count, eq_count + A_e.shape[0]), slice(ub_count, ub_count + A_u.shape[0])))
+            eq_count += A_e.shape[0]
+            ub_count += A_u.shape[0]
+        A_eq = np.vstack(A_eq_parts)
         b_eq = np.concatenate(b_eq_parts)
-        dense_ub = np.vstack(A_ub_parts) if A_ub_parts else np.zeros((0, self.num_variables))
-        jerk_A, jerk_b = self.jerk_rows()
-        bound_A, bound_b = peak_bound.linear_rows(self)
-        A_ub = sp.vstack([sp.csc_matrix(dense_ub), jerk_A, bound_A]).tocsc()
-        b_ub = np.concatenate([np.concatenate(b_ub_parts) if b_ub_parts else np.zeros(0), jerk_b, bound_b])
-        soc_A, soc_b, soc_dims = peak_bound.cone_rows(self)
-        c = np.zeros(self.num_variables)
-        c[self.peak_index] = 1.0
-        lower = np.full(self.num_variables, -np.inf)
-        upper = np.full(self.num_variables, np.inf)
-        lower[self.peak_index] = 0.0
-        return ConvexProgram(c, A_eq, b_eq, A_ub, b_ub, soc_A, soc_b, soc_dims, lower, upper)
+        if ub_count:
+            A_ub = sp.vstack([dense_rows_as_sparse(np.vstack(A_ub_parts)), static["A_ub"]], format="csc")
+            b_ub = np.concatenate(b_ub_parts + [static["b_ub"]])
+        else:
+            A_ub, b_ub = static["A_ub"], static["b_ub"]
+        soc_A, soc_b, soc_dims = static["soc"]
+        c = static["c"]
+        lower = upper = None
+        if soc_A is None:
+            # M >= 0 (the cones imply it; a polygon alone does not)
+            lower = np.full(self.num_variables, -np.inf)
+            upper = np.full(self.num_variables, np.inf)
+            lower[self.peak_index] = 0.0
+        program = ConvexProgram(c, A_eq, b_eq, A_ub, b_ub, soc_A, soc_b, soc_dims, lower, upper)
+        program.via_rows = via_rows
+        return program
+
+    def _static_parts(self, peak_bound) -> dict:
+        """Rows that do not depend on the via times, built once per peak bound."""
+        cache = self.__dict__.setdefault("_static_cache", {})
+        key = (type(peak_bound).__name__, getattr(peak_bound, "circle_segments", None))
+        if key not in cache:
+            boundary_A, boundary_b = self.boundary_rows()
+            jerk_A, jerk_b = self.jerk_rows()
+            bound_A, bound_b = peak_bound.linear_rows(self)
+            c = np.zeros(self.num_variables)
+            c[self.peak_index] = 1.0
+            cache[key] = {
+                "boundary_A": boundary_A,
+                "boundary_b": boundary_b,
+                "A_ub": sp.vstack([jerk_A, bound_A], format="csc"),
+                "b_ub": np.concatenate([jerk_b, bound_b]),
+                "soc": peak_bound.cone_rows(self),
+                "c": c,
+            }
+        return cache[key]
+
+    def via_time_gradient(self, via_times, x, eq_duals, ub_duals, via_rows) -> np.ndarray:
+        """dM/d(via time) for each via (m/s^3), from the duals of the via rows (envelope theorem).
+
+        The residual of a via row is ``P (c(t) - p)``; its rate in t is ``P v(t)``, so the
+        optimal value moves by ``dual . P v(t)`` (Clarabel's sign convention, ``A x + s = b``).
+        """
+        gradient = np.zeros(len(via_times))
+        controls = x[: self.num_controls].reshape(self.time_steps, self.dim)
+        for index, (via, via_time) in enumerate(zip(self.problem.vias, via_times)):
+            velocity = self.velocity_weights(via_time)[0] @ controls + self.problem.start_velocity
+            eq_slice, ub_slice = via_rows[index]
+            if via.kind == "equality":
+                gradient[index] = eq_duals[eq_slice] @ velocity
+            else:
+                orthogonal = orthogonal_complement(via.direction)
+                gradient[index] = eq_duals[eq_slice] @ (orthogonal @ velocity) - ub_duals[ub_slice] @ (
+                    via.direction[None, :] @ velocity
+                )
+        return gradient
 
     # --- trajectories from a solution
     def grid_states(self, controls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -199,6 +256,14 @@ class Transcription:
             increments = increments + 0.5 * dt**2 * controls
         positions = np.vstack([problem.start, problem.start + np.cumsum(increments, axis=0)])
         return positions, velocities
+
+
+def dense_rows_as_sparse(rows: np.ndarray) -> sp.csc_matrix:
+    """``rows`` as a CSC matrix keeping every entry (zeros too), so the pattern never changes."""
+    count, columns = rows.shape
+    indptr = np.arange(0, count * columns + 1, count) if count else np.zeros(columns + 1, dtype=int)
+    indices = np.tile(np.arange(count), columns)
+    return sp.csc_matrix((rows.T.ravel(), indices, indptr), shape=rows.shape)
 
 
 def orthogonal_complement(direction: np.ndarray) -> np.ndarray:
