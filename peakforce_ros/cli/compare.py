@@ -1,0 +1,101 @@
+"""peakforce-compare: the planner against min-jerk, ruckig and TOPP-RA on the same maneuvers.
+
+Prints, for every maneuver and method, the peak base force measured the same way for all
+(RNEA at 1 kHz on the quintic interpolation of the method's samples), whether the motion is
+collision-free (coal, 1 kHz), the duration and the planning time, then the ratios ours/peer.
+Progress goes to stderr (tqdm) only when stderr is a terminal.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import platform
+import sys
+
+from peakforce_ros.compare.harness import METHODS, OURS, format_table, ours_over_peer, run_maneuver
+from peakforce_ros.compare.maneuvers import builtin_maneuvers
+
+
+def _cpu_name() -> str:
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as cpuinfo:
+            for line in cpuinfo:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
+def machine_summary() -> str:
+    """One line naming the machine and interpreter the numbers were measured on."""
+    return (f"{_cpu_name()}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, "
+            f"Python {platform.python_version()}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="peakforce-compare", description=__doc__.splitlines()[0])
+    parser.add_argument("--maneuver", action="append", default=None,
+                        help="only this maneuver (repeatable); default: all")
+    parser.add_argument("--method", action="append", default=None, choices=METHODS,
+                        help=f"only this method (repeatable; '{OURS}' is always run); default: all")
+    parser.add_argument("--markdown", action="store_true", help="print the table as Markdown")
+    parser.add_argument("--list", action="store_true", help="list the maneuvers and exit")
+    return parser
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    maneuvers = builtin_maneuvers()
+    if args.list:
+        for m in maneuvers:
+            print(f"{m.name}: {m.robot.name}, {m.duration} s, {len(m.boxes)} box(es), source {m.source}")
+        return 0
+    if args.maneuver:
+        known = {m.name for m in maneuvers}
+        unknown = [name for name in args.maneuver if name not in known]
+        if unknown:
+            print(f"peakforce-compare: unknown maneuver(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}",
+                  file=sys.stderr)
+            return 2
+        maneuvers = [m for m in maneuvers if m.name in args.maneuver]
+    methods = METHODS if not args.method else tuple([OURS] + [m for m in METHODS if m in args.method and m != OURS])
+    bar = None
+    if sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(maneuvers) * len(methods), file=sys.stderr, unit="run", leave=False)
+    results = []
+    for maneuver in maneuvers:
+        def progress(method, maneuver=maneuver):
+            if bar is not None:
+                bar.set_description(f"{maneuver.name}: {method}")
+                bar.update(1)
+
+        results += run_maneuver(maneuver, methods=methods, progress=progress)
+    if bar is not None:
+        bar.close()
+    command = "peakforce-compare" + ("" if argv is None and len(sys.argv) <= 1 else " " + " ".join(
+        sys.argv[1:] if argv is None else argv))
+    print(f"# {command}")
+    print(f"# {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M UTC}, {machine_summary()}")
+    print(format_table(results, markdown=args.markdown))
+    ratios = ours_over_peer(results)
+    if ratios:
+        print()
+        print("ours/peer (peak base force; < 1: ours lower):")
+        for (maneuver, peer), ratio in ratios.items():
+            print(f"  {maneuver:<28} {peer:<20} {ratio:.3f}  ({(1.0 - ratio) * 100.0:+.1f} % below)")
+    failed = [r for r in results if r.measurement is None]
+    if failed:
+        print()
+        print("failed:")
+        for r in failed:
+            print(f"  {r.maneuver} / {r.method}: {r.error}")
+    return 1 if any(r.method == OURS for r in failed) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,149 @@
+"""Run the project's planner and every peer on the maneuvers, measure them alike, tabulate.
+
+Every method gets the same start, goal, duration and gravity; its samples (at the planner's
+output rate) are measured by :func:`peakforce_ros.compare.yardstick.measure`. The peers do not
+know about the boxes (except ``toppra (own path)``, which re-times the planner's own joint path),
+so "collision-free" says whether a user of that peer would have hit the box.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from peakforce_ros.compare.maneuvers import Maneuver
+from peakforce_ros.compare.min_jerk import min_jerk_trajectory
+from peakforce_ros.compare.ruckig_peer import ruckig_trajectory
+from peakforce_ros.compare.toppra_peer import joint_path_from_samples, toppra_trajectory
+from peakforce_ros.compare.trajectory import PeerTrajectory
+from peakforce_ros.compare.yardstick import YARDSTICK_RATE_HZ, Measurement, measure
+from peakforce_ros.robot import ManeuverOptions, plan_maneuver
+
+OURS = "peakforce"
+#: Rows of the table, in order (the planner first).
+METHODS = (OURS, "min-jerk", "ruckig", "ruckig (phase)", "toppra", "toppra (own path)")
+
+
+@dataclass
+class MethodResult:
+    """One row: ``method`` on ``maneuver``; ``measurement`` is None when the method failed (``error``)."""
+
+    maneuver: str
+    method: str
+    measurement: Measurement | None
+    planning_time_s: float
+    error: str | None = None
+    info: dict | None = None
+
+
+def _ours(maneuver: Maneuver, options: ManeuverOptions):
+    started = time.perf_counter()
+    result = plan_maneuver(maneuver.robot, maneuver.q_start, maneuver.q_goal, maneuver.duration,
+                           boxes=maneuver.boxes, options=options)
+    elapsed = time.perf_counter() - started
+    samples = result.trajectory
+    trajectory = PeerTrajectory(np.asarray(samples.t), np.asarray(samples.positions),
+                                np.asarray(samples.velocities), np.asarray(samples.accelerations), elapsed,
+                                info={"planner_peak_base_force": float(result.peak_base_force)})
+    return trajectory
+
+
+def run_maneuver(maneuver: Maneuver, options: ManeuverOptions | None = None, methods=METHODS,
+                 rate_hz: float = YARDSTICK_RATE_HZ, progress=None) -> list[MethodResult]:
+    """Plan ``maneuver`` with every method in ``methods``, measure each; one :class:`MethodResult` each.
+
+    ``options`` are the planner's (its ``gravity`` is replaced by the maneuver's); peers sample at
+    the planner's ``output_rate_hz``. A method that raises gets a row with its error message.
+    ``progress`` (optional) is called with the method name before each method runs.
+    """
+    if options is None:
+        options = ManeuverOptions()
+    options = _with_gravity(options, maneuver.gravity)
+    rate = options.output_rate_hz
+    robot, q0, q1, T = maneuver.robot, maneuver.q_start, maneuver.q_goal, maneuver.duration
+    ours_trajectory = None
+    ours_error = None
+    results = []
+    for method in methods:
+        if progress is not None:
+            progress(method)
+        try:
+            if method == OURS:
+                try:
+                    trajectory = ours_trajectory = _ours(maneuver, options)
+                except Exception as exc:
+                    ours_error = f"{type(exc).__name__}: {exc}"
+                    raise
+            elif method == "min-jerk":
+                trajectory = min_jerk_trajectory(robot, q0, q1, T, sample_rate_hz=rate)
+            elif method == "ruckig":
+                trajectory = ruckig_trajectory(robot, q0, q1, T, sample_rate_hz=rate, synchronization="time")
+            elif method == "ruckig (phase)":
+                trajectory = ruckig_trajectory(robot, q0, q1, T, sample_rate_hz=rate, synchronization="phase")
+            elif method == "toppra":
+                trajectory = toppra_trajectory(robot, q0, q1, T, gravity=maneuver.gravity, sample_rate_hz=rate)
+            elif method == "toppra (own path)":
+                if ours_trajectory is None:
+                    raise RuntimeError(f"no planner path to re-time ({ours_error or 'planner not run'})")
+                started = time.perf_counter()
+                path = joint_path_from_samples(ours_trajectory.positions)
+                trajectory = toppra_trajectory(robot, q0, q1, T, path=path, gravity=maneuver.gravity,
+                                               sample_rate_hz=rate)
+                trajectory.planning_time_s = time.perf_counter() - started
+            else:
+                raise ValueError(f"unknown method {method!r}; known: {', '.join(METHODS)}")
+            measurement = measure(robot, trajectory, q0, q1, maneuver.gravity, maneuver.boxes, 0.0, rate_hz)
+            results.append(MethodResult(maneuver.name, method, measurement, trajectory.planning_time_s,
+                                        info=trajectory.info))
+        except Exception as exc:  # a failed method is a row of the table, not the end of the run
+            results.append(MethodResult(maneuver.name, method, None, float("nan"), f"{type(exc).__name__}: {exc}"))
+    return results
+
+
+def _with_gravity(options: ManeuverOptions, gravity) -> ManeuverOptions:
+    return replace(options, gravity=tuple(float(g) for g in gravity))
+
+
+def ours_over_peer(results: list[MethodResult]) -> dict:
+    """``{(maneuver, peer): peak_ours / peak_peer}`` for every pair measured on the same maneuver."""
+    ratios = {}
+    ours = {r.maneuver: r for r in results if r.method == OURS and r.measurement is not None}
+    for r in results:
+        if r.method == OURS or r.measurement is None or r.maneuver not in ours:
+            continue
+        ratios[(r.maneuver, r.method)] = ours[r.maneuver].measurement.peak_base_force / r.measurement.peak_base_force
+    return ratios
+
+
+def format_table(results: list[MethodResult], markdown: bool = False) -> str:
+    """The comparison as a text (or Markdown) table, one row per maneuver and method."""
+    ratios = ours_over_peer(results)
+    header = ["maneuver", "method", "peak |F_base| (N)", "ours/peer", "collision-free", "duration (s)",
+              "planning (s)"]
+    rows = []
+    for r in results:
+        if r.measurement is None:
+            rows.append([r.maneuver, r.method, "failed", "", "", "", ""])
+            continue
+        m = r.measurement
+        ratio = ratios.get((r.maneuver, r.method))
+        rows.append([
+            r.maneuver,
+            r.method,
+            f"{m.peak_base_force:.4g}",
+            "" if ratio is None else f"{ratio:.3f}",
+            "yes" if m.collision_free else f"no (t={m.first_collision_time:.3f} s)",
+            f"{m.duration:.4f}",
+            f"{r.planning_time_s:.4f}",
+        ])
+    if markdown:
+        lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+        lines += ["| " + " | ".join(row) + " |" for row in rows]
+        return "\n".join(lines)
+    widths = [max(len(str(row[i])) for row in rows + [header]) for i in range(len(header))]
+    fmt = "  ".join("{:<%d}" % w for w in widths)
+    lines = [fmt.format(*header), fmt.format(*["-" * w for w in widths])]
+    lines += [fmt.format(*row) for row in rows]
+    return "\n".join(lines)

@@ -1,0 +1,77 @@
+"""One yardstick for every method: base force and collisions of the motion the arm executes.
+
+The arm's joint trajectory controller interpolates the published samples with quintic
+polynomials; :func:`measure` resamples each method's samples the same way (the robot layer's
+:func:`quintic_resample`, 1 kHz by default), computes the base wrench by RNEA on every sample
+(:func:`base_wrench`) and checks every sample for collision with the boxes (coal, through the
+robot layer's :class:`CollisionChecker`). The same code measures the project's planner and
+every peer.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from peakforce_ros.robot.interpolation import quintic_resample
+from peakforce_ros.robot.obstacles import CollisionChecker, validate_boxes
+from peakforce_ros.robot.wrench import base_wrench
+
+#: Rate (Hz) of the resampled motion on which force and collisions are measured.
+YARDSTICK_RATE_HZ = 1000.0
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """What the yardstick found on one motion.
+
+    ``peak_base_force`` (N): ``max_t |F_base(t)|`` over the resampled motion, with the given
+    gravity (base frame). ``peak_time`` (s) where it occurs. ``collision_free``: no resampled
+    configuration within ``margin`` of a box (True when there are no boxes);
+    ``first_collision_time`` (s) or None. ``duration`` (s) of the motion; ``samples`` checked.
+    ``start_error`` / ``goal_error``: max joint deviation (rad) from the requested start and goal;
+    ``end_speed``: largest joint speed (rad/s) at either end.
+    """
+
+    peak_base_force: float
+    peak_time: float
+    collision_free: bool
+    first_collision_time: float | None
+    duration: float
+    samples: int
+    start_error: float
+    goal_error: float
+    end_speed: float
+
+
+def measure(robot, trajectory, q_start, q_goal, gravity=(0.0, 0.0, 0.0), boxes=(), margin=0.0,
+            rate_hz=YARDSTICK_RATE_HZ) -> Measurement:
+    """Measure one motion (``trajectory`` with ``t``, ``positions``, ``velocities``, ``accelerations``).
+
+    ``gravity`` (3,) m/s^2 in the base frame; ``boxes`` obstacle boxes (base frame); ``margin`` (m)
+    the clearance that counts as contact (0: touching).
+    """
+    t, q, qd, qdd = quintic_resample(
+        trajectory.t, trajectory.positions, trajectory.velocities, trajectory.accelerations, rate_hz
+    )
+    wrench = base_wrench(robot, t, q, qd, qdd, gravity)
+    norms = wrench.force_norm
+    peak_index = int(np.argmax(norms))
+    first = -1
+    boxes = validate_boxes(boxes, robot.base_frame)
+    if boxes:
+        first = CollisionChecker(robot, boxes, margin).first_collision(q)
+    q_start = np.asarray(q_start, dtype=float)
+    q_goal = np.asarray(q_goal, dtype=float)
+    return Measurement(
+        peak_base_force=float(norms[peak_index]),
+        peak_time=float(t[peak_index]),
+        collision_free=first < 0,
+        first_collision_time=None if first < 0 else float(t[first]),
+        duration=float(t[-1] - t[0]),
+        samples=len(t),
+        start_error=float(np.max(np.abs(q[0] - q_start))),
+        goal_error=float(np.max(np.abs(q[-1] - q_goal))),
+        end_speed=float(max(np.max(np.abs(qd[0])), np.max(np.abs(qd[-1])))),
+    )
