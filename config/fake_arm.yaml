@@ -1,0 +1,10 @@
+# Parameters of the simulated arm `fake_arm`: the paper's two-link arm at the start of its maneuver.
+fake_arm:
+  ros__parameters:
+    robot_description: ""
+    robot_name: ""
+    urdf_path: ""
+    # Joints come from the robot model; initial positions (rad) in that order.
+    initial_positions: [0.2389, -2.2374]
+    # Rate of /joint_states (Hz).
+    publish_rate: 100.0

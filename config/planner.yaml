@@ -1,0 +1,35 @@
+# Parameters of the planner node `peakforce_planner` (executable planner_node).
+# Load with: ros2 run peakforce_ros planner_node --ros-args --params-file config/planner.yaml
+# Units: seconds, metres, Hz, m/s^2. Every value here can also be set at run time
+# (except the read-only robot selection, base_frame and max_concurrent_plans); invalid values are refused.
+peakforce_planner:
+  ros__parameters:
+    # Robot: at most one of robot_description (URDF text), robot_name (example-robot-data) or
+    # urdf_path; all empty = the paper's planar two-link arm.
+    robot_description: ""
+    robot_name: ""
+    urdf_path: ""
+    # Frame of obstacle boxes, wrench profiles and markers; empty = the robot's base frame.
+    base_frame: ""
+    # exact (cone program), paper (LP bisection as in the paper), lp (one LP per via time).
+    method: exact
+    # Polygon segments per quadrant (paper and lp methods), 1..64.
+    circle_segments: 5
+    # Transcription time steps, 0 = the method's default, else 4..5000.
+    time_steps: 0
+    # Via-time grid intervals, 0 = the method's default, else 1..1000.
+    via_samples: 0
+    # Gravity in the base frame (m/s^2); the paper's setting is zero.
+    gravity: [0.0, 0.0, 0.0]
+    # Sample rate of the returned trajectory and wrench profile (Hz).
+    output_rate: 100.0
+    # Clearance kept from every obstacle box (m).
+    collision_margin: 0.01
+    # Wall-time budget of one request (s); later answers are TIMED_OUT.
+    planning_timeout: 10.0
+    # Collision-repair iterations of the robot layer.
+    max_iterations: 8
+    # An empty request start uses /joint_states only if younger than this (s).
+    joint_state_timeout: 1.0
+    # Requests planned at the same time; more wait in the queue.
+    max_concurrent_plans: 2

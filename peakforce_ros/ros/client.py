@@ -1,0 +1,179 @@
+"""A client of the running nodes: calls ``/peakforce_planner/plan_maneuver`` and collects the topics.
+
+Used by ``make demo``, the service-latency benchmark and the integration tests. The client node
+lives in an rclpy context of its own and is spun in a background thread, so calls block only the
+caller. Also builds the paper's two-link request.
+"""
+
+from __future__ import annotations
+
+import collections
+import threading
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Point
+from peakforce_interfaces.msg import BaseWrenchProfile, CMViaConstraint
+from peakforce_interfaces.srv import PlanManeuver
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import MarkerArray
+
+from peakforce_ros.ros.conversions import seconds_to_duration
+
+SERVICE = "/peakforce_planner/plan_maneuver"
+TOPICS = {
+    "trajectory": ("/peakforce_planner/trajectory", JointTrajectory),
+    "base_wrench_profile": ("/peakforce_planner/base_wrench_profile", BaseWrenchProfile),
+    "markers": ("/peakforce_planner/markers", MarkerArray),
+    "diagnostics": ("/diagnostics", DiagnosticArray),
+    "measured_profile": ("/reaction_checker/measured_base_wrench_profile", BaseWrenchProfile),
+    "joint_states": ("/joint_states", JointState),
+}
+#: Messages kept per topic.
+HISTORY = 2000
+
+#: The paper's two-link maneuver (method.md): joint configurations (rad), duration (s), CM via (m, base frame).
+PAPER_JOINT_NAMES = ("joint1", "joint2")
+PAPER_Q_START = (0.2389, -2.2374)
+PAPER_Q_GOAL = (0.5641, -0.9799)
+PAPER_DURATION = 5.0
+PAPER_CM_VIA = (2.82, 1.3)
+
+
+def joint_state(names, positions) -> JointState:
+    msg = JointState()
+    msg.name = list(names)
+    msg.position = [float(p) for p in positions]
+    return msg
+
+
+def paper_request(start=PAPER_Q_START, goal=PAPER_Q_GOAL, duration=PAPER_DURATION, cm_via=PAPER_CM_VIA) -> PlanManeuver.Request:
+    """The paper's two-link maneuver; ``start=None`` leaves the start empty (the latest /joint_states), ``cm_via=None`` drops the via."""
+    request = PlanManeuver.Request()
+    if start is not None:
+        request.start = joint_state(PAPER_JOINT_NAMES, start)
+    request.goal = joint_state(PAPER_JOINT_NAMES, goal)
+    request.duration = seconds_to_duration(duration)
+    if cm_via is not None:
+        request.cm_vias = [CMViaConstraint(kind=CMViaConstraint.EQUALITY, position=Point(x=float(cm_via[0]), y=float(cm_via[1]), z=0.0))]
+    return request
+
+
+class PlannerClient:
+    """Client node ``name`` in its own context; ``close()`` it (or use it as a context manager)."""
+
+    def __init__(self, name: str = "peakforce_client", topics=tuple(TOPICS)):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.client = self.node.create_client(PlanManeuver, SERVICE, qos_profile=QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+        self._condition = threading.Condition()
+        self.messages = {key: collections.deque(maxlen=HISTORY) for key in topics}
+        for key in topics:
+            topic, msg_type = TOPICS[key]
+            qos = qos_profile_sensor_data if key == "joint_states" else QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+            if key == "markers":
+                from rclpy.qos import DurabilityPolicy
+
+                qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+            self.node.create_subscription(msg_type, topic, self._collector(key), qos)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, name=f"{name}-spin", daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        try:
+            self.executor.spin()
+        except Exception:  # the context was shut down under the executor
+            pass
+
+    def _collector(self, key):
+        def collect(msg):
+            with self._condition:
+                self.messages[key].append((time.monotonic(), msg))
+                self._condition.notify_all()
+
+        return collect
+
+    def wait_for_service(self, timeout: float = 30.0) -> bool:
+        return self.client.wait_for_service(timeout_sec=timeout)
+
+    def call_async(self, request):
+        """Send ``request``; returns an rclpy Future."""
+        return self.client.call_async(request)
+
+    def call(self, request, timeout: float = 30.0) -> PlanManeuver.Response:
+        """Call the service and wait for the response; TimeoutError if none within ``timeout`` seconds."""
+        return self.wait_all([self.call_async(request)], timeout)[0]
+
+    def wait_all(self, futures, timeout: float = 60.0) -> list:
+        """Results of ``futures`` in order; TimeoutError naming how many are missing."""
+        done = threading.Event()
+        remaining = [len(futures)]
+        lock = threading.Lock()
+
+        def one_done(_future):
+            with lock:
+                remaining[0] -= 1
+                if remaining[0] == 0:
+                    done.set()
+
+        for future in futures:
+            future.add_done_callback(one_done)
+        if not futures:
+            return []
+        if not done.wait(timeout):
+            missing = sum(1 for f in futures if not f.done())
+            raise TimeoutError(f"{missing} of {len(futures)} plan_maneuver calls got no response within {timeout} s")
+        return [future.result() for future in futures]
+
+    def received(self, key: str, since: float = 0.0) -> list:
+        """Messages of topic ``key`` received after ``since`` (time.monotonic()), oldest first."""
+        with self._condition:
+            return [msg for stamp, msg in self.messages[key] if stamp >= since]
+
+    def wait_for(self, key: str, predicate=lambda msg: True, timeout: float = 20.0, since: float = 0.0):
+        """The first message of ``key`` received after ``since`` for which ``predicate`` holds, or None after ``timeout``."""
+        deadline = time.monotonic() + timeout
+        with self._condition:
+            while True:
+                for stamp, msg in self.messages[key]:
+                    if stamp >= since and predicate(msg):
+                        return msg
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return None
+                self._condition.wait(min(left, 0.1))
+
+    def wait_for_status(self, name: str, trajectory_stamp: str | None = None, timeout: float = 20.0, since: float = 0.0):
+        """The first /diagnostics status called ``name`` (for the trajectory with ``trajectory_stamp``, "sec.nanosec"), or None."""
+        found = []
+
+        def matches(array):
+            for status in array.status:
+                if status.name != name:
+                    continue
+                values = {pair.key: pair.value for pair in status.values}
+                if trajectory_stamp is None or values.get("trajectory_stamp") == trajectory_stamp:
+                    found.append(status)
+                    return True
+            return False
+
+        return found[0] if self.wait_for("diagnostics", matches, timeout, since) is not None else None
+
+    def close(self) -> None:
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+        self._thread.join(timeout=2.0)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

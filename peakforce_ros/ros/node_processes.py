@@ -1,0 +1,107 @@
+"""Start the package's nodes as separate processes, resolved as `ros2 run peakforce_ros <exe>` resolves them.
+
+For `make demo` and the service-latency benchmark (the tests have their own copy in
+test/ros_processes.py). Every process runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and the
+caller's ROS_DOMAIN_ID, in its own session, with its output in a log file.
+"""
+
+from __future__ import annotations
+
+import os
+import pathlib
+import signal
+import subprocess
+import tempfile
+import time
+
+from ament_index_python.packages import get_package_prefix, get_package_share_directory
+
+PACKAGE = "peakforce_ros"
+
+
+def executable_path(executable: str) -> pathlib.Path:
+    """``<prefix>/lib/peakforce_ros/<executable>`` of the package's ament prefix."""
+    return pathlib.Path(get_package_prefix(PACKAGE)) / "lib" / PACKAGE / executable
+
+
+def config_path(name: str) -> pathlib.Path:
+    """An installed parameter file, e.g. ``config_path("planner.yaml")``."""
+    return pathlib.Path(get_package_share_directory(PACKAGE)) / "config" / name
+
+
+def params_file_arguments(*names: str) -> list[str]:
+    """``--ros-args --params-file <share>/config/<name> ...`` for the given parameter files."""
+    arguments = ["--ros-args"]
+    for name in names:
+        arguments += ["--params-file", str(config_path(name))]
+    return arguments
+
+
+class NodeProcess:
+    """A node executable running as its own process; ``stop()`` sends SIGINT, then SIGKILL."""
+
+    def __init__(self, executable: str, arguments=None):
+        self.executable = executable
+        self.log = tempfile.NamedTemporaryFile(prefix=f"{executable}-", suffix=".log", delete=False)
+        env = dict(os.environ)
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        if "ROS_DOMAIN_ID" not in env:
+            raise RuntimeError("ROS_DOMAIN_ID is not set: source scripts/env.sh first")
+        env["PYTHONUNBUFFERED"] = "1"
+        self.process = subprocess.Popen(
+            [str(executable_path(executable)), *(arguments or [])],
+            stdout=self.log, stderr=subprocess.STDOUT, env=env, start_new_session=True,
+        )
+
+    def output(self) -> str:
+        return pathlib.Path(self.log.name).read_text(errors="replace")
+
+    def running(self) -> bool:
+        return self.process.poll() is None
+
+    def wait_for_output(self, text: str, timeout: float = 30.0) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if text in self.output():
+                return True
+            if not self.running():
+                return text in self.output()
+            time.sleep(0.05)
+        return False
+
+    def stop(self, timeout: float = 10.0) -> int:
+        if self.process.poll() is None:
+            self.process.send_signal(signal.SIGINT)
+            try:
+                self.process.wait(timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.process.pid, signal.SIGKILL)
+                self.process.wait(5)
+        return self.process.returncode
+
+
+def start_nodes(*, planner=True, checker=True, fake_arm=True) -> dict:
+    """Start the requested nodes with their installed parameter files; returns name -> NodeProcess."""
+    processes = {}
+    try:
+        if planner:
+            processes["planner_node"] = NodeProcess("planner_node", params_file_arguments("planner.yaml"))
+        if checker:
+            processes["checker_node"] = NodeProcess("checker_node", params_file_arguments("checker.yaml"))
+        if fake_arm:
+            processes["fake_arm"] = NodeProcess("fake_arm", params_file_arguments("fake_arm.yaml"))
+    except BaseException:
+        stop_nodes(processes)
+        raise
+    return processes
+
+
+def stop_nodes(processes: dict) -> dict:
+    """Stop every process (each one even if another fails to stop); returns name -> exit code."""
+    codes = {}
+    for name, process in processes.items():
+        try:
+            codes[name] = process.stop()
+        except Exception as exc:  # keep stopping the others
+            codes[name] = f"stop failed: {exc}"
+    return codes

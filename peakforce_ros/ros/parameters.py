@@ -1,0 +1,243 @@
+"""Node parameters: one declarative spec per parameter (default, description, range, read-only),
+their validation (used by the nodes' set-parameters callbacks), and the robot model they select.
+
+Validation is plain Python: :func:`check_value` returns the reason a value is refused, or None,
+so it is unit-tested without a ROS graph.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
+
+from peakforce_ros.cm_planner.options import CIRCLE_SEGMENTS_RANGE, METHODS, TIME_STEPS_RANGE, VIA_SAMPLES_RANGE
+from peakforce_ros.errors import InvalidRequestError
+
+_TYPES = {
+    bool: ParameterType.PARAMETER_BOOL,
+    int: ParameterType.PARAMETER_INTEGER,
+    float: ParameterType.PARAMETER_DOUBLE,
+    str: ParameterType.PARAMETER_STRING,
+    "float[]": ParameterType.PARAMETER_DOUBLE_ARRAY,
+    "str[]": ParameterType.PARAMETER_STRING_ARRAY,
+}
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One node parameter. ``kind`` is bool, int, float, str, "float[]" or "str[]";
+    ``value_range`` an inclusive (low, high) for int/float; ``check`` an extra test returning a reason."""
+
+    name: str
+    default: Any
+    kind: Any
+    description: str
+    value_range: tuple | None = None
+    read_only: bool = False
+    constraints: str = ""
+    check: Callable[[Any], str | None] | None = field(default=None, compare=False)
+
+    @property
+    def parameter_type(self) -> int:
+        return _TYPES[self.kind]
+
+    def descriptor(self) -> ParameterDescriptor:
+        descriptor = ParameterDescriptor(
+            name=self.name, type=self.parameter_type, description=self.description,
+            read_only=self.read_only, additional_constraints=self.constraints,
+        )
+        if self.value_range is not None and self.kind is int:
+            descriptor.integer_range = [IntegerRange(from_value=self.value_range[0], to_value=self.value_range[1], step=0)]
+        if self.value_range is not None and self.kind is float:
+            descriptor.floating_point_range = [
+                FloatingPointRange(from_value=float(self.value_range[0]), to_value=float(self.value_range[1]), step=0.0)
+            ]
+        return descriptor
+
+
+def check_value(spec: ParameterSpec, value) -> str | None:
+    """Why ``value`` is not acceptable for ``spec`` (a sentence naming the value), or None if it is.
+
+    A spec whose default is None (declared by type only) also accepts None (unset)."""
+    kind = spec.kind
+    if value is None and spec.default is None:
+        return None
+    if kind is bool:
+        if not isinstance(value, bool):
+            return f"{spec.name} must be a bool, got {value!r}"
+    elif kind is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            return f"{spec.name} must be an integer, got {value!r}"
+    elif kind is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return f"{spec.name} must be a number, got {value!r}"
+        if not math.isfinite(value):
+            return f"{spec.name} must be finite, got {value!r}"
+    elif kind is str:
+        if not isinstance(value, str):
+            return f"{spec.name} must be a string, got {value!r}"
+    elif kind == "float[]":
+        try:
+            values = [float(v) for v in value]
+        except (TypeError, ValueError):
+            return f"{spec.name} must be a list of numbers, got {value!r}"
+        if not all(math.isfinite(v) for v in values):
+            return f"{spec.name} must contain finite numbers, got {list(value)!r}"
+    elif kind == "str[]":
+        if isinstance(value, str) or not all(isinstance(v, str) for v in value):
+            return f"{spec.name} must be a list of strings, got {value!r}"
+    if spec.value_range is not None and kind in (int, float):
+        low, high = spec.value_range
+        if not low <= value <= high:
+            return f"{spec.name} must be in [{low}, {high}], got {value!r}"
+    if spec.check is not None:
+        return spec.check(value)
+    return None
+
+
+def _one_of(name: str, allowed) -> Callable[[Any], str | None]:
+    def check(value):
+        return None if value in allowed else f"{name} must be one of {list(allowed)}, got {value!r}"
+
+    return check
+
+
+def _zero_or_range(name: str, allowed: tuple[int, int]) -> Callable[[Any], str | None]:
+    def check(value):
+        if value == 0 or allowed[0] <= value <= allowed[1]:
+            return None
+        return f"{name} must be 0 (the method's default) or in {allowed[0]}..{allowed[1]}, got {value}"
+
+    return check
+
+
+def _length(name: str, length: int) -> Callable[[Any], str | None]:
+    def check(value):
+        return None if len(value) == length else f"{name} must have {length} components, got {len(value)}: {list(value)}"
+
+    return check
+
+
+ROBOT_PARAMETERS = (
+    ParameterSpec("robot_description", "", str, "URDF of the robot (the ROS convention); empty: robot_name, urdf_path or the paper's two-link arm", read_only=True),
+    ParameterSpec("robot_name", "", str, "example-robot-data robot (e.g. ur5, panda) used when robot_description is empty", read_only=True),
+    ParameterSpec("urdf_path", "", str, "URDF file used when robot_description and robot_name are empty", read_only=True),
+)
+
+GRAVITY = ParameterSpec(
+    "gravity", [0.0, 0.0, 0.0], "float[]", "gravity vector in the base frame (m/s^2); the paper's setting is zero",
+    constraints="3 finite components", check=_length("gravity", 3),
+)
+
+PLANNER_PARAMETERS = ROBOT_PARAMETERS + (
+    ParameterSpec("base_frame", "", str, "frame of obstacle boxes, wrench profiles and markers; empty: the robot model's base frame", read_only=True),
+    ParameterSpec("method", "exact", str, "planning method: exact (cone program), paper (LP bisection), lp (one LP per via time)",
+                  constraints="one of " + ", ".join(METHODS), check=_one_of("method", METHODS)),
+    ParameterSpec("circle_segments", 5, int, "polygon segments per quadrant for the paper and lp methods", value_range=CIRCLE_SEGMENTS_RANGE),
+    ParameterSpec("time_steps", 0, int, "time steps of the transcription; 0: the method's default",
+                  value_range=(0, TIME_STEPS_RANGE[1]), constraints=f"0 or {TIME_STEPS_RANGE[0]}..{TIME_STEPS_RANGE[1]}",
+                  check=_zero_or_range("time_steps", TIME_STEPS_RANGE)),
+    ParameterSpec("via_samples", 0, int, "intervals of the via-time grid; 0: the method's default",
+                  value_range=(0, VIA_SAMPLES_RANGE[1]), constraints=f"0 or {VIA_SAMPLES_RANGE[0]}..{VIA_SAMPLES_RANGE[1]}",
+                  check=_zero_or_range("via_samples", VIA_SAMPLES_RANGE)),
+    GRAVITY,
+    ParameterSpec("output_rate", 100.0, float, "sample rate of the returned trajectory and wrench profile (Hz)", value_range=(1.0, 1000.0)),
+    ParameterSpec("collision_margin", 0.01, float, "clearance kept from every obstacle box (m)", value_range=(0.0, 1.0)),
+    ParameterSpec("planning_timeout", 10.0, float, "a request not planned within this wall time is answered TIMED_OUT (s)", value_range=(0.01, 300.0)),
+    ParameterSpec("max_iterations", 8, int, "collision-repair iterations of the robot layer", value_range=(1, 100)),
+    ParameterSpec("joint_state_timeout", 1.0, float, "an empty start uses /joint_states only if it is younger than this (s)", value_range=(0.001, 3600.0)),
+    ParameterSpec("max_concurrent_plans", 2, int, "requests planned at the same time; more wait their turn", value_range=(1, 16), read_only=True),
+)
+
+CHECKER_PARAMETERS = ROBOT_PARAMETERS + (
+    GRAVITY,
+    ParameterSpec("check_rate", 1000.0, float, "rate at which the trajectory is interpolated and the wrench recomputed (Hz)", value_range=(1000.0, 100000.0)),
+    ParameterSpec("warn_tolerance", 0.01, float, "relative peak-force error above which the verdict is WARN", value_range=(0.0, 1.0)),
+    ParameterSpec("error_tolerance", 0.05, float, "relative peak-force error above which the verdict is ERROR", value_range=(0.0, 10.0)),
+    ParameterSpec("drift_tolerance", 1e-3, float, "largest drift (rad or m) between integrated and commanded positions for OK", value_range=(0.0, 10.0)),
+    ParameterSpec("executed_warn_tolerance", 0.05, float, "relative peak-force error of an executed motion above which it is WARN", value_range=(0.0, 1.0)),
+    ParameterSpec("executed_error_tolerance", 0.15, float, "relative peak-force error of an executed motion above which it is ERROR", value_range=(0.0, 10.0)),
+    ParameterSpec("settle_time", 0.5, float, "time after a trajectory's end before its executed motion is checked (s)", value_range=(0.0, 60.0)),
+    ParameterSpec("check_executed", True, bool, "also check the motion executed on /joint_states"),
+)
+
+FAKE_ARM_PARAMETERS = ROBOT_PARAMETERS + (
+    ParameterSpec("joint_names", None, "str[]", "joints to publish, unset (default): the robot model's joints"),
+    ParameterSpec("initial_positions", None, "float[]", "initial joint positions (rad or m), one per joint; unset (default): zero clipped to the limits"),
+    ParameterSpec("publish_rate", 100.0, float, "rate of /joint_states (Hz)", value_range=(1.0, 1000.0)),
+)
+
+
+def spec_by_name(specs) -> dict:
+    return {spec.name: spec for spec in specs}
+
+
+def declare_parameters(node, specs) -> None:
+    """Declare every spec on ``node`` with its descriptor and install a set-parameters callback
+    that refuses invalid values with a reason (the node keeps its previous value)."""
+    from rclpy.parameter import Parameter
+
+    for spec in specs:
+        default = spec.default if spec.default is not None else Parameter.Type(spec.parameter_type)
+        node.declare_parameter(spec.name, default, spec.descriptor())
+    by_name = spec_by_name(specs)
+
+    def on_set_parameters(parameters) -> SetParametersResult:
+        reasons = []
+        for parameter in parameters:
+            spec = by_name.get(parameter.name)
+            if spec is None:
+                continue
+            reason = check_value(spec, parameter.value)
+            if reason is not None:
+                reasons.append(reason)
+        return SetParametersResult(successful=not reasons, reason="; ".join(reasons))
+
+    node.add_on_set_parameters_callback(on_set_parameters)
+
+
+def parameter_value(node, name: str):
+    """The value of a declared parameter, None if it was declared by type only and never set."""
+    from rclpy.exceptions import ParameterUninitializedException
+
+    try:
+        return node.get_parameter(name).value
+    except ParameterUninitializedException:
+        return None
+
+
+def validate_initial(node, specs) -> None:
+    """Check the values the node started with (from YAML or --ros-args) and raise
+    InvalidRequestError naming every invalid one; the set-parameters callback only sees later changes."""
+    reasons = []
+    for spec in specs:
+        reason = check_value(spec, parameter_value(node, spec.name))
+        if reason is not None:
+            reasons.append(reason)
+    if reasons:
+        raise InvalidRequestError("invalid parameters: " + "; ".join(reasons))
+
+
+def load_robot(robot_description: str = "", robot_name: str = "", urdf_path: str = ""):
+    """The RobotModel the robot parameters select: at most one of them may be set; none: the paper's two-link arm."""
+    from peakforce_ros.robot import RobotModel
+
+    given = [name for name, value in (("robot_description", robot_description), ("robot_name", robot_name),
+                                       ("urdf_path", urdf_path)) if value]
+    if len(given) > 1:
+        raise InvalidRequestError(f"set only one of robot_description, robot_name, urdf_path; got {given}")
+    if robot_description:
+        return RobotModel.from_urdf_string(robot_description)
+    if robot_name:
+        return RobotModel.from_example_robot_data(robot_name)
+    if urdf_path:
+        return RobotModel.from_urdf_file(urdf_path)
+    return RobotModel.paper_two_link()
+
+
+def load_robot_from_node(node):
+    """The RobotModel selected by ``node``'s robot parameters."""
+    return load_robot(*(node.get_parameter(spec.name).value for spec in ROBOT_PARAMETERS))
