@@ -87,7 +87,9 @@ def main(argv=None) -> int:
         print()
         print("ours/peer (peak base force; < 1: ours lower):")
         for (maneuver, peer), ratio in ratios.items():
-            print(f"  {maneuver:<28} {peer:<20} {ratio:.3f}  ({(1.0 - ratio) * 100.0:+.1f} % below)")
+            change = (1.0 - ratio) * 100.0
+            relation = f"{change:.1f} % below" if change >= 0.0 else f"{-change:.1f} % ABOVE"
+            print(f"  {maneuver:<28} {peer:<20} {ratio:.3f}  (ours {relation} the peer)")
     failed = [r for r in results if r.measurement is None]
     if failed:
         print()

@@ -43,16 +43,17 @@ def paper_two_link() -> Maneuver:
 
 
 def double_pendulum() -> Maneuver:
-    """example-robot-data's double pendulum, planar, no gravity: (0, 0) -> (1.2, -0.8) rad in 2 s."""
+    """example-robot-data's double pendulum, planar, no gravity: (0.3, 0.6) -> (1.2, 1.4) rad in 2 s
+    (one elbow branch throughout)."""
     return Maneuver("double_pendulum", RobotModel.from_example_robot_data("double_pendulum"),
-                    np.array([0.0, 0.0]), np.array([1.2, -0.8]), 2.0)
+                    np.array([0.3, 0.6]), np.array([1.2, 1.4]), 2.0)
 
 
 def ur5() -> Maneuver:
-    """UR5, spatial, no gravity: a shoulder/elbow swing in 3 s."""
+    """UR5, spatial, no gravity: a 1 rad pan swing with shoulder, elbow and wrist motion in 3 s."""
     return Maneuver("ur5", RobotModel.from_example_robot_data("ur5"),
-                    np.array([0.0, -1.2, 1.4, -1.8, -1.57, 0.0]),
-                    np.array([1.4, -1.8, 0.6, -1.2, -1.57, 0.5]), 3.0)
+                    np.array([-0.5, -1.3, 1.2, -1.5, -1.57, 0.0]),
+                    np.array([0.5, -1.0, 0.8, -1.5, -1.57, 0.3]), 3.0)
 
 
 def builtin_maneuvers() -> list[Maneuver]:

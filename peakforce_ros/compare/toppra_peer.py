@@ -101,6 +101,8 @@ def toppra_trajectory(
     sphere_directions=200,
     rel_tol=1e-4,
     max_steps=100,
+    parametrizer="ParametrizeConstAccel",
+    discretization="auto",
 ) -> PeerTrajectory:
     """TOPP-RA retiming of ``path`` (default: the straight joint line) rest to rest in ``duration`` s.
 
@@ -109,7 +111,14 @@ def toppra_trajectory(
     stages (uniform in s, interpolation discretisation). The force bound F (N) is bisected
     (geometrically) until the duration is within ``rel_tol * duration`` of the target; the motion of
     the last bound that is fast enough is returned (duration <= target), sampled at
-    ``sample_rate_hz``. ``info`` holds the bound (``force_bound``) and the number of TOPP-RA runs.
+    ``sample_rate_hz``. ``parametrizer``: toppra's ``"ParametrizeConstAccel"`` (default: the
+    exact TOPP-RA solution, constant path acceleration per stage, so the samples peak at the
+    bound) or ``"ParametrizeSpline"`` (a cubic spline through the stage times, which rings by a
+    few per cent at a bang-bang switch). ``discretization``: TOPP-RA's ``"interpolation"`` or
+    ``"collocation"`` scheme; ``"auto"`` (default) uses interpolation and falls back to collocation
+    when interpolation does not reach the duration (seen: "not controllable" on the double
+    pendulum's planner path at every bound); ``info["discretization"]`` says which was used.
+    Raises RuntimeError when no bound gives the duration. ``info`` holds the bound (``force_bound``) and the number of TOPP-RA runs.
     """
     started = time.perf_counter()
     if not np.isfinite(duration) or duration <= 0.0:
@@ -130,15 +139,30 @@ def toppra_trajectory(
         pin.centerOfMass(model, data, q, qd, qdd, False)
         return mass * (np.array(data.acom[0]) - gravity)
 
+    if discretization == "auto":
+        try:
+            return toppra_trajectory(robot, q_start, q_goal, duration, path, gravity, sample_rate_hz, gridpoints,
+                                     polygon_edges, sphere_directions, rel_tol, max_steps, parametrizer,
+                                     "interpolation")
+        except RuntimeError:
+            trajectory = toppra_trajectory(robot, q_start, q_goal, duration, path, gravity, sample_rate_hz,
+                                           gridpoints, polygon_edges, sphere_directions, rel_tol, max_steps,
+                                           parametrizer, "collocation")
+            trajectory.planning_time_s = time.perf_counter() - started
+            return trajectory
+    schemes = {"interpolation": DiscretizationType.Interpolation, "collocation": DiscretizationType.Collocation}
+    if discretization not in schemes:
+        raise ValueError(f"discretization must be 'auto', 'interpolation' or 'collocation', got {discretization!r}")
+    scheme = schemes[discretization]
     directions = force_directions(robot, gravity, polygon_edges, sphere_directions)
     ones = np.ones(len(directions))
     second_order = toppra.constraint.SecondOrderConstraint(
         base_force, lambda q: directions, lambda q: ones, model.nv,
-        discretization_scheme=DiscretizationType.Interpolation,
+        discretization_scheme=scheme,
     )
     grid = np.linspace(s0, s1, gridpoints + 1)
     constraint = _ScaledForceBound(
-        second_order.compute_constraint_params(path, grid), DiscretizationType.Interpolation
+        second_order.compute_constraint_params(path, grid), scheme
     )
     runs = 0
 
@@ -146,7 +170,8 @@ def toppra_trajectory(
         nonlocal runs
         runs += 1
         constraint.force_bound = force_bound
-        instance = toppra.algorithm.TOPPRA([constraint], path, gridpoints=grid, solver_wrapper="seidel")
+        instance = toppra.algorithm.TOPPRA([constraint], path, gridpoints=grid, solver_wrapper="seidel",
+                                           parametrizer=parametrizer)
         trajectory = instance.compute_trajectory(0.0, 0.0)
         return (np.inf, None) if trajectory is None else (float(trajectory.duration), trajectory)
 
@@ -160,8 +185,10 @@ def toppra_trajectory(
         lo = hi
         hi *= 2.0
         hi_duration, hi_trajectory = retime(hi)
-        if runs > max_steps:
-            raise RuntimeError(f"TOPP-RA cannot reach duration {duration} s with force bounds up to {hi} N")
+        if runs > max_steps or hi > 1e6 * guess:
+            raise RuntimeError(
+                f"TOPP-RA ({discretization}) cannot reach duration {duration} s with force bounds up to {hi:.6g} N"
+            )
     if lo == hi:
         while True:
             lo *= 0.5
@@ -178,6 +205,11 @@ def toppra_trajectory(
             lo = mid
         else:
             hi, hi_duration, hi_trajectory = mid, mid_duration, mid_trajectory
+    if not duration - hi_duration <= rel_tol * duration:
+        raise RuntimeError(
+            f"TOPP-RA ({discretization}) did not match duration {duration} s: closest {hi_duration:.6g} s "
+            f"at force bound {hi:.6g} N after {runs} runs"
+        )
     t = sample_times(hi_duration, sample_rate_hz)
     positions = hi_trajectory(t)
     velocities = hi_trajectory(t, 1)
@@ -188,5 +220,6 @@ def toppra_trajectory(
         velocities=velocities,
         accelerations=accelerations,
         planning_time_s=time.perf_counter() - started,
-        info={"force_bound": float(hi), "toppra_runs": runs, "gridpoints": gridpoints},
+        info={"force_bound": float(hi), "toppra_runs": runs, "gridpoints": gridpoints,
+              "discretization": discretization},
     )

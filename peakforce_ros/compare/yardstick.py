@@ -31,7 +31,9 @@ class Measurement:
     configuration within ``margin`` of a box (True when there are no boxes);
     ``first_collision_time`` (s) or None. ``duration`` (s) of the motion; ``samples`` checked.
     ``start_error`` / ``goal_error``: max joint deviation (rad) from the requested start and goal;
-    ``end_speed``: largest joint speed (rad/s) at either end.
+    ``end_speed``: largest joint speed (rad/s) at either end. ``peak_at_samples`` (N): the peak by
+    RNEA on the method's own samples, without resampling (what a planner reporting its samples
+    would claim; the difference to ``peak_base_force`` is what the controller's interpolation adds).
     """
 
     peak_base_force: float
@@ -43,6 +45,7 @@ class Measurement:
     start_error: float
     goal_error: float
     end_speed: float
+    peak_at_samples: float
 
 
 def measure(robot, trajectory, q_start, q_goal, gravity=(0.0, 0.0, 0.0), boxes=(), margin=0.0,
@@ -56,6 +59,8 @@ def measure(robot, trajectory, q_start, q_goal, gravity=(0.0, 0.0, 0.0), boxes=(
         trajectory.t, trajectory.positions, trajectory.velocities, trajectory.accelerations, rate_hz
     )
     wrench = base_wrench(robot, t, q, qd, qdd, gravity)
+    at_samples = base_wrench(robot, trajectory.t, trajectory.positions, trajectory.velocities,
+                             trajectory.accelerations, gravity)
     norms = wrench.force_norm
     peak_index = int(np.argmax(norms))
     first = -1
@@ -74,4 +79,5 @@ def measure(robot, trajectory, q_start, q_goal, gravity=(0.0, 0.0, 0.0), boxes=(
         start_error=float(np.max(np.abs(q[0] - q_start))),
         goal_error=float(np.max(np.abs(q[-1] - q_goal))),
         end_speed=float(max(np.max(np.abs(qd[0])), np.max(np.abs(qd[-1])))),
+        peak_at_samples=at_samples.peak_force,
     )
