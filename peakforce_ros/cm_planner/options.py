@@ -19,7 +19,7 @@ VIA_SAMPLES_RANGE = (1, 1000)
 # Defaults per method: (time_steps, via_samples). The paper uses the via grid as the time grid
 # (the via sits on a step of the discretised dynamics); 18 intervals as in its Table 1.
 PAPER_VIA_SAMPLES = 18
-EXACT_TIME_STEPS = 200
+EXACT_TIME_STEPS = 100
 EXACT_VIA_SAMPLES = 8
 # exact: time steps of the coarse pass that locates the via times before the full-resolution search
 EXACT_COARSE_TIME_STEPS = 20
@@ -46,7 +46,7 @@ class PlannerOptions:
       (polygon, via-time grid, bisection on M over LP feasibility) or ``"lp"`` (polygon, M as an
       LP variable, via-time grid).
     - ``circle_segments``: polygon segments per quadrant, n (paper/lp only), 1..64.
-    - ``time_steps``: K steps of the time grid, 4..5000 (default 200 for exact; for paper/lp
+    - ``time_steps``: K steps of the time grid, 4..5000 (default 100 for exact; for paper/lp
       the via grid: ``via_samples``).
     - ``via_samples``: number of intervals of the via-time grid, 1..1000 (default 18 for paper/lp,
       8 for exact's coarse grid).

@@ -1,0 +1,66 @@
+"""The paper's method (polygon, via grid, LP bisection) reproduces its Table 1; lp agrees with it."""
+
+import numpy as np
+import pytest
+
+from peakforce_ros.cm_planner import CMProblem, PlannerOptions, ViaConstraint, plan
+
+# Table 1 of the paper: general problem, 18 intervals, n segments per quadrant -> (M_min, T_obs)
+TABLE_1 = {1: (10.4224, 0.5235), 2: (9.0234, 0.5235), 3: (8.7964, 0.5235), 4: (8.7671, 0.5235), 5: (8.7451, 0.5235)}
+
+GENERAL = CMProblem([0.0, 0.0], [1.0, 0.0], 1.0, vias=(ViaConstraint([0.5, 0.5]),))
+
+
+@pytest.fixture(scope="module")
+def paper_rows():
+    return {n: plan(GENERAL, PlannerOptions(method="paper", circle_segments=n, via_samples=18)) for n in TABLE_1}
+
+
+@pytest.mark.parametrize("n", sorted(TABLE_1))
+def test_table_1_row_within_two_percent(paper_rows, n):
+    result = paper_rows[n]
+    M_paper, T_obs_paper = TABLE_1[n]
+    assert result.feasible
+    assert result.method == "paper" and result.discretisation == "euler" and result.time_steps == 18
+    assert result.peak_accel == pytest.approx(M_paper, rel=0.02)
+    # via time on the 18-interval grid, at the grid point next to the paper's T_obs
+    assert abs(result.via_times[0] - T_obs_paper) <= 1.0 / 18
+    assert len(result.via_curve_times) == 17
+
+
+def test_table_1_decreases_with_segments(paper_rows):
+    values = [paper_rows[n].peak_accel for n in sorted(TABLE_1)]
+    assert all(a > b for a, b in zip(values, values[1:]))
+
+
+@pytest.mark.parametrize("n", [1, 3, 5])
+def test_lp_equals_bisection_on_the_same_transcription(paper_rows, n):
+    # M as an LP variable gives the bisection's answer in one LP per via time
+    direct = plan(GENERAL, PlannerOptions(method="lp", circle_segments=n, via_samples=18, discretisation="euler"))
+    assert direct.peak_accel == pytest.approx(paper_rows[n].peak_accel, rel=2e-6)
+    assert direct.solver_calls == 17
+    assert paper_rows[n].solver_calls > 10 * direct.solver_calls
+
+
+def test_paper_closed_form_without_via_approached_from_above():
+    # rest to rest along x, polygon with a vertex on the x axis: the polygon costs nothing
+    problem = CMProblem([0.0, 0.0], [1.0, 0.0], 1.0)
+    for method in ("paper", "lp"):
+        result = plan(problem, PlannerOptions(method=method, circle_segments=3, time_steps=20, discretisation="zoh"))
+        assert result.peak_accel == pytest.approx(4.0, rel=1e-5)
+
+
+def test_polygon_controls_stay_inside_circle_of_radius_M(paper_rows):
+    result = paper_rows[2]
+    norms = np.linalg.norm(result.accelerations, axis=1)
+    assert np.all(norms <= result.peak_accel * (1 + 1e-7))
+    assert result.achieved_peak_accel <= result.peak_accel * (1 + 1e-7)
+
+
+def test_converged_exact_below_every_table_row(paper_rows):
+    exact = plan(GENERAL, PlannerOptions(time_steps=400))
+    for n, (M_paper, _) in TABLE_1.items():
+        assert exact.peak_accel < paper_rows[n].peak_accel
+        assert exact.peak_accel < M_paper
+    # the paper's n = 5 value is about 2 % above the true optimum
+    assert M_paper / exact.peak_accel - 1 == pytest.approx(0.024, abs=0.005)
