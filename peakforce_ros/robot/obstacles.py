@@ -106,6 +106,7 @@ class CollisionChecker:
         for request in self.geometry_data.collisionRequests:
             request.security_margin = self.margin
             request.break_distance = 0.0
+            request.enable_contact = True
         self.model_data = robot.model.createData()
         self.checks = 0
 
@@ -144,3 +145,23 @@ class CollisionChecker:
                 second = self.geometry.geometryObjects[pair.second].name
                 pairs.append((first, second.removeprefix("box:")))
         return pairs
+
+    def contacts(self, q) -> list[tuple[int, str, np.ndarray, np.ndarray]]:
+        """Contacts closer than the margin at q: (robot joint id, box id, point (3,), normal (3,)).
+
+        The point lies on the robot geometry's side, the unit normal points from the robot
+        towards the box (base frame).
+        """
+        if self.empty:
+            return []
+        self.checks += 1
+        pin.computeCollisions(self.robot.model, self.model_data, self.geometry, self.geometry_data, q, False)
+        found = []
+        for index, pair in enumerate(self.geometry.collisionPairs):
+            result = self.geometry_data.collisionResults[index]
+            if result.isCollision() and result.numContacts() > 0:
+                contact = result.getContact(0)
+                joint = self.geometry.geometryObjects[pair.first].parentJoint
+                box = self.geometry.geometryObjects[pair.second].name.removeprefix("box:")
+                found.append((joint, box, np.array(contact.pos), np.array(contact.normal)))
+        return found

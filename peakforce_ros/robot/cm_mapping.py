@@ -1,0 +1,364 @@
+"""CM trajectory -> joint trajectory.
+
+Two mappings, chosen by :func:`make_cm_mapping`:
+
+- :class:`TwoJointPlanarMapping` (a planar arm with two revolute joints): closed form. In the
+  arm's plane ``c - o1 = R(q1) (u + R(q2) w)`` with constant vectors ``u`` and ``w`` read off the
+  model, so ``|c - o1|`` fixes ``cos(q2 + beta)`` and the elbow branch picks the sign of
+  ``sin(q2 + beta)``. Branch handling: the whole motion stays on the start configuration's
+  branch. A goal on the other branch raises GoalUnreachableError naming the goal configuration
+  with the same CM on the start's branch (switching branches means passing through the
+  stretched/folded singular boundary, where the CM cannot move radially; this project does not
+  plan that). A CM path that leaves the reachable annulus (or gets within
+  ``SINGULAR_MARGIN`` of its boundary) or a joint limit raises GoalUnreachableError.
+- :class:`RedundantMapping` (more joints than CM coordinates, or square spatial arms): at each
+  output sample, q(t) = argmin |q - q_ref(t)|^2 subject to c(q) = c(t) and the joint limits, by
+  Gauss-Newton/SQP steps on ``pin.jacobianCenterOfMass`` warm-started from the previous sample.
+  The reference ``q_ref`` is a clamped cubic spline through way-points (start, goal, and
+  collision-free configurations added by the obstacle loop), so the null-space motion, which
+  costs no base force, lands exactly on q_goal and keeps the links clear of the boxes.
+  Velocities and accelerations: the task-space part is exact (``J qd = c_dot``,
+  ``J qdd + Jdot qd = c_ddot``, so RNEA reproduces ``-m a_cm``); the null-space part comes
+  from a spline through the sampled positions.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+from scipy.interpolate import CubicSpline
+
+from peakforce_ros.errors import GoalUnreachableError, InvalidRequestError
+
+#: Closest approach (in |cos(q2 + beta)|) to the stretched/folded singularity of a 2-joint arm.
+SINGULAR_MARGIN = 1e-6
+#: Largest CM error (m) of a redundant-arm configuration accepted as on the CM path.
+CM_TOLERANCE = 1e-8
+
+
+def _rot(angle):
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s], [s, c]])
+
+
+def _angle(v):
+    return float(np.arctan2(v[1], v[0]))
+
+
+class TwoJointPlanarMapping:
+    """Closed-form CM inverse kinematics of a planar arm with two revolute joints."""
+
+    def __init__(self, robot):
+        self.robot = robot
+        model, data = robot.model, robot.data
+        import pinocchio as pin
+
+        pin.forwardKinematics(model, data, pin.neutral(model))
+        self.o1 = robot.cm_basis.T @ np.array(data.oMi[1].translation)
+        cm = robot.cm_position
+        c00, c0pi = cm([0.0, 0.0]), cm([0.0, np.pi])
+        self.u = 0.5 * (c00 + c0pi) - self.o1
+        self.w = 0.5 * (c00 - c0pi)
+        # rotation sense of each joint in the plane's orientation
+        self.s2 = 1.0 if np.allclose(self.u + _rot(np.pi / 2) @ self.w, cm([0.0, np.pi / 2]) - self.o1, atol=1e-9) else -1.0
+        self.s1 = 1.0 if np.allclose(_rot(np.pi / 2) @ (c00 - self.o1), cm([np.pi / 2, 0.0]) - self.o1, atol=1e-9) else -1.0
+        self.nu, self.nw = float(np.linalg.norm(self.u)), float(np.linalg.norm(self.w))
+        if self.nu < 1e-9 or self.nw < 1e-9:
+            raise InvalidRequestError(f"robot '{robot.name}': the CM does not depend on both joints")
+        self.beta = _angle(self.w) - _angle(self.u)
+        for q in ([0.3, -1.2], [-2.0, 0.7]):
+            if not np.allclose(self.forward(np.array(q)), cm(q), atol=1e-9):
+                raise InvalidRequestError(f"robot '{robot.name}': closed-form CM model does not match Pinocchio")
+        self.radius_min = abs(self.nu - self.nw)
+        self.radius_max = self.nu + self.nw
+
+    def forward(self, q):
+        phi1, phi2 = self.s1 * q[0], self.s2 * q[1]
+        return self.o1 + _rot(phi1) @ (self.u + _rot(phi2) @ self.w)
+
+    def branch(self, q) -> float:
+        """+1 or -1: the sign of sin(q2 + beta) (0 on the singular boundary)."""
+        return float(np.sign(np.round(np.sin(self.s2 * q[1] + self.beta), 12)))
+
+    def inverse(self, c, branch, q_near):
+        """Joint positions with CM c on ``branch``, the 2 pi-representative nearest q_near; None if unreachable."""
+        p = np.asarray(c, dtype=float) - self.o1
+        r2 = float(p @ p)
+        kappa = (r2 - self.nu**2 - self.nw**2) / (2.0 * self.nu * self.nw)
+        if abs(kappa) > 1.0 - SINGULAR_MARGIN:
+            return None
+        phi2 = branch * np.arccos(kappa) - self.beta
+        phi1 = _angle(p) - _angle(self.u + _rot(phi2) @ self.w)
+        q = np.array([self.s1 * phi1, self.s2 * phi2])
+        return q_near + np.remainder(q - q_near + np.pi, 2 * np.pi) - np.pi
+
+    def other_branch_goal(self, q_goal, branch):
+        return self.inverse(self.forward(q_goal), branch, q_goal)
+
+    def check_branches(self, q_start, q_goal):
+        """The branch used for the motion; GoalUnreachableError if start and goal differ."""
+        b_start, b_goal = self.branch(q_start), self.branch(q_goal)
+        if b_start == 0.0 and b_goal == 0.0:
+            raise GoalUnreachableError(
+                f"start {q_start.tolist()} and goal {q_goal.tolist()} both lie on the singular boundary "
+                "(arm stretched or folded): no elbow branch to plan on"
+            )
+        if b_start == 0.0 or b_goal == 0.0 or b_start == b_goal:
+            return b_start if b_start != 0.0 else b_goal
+        alternative = self.other_branch_goal(q_goal, b_start)
+        hint = "" if alternative is None else f"; the goal with the same CM on the start's branch is {np.round(alternative, 6).tolist()} rad"
+        raise GoalUnreachableError(
+            f"start {np.round(q_start, 6).tolist()} and goal {np.round(q_goal, 6).tolist()} rad lie on different "
+            f"elbow branches (sign of sin(q2 + {self.beta:.4g}): {b_start:+.0f} vs {b_goal:+.0f}); switching branches "
+            f"requires passing the singular boundary and is not planned{hint}"
+        )
+
+    def joint_trajectory(self, t, c, cd, cdd, q_start, q_goal, branch):
+        """(q, qd, qdd) along the CM samples (vectorised closed form); exact start and goal.
+
+        GoalUnreachableError if the path leaves the reachable annulus, nears its singular
+        boundary, or needs a joint outside its limits.
+        """
+        robot = self.robot
+        p = np.asarray(c, dtype=float) - self.o1
+        r2 = np.einsum("ij,ij->i", p, p)
+        kappa = (r2 - self.nu**2 - self.nw**2) / (2.0 * self.nu * self.nw)
+        bad = np.flatnonzero(np.abs(kappa) > 1.0 - SINGULAR_MARGIN)
+        if bad.size:
+            k = int(bad[0])
+            raise GoalUnreachableError(
+                f"the CM path leaves the reachable annulus {self.radius_min:.6g} < |c| < {self.radius_max:.6g} m "
+                f"of robot '{robot.name}' (or meets its singular boundary) at t = {t[k]:.4g} s: "
+                f"c = {np.round(c[k], 6).tolist()} m, |c| = {np.sqrt(r2[k]):.6g} m"
+            )
+        phi2 = branch * np.arccos(kappa) - self.beta
+        elbow = self.u[None, :] + np.stack([np.cos(phi2) * self.w[0] - np.sin(phi2) * self.w[1],
+                                            np.sin(phi2) * self.w[0] + np.cos(phi2) * self.w[1]], axis=1)
+        phi1 = np.arctan2(p[:, 1], p[:, 0]) - np.arctan2(elbow[:, 1], elbow[:, 0])
+        q = np.stack([self.s1 * phi1, self.s2 * phi2], axis=1)
+        # continuous branch of the angles, starting from q_start
+        q = np.unwrap(q, axis=0)
+        q += q_start - q[0] + np.remainder(q[0] - q_start + np.pi, 2 * np.pi) - np.pi
+        outside = np.flatnonzero(np.any((q < robot.lower_limits - 1e-9) | (q > robot.upper_limits + 1e-9), axis=1))
+        if outside.size:
+            k = int(outside[0])
+            raise GoalUnreachableError(
+                f"the CM path needs joint positions {np.round(q[k], 6).tolist()} rad at t = {t[k]:.4g} s, "
+                f"outside the limits [{robot.lower_limits.tolist()}, {robot.upper_limits.tolist()}]"
+            )
+        if np.abs(q[0] - q_start).max() > 1e-6 or np.abs(q[-1] - q_goal).max() > 1e-6:
+            raise GoalUnreachableError(
+                f"closed-form inverse kinematics does not return to the given configurations: "
+                f"start {q[0].tolist()} vs {q_start.tolist()}, goal {q[-1].tolist()} vs {q_goal.tolist()}"
+            )
+        q[0], q[-1] = q_start, q_goal
+        phi1, phi2 = self.s1 * q[:, 0], self.s2 * q[:, 1]
+        phi12 = phi1 + phi2
+        a = np.stack([np.cos(phi1) * self.u[0] - np.sin(phi1) * self.u[1],
+                      np.sin(phi1) * self.u[0] + np.cos(phi1) * self.u[1]], axis=1)  # R(phi1) u
+        b = np.stack([np.cos(phi12) * self.w[0] - np.sin(phi12) * self.w[1],
+                      np.sin(phi12) * self.w[0] + np.cos(phi12) * self.w[1]], axis=1)  # R(phi1 + phi2) w
+        perp = lambda v: np.stack([-v[:, 1], v[:, 0]], axis=1)  # noqa: E731  (rotation by +90 deg)
+        # c - o1 = a + b;  dc = S(a + b) dphi1 + S b dphi2
+        col1, col2 = perp(a + b), perp(b)
+        det = col1[:, 0] * col2[:, 1] - col1[:, 1] * col2[:, 0]
+
+        def solve(rhs):
+            x1 = (rhs[:, 0] * col2[:, 1] - rhs[:, 1] * col2[:, 0]) / det
+            x2 = (col1[:, 0] * rhs[:, 1] - col1[:, 1] * rhs[:, 0]) / det
+            return np.stack([x1, x2], axis=1)
+
+        dphi = solve(np.asarray(cd, dtype=float))
+        dphi12 = dphi[:, 0] + dphi[:, 1]
+        drift = -a * dphi[:, :1] ** 2 - b * dphi12[:, None] ** 2
+        ddphi = solve(np.asarray(cdd, dtype=float) - drift)
+        signs = np.array([self.s1, self.s2])
+        qd, qdd = dphi * signs, ddphi * signs
+        qd[0] = qd[-1] = 0.0
+        return q, qd, qdd
+
+    def configuration_for(self, c, q_near, branch):
+        """A configuration with CM c near q_near on the branch (None if unreachable or outside limits)."""
+        q = self.inverse(c, branch, q_near)
+        if q is None or not self.robot.within_limits(q):
+            return None
+        return q
+
+
+class RedundantMapping:
+    """CM inverse kinematics by projection onto the CM constraint, nearest a reference path."""
+
+    def __init__(self, robot, max_step=0.3, iterations=12):
+        self.robot = robot
+        self.max_step = max_step
+        self.iterations = iterations
+        self.lower = robot.lower_limits
+        self.upper = robot.upper_limits
+
+    def project(self, target, q_init, q_ref, tolerance=1e-10):
+        """argmin |q - q_ref| s.t. c(q) = target and the joint limits, from q_init. Returns (q, cm_error).
+
+        SQP steps: the step minimises the distance to q_ref subject to the linearised CM
+        constraint; joints that would cross a limit are held at it (active set).
+        """
+        robot = self.robot
+        model, data, basis_t = robot.model, robot.data, robot.cm_basis.T
+        lower, upper = self.lower, self.upper
+        q = np.array(q_init, dtype=float)
+        error = np.inf
+        for _ in range(self.iterations):
+            jac = basis_t @ pin.jacobianCenterOfMass(model, data, q, False)
+            residual = target - basis_t @ data.com[0]
+            error = float(np.sqrt(residual @ residual))
+            toward = q_ref - q
+            step = toward + jac.T @ np.linalg.solve(jac @ jac.T, residual - jac @ toward)
+            trial = q + step
+            if np.any(trial < lower) or np.any(trial > upper):
+                step = self._limited_step(q, jac, residual, toward)
+            norm = float(np.abs(step).max())
+            if norm > self.max_step:
+                step *= self.max_step / norm
+            q = q + step
+            if norm < tolerance and error < CM_TOLERANCE:
+                break
+        q = np.minimum(np.maximum(q, lower), upper)
+        residual = target - basis_t @ pin.centerOfMass(model, data, q, False)
+        return q, float(np.sqrt(residual @ residual))
+
+    def _limited_step(self, q, jac, residual, toward):
+        lower, upper = self.lower, self.upper
+        fixed = np.zeros(len(q), dtype=bool)
+        step = toward
+        for _ in range(len(q)):
+            step = np.zeros(len(q))
+            free = ~fixed
+            step[fixed] = np.clip(q[fixed], lower[fixed], upper[fixed]) - q[fixed]
+            jf = jac[:, free]
+            rhs = residual - jac[:, fixed] @ step[fixed] - jf @ toward[free]
+            gram = jf @ jf.T + 1e-12 * np.eye(len(residual))
+            step[free] = toward[free] + jf.T @ np.linalg.solve(gram, rhs)
+            trial = q + step
+            over = free & ((trial < lower) | (trial > upper))
+            if not np.any(over):
+                break
+            fixed |= over
+        return step
+
+    @staticmethod
+    def reference(waypoints):
+        """Clamped cubic spline q_ref(t) through ((t_i, q_i), ...) (zero velocity at both ends)."""
+        times = np.array([w[0] for w in waypoints], dtype=float)
+        configs = np.array([w[1] for w in waypoints], dtype=float)
+        order = np.argsort(times)
+        return CubicSpline(times[order], configs[order], axis=0, bc_type="clamped")
+
+    def _jacobians(self, q):
+        """CM (n, d) and CM Jacobians (n, d, nq) at the rows of q."""
+        robot = self.robot
+        model, data, basis_t = robot.model, robot.data, robot.cm_basis.T
+        n = len(q)
+        jac = np.empty((n, 3, q.shape[1]))
+        com = np.empty((n, 3))
+        for k in range(n):
+            jac[k] = pin.jacobianCenterOfMass(model, data, q[k], False)
+            com[k] = data.com[0]
+        return com @ basis_t.T, np.einsum("ij,njk->nik", basis_t, jac)
+
+    def _project_all(self, c, q_ref):
+        """Batched SQP projection of every sample (independent, started at q_ref). Returns (q, cm errors)."""
+        lower, upper = self.lower, self.upper
+        q = np.minimum(np.maximum(q_ref, lower), upper)
+        for _ in range(self.iterations + 8):
+            com, jac = self._jacobians(q)
+            residual = c - com
+            toward = q_ref - q
+            gram = np.einsum("nik,njk->nij", jac, jac)
+            rhs = residual - np.einsum("nik,nk->ni", jac, toward)
+            step = toward + np.einsum("nik,ni->nk", jac, np.linalg.solve(gram, rhs[..., None])[..., 0])
+            trial = q + step
+            limited = np.flatnonzero(np.any((trial < lower) | (trial > upper), axis=1))
+            for k in limited:
+                step[k] = self._limited_step(q[k], jac[k], residual[k], toward[k])
+            size = np.abs(step).max(axis=1)
+            scale = np.minimum(1.0, self.max_step / np.maximum(size, 1e-300))
+            q = np.minimum(np.maximum(q + step * scale[:, None], lower), upper)
+            if size.max() < 1e-10 and np.sqrt((residual**2).sum(axis=1)).max() < CM_TOLERANCE:
+                break
+        com, _ = self._jacobians(q)
+        return q, np.sqrt(((c - com) ** 2).sum(axis=1))
+
+    def _project_sequential(self, t, c, q_ref, q_start):
+        n = len(t)
+        q = np.empty((n, len(q_start)))
+        errors = np.zeros(n)
+        q[0] = q_start
+        for k in range(1, n):
+            if k < 2:
+                guess = q[k - 1]
+            else:
+                guess = q[k - 1] + (q[k - 1] - q[k - 2]) * ((t[k] - t[k - 1]) / (t[k - 1] - t[k - 2]))
+                guess = np.minimum(np.maximum(guess, self.lower), self.upper)
+            q[k], errors[k] = self.project(c[k], guess, q_ref[k])
+        return q, errors
+
+    def joint_trajectory(self, t, c, cd, cdd, q_start, q_goal, waypoints):
+        """(q, qd, qdd) along the CM samples (see the module docstring); exact start and goal.
+
+        The projection runs for all samples at once from the reference; if that gives a
+        discontinuous path (two samples on different solution branches), it is redone
+        sample by sample, each warm-started from the previous one.
+        """
+        robot = self.robot
+        reference = self.reference(waypoints)
+        q_ref = reference(t)
+        q, errors = self._project_all(c, q_ref)
+        jumps = np.abs(np.diff(q, axis=0)).max(axis=1)
+        expected = np.abs(np.diff(q_ref, axis=0)).max(axis=1)
+        if np.any(jumps > 0.05 + 5.0 * expected):
+            q, errors = self._project_sequential(t, c, q_ref, q_start)
+        bad = np.flatnonzero(errors > CM_TOLERANCE)
+        if bad.size:
+            k = int(bad[0])
+            raise GoalUnreachableError(
+                f"the CM path leaves the reachable set of robot '{robot.name}' at t = {t[k]:.4g} s: "
+                f"target CM {np.round(c[k], 6).tolist()} m, the closest configuration within the joint limits "
+                f"is {errors[k]:.3g} m away"
+            )
+        if np.abs(q[-1] - q_goal).max() > 1e-6 or np.abs(q[0] - q_start).max() > 1e-6:
+            raise GoalUnreachableError(
+                f"the null-space motion of robot '{robot.name}' did not arrive at the goal configuration: "
+                f"ends at {np.round(q[-1], 6).tolist()} rad, goal {np.round(q_goal, 6).tolist()} rad"
+            )
+        q[0], q[-1] = q_start, q_goal
+        spline = CubicSpline(t, q, axis=0, bc_type="clamped")
+        qd_null = spline(t, 1)
+        qdd_null = spline(t, 2)
+        _, jac = self._jacobians(q)
+        gram = np.einsum("nik,njk->nij", jac, jac)
+
+        def range_correction(target, null_part):
+            rhs = target - np.einsum("nik,nk->ni", jac, null_part)
+            return null_part + np.einsum("nik,ni->nk", jac, np.linalg.solve(gram, rhs[..., None])[..., 0])
+
+        qd = range_correction(np.asarray(cd, dtype=float), qd_null)
+        qd[0] = qd[-1] = 0.0
+        drift = np.array([robot.cm_drift(q[k], qd[k]) for k in range(len(t))])
+        qdd = range_correction(np.asarray(cdd, dtype=float) - drift, qdd_null)
+        return q, qd, qdd
+
+    def configuration_for(self, c, q_near, branch=None):
+        q, error = self.project(c, q_near, q_near)
+        if error > CM_TOLERANCE:
+            return None
+        return q
+
+
+def make_cm_mapping(robot):
+    """The mapping for this robot (closed form for planar 2-joint arms)."""
+    if robot.nq < robot.cm_dim:
+        raise InvalidRequestError(
+            f"robot '{robot.name}' has {robot.nq} joints, fewer than its {robot.cm_dim} CM coordinates"
+        )
+    if robot.cm_dim == 2 and robot.nq == 2:
+        return TwoJointPlanarMapping(robot)
+    return RedundantMapping(robot)
