@@ -8,8 +8,8 @@ remappable, and pairs them by ``header.stamp``. For each pair it
   velocities, accelerations) at ``check_rate`` (>= 1 kHz) and recomputes the base wrench with
   Pinocchio (RNEA): measured peak vs the profile's planned peak, and the largest deviation from
   the planned profile at its own sample times;
-- double-integrates the commanded accelerations (linear between points) from the first point's
-  position and velocity: the drift is the largest distance from the commanded positions (rad or m);
+- integrates the commanded velocities and accelerations from the first point's position
+  (Hermite end-point rule): the drift is the largest distance from the commanded positions (rad or m);
 - publishes a diagnostic_msgs/DiagnosticArray on ``/diagnostics`` (status "reaction_checker:
   planned trajectory", level OK/WARN/ERROR) and the recomputed profile on
   ``~/measured_base_wrench_profile``.
@@ -78,25 +78,23 @@ class PlannedCheck:
     profile: object  # WrenchProfile at the check rate
 
 
-def integration_drift(trajectory: conversions.TrajectoryArrays, rate_hz: float) -> float:
-    """Largest |q_integrated - q_commanded| at the points (rad or m).
+def integration_drift(trajectory: conversions.TrajectoryArrays, rate_hz: float | None = None) -> float:
+    """Largest |q_integrated - q_commanded| over the points (rad or m).
 
-    q_integrated starts at the first point's position and velocity and integrates the commanded
-    accelerations, linear between points (exact trapezoid double integral on a grid at ``rate_hz``).
+    q_integrated starts at the first point's position and integrates the commanded velocities
+    segment by segment with the end-point (Hermite) rule ``h (v0 + v1) / 2 + h^2 (a0 - a1) / 12``,
+    exact when the velocity is a cubic: for consistent positions, velocities and accelerations
+    the drift is tiny, for inconsistent ones (wrong scaling or timing) it grows along the motion.
+    ``rate_hz`` is unused (kept for a uniform signature).
     """
     t = trajectory.t
     if len(t) < 2:
         return 0.0
-    steps = max(1, int(np.ceil((t[-1] - t[0]) * rate_hz)))
-    grid = np.union1d(np.linspace(t[0], t[-1], steps + 1), t)
-    acceleration = np.column_stack([np.interp(grid, t, trajectory.accelerations[:, j]) for j in range(trajectory.accelerations.shape[1])])
-    dt = np.diff(grid)[:, None]
-    velocity = trajectory.velocities[0] + np.vstack([np.zeros((1, acceleration.shape[1])), np.cumsum(0.5 * (acceleration[1:] + acceleration[:-1]) * dt, axis=0)])
-    # Exact position increment for a linear acceleration over each step.
-    increments = velocity[:-1] * dt + (acceleration[:-1] / 3.0 + acceleration[1:] / 6.0) * dt**2
-    position = trajectory.positions[0] + np.vstack([np.zeros((1, acceleration.shape[1])), np.cumsum(increments, axis=0)])
-    at_points = np.searchsorted(grid, t)
-    return float(np.max(np.abs(position[at_points] - trajectory.positions)))
+    h = np.diff(t)[:, None]
+    v, a = trajectory.velocities, trajectory.accelerations
+    increments = 0.5 * h * (v[:-1] + v[1:]) + h**2 * (a[:-1] - a[1:]) / 12.0
+    integrated = trajectory.positions[0] + np.vstack([np.zeros((1, v.shape[1])), np.cumsum(increments, axis=0)])
+    return float(np.max(np.abs(integrated - trajectory.positions)))
 
 
 def check_planned(robot, trajectory: conversions.TrajectoryArrays, planned: conversions.WrenchArrays,
@@ -178,8 +176,8 @@ def executed_level(check: ExecutedCheck, warn: float, error: float, position_tol
 
 
 class ReactionChecker(Node):
-    def __init__(self):
-        super().__init__("reaction_checker")
+    def __init__(self, context=None):
+        super().__init__("reaction_checker", context=context)
         declare_parameters(self, CHECKER_PARAMETERS)
         validate_initial(self, CHECKER_PARAMETERS)
         self.robot = load_robot_from_node(self)

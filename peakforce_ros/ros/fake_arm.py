@@ -65,8 +65,8 @@ class TrajectoryExecution:
 
 
 class FakeArm(Node):
-    def __init__(self):
-        super().__init__("fake_arm")
+    def __init__(self, context=None):
+        super().__init__("fake_arm", context=context)
         declare_parameters(self, FAKE_ARM_PARAMETERS)
         validate_initial(self, FAKE_ARM_PARAMETERS)
         joint_names = parameter_value(self, "joint_names")

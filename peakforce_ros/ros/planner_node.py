@@ -80,8 +80,8 @@ def _is_empty(joint_state: JointState) -> bool:
 class PlannerNode(Node):
     """Thin adapter: request message -> domain objects -> plan_maneuver -> response and topics."""
 
-    def __init__(self):
-        super().__init__("peakforce_planner")
+    def __init__(self, context=None):
+        super().__init__("peakforce_planner", context=context)
         declare_parameters(self, PLANNER_PARAMETERS)
         validate_initial(self, PLANNER_PARAMETERS)
         self.robot = load_robot_from_node(self)

@@ -1,0 +1,91 @@
+"""The reaction checker's computations (no ROS graph): drift, recomputed peaks, executed-motion check, verdicts."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticStatus
+
+from peakforce_ros.robot import RobotModel, base_wrench
+from peakforce_ros.ros import conversions
+from peakforce_ros.ros.checker_node import (
+    ExecutedCheck, PlannedCheck, check_executed, check_planned, executed_level, integration_drift, planned_level,
+    relative_error,
+)
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return RobotModel.paper_two_link()
+
+
+def minimum_jerk(t, duration, q0, q1):
+    s = np.clip(t / duration, 0.0, 1.0)
+    dq = np.asarray(q1) - np.asarray(q0)
+    q = np.asarray(q0) + np.outer(10 * s**3 - 15 * s**4 + 6 * s**5, dq)
+    qd = np.outer((30 * s**2 - 60 * s**3 + 30 * s**4) / duration, dq)
+    qdd = np.outer((60 * s - 180 * s**2 + 120 * s**3) / duration**2, dq)
+    return q, qd, qdd
+
+
+Q0, Q1 = (0.2389, -2.2374), (0.5641, -0.9799)
+
+
+def arrays(t, q, qd, qdd):
+    return conversions.TrajectoryArrays(["joint1", "joint2"], t, q, qd, qdd)
+
+
+def test_drift_is_small_for_a_consistent_trajectory_and_large_for_an_inconsistent_one():
+    t = np.linspace(0.0, 5.0, 501)
+    q, qd, qdd = minimum_jerk(t, 5.0, Q0, Q1)
+    assert integration_drift(arrays(t, q, qd, qdd)) < 1e-9
+    # Velocities twice too large: integrated positions overshoot by the whole motion.
+    assert integration_drift(arrays(t, q, 2 * qd, qdd)) == pytest.approx(np.max(np.abs(np.subtract(Q1, Q0))), rel=1e-6)
+
+
+def test_planned_check_recomputes_the_peak_at_1khz(robot):
+    t = np.linspace(0.0, 5.0, 101)
+    q, qd, qdd = minimum_jerk(t, 5.0, Q0, Q1)
+    planned = base_wrench(robot, t, q, qd, qdd)
+    planned_arrays = conversions.wrench_profile_from_msg(conversions.wrench_profile_to_msg(planned, conversions.seconds_to_time(0.0)))
+    check = check_planned(robot, arrays(t, q, qd, qdd), planned_arrays, 1000.0, (0.0, 0.0, 0.0))
+    t_fine = np.linspace(0.0, 5.0, 5001)
+    reference = base_wrench(robot, t_fine, *minimum_jerk(t_fine, 5.0, Q0, Q1)).peak_force
+    assert check.samples == 5001
+    assert check.measured_peak_force == pytest.approx(reference, rel=1e-6)
+    assert check.planned_peak_force == pytest.approx(planned.peak_force, rel=1e-12)
+    assert check.profile_max_deviation < 1e-6 * reference
+    assert planned_level(check, 0.01, 0.05, 1e-3) == DiagnosticStatus.OK
+    # A profile that claims 10 % less force than the motion needs is an ERROR.
+    scaled = conversions.WrenchArrays(planned_arrays.t, 0.9 * planned_arrays.force, planned_arrays.torque, "", 0.0, 0.0)
+    bad = check_planned(robot, arrays(t, q, qd, qdd), scaled, 1000.0, (0.0, 0.0, 0.0))
+    assert bad.relative_error == pytest.approx(check.measured_peak_force / (0.9 * check.planned_peak_force) - 1, rel=1e-9)
+    assert planned_level(bad, 0.01, 0.05, 1e-3) == DiagnosticStatus.ERROR
+
+
+def test_executed_check_differentiates_joint_states(robot):
+    """Positions at 100 Hz with jittered stamps, differentiated twice, give the analytic peak within 0.5 %."""
+    rng = np.random.default_rng(3)
+    t = np.cumsum(np.r_[0.0, 0.01 + 0.002 * rng.uniform(-1, 1, 599)])
+    q, _, _ = minimum_jerk(t - 0.5, 5.0, Q0, Q1)  # 0.5 s at rest before, about 0.5 s after
+    t_fine = np.linspace(0.0, 5.0, 5001)
+    reference = base_wrench(robot, t_fine, *minimum_jerk(t_fine, 5.0, Q0, Q1)).peak_force
+    check = check_executed(robot, t, q, ["joint1", "joint2"], reference, Q1, (0.0, 0.0, 0.0))
+    assert check.relative_error < 0.005
+    assert check.final_position_error < 1e-12
+    assert executed_level(check, 0.05, 0.15, 1e-2) == DiagnosticStatus.OK
+    short = check_executed(robot, t, q, ["joint1", "joint2"], 2 * reference, Q1, (0.0, 0.0, 0.0))
+    assert executed_level(short, 0.05, 0.15, 1e-2) == DiagnosticStatus.ERROR
+
+
+def test_verdict_levels():
+    def planned(rel, drift):
+        return PlannedCheck(1.0, 1.0 + rel, rel, drift, 0.0, 10, None)
+
+    assert planned_level(planned(0.005, 1e-4), 0.01, 0.05, 1e-3) == DiagnosticStatus.OK
+    assert planned_level(planned(0.02, 1e-4), 0.01, 0.05, 1e-3) == DiagnosticStatus.WARN
+    assert planned_level(planned(0.005, 5e-3), 0.01, 0.05, 1e-3) == DiagnosticStatus.WARN
+    assert planned_level(planned(0.08, 1e-4), 0.01, 0.05, 1e-3) == DiagnosticStatus.ERROR
+    executed = ExecutedCheck(1.0, 1.1, 0.1, 0.0, 100, None)
+    assert executed_level(executed, 0.05, 0.15, 1e-2) == DiagnosticStatus.WARN
+    assert relative_error(0.0, 0.0) == 0.0 and relative_error(1.0, 0.0) == float("inf")
