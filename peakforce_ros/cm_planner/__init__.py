@@ -14,7 +14,7 @@ Pure numerics (numpy, scipy, clarabel). Layout:
 
 from peakforce_ros.cm_planner.cm_plan import CMPlan
 from peakforce_ros.cm_planner.options import PlannerOptions
-from peakforce_ros.cm_planner.planner import minimum_time, plan
+from peakforce_ros.cm_planner.planner import minimum_time, plan, via_time_curve
 from peakforce_ros.cm_planner.problem import CMProblem, ViaConstraint
 
-__all__ = ["CMProblem", "ViaConstraint", "PlannerOptions", "CMPlan", "plan", "minimum_time"]
+__all__ = ["CMProblem", "ViaConstraint", "PlannerOptions", "CMPlan", "plan", "minimum_time", "via_time_curve"]

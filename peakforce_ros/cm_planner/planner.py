@@ -99,7 +99,26 @@ def plan(problem: CMProblem, options: PlannerOptions | None = None) -> CMPlan:
     return _plan(problem, options, SolverCalls(options.deadline))
 
 
-def _rescaled(problem: CMProblem, duration: float) -> CMProblem:
+def via_time_curve(problem: CMProblem, options: PlannerOptions | None, times, other_via_times=()) -> np.ndarray:
+    """Minimal M (m/s^2; inf where infeasible) with the first via at each of ``times`` (s).
+
+    The other vias, if any, are held at ``other_via_times`` (one per remaining via, s). Uses the
+    method and resolution of ``options`` (for the exact method its full time grid), so this is
+    the paper's curve of M over T_obs (Figs 6, 7).
+    """
+    options = _check_inputs(problem, options)
+    if not problem.vias:
+        raise InvalidRequestError("the problem has no via constraint to sample")
+    other = tuple(float(t) for t in other_via_times)
+    if len(other) != len(problem.vias) - 1:
+        raise InvalidRequestError(f"need {len(problem.vias) - 1} other via times, got {len(other)}")
+    transcription = Transcription(problem, options.resolved_time_steps, options.resolved_discretisation)
+    method = make_method(options)
+    calls = SolverCalls(options.deadline)
+    return np.array([method.solve(transcription, (float(t),) + other, calls).peak_accel for t in np.atleast_1d(times)])
+
+
+def rescaled_problem(problem: CMProblem, duration: float) -> CMProblem:
     """``problem`` with a new duration; via windows scaled in proportion (s)."""
     scale = duration / problem.duration
     vias = tuple(
@@ -139,7 +158,7 @@ def minimum_time(problem: CMProblem, peak_force_limit: float, options: PlannerOp
 
     def excess(duration):
         if duration not in plans:
-            plans[duration] = _plan(_rescaled(problem, duration), options, calls)
+            plans[duration] = _plan(rescaled_problem(problem, duration), options, calls)
         result = plans[duration]
         peak = result.peak_accel if result.feasible else np.inf
         return np.log(peak / target) if np.isfinite(peak) else 50.0

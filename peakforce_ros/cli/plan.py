@@ -1,0 +1,143 @@
+"""``peakforce-plan SCENARIO.yaml [--method paper|lp|exact] [--circle-segments N] [--time-steps K]
+[--via-samples I] [--json] [--plot DIR]``
+
+Plans the scenario and prints the result. Command-line options override the scenario's
+``planner`` settings. A scenario with a top-level ``robot`` key is handed to
+``peakforce_ros.robot.scenario.run(scenario: dict, args: argparse.Namespace) -> int``
+(imported only then); everything else is a CM-space scenario (``peakforce_ros.scenario``).
+
+Exit codes: 0 planned, 1 infeasible (a result, printed as such), 2 bad input (one-line error
+on stderr naming the problem).
+
+``--json`` prints one JSON object: ``method``, ``peak_accel`` (m/s^2), ``peak_force`` (N),
+``via_times`` (s), ``feasible``, ``reason``, ``solve_time_s`` (the planner's own wall time; no
+imports or file reading), ``solver_calls``, and the settings used.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+from peakforce_ros.errors import PeakforceError
+
+PROG = "peakforce-plan"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog=PROG, description="Plan a maneuver that minimises the peak base reaction force."
+    )
+    parser.add_argument("scenario", help="scenario YAML file (CM space, or a robot scenario with 'robot:')")
+    parser.add_argument("--method", choices=["paper", "lp", "exact"], help="planner method (default: the scenario's, else exact)")
+    parser.add_argument("--circle-segments", type=int, metavar="N", help="polygon segments per quadrant (paper, lp), 1..64")
+    parser.add_argument("--time-steps", type=int, metavar="K", help="time steps of the transcription, 4..5000")
+    parser.add_argument("--via-samples", type=int, metavar="I", help="intervals of the via-time grid, 1..1000")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--plot", metavar="DIR", help="write figures (PNG) into DIR")
+    return parser
+
+
+def _number(value):
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+def cm_result_dict(scenario, options, cm_plan) -> dict:
+    """The JSON-ready summary of a CM plan."""
+    return {
+        "scenario": scenario.name,
+        "method": cm_plan.method,
+        "feasible": bool(cm_plan.feasible),
+        "reason": cm_plan.reason,
+        "peak_accel": _number(cm_plan.peak_accel),
+        "peak_force": _number(cm_plan.peak_force),
+        "via_times": [float(t) for t in cm_plan.via_times],
+        "duration": float(cm_plan.duration),
+        "mass": float(cm_plan.mass),
+        "solve_time_s": float(cm_plan.solve_time_s),
+        "solver_calls": int(cm_plan.solver_calls),
+        "time_steps": int(cm_plan.time_steps),
+        "via_samples": int(options.resolved_via_samples),
+        "circle_segments": cm_plan.circle_segments,
+        "discretisation": cm_plan.discretisation,
+        "mode": "minimum_time" if scenario.peak_force_limit is not None else "fixed_duration",
+    }
+
+
+def _print_text(summary: dict) -> None:
+    print(f"scenario:     {summary['scenario']}")
+    print(f"method:       {summary['method']} ({summary['discretisation']}, {summary['time_steps']} time steps"
+          + (f", n = {summary['circle_segments']}" if summary["circle_segments"] else "") + ")")
+    if not summary["feasible"]:
+        print(f"infeasible:   {summary['reason']}")
+        return
+    print(f"duration:     {summary['duration']:.6g} s")
+    print(f"peak accel:   {summary['peak_accel']:.6f} m/s^2")
+    print(f"peak force:   {summary['peak_force']:.6f} N  (mass {summary['mass']:g} kg)")
+    if summary["via_times"]:
+        print("via times:    " + ", ".join(f"{t:.5f}" for t in summary["via_times"]) + " s")
+    print(f"solve time:   {summary['solve_time_s'] * 1e3:.2f} ms, {summary['solver_calls']} solver calls")
+
+
+def run_cm(data: dict, args) -> int:
+    """Plan a CM-space scenario (already parsed) with the command-line overrides in ``args``."""
+    import numpy as np
+
+    from peakforce_ros.cm_planner import minimum_time, plan, via_time_curve
+    from peakforce_ros.scenario import cm_scenario_from_dict
+
+    scenario = cm_scenario_from_dict(data, default_name=str(args.scenario))
+    options = scenario.options(
+        method=args.method, circle_segments=args.circle_segments, time_steps=args.time_steps, via_samples=args.via_samples
+    )
+    if scenario.peak_force_limit is not None:
+        cm_plan = minimum_time(scenario.problem, scenario.peak_force_limit, options)
+    else:
+        cm_plan = plan(scenario.problem, options)
+    summary = cm_result_dict(scenario, options, cm_plan)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        _print_text(summary)
+    if args.plot and cm_plan.feasible:
+        from peakforce_ros.figures import write_cm_figures
+
+        problem = scenario.problem
+        if scenario.peak_force_limit is not None:
+            from peakforce_ros.cm_planner.planner import rescaled_problem
+
+            problem = rescaled_problem(problem, cm_plan.duration)
+        via_curve = None
+        if problem.vias and options.method == "exact":
+            # the exact method samples its curve on a coarse grid; draw it at full resolution
+            low, high = problem.vias[0].window(problem.duration)
+            times = np.linspace(low, high, 41)[1:-1]
+            via_curve = (times, via_time_curve(problem, options, times, cm_plan.via_times[1:]))
+        for path in write_cm_figures(cm_plan, problem, args.plot, prefix=f"{scenario.name}_{cm_plan.method}", via_curve=via_curve):
+            print(f"wrote {path}", file=sys.stderr if args.json else sys.stdout)
+    return 0 if cm_plan.feasible else 1
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        from peakforce_ros.scenario import is_robot_scenario, load_scenario_file
+
+        data = load_scenario_file(args.scenario)
+        if is_robot_scenario(data):
+            from peakforce_ros.robot import scenario as robot_scenario
+
+            return int(robot_scenario.run(data, args))
+        return run_cm(data, args)
+    except PeakforceError as exc:
+        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"{PROG}: error: {message}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
