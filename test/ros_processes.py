@@ -67,6 +67,10 @@ class NodeProcess:
         """Everything the process printed so far."""
         return pathlib.Path(self.log.name).read_text(errors="replace")
 
+    def running(self) -> bool:
+        """True while the process has not exited."""
+        return self.process.poll() is None
+
     def wait_for_output(self, text: str, timeout: float = 20.0) -> bool:
         """Wait until the process printed ``text``; False on timeout or exit."""
         deadline = time.monotonic() + timeout

@@ -328,6 +328,8 @@ def test_markers_replace_the_previous_plan(robot):
     assert strip.type == Marker.LINE_STRIP and [(p.x, p.y) for p in strip.points] == [(2.5, -0.2), (3.0, 0.5), (3.45, 1.2)]
     assert (by_ns[("cm_vias", 0)].pose.position.x, by_ns[("cm_vias", 0)].pose.position.y) == (2.82, 1.3)
     assert all(m.lifetime.sec == 0 and m.lifetime.nanosec == 0 for m in markers)
+    without_vias = conversions.plan_markers([], path, [], "base_link", Time(sec=3)).markers
+    assert [(m.ns, m.type) for m in without_vias[1:]] == [("cm_path", Marker.LINE_STRIP)]
 
 
 def test_diagnostic_status_values():

@@ -456,6 +456,8 @@ def plan_markers(boxes, cm_positions, via_positions, frame_id: str, stamp: Time)
         )
 
     def as_points(positions) -> list:
+        if len(positions) == 0:
+            return []
         positions = np.asarray(positions, dtype=float).reshape(len(positions), -1)
         padded = np.zeros((len(positions), 3))
         padded[:, : positions.shape[1]] = positions

@@ -1,0 +1,179 @@
+"""The three nodes as separate processes (resolved as `ros2 run` does), driven by a client over the ROS graph.
+
+The nodes start once for the module, with the installed parameter files, and are stopped at the
+end even when a test fails. The tests run in file order: the fake arm first executes the paper
+maneuver, then the empty-start request begins where it stopped.
+"""
+
+import pathlib
+import time
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticStatus
+from peakforce_interfaces.srv import PlanManeuver
+from visualization_msgs.msg import Marker
+
+from peakforce_ros.cm_planner import CMProblem, PlannerOptions, ViaConstraint, plan
+from peakforce_ros.robot import RobotModel
+from peakforce_ros.ros import client as paper
+from peakforce_ros.ros.checker_node import EXECUTED_STATUS, PLANNED_STATUS, stamp_key
+from peakforce_ros.ros.conversions import duration_to_seconds
+from ros_processes import NodeProcess
+
+REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]
+Response = PlanManeuver.Response
+#: The plan's peak may exceed the CM-space optimum of the same problem by this much (joint mapping, 100 Hz output).
+PEAK_TOLERANCE = 0.02
+
+
+def params(name):
+    return ["--ros-args", "--params-file", str(REPO_ROOT / "config" / name)]
+
+
+@pytest.fixture(scope="module")
+def nodes():
+    processes = {}
+    try:
+        processes["planner_node"] = NodeProcess("planner_node", params("planner.yaml"))
+        processes["checker_node"] = NodeProcess("checker_node", params("checker.yaml"))
+        processes["fake_arm"] = NodeProcess("fake_arm", params("fake_arm.yaml"))
+        for name, process in processes.items():
+            assert process.wait_for_output("ready", timeout=60), f"{name} did not start:\n{process.output()}"
+        yield processes
+    finally:
+        for process in processes.values():
+            process.stop()
+
+
+@pytest.fixture(scope="module")
+def client(nodes):
+    planner_client = paper.PlannerClient("integration_client")
+    try:
+        assert planner_client.wait_for_service(30.0), "no /peakforce_planner/plan_maneuver"
+        assert planner_client.wait_for("joint_states", timeout=20.0) is not None, "no /joint_states from the fake arm"
+        yield planner_client
+    finally:
+        planner_client.close()
+        for name, process in nodes.items():
+            assert process.running(), f"{name} exited:\n{process.output()}"
+            assert "Traceback" not in process.output(), f"{name}:\n{process.output()}"
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return RobotModel.paper_two_link()
+
+
+def cm_optimum(robot, q_start, q_goal, duration, cm_via):
+    """The CM-space optimum (N) of the same problem, computed directly with the CM planner (its default method)."""
+    vias = () if cm_via is None else (ViaConstraint(position=cm_via),)
+    problem = CMProblem(start=robot.cm_position(np.array(q_start)), goal=robot.cm_position(np.array(q_goal)),
+                        duration=duration, vias=vias, mass=robot.total_mass)
+    return plan(problem, PlannerOptions(method="exact")).peak_force
+
+
+def arrays(trajectory):
+    return (np.array([duration_to_seconds(p.time_from_start) for p in trajectory.points]),
+            np.array([p.positions for p in trajectory.points]), np.array([p.velocities for p in trajectory.points]),
+            np.array([p.accelerations for p in trajectory.points]))
+
+
+def assert_rest_to_rest(response, q_start, q_goal, duration):
+    t, q, qd, _ = arrays(response.trajectory)
+    assert t[0] == 0.0 and t[-1] == pytest.approx(duration, abs=1e-9)
+    np.testing.assert_allclose(q[0], q_start, atol=1e-6)
+    np.testing.assert_allclose(q[-1], q_goal, atol=1e-6)
+    np.testing.assert_allclose(qd[0], 0.0, atol=1e-6)
+    np.testing.assert_allclose(qd[-1], 0.0, atol=1e-6)
+
+
+def assert_near_optimum(peak, optimum):
+    assert optimum * (1.0 - 1e-3) <= peak <= optimum * (1.0 + PEAK_TOLERANCE), (peak, optimum)
+
+
+@pytest.fixture(scope="module")
+def paper_plan(client):
+    """The paper's maneuver from the fake arm's configured start, with the paper's CM via; planned once."""
+    since = time.monotonic()
+    response = client.call(paper.paper_request(), timeout=30.0)
+    return since, response
+
+
+def test_paper_maneuver_is_planned_near_the_cm_optimum(paper_plan, robot):
+    _, response = paper_plan
+    assert response.error_code == Response.SUCCESS, response.message
+    assert_rest_to_rest(response, paper.PAPER_Q_START, paper.PAPER_Q_GOAL, paper.PAPER_DURATION)
+    optimum = cm_optimum(robot, paper.PAPER_Q_START, paper.PAPER_Q_GOAL, paper.PAPER_DURATION, paper.PAPER_CM_VIA)
+    assert_near_optimum(response.peak_base_force, optimum)
+    assert response.base_wrench.peak_force == pytest.approx(response.peak_base_force, rel=1e-9)
+    assert len(response.via_times) == 1 and 0.0 < response.via_times[0] < paper.PAPER_DURATION
+    assert (response.cm_vias[0].position.x, response.cm_vias[0].position.y) == paper.PAPER_CM_VIA
+    assert response.method == "exact" and response.planning_time > 0.0
+
+
+def test_published_trajectory_and_profile_equal_the_response(client, paper_plan):
+    since, response = paper_plan
+    stamp = response.trajectory.header.stamp
+    trajectory = client.wait_for("trajectory", lambda m: m.header.stamp == stamp, timeout=10.0, since=since)
+    profile = client.wait_for("base_wrench_profile", lambda m: m.header.stamp == stamp, timeout=10.0, since=since)
+    assert trajectory is not None and profile is not None
+    assert trajectory == response.trajectory
+    assert profile == response.base_wrench
+    assert profile.header.frame_id == "base_link"
+    markers = client.wait_for("markers", lambda m: m.markers and m.markers[0].header.stamp == stamp, timeout=10.0)
+    assert markers is not None and markers.markers[0].action == Marker.DELETEALL
+    namespaces = {m.ns for m in markers.markers[1:]}
+    assert namespaces == {"cm_path", "cm_vias"}
+    via = [m for m in markers.markers if m.ns == "cm_vias"][0]
+    assert (via.pose.position.x, via.pose.position.y) == pytest.approx(paper.PAPER_CM_VIA)
+
+
+def test_checker_finds_the_planned_peak(client, paper_plan):
+    since, response = paper_plan
+    status = client.wait_for_status(PLANNED_STATUS, stamp_key(response.trajectory.header.stamp), timeout=20.0, since=since)
+    assert status is not None, "no planned-trajectory verdict on /diagnostics"
+    assert status.level == DiagnosticStatus.OK, status.message
+    assert status.message.startswith("OK")
+    values = {pair.key: pair.value for pair in status.values}
+    assert float(values["measured_peak_force"]) == pytest.approx(response.peak_base_force, rel=0.01)
+    assert float(values["planned_peak_force"]) == pytest.approx(response.peak_base_force, rel=1e-5)
+    assert int(values["samples"]) >= 5000  # 1 kHz over 5 s
+
+
+def test_fake_arm_executes_and_the_checker_verdict_is_ok(client, paper_plan):
+    since, response = paper_plan
+    status = client.wait_for_status(EXECUTED_STATUS, stamp_key(response.trajectory.header.stamp),
+                                    timeout=paper.PAPER_DURATION + 15.0, since=since)
+    assert status is not None, "no executed-motion verdict on /diagnostics"
+    assert status.level == DiagnosticStatus.OK, status.message
+    values = {pair.key: pair.value for pair in status.values}
+    assert float(values["measured_peak_force"]) == pytest.approx(response.peak_base_force, rel=0.05)
+    latest = client.received("joint_states")[-1]
+    np.testing.assert_allclose(latest.position, paper.PAPER_Q_GOAL, atol=1e-6)
+    np.testing.assert_allclose(latest.velocity, 0.0, atol=1e-9)
+
+
+def test_empty_start_is_the_fake_arm_state(client, robot):
+    """After the execution the arm rests at the paper's goal; plan back from there without a via."""
+    arm = client.received("joint_states")[-1]
+    response = client.call(paper.paper_request(start=None, goal=paper.PAPER_Q_START, cm_via=None), timeout=30.0)
+    assert response.error_code == Response.SUCCESS, response.message
+    assert_rest_to_rest(response, arm.position, paper.PAPER_Q_START, paper.PAPER_DURATION)
+    optimum = cm_optimum(robot, arm.position, paper.PAPER_Q_START, paper.PAPER_DURATION, None)
+    # Without a via the optimum is known in closed form: 4 m |dc| / T^2.
+    dc = robot.cm_position(np.array(paper.PAPER_Q_START)) - robot.cm_position(np.array(arm.position))
+    assert optimum == pytest.approx(4 * robot.total_mass * np.linalg.norm(dc) / paper.PAPER_DURATION**2, rel=1e-4)
+    assert_near_optimum(response.peak_base_force, optimum)
+
+
+def test_ten_concurrent_requests_each_get_their_own_answer(client, robot):
+    durations = [3.0 + 0.5 * k for k in range(10)]
+    futures = [client.call_async(paper.paper_request(duration=d)) for d in durations]
+    responses = client.wait_all(futures, timeout=60.0)
+    for duration, response in zip(durations, responses):
+        assert response.error_code == Response.SUCCESS, (duration, response.message)
+        assert duration_to_seconds(response.planned_duration) == pytest.approx(duration)
+        assert_rest_to_rest(response, paper.PAPER_Q_START, paper.PAPER_Q_GOAL, duration)
+        optimum = cm_optimum(robot, paper.PAPER_Q_START, paper.PAPER_Q_GOAL, duration, paper.PAPER_CM_VIA)
+        assert_near_optimum(response.peak_base_force, optimum)
