@@ -140,3 +140,25 @@ def test_sphere_is_below_polyhedron_in_3d():
         assert polygon.feasible
         assert exact.peak_accel < polygon.peak_accel
         assert np.linalg.norm(polygon.accelerations, axis=1).max() <= polygon.peak_accel * (1 + 1e-7)
+
+
+@pytest.mark.parametrize("method", ["exact", "lp", "paper"])
+def test_via_window_is_respected(method):
+    # the unconstrained optimum reaches the via at 0.5 s; the window forces it later
+    via = ViaConstraint([0.5, 0.5], earliest=0.6, latest=0.8)
+    problem = CMProblem([0.0, 0.0], [1.0, 0.0], 1.0, vias=(via,))
+    free = plan(CMProblem([0.0, 0.0], [1.0, 0.0], 1.0, vias=(ViaConstraint([0.5, 0.5]),)), PlannerOptions(method=method))
+    result = plan(problem, PlannerOptions(method=method))
+    assert result.feasible
+    assert 0.6 - 1e-12 <= result.via_times[0] <= 0.8 + 1e-12
+    assert result.peak_accel > free.peak_accel
+    if method == "exact":  # M grows away from 0.5 s: the window's start is the best time
+        assert result.via_times[0] == pytest.approx(0.6, abs=1e-9)
+
+
+def test_via_window_at_a_fixed_instant_that_is_met():
+    # a via at the start position, window [0, 0]: met by the start state itself
+    problem = CMProblem([0.0, 0.0], [1.0, 0.0], 1.0, vias=(ViaConstraint([0.0, 0.0], earliest=0.0, latest=0.0),))
+    result = plan(problem)
+    assert result.feasible
+    assert result.peak_accel == pytest.approx(4.0, rel=1e-6)

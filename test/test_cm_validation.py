@@ -28,6 +28,8 @@ from peakforce_ros.errors import InvalidRequestError, PlanningTimeoutError
         (dict(vias=(ViaConstraint([0.5, 0.5], earliest=0.8, latest=0.2),)), "window"),
         (dict(vias=(ViaConstraint([0.5, 0.5, 0.0]),)), "components"),
         (dict(vias=(ViaConstraint([0.5, 0.5], earliest=0.6), ViaConstraint([0.7, 0.5], latest=0.4))), "order"),
+        (dict(vias=(ViaConstraint([0.5, 0.5], earliest=0.0, latest=0.0),)), "can only be met at t = 0.0 s"),
+        (dict(vias=(ViaConstraint([0.5, 0.5], earliest=1.0),)), "can only be met at t = 1.0 s"),
     ],
 )
 def test_bad_problem_is_refused(changes, words):

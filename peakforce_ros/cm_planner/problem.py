@@ -97,6 +97,15 @@ class ViaConstraint:
         return earliest, latest
 
 
+def via_satisfied(via: ViaConstraint, position: np.ndarray, tolerance: float = 1e-9) -> bool:
+    """True when the CM at ``position`` (m) meets ``via`` (within ``tolerance`` m)."""
+    offset = np.asarray(position, dtype=np.float64) - via.position
+    if via.kind == "equality":
+        return bool(np.linalg.norm(offset) <= tolerance)
+    along = float(offset @ via.direction)
+    return bool(np.linalg.norm(offset - along * via.direction) <= tolerance and along >= -tolerance)
+
+
 @dataclass(frozen=True)
 class CMProblem:
     """Move the CM from a start state to a goal state in ``duration`` seconds.
@@ -146,6 +155,14 @@ class CMProblem:
                     f"via {index} window [{earliest}, {latest}] s must lie in [0, {self.duration}] s "
                     "with earliest <= latest"
                 )
+        for index, via in enumerate(vias):
+            earliest, latest = via.window(self.duration)
+            for instant, state, position in ((0.0, "start", self.start), (self.duration, "goal", self.goal)):
+                if earliest == latest == instant and not via_satisfied(via, position):
+                    raise InvalidRequestError(
+                        f"via {index} at {via.position.tolist()} can only be met at t = {instant} s, where the CM "
+                        f"is at its {state} {position.tolist()}: widen its window [{earliest}, {latest}] s"
+                    )
         previous_earliest = 0.0
         for index, via in enumerate(vias):
             earliest, latest = via.window(self.duration)

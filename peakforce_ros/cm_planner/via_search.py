@@ -9,8 +9,8 @@ Continuous mode (exact): for each via,
    locates T_obs), giving M and dM/dt (from the duals) at every grid time;
 2. the best grid time and the sign of dM/dt give a bracket, refined by a safeguarded secant
    search for dM/dt = 0 on the coarse time grid;
-3. the same safeguarded secant search at the full resolution, started from the coarse answer,
-   until the via time moves by less than ``VIA_TIME_RELATIVE_TOLERANCE * T``.
+3. the same search at the full resolution, started from the coarse answer with the coarse
+   curvature, until the predicted further decrease of M is below ``PEAK_RELATIVE_TOLERANCE * M``.
 
 ``evaluate(via_times) -> FixedViaSolution`` (with ``gradient`` in continuous mode) is any
 fixed-via-time method. Several vias are improved one at a time (coordinate descent) inside the
@@ -23,10 +23,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-# The full-resolution search stops when the via time moves less than this fraction of T.
-VIA_TIME_RELATIVE_TOLERANCE = 1e-5
-# The coarse search stops at this fraction of T.
-COARSE_RELATIVE_TOLERANCE = 1e-3
+# The full-resolution search stops when the predicted further decrease of M is below this
+# fraction of M (100 times below the transcription error at the default resolution).
+PEAK_RELATIVE_TOLERANCE = 1e-6
+# The same for the coarse pass, which only has to bring the via time close.
+COARSE_PEAK_RELATIVE_TOLERANCE = 1e-5
 MAX_SECANT_STEPS = 12
 MAX_SWEEPS = 4
 
@@ -80,13 +81,15 @@ def _gradient(solution, index):
     return float(gradient[index])
 
 
-def _secant_search(memo, index, low, high, start, tolerance, curvature=None):
-    """Find dM/dt = 0 in ``[low, high]`` from ``start``: secant steps kept inside a shrinking bracket.
+def _secant_search(memo, index, low, high, start, gain_tolerance, curvature=None, known=()):
+    """Find dM/dt = 0 in ``[low, high]`` from ``start``: Newton/secant steps inside a shrinking bracket.
 
-    Returns the curvature estimate (s^-2 * m/s^2) of the last secant for the next stage.
+    Stops when the predicted further decrease of M, ``g^2 / (2 h)`` (h the secant curvature),
+    is below ``gain_tolerance * M``. ``known``: earlier ``(t, dM/dt)`` pairs at this resolution
+    (grid neighbours) for the first secant. Returns the last curvature estimate (m/s^2 per s^2).
     """
     a, b = low, high
-    points = []  # (t, g)
+    points = [point for point in known if point[1] is not None]
     t = start
     for _ in range(MAX_SECANT_STEPS):
         solution = memo(t)
@@ -105,45 +108,54 @@ def _secant_search(memo, index, low, high, start, tolerance, curvature=None):
             a = max(a, t)
         else:
             break
+        # secant curvature from the nearest earlier point
+        others = [point for point in points if point[0] != t]
         points.append((t, g))
-        if len(points) >= 2 and points[-1][0] != points[-2][0]:
-            (t1, g1), (t2, g2) = points[-2], points[-1]
-            slope = (g2 - g1) / (t2 - t1)
+        if others:
+            t_other, g_other = min(others, key=lambda point: abs(point[0] - t))
+            slope = (g - g_other) / (t - t_other)
             if slope > 0:
                 curvature = slope
         if curvature is not None and curvature > 0:
+            if g * g / (2.0 * curvature) <= gain_tolerance * solution.peak_accel:
+                break
             candidate = t - g / curvature
         else:
             candidate = 0.5 * (a + b)
         if not (a < candidate < b):
             candidate = 0.5 * (a + b)
-        if abs(candidate - t) < tolerance or b - a < tolerance:
-            if abs(candidate - t) >= 0.5 * tolerance:
-                memo(candidate)
+        if abs(candidate - t) <= 1e-12 * max(abs(t), 1.0):
             break
         t = candidate
     return curvature
 
 
-def _refine_continuous(memo, coarse_memo, index, grid, values, low, high, T):
-    """Coarse secant then fine secant around the best grid time; returns the best fine time."""
+def _refine_continuous(memo, coarse_memo, index, grid, values, low, high):
+    """Coarse search then full-resolution search around the best grid time; returns (t, solution)."""
     position = int(np.argmin(values))
     left = grid[position - 1] if position > 0 else low
     right = grid[position + 1] if position + 1 < grid.size else high
     g = _gradient(coarse_memo(grid[position]), index)
     if g is not None and g > 0:
         right = grid[position]
-    elif g is not None and g < 0:
-        left = grid[position]
-    start = grid[position]
-    curvature = None
-    if coarse_memo is not memo:
-        curvature = _secant_search(coarse_memo, index, left, right, start, COARSE_RELATIVE_TOLERANCE * T)
-        start, _ = coarse_memo.best()
+        neighbour = position - 1
+    else:
+        if g is not None and g < 0:
+            left = grid[position]
+        neighbour = position + 1
+    known = []
+    if 0 <= neighbour < grid.size:
+        known.append((grid[neighbour], _gradient(coarse_memo(grid[neighbour]), index)))
+    fine_tolerance = PEAK_RELATIVE_TOLERANCE
+    coarse_tolerance = COARSE_PEAK_RELATIVE_TOLERANCE if coarse_memo is not memo else fine_tolerance
+    curvature = _secant_search(coarse_memo, index, left, right, grid[position], coarse_tolerance, known=known)
+    if coarse_memo is memo:
+        return memo.best()
+    start, _ = coarse_memo.best()
     # the fine optimum lies near the coarse one; allow the whole neighbourhood of the grid point
     fine_left = grid[position - 1] if position > 0 else low
     fine_right = grid[position + 1] if position + 1 < grid.size else high
-    _secant_search(memo, index, fine_left, fine_right, start, VIA_TIME_RELATIVE_TOLERANCE * T, curvature)
+    _secant_search(memo, index, fine_left, fine_right, start, fine_tolerance, curvature)
     return memo.best()
 
 
@@ -177,7 +189,7 @@ def search_via_times(problem, evaluate, intervals: int, continuous: bool, coarse
             if index == 0:
                 curve_times, curve_values = grid, values
             if continuous and np.any(np.isfinite(values)) and high > low:
-                chosen_t, chosen = _refine_continuous(memo, coarse_memo, index, grid, values, low, high, T)
+                chosen_t, chosen = _refine_continuous(memo, coarse_memo, index, grid, values, low, high)
             else:
                 position = int(np.argmin(values))
                 chosen_t, chosen = grid[position], memo(grid[position])
