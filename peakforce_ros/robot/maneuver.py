@@ -331,16 +331,12 @@ def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOp
         budget.check("after mapping the CM motion to joints")
 
         tick = time.perf_counter()
-        run = _first_collision_run(checker, q)
-        t_run, q_run = t_out, q
-        if run is None:
-            t_run, q_run, _, _ = quintic_resample(t_out, q, qd, qdd, options.collision_check_rate_hz)
-            run = _first_collision_run(checker, q_run)
+        run = checker.motion_collision_run(t_out, q, qd, qdd, options.collision_check_rate_hz)
         timings["collision_s"] += time.perf_counter() - tick
         if run is None:
             collision_free = True
             break
-        first, last = run
+        t_run, q_run, first, last = run
         middle_time = 0.5 * (t_run[first] + t_run[last])
         k_mid = int(np.clip(np.searchsorted(t_out, middle_time), 0, len(t_out) - 1))
         pairs = checker.colliding_pairs(q_run[(first + last) // 2])

@@ -109,6 +109,71 @@ class CollisionChecker:
             request.enable_contact = True
         self.model_data = robot.model.createData()
         self.checks = 0
+        self.sweep_radii = sweep_radii(robot)
+        self._requests = list(self.geometry_data.collisionRequests)
+        self._current_margin = self.margin
+
+    def _set_margin(self, margin):
+        # rounded up to 1 mm steps, so that successive samples mostly reuse the setting
+        margin = float(np.ceil(margin * 1000.0) / 1000.0) if margin != self.margin else margin
+        if margin == self._current_margin:
+            return
+        for request in self._requests:
+            request.security_margin = margin
+        self._current_margin = margin
+
+    def motion_collision_run(self, t, q, qd, qdd, rate_hz):
+        """First run of colliding instants of the interpolated motion, or None.
+
+        The motion is the controller's quintic interpolation of the samples (t, q, qd, qdd),
+        evaluated at ``rate_hz`` (fine samples). A sample interval [t_k, t_k+1] is certified
+        collision-free when the configuration at t_k is clear by ``margin + sweep_k``, where
+        ``sweep_k = 1.1 * sum_j R_j * max |q_j(t) - q_j(t_k)|`` (max over the fine samples of the
+        interval) bounds how far any point of the robot moves in the interval (``R_j``: see
+        :func:`sweep_radii`); otherwise every fine sample of the interval is checked with the
+        plain margin. Returns ``(t_fine, q_fine, first, last)`` (indices into the fine samples)
+        of the first colliding run, or None.
+        """
+        from peakforce_ros.robot.interpolation import quintic_resample
+
+        if self.empty:
+            return None
+        t_fine, q_fine, _, _ = quintic_resample(t, q, qd, qdd, rate_hz)
+        segment = np.clip(np.searchsorted(t, t_fine, side="right") - 1, 0, len(t) - 2)
+        deviation = np.abs(q_fine - q[segment]) @ self.sweep_radii
+        sweep = np.zeros(len(t))
+        np.maximum.at(sweep, segment, deviation)
+        # the interval also reaches the next sample itself
+        sweep[:-1] = np.maximum(sweep[:-1], np.abs(q[1:] - q[:-1]) @ self.sweep_radii)
+        sweep *= 1.1
+        starts = np.searchsorted(segment, np.arange(len(t)), side="left")
+        ends = np.searchsorted(segment, np.arange(len(t)), side="right")
+        first = -1
+        try:
+            for k in range(len(t) - 1):
+                self._set_margin(self.margin + sweep[k])
+                self.checks += 1
+                if not pin.computeCollisions(self.robot.model, self.model_data, self.geometry, self.geometry_data, q[k], True):
+                    continue
+                self._set_margin(self.margin)
+                for i in range(starts[k], ends[k]):
+                    if self.in_collision(q_fine[i]):
+                        first = i
+                        break
+                if first >= 0:
+                    break
+            self._set_margin(self.margin)
+            if first < 0:
+                if self.in_collision(q_fine[-1]):
+                    first = len(t_fine) - 1
+                else:
+                    return None
+            last = first
+            while last + 1 < len(t_fine) and self.in_collision(q_fine[last + 1]):
+                last += 1
+            return t_fine, q_fine, first, last
+        finally:
+            self._set_margin(self.margin)
 
     @property
     def empty(self) -> bool:
@@ -165,3 +230,28 @@ class CollisionChecker:
                 box = self.geometry.geometryObjects[pair.second].name.removeprefix("box:")
                 found.append((joint, box, np.array(contact.pos), np.array(contact.normal)))
         return found
+
+
+def sweep_radii(robot) -> np.ndarray:
+    """R_j (m per rad, or 1 for prismatic joints): no point of the robot's collision geometry
+    moves more than ``sum_j R_j |dq_j|`` when the joints move by dq (a bound for any
+    configuration: joint-origin distances are bounded by the sums of the joint offsets along the
+    chain, geometries by their bounding spheres)."""
+    model = robot.model
+    njoints = model.njoints
+    parents = list(model.parents)
+    offset = [float(np.linalg.norm(model.jointPlacements[j].translation)) for j in range(njoints)]
+    radii = np.zeros(robot.nq)
+    for geom in robot.collision_model.geometryObjects:
+        shape = geom.geometry
+        shape.computeLocalAABB()
+        extent = float(np.linalg.norm(geom.placement.translation) + np.linalg.norm(shape.aabb_center) + shape.aabb_radius)
+        joint = geom.parentJoint
+        distance = 0.0  # bound on |o_ancestor - o_joint| walking up the chain
+        while joint > 0:
+            index = model.joints[joint].idx_q
+            prismatic = model.joints[joint].shortname().startswith("JointModelP")
+            radii[index] = max(radii[index], 1.0 if prismatic else distance + extent)
+            distance += offset[joint]
+            joint = parents[joint]
+    return radii

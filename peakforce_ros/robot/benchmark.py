@@ -1,0 +1,72 @@
+"""Benchmark of the robot pipeline: median wall time of ``plan_maneuver`` on the shipped scenarios.
+
+``python -m peakforce_ros.robot.benchmark [--repeats N] [SCENARIO.yaml ...]`` prints, per
+scenario, the median / min / max time of the whole ``plan_maneuver`` call (CM planning,
+mapping to joints, collision checks, repair iterations, RNEA), the stage medians, and the peak
+base force. Robot loading is done once, outside the timing. Targets (issue 4): the two-link
+paper scenario <= 100 ms median, a UR5/Panda scenario with one box <= 500 ms median.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from pathlib import Path
+
+from peakforce_ros.robot.model import _REPO_ROOT
+
+DEFAULT_SCENARIOS = ("paper_two_link.yaml", "ur5_box.yaml", "panda_box.yaml")
+TARGETS_MS = {"paper_two_link": 100.0, "ur5_box": 500.0, "panda_box": 500.0}
+
+
+def benchmark_scenario(path, repeats: int = 15, warmup: int = 2) -> dict:
+    """Timings (s) and result numbers of ``repeats`` runs of one robot scenario file."""
+    from peakforce_ros.robot.scenario import RobotScenario
+    from peakforce_ros.scenario import load_scenario_file
+
+    data = load_scenario_file(path)
+    scenario = RobotScenario(data, path, default_name=Path(path).stem)
+    options = scenario.options()
+    for _ in range(warmup):
+        scenario.plan(options)
+    totals, stages, result = [], {}, None
+    for _ in range(repeats):
+        started = time.perf_counter()
+        result = scenario.plan(options)
+        totals.append(time.perf_counter() - started)
+        for key, value in result.timings.items():
+            stages.setdefault(key, []).append(value)
+    return {
+        "name": scenario.name,
+        "median_s": statistics.median(totals),
+        "min_s": min(totals),
+        "max_s": max(totals),
+        "stage_medians_s": {key: statistics.median(values) for key, values in stages.items()},
+        "peak_base_force": result.peak_base_force,
+        "iterations": result.diagnostics.get("iterations"),
+        "vias": len(result.cm_vias),
+        "null_space_waypoints": result.diagnostics.get("null_space_waypoints"),
+    }
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="peakforce-robot-bench", description=__doc__.splitlines()[0])
+    parser.add_argument("scenarios", nargs="*", help="robot scenario files (default: the shipped ones)")
+    parser.add_argument("--repeats", type=int, default=15, help="timed runs per scenario (default 15)")
+    args = parser.parse_args(argv)
+    paths = args.scenarios or [str(Path(_REPO_ROOT) / "config" / "scenarios" / name) for name in DEFAULT_SCENARIOS]
+    print(f"{'scenario':16s} {'median ms':>10s} {'min ms':>8s} {'max ms':>8s} {'target ms':>10s} "
+          f"{'peak N':>10s} {'iter':>5s} {'vias':>5s} {'null wp':>8s}  stage medians (ms)")
+    for path in paths:
+        row = benchmark_scenario(path, repeats=args.repeats)
+        target = TARGETS_MS.get(row["name"])
+        stages = ", ".join(f"{k.removesuffix('_s')} {v * 1e3:.1f}" for k, v in row["stage_medians_s"].items() if k != "total_s")
+        print(f"{row['name']:16s} {row['median_s'] * 1e3:10.1f} {row['min_s'] * 1e3:8.1f} {row['max_s'] * 1e3:8.1f} "
+              f"{'' if target is None else f'{target:.0f}':>10s} {row['peak_base_force']:10.5f} {row['iterations']:5d} "
+              f"{row['vias']:5d} {row['null_space_waypoints']:8d}  {stages}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,306 @@
+"""Robot scenarios (YAML) for ``peakforce-plan``: loading and running.
+
+Schema (radians, metres, seconds, m/s^2, newtons; positions in the robot's base frame)::
+
+    name: paper_two_link                # optional
+    description: ...                    # optional
+    robot: {urdf_path: config/urdf/two_link.urdf}   # relative to the package root (the folder
+                                        # holding config/), the scenario's folder or the cwd;
+                                        # or {name: ur5} (example-robot-data)
+    duration: 5.0                       # s, > 0 (the first guess when peak_force_limit is given)
+    gravity: [0.0, 0.0, 0.0]            # m/s^2, base frame (default zero)
+    peak_force_limit: 3.0               # N, optional: minimum-time mode
+    start: {joint1: 0.2389, joint2: -2.2374}   # joint name -> position, or a list in joint order
+    goal:  {joint1: 0.5641, joint2: -0.9799}
+    boxes:                              # optional obstacle boxes
+      - {id: table, center: [7.6, -1.0, 0.0], size: [2.8, 2.0, 1.0],
+         quaternion: [0, 0, 0, 1], frame: ""}  # quaternion (x, y, z, w), frame optional
+    cm_vias:                            # optional expert CM vias (the paper's d_obs/h_obs)
+      - {position: [2.82, 1.3], kind: equality}
+    maneuver:                           # optional ManeuverOptions fields
+      output_rate_hz: 100
+      collision_margin: 0.01
+      collision_check_rate_hz: 1000
+      timeout_s: 10
+      max_iterations: 8
+      jerk_limit: null
+    planner: {method: exact, circle_segments: 5, time_steps: null, via_samples: null,
+              paper: {via_samples: 14}}  # per-method blocks as in CM scenarios
+
+Command-line options (``--method`` ...) override the ``planner`` block.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from peakforce_ros.cm_planner import ViaConstraint
+from peakforce_ros.errors import (
+    InfeasibleError,
+    InvalidGoalError,
+    InvalidRequestError,
+    InvalidStartError,
+    NoCollisionFreePlanError,
+    PlanningTimeoutError,
+)
+from peakforce_ros.robot.maneuver import ManeuverOptions, plan_maneuver
+from peakforce_ros.robot.model import _REPO_ROOT, RobotModel
+from peakforce_ros.robot.obstacles import ObstacleBox
+
+ROBOT_SCENARIO_KEYS = {
+    "name", "description", "robot", "duration", "gravity", "peak_force_limit", "start", "goal",
+    "boxes", "cm_vias", "maneuver", "planner",
+}
+ROBOT_KEYS = {"urdf_path", "name"}
+BOX_KEYS = {"id", "center", "quaternion", "size", "frame"}
+VIA_KEYS = {"position", "kind", "direction", "earliest", "latest"}
+MANEUVER_KEYS = {"output_rate_hz", "collision_margin", "collision_check_rate_hz", "timeout_s", "max_iterations", "jerk_limit"}
+PLANNER_KEYS = {"method", "circle_segments", "time_steps", "via_samples"}
+METHOD_NAMES = ("exact", "paper", "lp")
+
+
+def _check_keys(mapping, allowed, where):
+    if not isinstance(mapping, dict):
+        raise InvalidRequestError(f"{where} must be a mapping, got {mapping!r}")
+    unknown = sorted(set(mapping) - set(allowed))
+    if unknown:
+        raise InvalidRequestError(f"unknown key {unknown[0]!r} in {where}; expected some of {sorted(allowed)}")
+
+
+def _search_roots(scenario_path):
+    roots = []
+    if scenario_path is not None:
+        folder = Path(scenario_path).resolve().parent
+        roots += [folder.parent.parent, folder]
+    roots.append(Path.cwd())
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        roots.append(Path(get_package_share_directory("peakforce_ros")))
+    except Exception:  # not installed as a ROS package: fine
+        pass
+    roots.append(Path(_REPO_ROOT))
+    return roots
+
+
+def resolve_urdf_path(urdf_path, scenario_path=None) -> Path:
+    """The URDF file named by a scenario (absolute, or relative to the package root, the
+    scenario's folder, the cwd, the installed share directory); InvalidRequestError if absent."""
+    path = Path(os.path.expanduser(str(urdf_path)))
+    candidates = [path] if path.is_absolute() else [root / path for root in _search_roots(scenario_path)]
+    for candidate in candidates:
+        if candidate.is_file():
+            return candidate
+    raise InvalidRequestError(
+        f"robot urdf_path {str(urdf_path)!r} not found (looked in {[str(c.parent) for c in candidates]})"
+    )
+
+
+def load_robot(spec, scenario_path=None) -> RobotModel:
+    """The RobotModel of a scenario's ``robot`` mapping."""
+    _check_keys(spec, ROBOT_KEYS, "'robot'")
+    if ("urdf_path" in spec) == ("name" in spec):
+        raise InvalidRequestError(f"'robot' needs exactly one of 'urdf_path' or 'name', got {spec!r}")
+    if "name" in spec:
+        return RobotModel.from_example_robot_data(str(spec["name"]))
+    path = resolve_urdf_path(spec["urdf_path"], scenario_path)
+    name = path.stem
+    return RobotModel.from_urdf_file(path, name=name)
+
+
+def _joints(robot, value, role):
+    error = InvalidStartError if role == "start" else InvalidGoalError
+    if isinstance(value, dict):
+        return robot.joint_vector(list(value.keys()), list(value.values()), role=role)
+    if isinstance(value, (list, tuple)):
+        if len(value) != robot.nq:
+            raise error(f"'{role}' lists {len(value)} positions, robot '{robot.name}' has {robot.nq} joints {robot.joint_names}")
+        return robot.joint_vector(robot.joint_names, value, role=role)
+    raise error(f"'{role}' must map joint names to positions (rad) or list them in joint order, got {value!r}")
+
+
+class RobotScenario:
+    """A loaded robot scenario: robot, start/goal (rad), duration (s), boxes, options."""
+
+    def __init__(self, data: dict, scenario_path=None, default_name="scenario"):
+        _check_keys(data, ROBOT_SCENARIO_KEYS, "the robot scenario")
+        self.name = str(data.get("name", default_name))
+        self.robot_spec = dict(data["robot"]) if isinstance(data.get("robot"), dict) else data.get("robot")
+        self.robot = load_robot(self.robot_spec, scenario_path)
+        if "start" not in data or "goal" not in data:
+            raise InvalidRequestError("a robot scenario needs 'start' and 'goal' joint positions")
+        self.q_start = _joints(self.robot, data["start"], "start")
+        self.q_goal = _joints(self.robot, data["goal"], "goal")
+        self.peak_force_limit = data.get("peak_force_limit")
+        if "duration" not in data and self.peak_force_limit is None:
+            raise InvalidRequestError("scenario needs 'duration' (s, > 0)")
+        self.duration = data.get("duration")
+        gravity = data.get("gravity", [0.0, 0.0, 0.0])
+        self.gravity = tuple(float(g) for g in np.array(gravity, dtype=float).reshape(-1)) if gravity is not None else (0.0, 0.0, 0.0)
+        raw_boxes = data.get("boxes") or []
+        if not isinstance(raw_boxes, list):
+            raise InvalidRequestError(f"'boxes' must be a list of mappings, got {raw_boxes!r}")
+        boxes = []
+        for index, raw in enumerate(raw_boxes):
+            _check_keys(raw, BOX_KEYS, f"box {index}")
+            for key in ("center", "size"):
+                if key not in raw:
+                    raise InvalidRequestError(f"box {index} needs '{key}'")
+            boxes.append(ObstacleBox(str(raw.get("id", f"box{index}")), tuple(raw["center"]),
+                                     tuple(raw.get("quaternion", (0.0, 0.0, 0.0, 1.0))), tuple(raw["size"]),
+                                     str(raw.get("frame", "") or "")))
+        self.boxes = tuple(boxes)
+        raw_vias = data.get("cm_vias")
+        self.cm_vias = None
+        if raw_vias is not None:
+            if not isinstance(raw_vias, list):
+                raise InvalidRequestError(f"'cm_vias' must be a list of mappings, got {raw_vias!r}")
+            vias = []
+            for index, raw in enumerate(raw_vias):
+                _check_keys(raw, VIA_KEYS, f"cm via {index}")
+                try:
+                    vias.append(ViaConstraint(**raw))
+                except InvalidRequestError as exc:
+                    raise InvalidRequestError(f"cm via {index}: {exc}") from exc
+            self.cm_vias = tuple(vias)
+        self.maneuver = dict(data.get("maneuver") or {})
+        _check_keys(self.maneuver, MANEUVER_KEYS, "'maneuver'")
+        self.planner = dict(data.get("planner") or {})
+        _check_keys(self.planner, PLANNER_KEYS | set(METHOD_NAMES), "'planner'")
+        for method in METHOD_NAMES:
+            if method in self.planner:
+                _check_keys(self.planner[method] or {}, PLANNER_KEYS - {"method"}, f"'planner.{method}'")
+        self.options()  # validate now
+
+    def options(self, method=None, circle_segments=None, time_steps=None, via_samples=None) -> ManeuverOptions:
+        """ManeuverOptions: scenario planner keys, the method's block, then non-None overrides."""
+        settings = {k: v for k, v in self.planner.items() if k not in METHOD_NAMES}
+        method = method or settings.get("method", "exact")
+        settings.update(self.planner.get(method) or {})
+        overrides = {"circle_segments": circle_segments, "time_steps": time_steps, "via_samples": via_samples}
+        settings.update({k: v for k, v in overrides.items() if v is not None})
+        settings["method"] = method
+        settings.update(self.maneuver)
+        settings["gravity"] = self.gravity
+        settings["cm_vias"] = self.cm_vias
+        if self.peak_force_limit is not None:
+            settings["minimum_time"] = True
+            settings["peak_force_limit"] = self.peak_force_limit
+        return ManeuverOptions(**settings).validated()
+
+    def plan(self, options=None):
+        """Run :func:`plan_maneuver` on this scenario."""
+        return plan_maneuver(self.robot, self.q_start, self.q_goal, self.duration, self.boxes, options or self.options())
+
+
+def result_dict(scenario: RobotScenario, options: ManeuverOptions, result, solve_time_s: float) -> dict:
+    """JSON-ready summary of a robot maneuver (``solve_time_s``: the whole plan_maneuver call)."""
+    plan = result.cm_plan
+    trajectory = result.trajectory
+    return {
+        "scenario": scenario.name,
+        "robot": dict(scenario.robot_spec),
+        "joint_names": list(result.joint_names),
+        "method": plan.method,
+        "feasible": True,
+        "reason": "",
+        "mode": "minimum_time" if options.minimum_time else "fixed_duration",
+        "duration": float(result.duration),
+        "mass": float(scenario.robot.total_mass),
+        "gravity": [float(g) for g in options.gravity],
+        "peak_accel": float(plan.peak_accel),
+        "peak_force": float(plan.peak_force),
+        "peak_base_force": float(result.peak_base_force),
+        "peak_base_torque": float(result.peak_base_torque),
+        "via_times": [float(t) for t in result.via_times],
+        "cm_vias": [
+            {"position": v.position.tolist(), "kind": v.kind,
+             "direction": None if v.direction is None else v.direction.tolist()}
+            for v in result.cm_vias
+        ],
+        "solve_time_s": float(solve_time_s),
+        "solver_calls": int(plan.solver_calls),
+        "time_steps": int(plan.time_steps),
+        "circle_segments": plan.circle_segments,
+        "discretisation": plan.discretisation,
+        "iterations": int(result.diagnostics.get("iterations", 0)),
+        "collision_checks": int(result.diagnostics.get("collision_checks", 0)),
+        "timings": {k: float(v) for k, v in result.timings.items()},
+        "trajectory": {
+            "t": trajectory.t.tolist(),
+            "positions": trajectory.positions.tolist(),
+            "velocities": trajectory.velocities.tolist(),
+            "accelerations": trajectory.accelerations.tolist(),
+        },
+    }
+
+
+def _failure_dict(scenario, options, error, solve_time_s):
+    return {
+        "scenario": scenario.name,
+        "robot": dict(scenario.robot_spec),
+        "joint_names": list(scenario.robot.joint_names),
+        "method": options.method,
+        "feasible": False,
+        "reason": str(error),
+        "error_code": error.code,
+        "gravity": [float(g) for g in options.gravity],
+        "solve_time_s": float(solve_time_s),
+    }
+
+
+def _print_text(summary):
+    print(f"scenario:        {summary['scenario']}  (robot {summary['robot']})")
+    print(f"method:          {summary['method']}")
+    if not summary["feasible"]:
+        print(f"no plan:         {summary['reason']}")
+        return
+    print(f"duration:        {summary['duration']:.6g} s, {len(summary['trajectory']['t'])} samples")
+    print(f"peak base force: {summary['peak_base_force']:.6f} N  (CM plan {summary['peak_force']:.6f} N, "
+          f"mass {summary['mass']:.6g} kg)")
+    print(f"peak base torque:{summary['peak_base_torque']:10.6f} N m")
+    if summary["via_times"]:
+        print("via times:       " + ", ".join(f"{t:.4f}" for t in summary["via_times"]) + " s")
+        for via in summary["cm_vias"]:
+            print(f"  via {via['kind']:8s} {np.round(via['position'], 4).tolist()}"
+                  + (f" along {np.round(via['direction'], 4).tolist()}" if via["direction"] else ""))
+    print(f"iterations:      {summary['iterations']}, {summary['collision_checks']} collision checks")
+    print(f"solve time:      {summary['solve_time_s'] * 1e3:.1f} ms (whole pipeline)")
+
+
+def run(data: dict, args) -> int:
+    """Plan a robot scenario for ``peakforce-plan``; returns the exit code (0 planned, 1 no plan).
+
+    Input errors raise (the CLI prints them, exit 2); an infeasible CM problem, no collision-free
+    plan or a timeout is a result: printed, exit code 1.
+    """
+    path = getattr(args, "scenario", None)
+    scenario = RobotScenario(data, path, default_name=Path(str(path)).stem if path else "scenario")
+    options = scenario.options(
+        method=getattr(args, "method", None), circle_segments=getattr(args, "circle_segments", None),
+        time_steps=getattr(args, "time_steps", None), via_samples=getattr(args, "via_samples", None),
+    )
+    started = time.perf_counter()
+    try:
+        result = scenario.plan(options)
+    except (InfeasibleError, NoCollisionFreePlanError, PlanningTimeoutError) as error:
+        summary = _failure_dict(scenario, options, error, time.perf_counter() - started)
+        if getattr(args, "json", False):
+            print(json.dumps(summary))
+        else:
+            _print_text(summary)
+        return 1
+    summary = result_dict(scenario, options, result, time.perf_counter() - started)
+    if getattr(args, "json", False):
+        print(json.dumps(summary))
+    else:
+        _print_text(summary)
+    if getattr(args, "plot", None):
+        print("note: --plot draws CM-space scenarios only; robot scenarios are not plotted", file=sys.stderr)
+    return 0

@@ -1,0 +1,287 @@
+"""plan_maneuver: exact arrival, RNEA versus the CM plan, collision-freeness, branches, errors."""
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from peakforce_ros.cm_planner import ViaConstraint
+from peakforce_ros.errors import (
+    GoalInCollisionError,
+    GoalUnreachableError,
+    InfeasibleError,
+    InvalidObstacleError,
+    InvalidRequestError,
+    InvalidStartError,
+    NoCollisionFreePlanError,
+    PlanningTimeoutError,
+    StartInCollisionError,
+)
+from peakforce_ros.robot import (
+    CollisionChecker,
+    ManeuverOptions,
+    ObstacleBox,
+    RobotModel,
+    base_wrench,
+    plan_maneuver,
+    quintic_resample,
+)
+from peakforce_ros.robot.cm_mapping import TwoJointPlanarMapping
+
+Q_START = np.array([0.2389, -2.2374])
+Q_GOAL = np.array([0.5641, -0.9799])
+TABLE = ObstacleBox("table", (7.6, -1.0, 0.0), size=(2.8, 2.0, 1.0))
+PANDA_START = [0.0, -0.5, 0.0, -2.0, 0.0, 1.6, 0.8]
+PANDA_GOAL = [1.2, 0.3, 0.0, -1.6, 0.0, 1.9, 0.8]
+PANDA_BOX = ObstacleBox("block", (0.4, 0.25, 0.6), size=(0.1, 0.1, 0.1))
+UR5_START = [0.0, -1.2, 1.4, -1.7, -1.57, 0.0]
+UR5_GOAL = [1.5, -1.0, 1.0, -1.5, -1.57, 0.0]
+UR5_POST = ObstacleBox("post", (0.36, 0.33, 0.2), size=(0.15, 0.15, 0.3))
+
+
+@pytest.fixture(scope="module")
+def two_link():
+    return RobotModel.paper_two_link()
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return RobotModel.from_example_robot_data("panda")
+
+
+@pytest.fixture(scope="module")
+def ur5():
+    return RobotModel.from_example_robot_data("ur5")
+
+
+@pytest.fixture(scope="module")
+def over_the_table(two_link):
+    return plan_maneuver(two_link, Q_START, Q_GOAL, 5.0, [TABLE])
+
+
+def executed(result, rate=1000.0):
+    """The controller's quintic interpolation of the output at ``rate``."""
+    trajectory = result.trajectory
+    return quintic_resample(trajectory.t, trajectory.positions, trajectory.velocities, trajectory.accelerations, rate)
+
+
+def assert_rest_to_rest(result, q_start, q_goal, rate=100.0):
+    trajectory = result.trajectory
+    np.testing.assert_allclose(trajectory.positions[0], q_start, atol=1e-6, rtol=0)
+    np.testing.assert_allclose(trajectory.positions[-1], q_goal, atol=1e-6, rtol=0)
+    assert np.abs(trajectory.velocities[0]).max() <= 1e-6
+    assert np.abs(trajectory.velocities[-1]).max() <= 1e-6
+    assert trajectory.t[0] == 0.0
+    assert trajectory.t[-1] == pytest.approx(result.duration)
+    assert np.diff(trajectory.t).max() <= 1.0 / rate + 1e-12
+
+
+def assert_rnea_agrees(robot, result, gravity=(0.0, 0.0, 0.0)):
+    """The peak of RNEA on the 1 kHz quintic interpolation is within 1 % of the reported peak and the plan's."""
+    t, q, qd, qdd = executed(result)
+    peak = base_wrench(robot, t, q, qd, qdd, gravity).peak_force
+    assert peak == pytest.approx(result.peak_base_force, rel=0.01)
+    assert peak == pytest.approx(result.cm_plan.peak_force, rel=0.01)
+
+
+def brute_force_collisions(robot, result, boxes, margin=0.01):
+    _, q, _, _ = executed(result)
+    checker = CollisionChecker(robot, [b.validated(robot.base_frame) for b in boxes], margin)
+    return sum(checker.in_collision(x) for x in q)
+
+
+def test_two_link_without_boxes_is_the_closed_form_bang_bang(two_link):
+    result = plan_maneuver(two_link, Q_START, Q_GOAL, 5.0)
+    assert_rest_to_rest(result, Q_START, Q_GOAL)
+    chord = np.linalg.norm(two_link.cm_position(Q_GOAL) - two_link.cm_position(Q_START))
+    window = result.diagnostics["averaging_window_s"]
+    # rest to rest optimum 4 |dc| / T'^2 for the planned duration T' = T - w (mass 1 kg)
+    assert result.peak_base_force == pytest.approx(4 * chord / (5.0 - window) ** 2, rel=1e-4)
+    assert_rnea_agrees(two_link, result)
+    # the CM of the output follows the plan: start and goal CM, and -m a_cm from RNEA
+    assert result.base_wrench.frame == "base_link"
+
+
+def test_two_link_over_the_table_is_collision_free_and_agrees_with_rnea(two_link, over_the_table):
+    straight = plan_maneuver(two_link, Q_START, Q_GOAL, 5.0)
+    assert brute_force_collisions(two_link, straight, [TABLE]) > 100  # the straight motion hits the table
+    result = over_the_table
+    assert brute_force_collisions(two_link, result, [TABLE]) == 0
+    assert len(result.cm_vias) >= 1 and result.diagnostics["derived_vias"] == len(result.cm_vias)
+    assert all(v.kind == "at_least" for v in result.cm_vias)
+    assert_rest_to_rest(result, Q_START, Q_GOAL)
+    assert_rnea_agrees(two_link, result)
+    assert result.peak_base_force > straight.peak_base_force
+    assert result.diagnostics["iterations"] >= 2
+
+
+def test_tighter_margin_in_the_brute_force_check_is_what_the_planner_kept(two_link, over_the_table):
+    # the planner's guarantee is for its margin; a brute-force check with a much larger margin finds contacts,
+    # so the check above is not vacuous
+    assert brute_force_collisions(two_link, over_the_table, [TABLE], margin=1.0) > 0
+
+
+def test_branch_is_kept_along_the_motion(two_link, over_the_table):
+    mapping = TwoJointPlanarMapping(two_link)
+    branches = {mapping.branch(q) for q in over_the_table.trajectory.positions}
+    assert branches == {mapping.branch(Q_START)}
+
+
+def test_goal_on_the_other_branch_is_refused_with_the_same_cm_alternative(two_link):
+    mapping = TwoJointPlanarMapping(two_link)
+    other = mapping.inverse(two_link.cm_position(Q_GOAL), -mapping.branch(Q_GOAL), Q_GOAL)
+    np.testing.assert_allclose(two_link.cm_position(other), two_link.cm_position(Q_GOAL), atol=1e-12)
+    with pytest.raises(GoalUnreachableError, match="different elbow branches") as info:
+        plan_maneuver(two_link, Q_START, other, 5.0)
+    # the message names the goal with the same CM on the start's branch, which then plans
+    assert "0.5641" in str(info.value)
+    result = plan_maneuver(two_link, Q_START, Q_GOAL, 5.0)
+    assert_rest_to_rest(result, Q_START, Q_GOAL)
+
+
+def test_paper_cm_via_is_met_by_the_joint_trajectory(two_link):
+    via = ViaConstraint((2.82, 1.3))
+    result = plan_maneuver(two_link, Q_START, Q_GOAL, 5.0, [TABLE], ManeuverOptions(cm_vias=(via,)))
+    assert result.diagnostics["derived_vias"] == 0
+    t_via = result.via_times[0]
+    t, q, _, _ = executed(result, 1000.0)
+    k = int(np.argmin(np.abs(t - t_via)))
+    np.testing.assert_allclose(two_link.cm_position(q[k]), [2.82, 1.3], atol=2e-3)
+    assert brute_force_collisions(two_link, result, [TABLE]) == 0
+    assert_rnea_agrees(two_link, result)
+    assert len(result.via_curve_times) == len(result.via_curve_peak_force) > 3
+
+
+def test_double_pendulum_plans_in_its_plane():
+    robot = RobotModel.from_example_robot_data("double_pendulum")
+    q_start, q_goal = np.array([0.3, 0.5]), np.array([1.5, 0.9])
+    result = plan_maneuver(robot, q_start, q_goal, 3.0)
+    assert_rest_to_rest(result, q_start, q_goal)
+    assert_rnea_agrees(robot, result)
+    # the base force lies in the arm's plane (y-z); along the joint axis (x) it vanishes
+    assert np.abs(result.base_wrench.force[:, 0]).max() < 1e-9
+
+
+def test_panda_avoids_the_box_in_the_null_space_at_no_force_cost(panda):
+    free = plan_maneuver(panda, PANDA_START, PANDA_GOAL, 3.0)
+    assert brute_force_collisions(panda, free, [PANDA_BOX]) > 0
+    result = plan_maneuver(panda, PANDA_START, PANDA_GOAL, 3.0, [PANDA_BOX])
+    assert result.diagnostics["null_space_waypoints"] >= 1
+    assert result.cm_vias == ()
+    assert brute_force_collisions(panda, result, [PANDA_BOX]) == 0
+    assert result.peak_base_force == pytest.approx(free.peak_base_force, rel=1e-6)
+    assert_rest_to_rest(result, np.array(PANDA_START), np.array(PANDA_GOAL))
+    assert_rnea_agrees(panda, result)
+    positions = result.trajectory.positions
+    assert np.all(positions >= panda.lower_limits - 1e-9) and np.all(positions <= panda.upper_limits + 1e-9)
+
+
+def test_ur5_with_a_post_plans_collision_free(ur5):
+    result = plan_maneuver(ur5, UR5_START, UR5_GOAL, 3.0, [UR5_POST])
+    assert brute_force_collisions(ur5, result, [UR5_POST]) == 0
+    assert_rest_to_rest(result, np.array(UR5_START), np.array(UR5_GOAL))
+    assert_rnea_agrees(ur5, result)
+    assert result.diagnostics["iterations"] >= 2
+
+
+def test_gravity_base_force_is_minus_m_times_a_minus_g(ur5):
+    gravity = (0.0, 0.0, -9.81)
+    result = plan_maneuver(ur5, UR5_START, UR5_GOAL, 3.0, options=ManeuverOptions(gravity=gravity))
+    assert_rnea_agrees(ur5, result, gravity)
+    # at rest the base carries the weight
+    np.testing.assert_allclose(result.base_wrench.force[0], ur5.total_mass * np.array(gravity), atol=1e-9)
+
+
+def test_minimum_time_respects_the_force_limit(two_link):
+    options = ManeuverOptions(minimum_time=True, peak_force_limit=0.5)
+    result = plan_maneuver(two_link, Q_START, Q_GOAL, 5.0, options=options)
+    assert result.peak_base_force <= 0.5 * (1 + 1e-6)
+    assert result.peak_base_force == pytest.approx(0.5, rel=0.01)
+    chord = np.linalg.norm(two_link.cm_position(Q_GOAL) - two_link.cm_position(Q_START))
+    # rest to rest: T' = 2 sqrt(|dc| m / F); the output adds the averaging window
+    expected = 2 * np.sqrt(chord / 0.5) + result.diagnostics["averaging_window_s"]
+    assert result.duration == pytest.approx(expected, rel=1e-3)
+    assert_rest_to_rest(result, Q_START, Q_GOAL)
+
+
+@pytest.mark.parametrize("rate", [100.0, 250.0])
+def test_output_rate(two_link, rate):
+    result = plan_maneuver(two_link, Q_START, Q_GOAL, 2.0, options=ManeuverOptions(output_rate_hz=rate))
+    assert_rest_to_rest(result, Q_START, Q_GOAL, rate)
+
+
+# ------------------------------------------------------------------ errors
+
+def test_start_and_goal_in_collision(two_link):
+    box_at_start = ObstacleBox("s", (2.2, -2.7, 0.0), size=(0.3, 0.3, 0.3))
+    with pytest.raises(StartInCollisionError, match="'s'"):
+        plan_maneuver(two_link, Q_START, Q_GOAL, 5.0, [box_at_start])
+    box_at_goal = ObstacleBox("g", (7.0, 0.5, 0.0), size=(0.3, 0.3, 0.3))
+    with pytest.raises(GoalInCollisionError, match="'g'"):
+        plan_maneuver(two_link, Q_START, Q_GOAL, 5.0, [box_at_goal])
+
+
+def test_cm_path_through_the_unreachable_disc(two_link):
+    # the straight CM line between these passes within 2 m of the shoulder: outside the annulus 2 <= |c| <= 4
+    q_start, q_goal = np.array([0.0, -1.5]), np.array([2.6, -1.5])
+    with pytest.raises(GoalUnreachableError, match="annulus"):
+        plan_maneuver(two_link, q_start, q_goal, 5.0)
+
+
+def test_no_collision_free_plan_within_the_budget(two_link):
+    with pytest.raises(NoCollisionFreePlanError, match="table"):
+        plan_maneuver(two_link, Q_START, Q_GOAL, 5.0, [TABLE], ManeuverOptions(max_iterations=0))
+
+
+def test_given_vias_that_do_not_clear_the_box(two_link):
+    via = ViaConstraint((2.9, 0.4))
+    with pytest.raises(NoCollisionFreePlanError, match="given by the caller"):
+        plan_maneuver(two_link, Q_START, Q_GOAL, 5.0, [TABLE], ManeuverOptions(cm_vias=(via,)))
+
+
+def test_infeasible_cm_problem(two_link):
+    # a jerk limit far too small to move the CM 1.7 m in 5 s
+    with pytest.raises(InfeasibleError, match="no solution"):
+        plan_maneuver(two_link, Q_START, Q_GOAL, 5.0, options=ManeuverOptions(jerk_limit=1e-6))
+
+
+def test_timeout(two_link):
+    with pytest.raises(PlanningTimeoutError):
+        plan_maneuver(two_link, Q_START, Q_GOAL, 5.0, [TABLE], ManeuverOptions(timeout_s=1e-4))
+
+
+@pytest.mark.parametrize(
+    "kwargs, error",
+    [
+        ({"duration": 0.0}, InvalidRequestError),
+        ({"duration": float("nan")}, InvalidRequestError),
+        ({"q_start": [0.1]}, InvalidStartError),
+        ({"q_start": [0.1, 4.0]}, InvalidStartError),
+        ({"boxes": [ObstacleBox("bad", (1, 1, 0), size=(1, -1, 1))]}, InvalidObstacleError),
+        ({"boxes": [ObstacleBox("a", (9, 9, 0)), ObstacleBox("a", (9, -9, 0))]}, InvalidObstacleError),
+        ({"options": ManeuverOptions(output_rate_hz=0.0)}, InvalidRequestError),
+        ({"options": ManeuverOptions(method="simplex")}, InvalidRequestError),
+        ({"options": ManeuverOptions(minimum_time=True)}, InvalidRequestError),
+    ],
+)
+def test_invalid_input(two_link, kwargs, error):
+    arguments = {"q_start": Q_START, "q_goal": Q_GOAL, "duration": 5.0, "boxes": (), "options": ManeuverOptions()}
+    arguments.update(kwargs)
+    with pytest.raises(error):
+        plan_maneuver(two_link, arguments["q_start"], arguments["q_goal"], arguments["duration"],
+                      arguments["boxes"], arguments["options"])
+
+
+def test_result_fields(two_link, over_the_table):
+    result = over_the_table
+    n = len(result.trajectory.t)
+    assert result.joint_names == ["joint1", "joint2"]
+    assert result.base_wrench.force.shape == (n, 3) and result.base_wrench.torque.shape == (n, 3)
+    assert result.peak_base_torque == pytest.approx(np.linalg.norm(result.base_wrench.torque, axis=1).max())
+    assert len(result.via_times) == len(result.cm_vias)
+    assert all(0.0 < t < result.duration for t in result.via_times)
+    assert result.diagnostics["collision_checks"] > 0
+    assert set(result.timings) >= {"cm_plan_s", "mapping_s", "collision_s", "wrench_s", "total_s"}
+    assert dataclasses.is_dataclass(result)
+    json.dumps(result.diagnostics)
