@@ -118,14 +118,16 @@ class ClarabelBackend:
             patterns = [_block_pattern(block) for block in blocks]
             patterns = [p if isinstance(p, tuple) else p.copy() for p in patterns]
             blocks = [dense_rows_as_sparse(block) if isinstance(block, np.ndarray) else block for block in blocks]
-            A = sp.vstack(blocks, format="csc")
-            # where each block entry lands in the stacked matrix's data, for later in-place updates
-            offsets = np.cumsum([0] + [block.nnz for block in blocks])
-            numbered = [
-                sp.csc_matrix((np.arange(offsets[i], offsets[i + 1], dtype=np.float64) + 1.0, block.indices, block.indptr), shape=block.shape)
-                for i, block in enumerate(blocks)
-            ]
-            permutation = sp.vstack(numbered, format="csc").data.astype(np.int64) - 1
+            # stack once with entry numbers as values: the numbers give, for every entry of the
+            # stacked matrix, its place in the blocks' concatenated data (for in-place updates)
+            offsets = np.cumsum([0] + [block.shape[0] for block in blocks])
+            rows = np.concatenate([block.tocoo().row + offset for block, offset in zip(blocks, offsets)])
+            cols = np.concatenate([block.tocoo().col for block in blocks])
+            values = np.concatenate([block.data for block in blocks])
+            numbers = np.arange(1, values.size + 1, dtype=np.float64)
+            A = sp.csc_matrix((numbers, (rows, cols)), shape=(offsets[-1], n))
+            permutation = A.data.astype(np.int64) - 1
+            A.data = values[permutation]
             cones = [clarabel.ZeroConeT(program.A_eq.shape[0])]
             if inequality_count:
                 cones.append(clarabel.NonnegativeConeT(inequality_count))

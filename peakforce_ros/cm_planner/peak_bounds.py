@@ -23,14 +23,13 @@ class ConeBound:
     def cone_rows(self, transcription):
         K, dim = transcription.time_steps, transcription.dim
         size = dim + 1
-        rows_per_cone = np.arange(K)[:, None] * size
-        # row k*size: -M ; rows k*size + 1 + j: -u_{k,j}  (so that b - A x = (M, u_k - g))
-        peak_rows = rows_per_cone[:, 0]
-        control_rows = (rows_per_cone + 1 + np.arange(dim)[None, :]).reshape(-1)
-        rows = np.concatenate([peak_rows, control_rows])
-        cols = np.concatenate([np.full(K, transcription.peak_index), np.arange(K * dim)])
-        values = -np.ones(rows.size)
-        A = sp.csc_matrix((values, (rows, cols)), shape=(K * size, transcription.num_variables))
+        # column k*dim + j (u_{k,j}) has one entry, -1 in row k*size + 1 + j; the M column has -1
+        # in every row k*size; so that b - A x = (M, u_k - g) for every step k
+        control_rows = (np.arange(K)[:, None] * size + 1 + np.arange(dim)[None, :]).reshape(-1)
+        peak_rows = np.arange(K) * size
+        indices = np.concatenate([control_rows, peak_rows])
+        indptr = np.concatenate([np.arange(K * dim + 1), [K * dim + K]])
+        A = sp.csc_matrix((-np.ones(indices.size), indices, indptr), shape=(K * size, transcription.num_variables))
         b = np.zeros((K, size))
         b[:, 1:] = -transcription.problem.gravity_vector[None, :]
         return A, b.reshape(-1), [size] * K

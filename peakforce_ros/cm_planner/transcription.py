@@ -218,7 +218,7 @@ class Transcription:
             cache[key] = {
                 "boundary_A": boundary_A,
                 "boundary_b": boundary_b,
-                "A_ub": sp.vstack([jerk_A, bound_A], format="csc"),
+                "A_ub": stack_rows([jerk_A, bound_A], self.num_variables),
                 "b_ub": np.concatenate([jerk_b, bound_b]),
                 "soc": peak_bound.cone_rows(self),
                 "c": c,
@@ -256,6 +256,16 @@ class Transcription:
             increments = increments + 0.5 * dt**2 * controls
         positions = np.vstack([problem.start, problem.start + np.cumsum(increments, axis=0)])
         return positions, velocities
+
+
+def stack_rows(blocks, columns: int) -> sp.csc_matrix:
+    """Stack sparse row blocks vertically (CSC), skipping empty ones without a scipy round trip."""
+    blocks = [block for block in blocks if block.shape[0]]
+    if not blocks:
+        return sp.csc_matrix((0, columns))
+    if len(blocks) == 1:
+        return blocks[0].tocsc()
+    return sp.vstack(blocks, format="csc")
 
 
 def dense_rows_as_sparse(rows: np.ndarray) -> sp.csc_matrix:
