@@ -34,7 +34,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from peakforce_interfaces.msg import BaseWrenchProfile
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.time import Time
@@ -43,6 +43,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from peakforce_ros.errors import InvalidRequestError, PeakforceError
 from peakforce_ros.ros import conversions
+from peakforce_ros.ros.spinning import spin_until_shutdown
 from peakforce_ros.ros.parameters import CHECKER_PARAMETERS, declare_parameters, load_robot_from_node, validate_initial
 
 PLANNED_STATUS = "reaction_checker: planned trajectory"
@@ -321,7 +322,9 @@ def main(args=None):
     node = None
     try:
         node = ReactionChecker()
-        rclpy.spin(node)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        spin_until_shutdown(node, executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (PeakforceError, ParameterException) as exc:

@@ -16,7 +16,7 @@ import sys
 import numpy as np
 import rclpy
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
@@ -26,6 +26,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from peakforce_ros.errors import InvalidRequestError, PeakforceError
 from peakforce_ros.ros import conversions
+from peakforce_ros.ros.spinning import spin_until_shutdown
 from peakforce_ros.ros.parameters import FAKE_ARM_PARAMETERS, declare_parameters, load_robot_from_node, parameter_value, validate_initial
 
 
@@ -104,13 +105,17 @@ class FakeArm(Node):
             unknown = [name for name in trajectory.joint_names if name not in self.joint_names]
             if unknown:
                 raise InvalidRequestError(f"trajectory joints {unknown} are not joints of this arm {self.joint_names}")
-        except PeakforceError as exc:
+        except Exception as exc:  # a malformed trajectory is ignored, the arm keeps its state
             self.get_logger().error(f"ignoring trajectory: {exc}")
             return
         now_ns = self.get_clock().now().nanoseconds
         stamp_ns = Time.from_msg(msg.header.stamp).nanoseconds
         start_ns = stamp_ns if stamp_ns > now_ns else now_ns
-        self.execution = TrajectoryExecution(trajectory, self.joint_names, start_ns, self.positions)
+        try:
+            self.execution = TrajectoryExecution(trajectory, self.joint_names, start_ns, self.positions)
+        except Exception as exc:
+            self.get_logger().error(f"ignoring trajectory: {exc}")
+            return
         self.get_logger().info(f"executing a trajectory of {len(msg.points)} points, {trajectory.duration:.3f} s")
 
     def _publish(self) -> None:
@@ -133,7 +138,9 @@ def main(args=None):
     node = None
     try:
         node = FakeArm()
-        rclpy.spin(node)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        spin_until_shutdown(node, executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (PeakforceError, ParameterException) as exc:

@@ -36,6 +36,7 @@ from visualization_msgs.msg import MarkerArray
 
 from peakforce_ros.errors import InvalidStartError, PeakforceError, PlanningTimeoutError
 from peakforce_ros.ros import conversions
+from peakforce_ros.ros.spinning import spin_until_shutdown
 from peakforce_ros.ros.parameters import PLANNER_PARAMETERS, declare_parameters, load_robot_from_node, validate_initial
 
 #: Extra wall time (s) granted to a worker that honours the timeout itself before the node answers TIMED_OUT.
@@ -225,7 +226,7 @@ def main(args=None):
         node = PlannerNode()
         executor = MultiThreadedExecutor(num_threads=node.max_concurrent_plans + 2)
         executor.add_node(node)
-        executor.spin()
+        spin_until_shutdown(node, executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (PeakforceError, ParameterException) as exc:
