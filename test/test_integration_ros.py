@@ -177,3 +177,40 @@ def test_ten_concurrent_requests_each_get_their_own_answer(client, robot):
         assert_rest_to_rest(response, paper.PAPER_Q_START, paper.PAPER_Q_GOAL, duration)
         optimum = cm_optimum(robot, paper.PAPER_Q_START, paper.PAPER_Q_GOAL, duration, paper.PAPER_CM_VIA)
         assert_near_optimum(response.peak_base_force, optimum)
+
+
+def test_obstacle_box_gives_a_collision_free_plan_near_the_optimum_of_its_vias(client, robot):
+    """The paper's table as a box (vias derived by the robot layer instead of the paper's CM via)."""
+    from geometry_msgs.msg import Point, Quaternion, Vector3
+    from peakforce_interfaces.msg import ObstacleBox as ObstacleBoxMsg
+
+    from peakforce_ros.robot import CollisionChecker, ObstacleBox, quintic_resample
+    from peakforce_ros.ros.conversions import via_from_msg
+
+    request = paper.paper_request(cm_via=None)
+    table = ObstacleBoxMsg(id="table", size=Vector3(x=2.8, y=2.0, z=1.0))
+    table.pose.position = Point(x=7.6, y=-1.0, z=0.0)
+    table.pose.orientation = Quaternion(w=1.0)
+    request.obstacles = [table]
+    since = time.monotonic()
+    response = client.call(request, timeout=30.0)
+    assert response.error_code == Response.SUCCESS, response.message
+    assert_rest_to_rest(response, paper.PAPER_Q_START, paper.PAPER_Q_GOAL, paper.PAPER_DURATION)
+    assert len(response.cm_vias) >= 1  # derived from the box
+    vias = tuple(via_from_msg(v, robot) for v in response.cm_vias)
+    problem = CMProblem(start=robot.cm_position(np.array(paper.PAPER_Q_START)), goal=robot.cm_position(np.array(paper.PAPER_Q_GOAL)),
+                        duration=paper.PAPER_DURATION, vias=vias, mass=robot.total_mass)
+    assert_near_optimum(response.peak_base_force, plan(problem, PlannerOptions(method="exact")).peak_force)
+    # Without the box the straight CM motion sweeps link 2 through the table; with it, no sample at 1 kHz touches it.
+    box = ObstacleBox("table", (7.6, -1.0, 0.0), (0.0, 0.0, 0.0, 1.0), (2.8, 2.0, 1.0)).validated(robot.base_frame)
+    checker = CollisionChecker(robot, [box], 0.0)
+    _, q_fine, _, _ = quintic_resample(*arrays(response.trajectory), 1000.0)
+    assert not any(checker.in_collision(q) for q in q_fine)
+    unaware = client.call(paper.paper_request(cm_via=None), timeout=30.0)
+    assert unaware.error_code == Response.SUCCESS, unaware.message
+    _, q_unaware, _, _ = quintic_resample(*arrays(unaware.trajectory), 1000.0)
+    assert any(checker.in_collision(q) for q in q_unaware)
+    markers = client.wait_for("markers", lambda m: m.markers and m.markers[0].header.stamp == response.trajectory.header.stamp,
+                              timeout=10.0, since=since)
+    cubes = [m for m in markers.markers if m.ns == "obstacles"]
+    assert len(cubes) == 1 and (cubes[0].pose.position.x, cubes[0].scale.x) == (7.6, 2.8)

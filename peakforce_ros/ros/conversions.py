@@ -134,9 +134,8 @@ def obstacle_from_msg(msg: ObstacleBoxMsg, index: int, base_frame: str):
             f"{base_frame!r} (or leave frame_id empty)"
         )
     p, o, s = msg.pose.position, msg.pose.orientation, msg.size
-    box = ObstacleBox(
-        box_id, center=(p.x, p.y, p.z), quaternion=(o.x, o.y, o.z, o.w), size=(s.x, s.y, s.z), frame=base_frame
-    )
+    # Past the frame check the box is in the robot's base frame: the domain object's frame is "".
+    box = ObstacleBox(box_id, center=(p.x, p.y, p.z), quaternion=(o.x, o.y, o.z, o.w), size=(s.x, s.y, s.z), frame="")
     return box.validated(base_frame)
 
 
