@@ -47,6 +47,21 @@ def _timed_runs(problem, options, repeats, description):
     return results[-1], statistics.median(r.solve_time_s for r in results)
 
 
+def _single_solve_time(problem, steps, via_times, repeats) -> float:
+    """Median wall time (s) of one exact solve at fixed via times: transcription, setup, solve."""
+    import time
+
+    from peakforce_ros.cm_planner.methods import ExactMethod, SolverCalls
+    from peakforce_ros.cm_planner.transcription import Transcription
+
+    times = []
+    for _ in range(repeats):
+        started = time.perf_counter()
+        ExactMethod().solve(Transcription(problem, steps, "zoh"), via_times, SolverCalls(None))
+        times.append(time.perf_counter() - started)
+    return statistics.median(times)
+
+
 def converged_optimum(problem) -> float:
     """Richardson extrapolation (second order) of the exact method at 800 and 1600 time steps (m/s^2)."""
     from peakforce_ros.cm_planner import PlannerOptions, plan
@@ -115,16 +130,20 @@ def main(argv=None) -> int:
             )
         print(f"| {scenario.name} | converged (800/1600 steps, extrapolated) | {optimum:.5f} | | | | | |")
     print("\nexact method, general problem: median planner time against time steps")
-    print("| time steps | M (m/s^2) | solver calls | median time (ms) | ms per solver call | time / (time at 50) |")
-    print("|---|---|---|---|---|---|")
+    print(
+        "| time steps | M (m/s^2) | solver calls | median time (ms) | time / (time at 50) "
+        "| one solve at fixed T_obs, with setup (ms) | per time step (us) |"
+    )
+    print("|---|---|---|---|---|---|---|")
     general = scenarios[0].problem
     base = None
     for steps in SCALING_STEPS:
         result, seconds = _timed_runs(general, PlannerOptions(time_steps=steps), args.scaling_repeats, f"K = {steps}")
+        single = _single_solve_time(general, steps, result.via_times, args.scaling_repeats)
         base = base or seconds
         print(
             f"| {steps} | {result.peak_accel:.6f} | {result.solver_calls} | {1e3 * seconds:.2f} | "
-            f"{1e3 * seconds / result.solver_calls:.3f} | {seconds / base:.1f} |"
+            f"{seconds / base:.1f} | {1e3 * single:.2f} | {1e6 * single / steps:.1f} |"
         )
     return 0
 
