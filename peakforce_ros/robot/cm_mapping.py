@@ -194,6 +194,7 @@ class RedundantMapping:
         self.iterations = iterations
         self.lower = robot.lower_limits
         self.upper = robot.upper_limits
+        self._last = None  # (t, c, q_ref, q) of the last joint_trajectory call, for warm starts
 
     def project(self, target, q_init, q_ref, tolerance=1e-10):
         """argmin |q - q_ref| s.t. c(q) = target and the joint limits, from q_init. Returns (q, cm_error).
@@ -264,10 +265,12 @@ class RedundantMapping:
             com[k] = data.com[0]
         return com @ basis_t.T, np.einsum("ij,njk->nik", basis_t, jac)
 
-    def _project_all(self, c, q_ref):
-        """Batched SQP projection of every sample (independent, started at q_ref). Returns (q, cm errors)."""
+    def _project_all(self, c, q_ref, q_init=None):
+        """Batched SQP projection of every sample (independent, started at q_init, default q_ref).
+
+        Returns (q, cm errors)."""
         lower, upper = self.lower, self.upper
-        q = np.minimum(np.maximum(q_ref, lower), upper)
+        q = np.minimum(np.maximum(q_ref if q_init is None else q_init, lower), upper)
         for _ in range(self.iterations + 8):
             com, jac = self._jacobians(q)
             residual = c - com
@@ -282,7 +285,7 @@ class RedundantMapping:
             size = np.abs(step).max(axis=1)
             scale = np.minimum(1.0, self.max_step / np.maximum(size, 1e-300))
             q = np.minimum(np.maximum(q + step * scale[:, None], lower), upper)
-            if size.max() < 1e-10 and np.sqrt((residual**2).sum(axis=1)).max() < CM_TOLERANCE:
+            if size.max() < 1e-9 and np.sqrt((residual**2).sum(axis=1)).max() < CM_TOLERANCE:
                 break
         com, _ = self._jacobians(q)
         return q, np.sqrt(((c - com) ** 2).sum(axis=1))
@@ -311,7 +314,12 @@ class RedundantMapping:
         robot = self.robot
         reference = self.reference(waypoints)
         q_ref = reference(t)
-        q, errors = self._project_all(c, q_ref)
+        q_init = None
+        last = self._last
+        if last is not None and last[0].shape == t.shape and np.array_equal(last[0], t) and np.array_equal(last[1], c):
+            # same CM path, new way-points: start from the last solution, moved with the reference
+            q_init = last[3] + (q_ref - last[2])
+        q, errors = self._project_all(c, q_ref, q_init)
         jumps = np.abs(np.diff(q, axis=0)).max(axis=1)
         expected = np.abs(np.diff(q_ref, axis=0)).max(axis=1)
         if np.any(jumps > 0.05 + 5.0 * expected):
@@ -330,6 +338,7 @@ class RedundantMapping:
                 f"ends at {np.round(q[-1], 6).tolist()} rad, goal {np.round(q_goal, 6).tolist()} rad"
             )
         q[0], q[-1] = q_start, q_goal
+        self._last = (t.copy(), np.array(c, copy=True), q_ref, q.copy())
         spline = CubicSpline(t, q, axis=0, bc_type="clamped")
         qd_null = spline(t, 1)
         qdd_null = spline(t, 2)

@@ -9,23 +9,29 @@ Pipeline of :func:`plan_maneuver`:
    duration ``T`` whose peak never exceeds the plan's.
 3. Map it to joints (:mod:`.cm_mapping`): closed form for planar 2-joint arms, null-space
    projection for the others.
-4. Collision check: every output sample, then the controller's quintic interpolation at
-   ``collision_check_rate_hz`` (1 kHz default) over the whole motion.
+4. Collision check of the controller's quintic interpolation of the output: each sample
+   interval certified by a swept-distance bound, or checked at ``collision_check_rate_hz``
+   (1 kHz default) where the bound is not met.
 5. On a collision, take the middle of the first colliding run of samples (time t_c, CM c_c):
    a. redundant arms first try the free lever: a configuration with the same CM
       (null-space motion, no change in base force) that is clear of the boxes with an extra
       clearance; it becomes a way-point of the null-space reference at t_c and the mapping
       is redone with the same CM plan;
-   b. otherwise (planar 2-joint arms, or no such configuration) a CM via is derived: points
-      ``c_c + r d`` for directions d orthogonal to the CM path (2-D: both normals; 3-D: eight)
-      and growing r, ordered by how far d points away from the colliding box; the first
-      point with a collision-free configuration (extra clearance) gives the via
-      ``ViaConstraint(c_c + r d, kind="at_least", direction=d)`` (the paper's d_obs/h_obs,
-      generalised: the CM must cross the ray from that point along d), inserted in time order
-      among the earlier vias, and the CM is re-planned;
+   b. otherwise (planar 2-joint arms, or no such configuration), if the collision lies within
+      ``STRENGTHEN_WINDOW * T`` of a via derived earlier, that via is pushed further out along
+      its direction (two search steps) and the CM is re-planned;
+   c. else a new CM via is derived: points ``c_c + r d`` for directions d orthogonal to the CM
+      path (2-D: both normals; 3-D: eight) and growing r, ordered by how far d points away
+      from the colliding box; the first point with a collision-free configuration (extra
+      clearance ``DERIVED_CLEARANCE``) gives ``ViaConstraint(c_c + r d, kind="at_least",
+      direction=d)`` (the paper's d_obs/h_obs, generalised: the CM must cross the ray from
+      that point along d). It is inserted in time order; earlier derived vias are frozen at
+      the times the last plan gave them, the new one's time is searched between them (one
+      1-D via-time search per re-plan), and the CM is re-planned;
    repeated up to ``max_iterations`` times within ``timeout_s``. Given ``cm_vias`` (the
    paper's form), no vias are derived, but boxes are still checked (and null-space
-   way-points still used).
+   way-points still used). The collision check is certified between samples (see
+   :meth:`.obstacles.CollisionChecker.motion_collision_run`).
 6. Base wrench by RNEA on the output samples (:func:`.wrench.base_wrench`).
 """
 
@@ -62,6 +68,9 @@ DERIVED_CLEARANCE = 0.0125
 #: Radial step (fraction of the robot's size) and number of steps of the via search in CM space.
 VIA_SEARCH_STEP = 0.025
 VIA_SEARCH_STEPS = 40
+#: A collision within this fraction of the duration of a derived via pushes that via further out
+#: (two search steps along its direction) instead of adding another via.
+STRENGTHEN_WINDOW = 0.1
 #: Null-space search: perturbation sizes (rad) and samples per size.
 NULL_SPACE_SCALES = (0.15, 0.3, 0.6, 1.2)
 NULL_SPACE_SAMPLES = 8
@@ -234,7 +243,7 @@ def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOp
     options = options.validated()
     budget = _Budget(float(options.timeout_s))
     timings = {"cm_plan_s": 0.0, "mapping_s": 0.0, "collision_s": 0.0, "repair_s": 0.0}
-    diagnostics = {"iterations": 0, "cm_plans": 0, "derived_vias": 0, "null_space_waypoints": 0}
+    diagnostics = {"iterations": 0, "cm_plans": 0, "derived_vias": 0, "strengthened_vias": 0, "null_space_waypoints": 0}
 
     q_start = _configuration(robot, q_start, "start")
     q_goal = _configuration(robot, q_goal, "goal")
@@ -356,6 +365,25 @@ def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOp
                 time_waypoints.append((t_out[k_mid] / total, q_free))
                 diagnostics["null_space_waypoints"] += 1
                 repaired = True
+        if not repaired and user_vias is None and derived_ids:
+            # a collision close in time to a derived via: push that via further out instead of adding one
+            near = [(abs(t_via - t_out[k_mid]), index) for index, (via, t_via) in enumerate(zip(vias, via_times_out))
+                    if id(via) in derived_ids]
+            gap, index = min(near)
+            if gap < STRENGTHEN_WINDOW * total:
+                old = vias[index]
+                step = VIA_SEARCH_STEP * robot.reach_scale
+                stronger = dataclasses.replace(old, position=old.position + 2.0 * step * old.direction)
+                q_via = mapping.configuration_for(stronger.position, q[k_mid], branch)
+                if q_via is not None:
+                    vias[index] = stronger
+                    derived_ids.discard(id(old))
+                    derived_ids.add(id(stronger))
+                    via_configurations.pop(id(old), None)
+                    if isinstance(mapping, RedundantMapping):
+                        via_configurations[id(stronger)] = q_via
+                    diagnostics["strengthened_vias"] += 1
+                    repaired = True
         if not repaired and user_vias is None:
             derived = _derive_via(robot, mapping, strict_checker, c[k_mid], cd[k_mid], c_goal - c_start, q[k_mid],
                                   branch, box_centers, budget, iteration)

@@ -302,5 +302,9 @@ def run(data: dict, args) -> int:
     else:
         _print_text(summary)
     if getattr(args, "plot", None):
-        print("note: --plot draws CM-space scenarios only; robot scenarios are not plotted", file=sys.stderr)
+        from peakforce_ros.figures import write_maneuver_figures  # after planning: not in solve_time_s
+
+        for figure in write_maneuver_figures(result, scenario.robot, scenario.boxes, args.plot,
+                                             prefix=f"{scenario.name}_{options.method}", options=options):
+            print(f"wrote {figure}", file=sys.stderr if getattr(args, "json", False) else sys.stdout)
     return 0
