@@ -1,4 +1,4 @@
-"""Figures (matplotlib, Agg backend, files only).
+"""Figures of plans (matplotlib, Agg backend, PNG files only; never needs a display).
 
 CM-space figures, as in the paper:
 
@@ -7,7 +7,18 @@ CM-space figures, as in the paper:
 - :func:`plot_control_input`: CM acceleration components and magnitude with the bound M (Figs 5, 8);
 - :func:`plot_cm_path`: the CM path with start, goal and vias (Fig 8).
 
-:func:`write_cm_figures` writes all three and returns the paths.
+Robot figures (a :class:`~peakforce_ros.robot.ManeuverResult` and its ``RobotModel``):
+
+- :func:`plot_arm_motion`: links drawn at several instants with the obstacle boxes (Fig 9), in
+  the arm's plane for planar arms, else projected onto the two base axes of largest extent;
+- :func:`plot_joint_angles`: joint positions over time (Fig 10);
+- :func:`plot_base_wrench`: base force and moment over time, planned (RNEA at the output
+  samples) against checked (RNEA on the 1 kHz quintic resampling of the samples, what a joint
+  trajectory controller executes; :func:`checked_base_wrench`).
+
+:func:`write_cm_figures` writes the CM figures of a CM-space plan, :func:`write_maneuver_figures`
+all figures of a robot maneuver; both return the paths written. Nothing here runs inside a
+planner's timing: call these after planning.
 """
 
 from __future__ import annotations
@@ -15,6 +26,16 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+
+#: Resolution of the PNG files (dots per inch); 6 x 4 inch figures -> 600 x 400 pixels.
+DPI = 100
+#: Rate (Hz) of the checked base wrench: RNEA on the quintic resampling of the output samples.
+CHECK_RATE_HZ = 1000.0
+#: Number of instants at which the arm is drawn in :func:`plot_arm_motion`.
+ARM_INSTANTS = 8
+#: Sampled via times of the robot's via curve (interior points of the via's window).
+VIA_CURVE_SAMPLES = 39
+_AXIS_NAMES = "xyz"
 
 
 def _pyplot():
@@ -26,88 +47,137 @@ def _pyplot():
     return plt
 
 
+def _legend_outside(ax, fontsize=7):
+    """Legend to the right of the axes, so it never hides a curve."""
+    ax.legend(fontsize=fontsize, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+
+
+def _save(fig, path) -> Path:
+    plt = _pyplot()
+    fig.tight_layout()
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return Path(path)
+
+
+# ----------------------------------------------------------------------------------- CM figures
+
+
+def _via_curve_figure(times, forces, chosen_time, chosen_force, path, title) -> Path:
+    """Minimal peak force (N) over via time (s), chosen point marked."""
+    plt = _pyplot()
+    times = np.asarray(times, dtype=float)
+    forces = np.asarray(forces, dtype=float)
+    finite = np.isfinite(forces)
+    fig, ax = plt.subplots(figsize=(6.0, 4.0))
+    ax.plot(times[finite], forces[finite], "o-", ms=3, label="minimal peak force at this via time")
+    if np.any(~finite):
+        ax.plot(times[~finite], np.full(np.count_nonzero(~finite), np.nan), "x")
+    if chosen_time is not None:
+        ax.plot([chosen_time], [chosen_force], "r*", ms=12,
+                label=f"chosen: T_via = {chosen_time:.4f} s, F = {chosen_force:.4f} N")
+    ax.set_xlabel("via time T_obs (s)")
+    ax.set_ylabel("minimal peak base force (N)")
+    shown = forces[finite]
+    if shown.size and shown.max() > 20 * shown.min() > 0:
+        ax.set_yscale("log")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
 def plot_via_curve(cm_plan, path, curve_times=None, curve_peak_accel=None, title=None) -> Path:
     """Minimal peak force (N) over the first via's time (s), minimum marked. Returns ``path``.
 
     ``curve_times``/``curve_peak_accel`` (s, m/s^2) default to the plan's own sampled curve.
     """
-    plt = _pyplot()
-    times = np.asarray(cm_plan.via_curve_times if curve_times is None else curve_times, dtype=float)
-    accel = np.asarray(cm_plan.via_curve_peak_accel if curve_peak_accel is None else curve_peak_accel, dtype=float)
-    finite = np.isfinite(accel)
-    fig, ax = plt.subplots(figsize=(6.0, 4.0))
-    ax.plot(times[finite], cm_plan.mass * accel[finite], "o-", ms=3, label="minimal peak force at this via time")
-    if cm_plan.feasible and cm_plan.via_times:
-        ax.plot(
-            [cm_plan.via_times[0]], [cm_plan.peak_force], "r*", ms=12,
-            label=f"chosen: T_via = {cm_plan.via_times[0]:.4f} s, F = {cm_plan.peak_force:.4f} N",
-        )
-    ax.set_xlabel("via time T_obs (s)")
-    ax.set_ylabel("minimal peak base force (N)")
-    finite_force = cm_plan.mass * accel[finite]
-    if finite_force.size and finite_force.max() > 20 * finite_force.min() > 0:
-        ax.set_yscale("log")
-    ax.set_title(title or f"Peak base force over the via time ({cm_plan.method})")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Path(path)
+    times = cm_plan.via_curve_times if curve_times is None else curve_times
+    accel = cm_plan.via_curve_peak_accel if curve_peak_accel is None else curve_peak_accel
+    chosen = cm_plan.feasible and bool(cm_plan.via_times)
+    return _via_curve_figure(
+        times, cm_plan.mass * np.asarray(accel, dtype=float),
+        cm_plan.via_times[0] if chosen else None, cm_plan.peak_force if chosen else None,
+        path, title or f"Peak base force over the via time ({cm_plan.method})",
+    )
 
 
-def plot_control_input(cm_plan, path, gravity=None, title=None) -> Path:
-    """CM acceleration components and ``|a - g|`` (m/s^2) over time (s), with the bound M."""
+def plot_control_input(cm_plan, path, gravity=None, title=None, executed=None) -> Path:
+    """CM acceleration components and ``|a - g|`` (m/s^2) over time (s), with the bound M.
+
+    ``gravity`` (m/s^2, CM coordinates) or None. ``executed``: optional ``(t, a_minus_g)``
+    (s, (N, dim) m/s^2) of the executed motion, drawn as its magnitude.
+    """
     plt = _pyplot()
     u = cm_plan.accelerations
     times = cm_plan.times
     g = np.zeros(u.shape[1]) if gravity is None else np.asarray(gravity, dtype=float)
-    fig, ax = plt.subplots(figsize=(6.0, 4.0))
-    labels = "xyz"
+    fig, ax = plt.subplots(figsize=(8.0, 4.0))
     for j in range(u.shape[1]):
-        ax.step(times, np.append(u[:, j], u[-1, j]), where="post", label=f"a_{labels[j]}")
+        ax.step(times, np.append(u[:, j], u[-1, j]), where="post", label=f"planned a_{_AXIS_NAMES[j]}")
     magnitude = np.linalg.norm(u - g[None, :], axis=1)
     ax.step(times, np.append(magnitude, magnitude[-1]), where="post", color="k", lw=2.0, zorder=3,
-            label="|a - g|" if gravity is not None else "|a|")
-    ax.axhline(cm_plan.peak_accel, color="r", ls="--", lw=1.0, zorder=4, label=f"M = {cm_plan.peak_accel:.4f} m/s^2")
-    ax.axhline(-cm_plan.peak_accel, color="r", ls="--", lw=1.0, zorder=4)
+            label="planned |a - g|" if gravity is not None else "planned |a|")
+    if executed is not None:
+        t_exec, a_exec = executed
+        ax.plot(t_exec, np.linalg.norm(np.asarray(a_exec), axis=1), color="tab:cyan", ls="--", lw=1.2, zorder=4,
+                label=f"executed {'|a - g|' if gravity is not None else '|a|'} (RNEA, 1 kHz)")
+    ax.axhline(cm_plan.peak_accel, color="r", ls="--", lw=1.0, zorder=5, label=f"M = {cm_plan.peak_accel:.4f} m/s^2")
+    ax.axhline(-cm_plan.peak_accel, color="r", ls="--", lw=1.0, zorder=5)
     for t in cm_plan.via_times:
         ax.axvline(t, color="grey", ls=":", lw=1)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("CM acceleration (m/s^2)")
     ax.set_title(title or f"Control input ({cm_plan.method}), peak force {cm_plan.peak_force:.4f} N")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc="best")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Path(path)
+    _legend_outside(ax)
+    return _save(fig, path)
+
+
+def _draw_vias(ax, vias, scale):
+    """Vias (ViaConstraint, CM coordinates, first two components): equality as x, at_least as x plus
+    an arrow along its direction (the CM must cross that ray)."""
+    for index, via in enumerate(vias):
+        p = np.asarray(via.position, dtype=float)[:2]
+        ax.plot(*p, "rx", ms=10, mew=2, label="via (obstacle top)" if index == 0 else None)
+        if via.kind == "at_least" and via.direction is not None:
+            d = np.asarray(via.direction, dtype=float)[:2]
+            ax.annotate("", xy=p + 0.15 * scale * d, xytext=p,
+                        arrowprops=dict(arrowstyle="->", color="r", lw=1.2))
+
+
+def _cm_path_figure(samples, start, goal, vias, reached, path, title, executed=None) -> Path:
+    plt = _pyplot()
+    samples = np.asarray(samples, dtype=float)
+    fig, ax = plt.subplots(figsize=(6.0, 4.5))
+    ax.plot(samples[:, 0], samples[:, 1], "-", label="planned CM path")
+    if executed is not None:
+        executed = np.asarray(executed, dtype=float)
+        ax.plot(executed[:, 0], executed[:, 1], "--", color="tab:orange", lw=1.0, label="CM of the joint trajectory")
+    ax.plot(*np.asarray(start)[:2], "gs", label="start")
+    ax.plot(*np.asarray(goal)[:2], "bs", label="goal")
+    if vias:
+        scale = float(np.ptp(samples[:, :2], axis=0).max()) or 1.0
+        _draw_vias(ax, vias, scale)
+        reached = np.asarray(reached, dtype=float)
+        ax.plot(reached[:, 0], reached[:, 1], "ko", mfc="none", label="CM at the via times")
+    ax.set_xlabel("CM x (m)")
+    ax.set_ylabel("CM y (m)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    return _save(fig, path)
 
 
 def plot_cm_path(cm_plan, problem, path, title=None) -> Path:
     """CM path (m, base frame; x-y plane for 3-D problems) with start, goal and vias."""
-    plt = _pyplot()
-    samples = np.linspace(0.0, cm_plan.duration, 400)
-    c, _, _ = cm_plan.sample(samples)
-    fig, ax = plt.subplots(figsize=(6.0, 4.5))
-    ax.plot(c[:, 0], c[:, 1], "-", label="CM path")
-    ax.plot(*problem.start[:2], "gs", label="start")
-    ax.plot(*problem.goal[:2], "bs", label="goal")
-    if problem.vias:
-        vias = np.array([via.position[:2] for via in problem.vias])
-        ax.plot(vias[:, 0], vias[:, 1], "rx", ms=10, mew=2, label="via (obstacle top)")
-        reached, _, _ = cm_plan.sample(np.array(cm_plan.via_times))
-        ax.plot(reached[:, 0], reached[:, 1], "ko", mfc="none", label="CM at via times")
-    ax.set_xlabel("CM x (m)")
-    ax.set_ylabel("CM y (m)")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_title(title or f"CM path ({cm_plan.method}){' (x-y projection)' if problem.dim == 3 else ''}")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return Path(path)
+    samples, _, _ = cm_plan.sample(np.linspace(0.0, cm_plan.duration, 400))
+    reached = cm_plan.sample(np.array(cm_plan.via_times))[0] if problem.vias else None
+    return _cm_path_figure(
+        samples, problem.start, problem.goal, problem.vias, reached, path,
+        title or f"CM path ({cm_plan.method}){' (x-y projection)' if problem.dim == 3 else ''}",
+    )
 
 
 def write_cm_figures(cm_plan, problem, directory, prefix="cm", via_curve=None) -> list:
@@ -125,4 +195,278 @@ def write_cm_figures(cm_plan, problem, directory, prefix="cm", via_curve=None) -
         written.append(plot_via_curve(cm_plan, directory / f"{prefix}_via_curve.png", times, accel))
     written.append(plot_control_input(cm_plan, directory / f"{prefix}_control_input.png", problem.gravity))
     written.append(plot_cm_path(cm_plan, problem, directory / f"{prefix}_path.png"))
+    return written
+
+
+# -------------------------------------------------------------------------------- robot figures
+
+
+def checked_base_wrench(robot, trajectory, gravity=(0.0, 0.0, 0.0), rate_hz=CHECK_RATE_HZ):
+    """Base wrench (WrenchProfile, base frame) by RNEA on the quintic resampling of ``trajectory``
+    (JointTrajectorySamples) at ``rate_hz``: what the arm exerts when a controller executes it."""
+    from peakforce_ros.robot import base_wrench, quintic_resample
+
+    t, q, qd, qdd = quintic_resample(trajectory.t, trajectory.positions, trajectory.velocities,
+                                     trajectory.accelerations, rate_hz)
+    return base_wrench(robot, t, q, qd, qdd, gravity)
+
+
+def _chain_segments(robot, q):
+    """Line segments (list of (p0, p1), m, base frame) of the arm at ``q``: joint origin to child
+    joint origin, and from each leaf joint to its farthest attached frame (the link's tip)."""
+    import pinocchio as pin
+
+    model = robot.model
+    data = model.createData()
+    pin.forwardKinematics(model, data, np.asarray(q, dtype=float))
+    pin.updateFramePlacements(model, data)
+    origins = [np.array(data.oMi[j].translation) for j in range(model.njoints)]
+    segments = []
+    children = {j: [] for j in range(model.njoints)}
+    for j in range(1, model.njoints):
+        children[model.parents[j]].append(j)
+        segments.append((origins[model.parents[j]], origins[j]))
+    for j in range(1, model.njoints):
+        if children[j]:
+            continue
+        ends = [np.array(data.oMf[f].translation) for f, frame in enumerate(model.frames) if frame.parentJoint == j]
+        if ends:
+            far = max(ends, key=lambda p: float(np.linalg.norm(p - origins[j])))
+            segments.append((origins[j], far))
+    return [(a, b) for a, b in segments if np.linalg.norm(b - a) > 1e-9], origins[1:]
+
+
+def _projection(robot, points):
+    """(3 x 2 matrix P, axis labels, note): coordinates ``points @ P`` in the drawing plane.
+
+    Planar arms: the arm's plane (``robot.cm_basis``). Spatial arms: the two base axes along which
+    ``points`` (N, 3) spread the most.
+    """
+    if robot.cm_dim == 2:
+        basis = np.asarray(robot.cm_basis, dtype=float)
+        labels = []
+        for k in range(2):
+            axis = int(np.argmax(np.abs(basis[:, k])))
+            unit = abs(abs(basis[axis, k]) - 1.0) < 1e-9
+            sign = "-" if basis[axis, k] < 0 else ""
+            labels.append(f"{sign}{_AXIS_NAMES[axis]} (m)" if unit else f"plane axis e{k + 1} (m)")
+        return basis, labels, "in the arm's plane"
+    extent = np.ptp(np.asarray(points, dtype=float), axis=0)
+    axes = sorted(np.argsort(extent)[-2:])
+    projection = np.eye(3)[:, axes]
+    return projection, [f"{_AXIS_NAMES[a]} (m)" for a in axes], f"{_AXIS_NAMES[axes[0]]}-{_AXIS_NAMES[axes[1]]} projection"
+
+
+def _box_outline(box, projection):
+    """Projected outline (M, 2) of an ObstacleBox: the convex hull of its 8 corners."""
+    from scipy.spatial import ConvexHull
+
+    placement = box.placement()
+    half = 0.5 * np.asarray(box.size, dtype=float)
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
+    corners = (np.array(placement.rotation) @ (signs * half).T).T + np.array(placement.translation)
+    flat = corners @ projection
+    try:
+        hull = ConvexHull(flat)
+        return flat[hull.vertices]
+    except Exception:  # degenerate (seen edge-on): draw the corners' bounding segment
+        order = np.argsort(flat[:, 0] + 1e-3 * flat[:, 1])
+        return flat[order[[0, -1]]]
+
+
+def plot_arm_motion(robot, trajectory, boxes, path, instants=ARM_INSTANTS, cm_vias=(), title=None) -> Path:
+    """The arm's links (m, base frame) at ``instants`` evenly spaced times, coloured by time, with
+    the obstacle boxes, the CM path and the tip path (Fig 9). Planar arms are drawn in their plane,
+    spatial arms projected onto the two base axes of largest extent."""
+    plt = _pyplot()
+    from matplotlib.patches import Polygon
+
+    positions = np.asarray(trajectory.positions, dtype=float)
+    t = np.asarray(trajectory.t, dtype=float)
+    rows = np.unique(np.linspace(0, len(t) - 1, max(2, int(instants))).round().astype(int))
+    dense = np.unique(np.linspace(0, len(t) - 1, min(len(t), 200)).round().astype(int))
+    drawn = {k: _chain_segments(robot, positions[k]) for k in rows}
+    tips = np.array([_chain_segments(robot, positions[k])[0][-1][1] for k in dense])
+    cm_path = np.array([robot.cm_position_3d(positions[k]) for k in dense])
+    everything = np.vstack([np.vstack([np.vstack(s) for s in segs]) for segs, _ in drawn.values()] + [tips])
+    projection, labels, note = _projection(robot, everything)
+
+    fig, ax = plt.subplots(figsize=(6.5, 5.0))
+    for index, box in enumerate(boxes):
+        outline = _box_outline(box, projection)
+        ax.add_patch(Polygon(outline, closed=True, facecolor="tab:red", edgecolor="darkred", alpha=0.35,
+                             label="obstacle box" if index == 0 else None))
+        centre = outline.mean(axis=0)
+        ax.text(centre[0], centre[1], str(box.id), ha="center", va="center", fontsize=8, color="darkred")
+    colours = plt.get_cmap("viridis")
+    duration = float(t[-1] - t[0]) or 1.0
+    for k, (segments, joints) in drawn.items():
+        colour = colours((t[k] - t[0]) / duration)
+        for a, b in segments:
+            (xa, ya), (xb, yb) = a @ projection, b @ projection
+            ax.plot([xa, xb], [ya, yb], "-", color=colour, lw=2.2, solid_capstyle="round")
+        flat = np.array(joints) @ projection
+        ax.plot(flat[:, 0], flat[:, 1], "o", color=colour, ms=3)
+    tip_flat = tips @ projection
+    ax.plot(tip_flat[:, 0], tip_flat[:, 1], ":", color="grey", lw=1.0, label="tip path")
+    cm_flat = cm_path @ projection
+    ax.plot(cm_flat[:, 0], cm_flat[:, 1], "-", color="tab:blue", lw=1.2, label="CM path")
+    ax.plot(*cm_flat[0], "gs", ms=6, label="CM start")
+    ax.plot(*cm_flat[-1], "bs", ms=6, label="CM goal")
+    for index, via in enumerate(cm_vias or ()):
+        point = robot.to_base_frame(via.position, positions[0]) @ projection
+        ax.plot(*point, "rx", ms=9, mew=2, label="CM via" if index == 0 else None)
+    ax.plot([0.0], [0.0], "k^", ms=8, label="base")
+    mappable = plt.cm.ScalarMappable(cmap=colours, norm=plt.Normalize(t[0], t[-1]))
+    fig.colorbar(mappable, ax=ax, label="time (s)")
+    ax.set_xlabel(labels[0])
+    ax.set_ylabel(labels[1])
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title(title or f"Arm motion of '{robot.name}' ({note}), {len(rows)} instants")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+    return _save(fig, path)
+
+
+def plot_joint_angles(trajectory, joint_names, path, via_times=(), title=None) -> Path:
+    """Joint positions (rad) over time (s), via times marked (Fig 10)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7.5, 4.0))
+    positions = np.asarray(trajectory.positions, dtype=float)
+    for j, name in enumerate(joint_names):
+        ax.plot(trajectory.t, positions[:, j], label=name)
+    for index, t in enumerate(via_times):
+        ax.axvline(t, color="grey", ls=":", lw=1, label="via time" if index == 0 else None)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("joint position (rad)")
+    ax.set_title(title or "Joint angles")
+    ax.grid(True, alpha=0.3)
+    _legend_outside(ax, fontsize=8)
+    return _save(fig, path)
+
+
+def plot_base_wrench(planned, checked, path, force_bound=None, title=None) -> Path:
+    """Base force (N) and moment (N m) over time (s): planned (RNEA at the output samples) as
+    solid lines, checked (RNEA at 1 kHz on the quintic resampling) dashed; ``force_bound`` (N,
+    the CM plan's m M) as a red line. Components that stay zero are left out."""
+    plt = _pyplot()
+    fig, (ax_f, ax_m) = plt.subplots(2, 1, figsize=(8.5, 6.0), sharex=True)
+    colours = ("tab:blue", "tab:green", "tab:purple")
+    for ax, planned_values, checked_values, name, unit in (
+        (ax_f, planned.force, checked.force, "F", "N"),
+        (ax_m, planned.torque, checked.torque, "M", "N m"),
+    ):
+        scale = max(float(np.abs(checked_values).max(initial=0.0)), 1e-12)
+        for j in range(3):
+            if np.abs(checked_values[:, j]).max(initial=0.0) <= 1e-9 * max(scale, 1.0):
+                continue
+            ax.plot(planned.t, planned_values[:, j], "-", color=colours[j], lw=1.2, label=f"{name}_{_AXIS_NAMES[j]} planned")
+            ax.plot(checked.t, checked_values[:, j], "--", color=colours[j], lw=0.9, alpha=0.8,
+                    label=f"{name}_{_AXIS_NAMES[j]} checked")
+        planned_norm = np.linalg.norm(planned_values, axis=1)
+        checked_norm = np.linalg.norm(checked_values, axis=1)
+        ax.plot(planned.t, planned_norm, "-", color="k", lw=2.0,
+                label=f"|{name}| planned (peak {planned_norm.max(initial=0.0):.4f} {unit})")
+        ax.plot(checked.t, checked_norm, "--", color="tab:orange", lw=1.2,
+                label=f"|{name}| checked, 1 kHz (peak {checked_norm.max(initial=0.0):.4f} {unit})")
+        ax.set_ylabel(f"base {'force' if name == 'F' else 'moment'} ({unit})")
+        ax.grid(True, alpha=0.3)
+        if name == "F" and force_bound is not None:
+            ax.axhline(force_bound, color="r", ls=":", lw=1.0, label=f"CM plan m M = {force_bound:.4f} N")
+        _legend_outside(ax)
+    ax_m.set_xlabel("time (s)")
+    ax_f.set_title(title or f"Wrench on the base (frame '{planned.frame}'), planned vs checked")
+    return _save(fig, path)
+
+
+def maneuver_via_curve(result, robot, options=None, samples=VIA_CURVE_SAMPLES):
+    """The paper's curve for a robot maneuver: ``(times, peak_force, index)`` with the minimal peak
+    base force (N) when via ``index`` (the one with the widest free window; the others held at
+    their chosen times) is placed at each of ``times`` (s, output time), or None without vias.
+
+    Re-solves the CM problem of ``result.cm_plan`` (same method and resolution) ``samples`` times.
+    ``options`` (ManeuverOptions) supplies gravity and jerk limit (default: none).
+    """
+    from peakforce_ros.cm_planner import CMProblem, PlannerOptions, via_time_curve
+
+    plan = result.cm_plan
+    vias = tuple(result.cm_vias or ())
+    if not vias or not plan.feasible:
+        return None
+    gravity = np.zeros(3) if options is None else np.asarray(options.gravity, dtype=float)
+    gravity_cm = np.asarray(robot.cm_basis, dtype=float).T @ gravity if np.any(gravity != 0.0) else None
+    chosen = [float(t) for t in plan.via_times]
+    windows = []
+    for k, via in enumerate(vias):
+        low, high = via.window(plan.duration)
+        if k > 0:
+            low = max(low, chosen[k - 1])
+        if k + 1 < len(vias):
+            high = min(high, chosen[k + 1])
+        windows.append((low, high))
+    index = int(np.argmax([high - low for low, high in windows]))
+    low, high = windows[index]
+    if not high - low > 1e-9:
+        return None
+    order = [index] + [k for k in range(len(vias)) if k != index]
+    problem = CMProblem(
+        start=plan.positions[0], goal=plan.positions[-1], duration=plan.duration,
+        vias=tuple(vias[k] for k in order), mass=plan.mass, gravity=gravity_cm,
+        jerk_limit=None if options is None else options.jerk_limit,
+    )
+    planner_options = PlannerOptions(method=plan.method, circle_segments=plan.circle_segments or 5,
+                                     time_steps=plan.time_steps or None, discretisation=plan.discretisation)
+    plan_times = np.linspace(low, high, samples + 2)[1:-1]
+    accel = via_time_curve(problem, planner_options, plan_times, [chosen[k] for k in order[1:]])
+    output_offset = float(result.via_times[index]) - chosen[index]
+    return plan_times + output_offset, plan.mass * accel, index
+
+
+def write_maneuver_figures(result, robot, boxes=(), directory=".", prefix="maneuver", options=None) -> list:
+    """Write every figure of a robot maneuver into ``directory`` (created if needed).
+
+    ``result``: the ManeuverResult of ``plan_maneuver(robot, ..., boxes, options)``; ``boxes``
+    (ObstacleBox) drawn in the arm figure; ``options`` (ManeuverOptions, optional) gives the
+    gravity (default zero) and jerk limit. Writes ``{prefix}_via_curve.png`` (when there are vias
+    with a free time), ``_control_input``, ``_cm_path``, ``_arm_motion``, ``_joint_angles``,
+    ``_base_wrench`` and returns their paths.
+    """
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    gravity = np.zeros(3) if options is None else np.asarray(options.gravity, dtype=float)
+    plan = result.cm_plan
+    written = []
+    curve = maneuver_via_curve(result, robot, options)
+    if curve is not None:
+        times, forces, index = curve
+        written.append(_via_curve_figure(
+            times, forces, float(result.via_times[index]), float(plan.peak_force),
+            directory / f"{prefix}_via_curve.png",
+            f"Peak base force over the time of via {index + 1} of {len(result.cm_vias)} ({plan.method})",
+        ))
+    checked = checked_base_wrench(robot, result.trajectory, gravity)
+    basis = np.asarray(robot.cm_basis, dtype=float)
+    gravity_cm = basis.T @ gravity if np.any(gravity != 0.0) else None
+    # executed a - g = -F / m (the wrench on the base), in CM coordinates; on the plan's clock
+    offset = float(result.via_times[0] - plan.via_times[0]) if plan.via_times else 0.5 * (result.duration - plan.duration)
+    executed = (checked.t - offset, -(checked.force @ basis) / robot.total_mass)
+    written.append(plot_control_input(
+        plan, directory / f"{prefix}_control_input.png", gravity_cm, executed=executed,
+        title=f"Control input ({plan.method}, plan time), peak force {plan.peak_force:.4f} N",
+    ))
+    samples, _, _ = plan.sample(np.linspace(0.0, plan.duration, 400))
+    cm_executed = np.array([robot.cm_position(q) for q in result.trajectory.positions])
+    reached = plan.sample(np.array(plan.via_times))[0] if result.cm_vias else None
+    written.append(_cm_path_figure(
+        samples, plan.positions[0], plan.positions[-1], tuple(result.cm_vias or ()), reached,
+        directory / f"{prefix}_cm_path.png",
+        f"CM path of '{robot.name}' ({plan.method}){' (x-y projection)' if robot.cm_dim == 3 else ''}",
+        executed=cm_executed,
+    ))
+    written.append(plot_arm_motion(robot, result.trajectory, boxes, directory / f"{prefix}_arm_motion.png",
+                                   cm_vias=result.cm_vias))
+    written.append(plot_joint_angles(result.trajectory, result.joint_names, directory / f"{prefix}_joint_angles.png",
+                                     result.via_times, title=f"Joint angles of '{robot.name}'"))
+    written.append(plot_base_wrench(result.base_wrench, checked, directory / f"{prefix}_base_wrench.png",
+                                    force_bound=float(plan.peak_force)))
     return written
