@@ -285,3 +285,28 @@ def test_result_fields(two_link, over_the_table):
     assert set(result.timings) >= {"cm_plan_s", "mapping_s", "collision_s", "wrench_s", "total_s"}
     assert dataclasses.is_dataclass(result)
     json.dumps(result.diagnostics)
+
+
+def test_start_at_the_elbow_singularity_is_refused(two_link):
+    with pytest.raises(InvalidStartError, match="singularity"):
+        plan_maneuver(two_link, [0.3, 0.0], Q_GOAL, 5.0)
+
+
+@pytest.mark.parametrize("method", ["paper", "lp"])
+def test_polygon_methods_plan_over_the_table(two_link, method):
+    options = ManeuverOptions(method=method, circle_segments=5, via_samples=14)
+    result = plan_maneuver(two_link, Q_START, Q_GOAL, 5.0, [TABLE], options)
+    assert brute_force_collisions(two_link, result, [TABLE]) == 0
+    t, q, qd, qdd = executed(result)
+    assert base_wrench(two_link, t, q, qd, qdd).peak_force == pytest.approx(result.peak_base_force, rel=0.01)
+    # the polygon's circumradius M bounds the achieved peak; inscribed: within 1 - cos(pi / 20)
+    assert result.cm_plan.peak_force * np.cos(np.pi / 20) * (1 - 1e-6) <= result.peak_base_force
+    assert result.peak_base_force <= result.cm_plan.peak_force * (1 + 1e-6)
+
+
+def test_planar_vias_accept_base_frame_points(two_link):
+    via2 = ViaConstraint((2.82, 1.3))
+    via3 = ViaConstraint((2.82, 1.3, 0.0))
+    a = plan_maneuver(two_link, Q_START, Q_GOAL, 5.0, options=ManeuverOptions(cm_vias=(via2,)))
+    b = plan_maneuver(two_link, Q_START, Q_GOAL, 5.0, options=ManeuverOptions(cm_vias=(via3,)))
+    assert a.peak_base_force == pytest.approx(b.peak_base_force, rel=1e-9)

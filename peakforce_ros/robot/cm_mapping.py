@@ -9,7 +9,8 @@ Two mappings, chosen by :func:`make_cm_mapping`:
   branch. A goal on the other branch raises GoalUnreachableError naming the goal configuration
   with the same CM on the start's branch (switching branches means passing through the
   stretched/folded singular boundary, where the CM cannot move radially; this project does not
-  plan that). A CM path that leaves the reachable annulus (or gets within
+  plan that). A start or goal at the singularity itself is refused (InvalidStartError /
+  InvalidGoalError). A CM path that leaves the reachable annulus (or gets within
   ``SINGULAR_MARGIN`` of its boundary) or a joint limit raises GoalUnreachableError.
 - :class:`RedundantMapping` (more joints than CM coordinates, or square spatial arms): at each
   output sample, q(t) = argmin |q - q_ref(t)|^2 subject to c(q) = c(t) and the joint limits, by
@@ -28,7 +29,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.interpolate import CubicSpline
 
-from peakforce_ros.errors import GoalUnreachableError, InvalidRequestError
+from peakforce_ros.errors import GoalUnreachableError, InvalidGoalError, InvalidRequestError, InvalidStartError
 
 #: Closest approach (in |cos(q2 + beta)|) to the stretched/folded singularity of a 2-joint arm.
 SINGULAR_MARGIN = 1e-6
@@ -97,14 +98,17 @@ class TwoJointPlanarMapping:
 
     def check_branches(self, q_start, q_goal):
         """The branch used for the motion; GoalUnreachableError if start and goal differ."""
+        for q, role, error in ((q_start, "start", InvalidStartError), (q_goal, "goal", InvalidGoalError)):
+            kappa = np.cos(self.s2 * q[1] + self.beta)
+            if abs(kappa) > 1.0 - SINGULAR_MARGIN:
+                raise error(
+                    f"{role} configuration {np.round(q, 6).tolist()} rad is at the elbow singularity (arm "
+                    f"{'stretched' if kappa > 0 else 'folded'}, cos(q2 + {self.beta:.4g}) = {kappa:.9f}): the CM "
+                    "cannot move radially from there; choose a configuration with the elbow bent"
+                )
         b_start, b_goal = self.branch(q_start), self.branch(q_goal)
-        if b_start == 0.0 and b_goal == 0.0:
-            raise GoalUnreachableError(
-                f"start {q_start.tolist()} and goal {q_goal.tolist()} both lie on the singular boundary "
-                "(arm stretched or folded): no elbow branch to plan on"
-            )
-        if b_start == 0.0 or b_goal == 0.0 or b_start == b_goal:
-            return b_start if b_start != 0.0 else b_goal
+        if b_start == b_goal:
+            return b_start
         alternative = self.other_branch_goal(q_goal, b_start)
         hint = "" if alternative is None else f"; the goal with the same CM on the start's branch is {np.round(alternative, 6).tolist()} rad"
         raise GoalUnreachableError(

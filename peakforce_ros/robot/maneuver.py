@@ -217,17 +217,6 @@ class _Budget:
             raise PlanningTimeoutError(f"planning took longer than the timeout of {self.timeout_s} s ({stage})")
 
 
-def _first_collision_run(checker, q):
-    """(first, last) indices of the first run of colliding rows of q, or None."""
-    first = checker.first_collision(q)
-    if first < 0:
-        return None
-    last = first
-    while last + 1 < len(q) and checker.in_collision(q[last + 1]):
-        last += 1
-    return first, last
-
-
 def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOptions()) -> ManeuverResult:
     """Plan a rest-to-rest maneuver from q_start to q_goal (rad, ``robot.joint_names`` order) in
     ``duration`` s that minimises the peak base force and keeps every collision geometry of the
