@@ -64,3 +64,15 @@ def test_converged_exact_below_every_table_row(paper_rows):
         assert exact.peak_accel < M_paper
     # the paper's n = 5 value is about 2 % above the true optimum
     assert M_paper / exact.peak_accel - 1 == pytest.approx(0.024, abs=0.005)
+
+
+def test_lp_method_gives_the_same_value_with_another_backend():
+    # swapping the solver does not touch the method: Clarabel solves the same polygon LP as HiGHS
+    from peakforce_ros.cm_planner.backends import ClarabelBackend
+    from peakforce_ros.cm_planner.methods import LinearProgramMethod, SolverCalls
+    from peakforce_ros.cm_planner.transcription import Transcription
+
+    transcription = Transcription(GENERAL, 18, "euler")
+    highs = LinearProgramMethod(5).solve(transcription, (0.5,), SolverCalls(None))
+    clarabel = LinearProgramMethod(5, backend=ClarabelBackend()).solve(transcription, (0.5,), SolverCalls(None))
+    assert clarabel.peak_accel == pytest.approx(highs.peak_accel, rel=1e-6)

@@ -1,7 +1,8 @@
 """The three ways to find the minimal peak bound M for *fixed* via times.
 
 Each method combines a peak bound (:mod:`peak_bounds`) with a backend (:mod:`backends`) and
-a way of using it; the via-time search (:mod:`via_search`) is shared.
+a way of using it; the via-time search (:mod:`via_search`) is shared. Each takes any backend
+with the same ``solve(program)`` interface (the exact method needs one that returns duals).
 
 - :class:`ExactMethod`: true circle/sphere (second-order cones), M minimised directly (Clarabel).
 - :class:`LinearProgramMethod`: inscribed polygon, M minimised directly, one LP (HiGHS).
@@ -59,9 +60,9 @@ class FixedViaSolution:
 class ExactMethod:
     name = "exact"
 
-    def __init__(self):
+    def __init__(self, backend=None):
         self.bound = ConeBound()
-        self.backend = ClarabelBackend()
+        self.backend = backend or ClarabelBackend()
 
     def solve(self, transcription, via_times, calls: SolverCalls) -> FixedViaSolution:
         program = transcription.build(via_times, self.bound)
@@ -77,9 +78,9 @@ class ExactMethod:
 class LinearProgramMethod:
     name = "lp"
 
-    def __init__(self, circle_segments: int):
+    def __init__(self, circle_segments: int, backend=None):
         self.bound = PolygonBound(circle_segments)
-        self.backend = HighsBackend()
+        self.backend = backend or HighsBackend()
 
     def solve(self, transcription, via_times, calls: SolverCalls) -> FixedViaSolution:
         program = transcription.build(via_times, self.bound)
@@ -94,9 +95,9 @@ class PaperMethod:
 
     name = "paper"
 
-    def __init__(self, circle_segments: int, relative_tolerance: float = BISECTION_RELATIVE_TOLERANCE):
+    def __init__(self, circle_segments: int, relative_tolerance: float = BISECTION_RELATIVE_TOLERANCE, backend=None):
         self.bound = PolygonBound(circle_segments)
-        self.backend = HighsBackend()
+        self.backend = backend or HighsBackend()
         self.relative_tolerance = relative_tolerance
 
     def solve(self, transcription, via_times, calls: SolverCalls) -> FixedViaSolution:
