@@ -108,6 +108,9 @@ def test_request_duration_is_validated():
         assert code_of(excinfo) == Response.INVALID_REQUEST
     with pytest.raises(errors.InvalidRequestError, match="trajectory points"):
         conversions.request_duration(paper_request(duration=1e6), 100.0)
+    with pytest.raises(errors.InvalidRequestError, match="20001 trajectory points"):
+        conversions.request_duration(paper_request(duration=200.01), 100.0)
+    assert conversions.request_duration(paper_request(duration=200.0), 100.0) == 200.0
 
 
 @pytest.mark.parametrize("limit", [0.0, -3.0, float("nan"), float("inf")])

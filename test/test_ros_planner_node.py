@@ -71,6 +71,14 @@ def test_request_errors_map_to_their_codes(node):
     assert response.error_code == Response.INVALID_REQUEST and "duration" in response.message
 
 
+def test_a_minimum_time_plan_too_long_to_send_is_refused(node):
+    request = paper.paper_request()
+    request.minimum_time, request.peak_force_limit = True, 1e-4
+    response = call(node, request)
+    assert response.error_code == Response.INVALID_REQUEST
+    assert "raise peak_force_limit" in response.message and "more than 20000" in response.message
+
+
 def test_an_unexpected_exception_is_answered_internal_error(node, monkeypatch):
     import peakforce_ros.robot
 

@@ -34,8 +34,9 @@ from peakforce_ros.errors import (
     PeakforceError,
 )
 
-#: Most output samples one trajectory may have (duration x output rate); refused above it, before allocating.
-MAX_TRAJECTORY_POINTS = 200_000
+#: Most output samples one trajectory may have (duration x output rate, e.g. 200 s at 100 Hz); refused
+#: above it before planning, so that building and sending the messages stays well under a second.
+MAX_TRAJECTORY_POINTS = 20_000
 
 # ---------------------------------------------------------------------------------------- time
 
@@ -116,6 +117,18 @@ def request_duration(request, output_rate_hz: float) -> float:
             f"more than {MAX_TRAJECTORY_POINTS}; shorten the maneuver or lower output_rate"
         )
     return duration
+
+
+def check_result_size(result, request, output_rate_hz: float) -> None:
+    """Refuse a plan with more than MAX_TRAJECTORY_POINTS samples (a minimum-time maneuver with a tiny force
+    limit can last hours) before it is turned into messages."""
+    points = len(result.trajectory.t)
+    if points > MAX_TRAJECTORY_POINTS:
+        raise InvalidRequestError(
+            f"the planned maneuver lasts {result.duration:g} s: {points} trajectory points at output_rate "
+            f"{output_rate_hz:g} Hz, more than {MAX_TRAJECTORY_POINTS}; raise peak_force_limit "
+            f"(got {request.peak_force_limit:g} N) or lower output_rate"
+        )
 
 
 def obstacle_from_msg(msg: ObstacleBoxMsg, index: int, base_frame: str):

@@ -189,6 +189,7 @@ class PlannerNode(Node):
             raise PlanningTimeoutError(
                 f"planning did not finish within planning_timeout {defaults.planning_timeout:g} s"
             ) from None
+        conversions.check_result_size(result, request, defaults.output_rate_hz)
         planning_time = time.monotonic() - received
         stamp = self.get_clock().now().to_msg()
         response, trajectory, profile = conversions.success_response(
