@@ -1,7 +1,5 @@
 """The reaction checker's computations (no ROS graph): drift, recomputed peaks, executed-motion check, verdicts."""
 
-from types import SimpleNamespace
-
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
