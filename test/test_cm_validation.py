@@ -96,3 +96,12 @@ def test_bad_force_limit_is_refused(limit):
 def test_at_least_via_direction_is_normalised():
     via = ViaConstraint([0.5, 0.5], kind="at_least", direction=[0.0, 2.0])
     np.testing.assert_allclose(via.direction, [0.0, 1.0])
+
+
+def test_absurd_combined_resolution_is_refused_quickly():
+    # each setting is within its range, together they would need gigabytes: refused before building
+    problem = CMProblem([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], 1.0, vias=(ViaConstraint([0.5, 0.5, 0.0]),))
+    with pytest.raises(InvalidRequestError, match="non-zeros"):
+        plan(problem, PlannerOptions(method="paper", circle_segments=64, time_steps=5000, via_samples=1000))
+    with pytest.raises(InvalidRequestError, match="time_steps"):
+        minimum_time(problem, 10.0, PlannerOptions(method="lp", circle_segments=64, time_steps=5000))

@@ -17,6 +17,35 @@ from peakforce_ros.cm_planner.via_search import search_via_times
 from peakforce_ros.errors import InvalidRequestError
 
 
+# Largest transcription accepted (non-zeros of the constraint matrix); about 0.2 GB in scipy.
+MAX_NONZEROS = 10_000_000
+
+
+def estimated_nonzeros(problem: CMProblem, options: PlannerOptions) -> int:
+    """Non-zeros of the constraint matrix the method would build (an upper estimate)."""
+    K, dim = options.resolved_time_steps, problem.dim
+    n = options.circle_segments
+    via_rows = dim * len(problem.vias)  # equality: dim rows; at_least: dim - 1 equalities + 1 inequality
+    dense = (2 * dim + via_rows) * (K * dim + 1)
+    if options.method == "exact":
+        bound = K * (dim + 1)
+    else:
+        facets = 4 * n if dim == 2 else 8 * n * n
+        bound = K * facets * (dim + 1)
+    jerk = 4 * K * dim if problem.jerk_limit is not None else 0
+    return dense + bound + jerk
+
+
+def _check_size(problem, options):
+    nonzeros = estimated_nonzeros(problem, options)
+    if nonzeros > MAX_NONZEROS:
+        raise InvalidRequestError(
+            f"the {options.method} transcription would hold about {nonzeros:.3g} non-zeros (limit {MAX_NONZEROS:.0e}):"
+            f" reduce time_steps ({options.resolved_time_steps}), circle_segments ({options.circle_segments})"
+            f" or the number of vias ({len(problem.vias)})"
+        )
+
+
 def _check_inputs(problem, options):
     if not isinstance(problem, CMProblem):
         raise InvalidRequestError(f"problem must be a CMProblem, got {type(problem).__name__}")
@@ -24,6 +53,7 @@ def _check_inputs(problem, options):
         options = PlannerOptions()
     if not isinstance(options, PlannerOptions):
         raise InvalidRequestError(f"options must be PlannerOptions, got {type(options).__name__}")
+    _check_size(problem, options)
     return options
 
 
