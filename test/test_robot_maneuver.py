@@ -34,7 +34,7 @@ Q_GOAL = np.array([0.5641, -0.9799])
 TABLE = ObstacleBox("table", (7.6, -1.0, 0.0), size=(2.8, 2.0, 1.0))
 PANDA_START = [0.0, -0.5, 0.0, -2.0, 0.0, 1.6, 0.8]
 PANDA_GOAL = [1.2, 0.3, 0.0, -1.6, 0.0, 1.9, 0.8]
-PANDA_BOX = ObstacleBox("block", (0.4, 0.25, 0.6), size=(0.1, 0.1, 0.1))
+PANDA_BOX = ObstacleBox("block", (0.45, 0.3, 0.45), size=(0.1, 0.1, 0.1))
 UR5_START = [0.0, -1.2, 1.4, -1.7, -1.57, 0.0]
 UR5_GOAL = [1.5, -1.0, 1.0, -1.5, -1.57, 0.0]
 UR5_POST = ObstacleBox("post", (0.36, 0.33, 0.2), size=(0.15, 0.15, 0.3))

@@ -76,7 +76,7 @@ NULL_SPACE_SCALES = (0.15, 0.3, 0.6, 1.2)
 NULL_SPACE_SAMPLES = 8
 #: Repulsive null-space walk: step (rad, largest joint) and number of steps.
 NULL_SPACE_WALK_STEP = 0.08
-NULL_SPACE_WALK_STEPS = 15
+NULL_SPACE_WALK_STEPS = 25
 
 
 @dataclass(frozen=True)
@@ -415,6 +415,8 @@ def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOp
     timings["wrench_s"] = time.perf_counter() - tick
     diagnostics["collision_checks"] = checker.checks + strict_checker.checks
     diagnostics["output_samples"] = len(t_out)
+    diagnostics["max_joint_speed"] = float(np.abs(qd).max())  # rad/s (joint limits on speed are not planned)
+    diagnostics["max_joint_acceleration"] = float(np.abs(qdd).max())  # rad/s^2
     diagnostics["collision_check_rate_hz"] = float(options.collision_check_rate_hz)
     diagnostics["averaging_window_s"] = window
     diagnostics["cm_control_correction"] = trajectory.correction
