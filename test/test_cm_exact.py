@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from peakforce_ros.cm_planner import CMProblem, PlannerOptions, ViaConstraint, plan
 
@@ -55,3 +57,26 @@ def test_sample_matches_grid_states():
     # accelerations are right-continuous: just after a grid time the next step's value holds
     _, _, a_inside = result.sample(result.times[:-1] + 1e-9)
     np.testing.assert_allclose(a_inside, result.accelerations)
+
+
+coordinate = st.floats(-5.0, 5.0, allow_nan=False)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    dim=st.sampled_from([2, 3]),
+    data=st.data(),
+    duration=st.floats(0.2, 20.0),
+    mass=st.floats(0.1, 50.0),
+)
+def test_closed_form_for_random_rest_to_rest_moves(dim, data, duration, mass):
+    start = data.draw(st.lists(coordinate, min_size=dim, max_size=dim))
+    goal = data.draw(st.lists(coordinate, min_size=dim, max_size=dim))
+    distance = float(np.linalg.norm(np.subtract(goal, start)))
+    if distance < 1e-2:
+        return
+    result = plan(CMProblem(start, goal, duration, mass=mass), PlannerOptions(time_steps=20))
+    expected = 4.0 * distance / duration**2
+    assert result.peak_accel == pytest.approx(expected, rel=1e-6)
+    assert result.peak_force == pytest.approx(mass * expected, rel=1e-6)
+    np.testing.assert_allclose(result.positions[-1], goal, atol=1e-6 * max(1.0, distance))
