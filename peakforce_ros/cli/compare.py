@@ -9,13 +9,14 @@ Progress goes to stderr (tqdm) only when stderr is a terminal.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime
 import os
 import platform
 import sys
 
-from peakforce_ros.compare.harness import METHODS, OURS, format_table, ours_over_peer, run_maneuver
-from peakforce_ros.compare.maneuvers import builtin_maneuvers
+from peakforce_ros.compare.harness import METHODS, OURS, format_table, ours_over_peer, run_maneuver, target_verdicts
+from peakforce_ros.compare.maneuvers import default_maneuvers
 
 
 def _cpu_name() -> str:
@@ -41,6 +42,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="only this maneuver (repeatable); default: all")
     parser.add_argument("--method", action="append", default=None, choices=METHODS,
                         help=f"only this method (repeatable; '{OURS}' is always run); default: all")
+    parser.add_argument("--output-rate-hz", type=float, default=None,
+                        help="joint sample rate (Hz) of every method, the planner's output_rate_hz (default: "
+                             "the planner's default, 100 Hz); the yardstick resamples at 1 kHz")
     parser.add_argument("--markdown", action="store_true", help="print the table as Markdown")
     parser.add_argument("--list", action="store_true", help="list the maneuvers and exit")
     return parser
@@ -48,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
-    maneuvers = builtin_maneuvers()
+    maneuvers = default_maneuvers()
     if args.list:
         for m in maneuvers:
             print(f"{m.name}: {m.robot.name}, {m.duration} s, {len(m.boxes)} box(es), source {m.source}")
@@ -74,7 +78,10 @@ def main(argv=None) -> int:
                 bar.set_description(f"{maneuver.name}: {method}")
                 bar.update(1)
 
-        results += run_maneuver(maneuver, methods=methods, progress=progress)
+        options = maneuver.options
+        if args.output_rate_hz is not None:
+            options = dataclasses.replace(options, output_rate_hz=args.output_rate_hz)
+        results += run_maneuver(maneuver, options=options, methods=methods, progress=progress)
     if bar is not None:
         bar.close()
     command = "peakforce-compare" + ("" if argv is None and len(sys.argv) <= 1 else " " + " ".join(
@@ -83,13 +90,19 @@ def main(argv=None) -> int:
     print(f"# {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M UTC}, {machine_summary()}")
     print(format_table(results, markdown=args.markdown))
     ratios = ours_over_peer(results)
+    by_row = {(r.maneuver, r.method): r for r in results}
     if ratios:
         print()
         print("ours/peer (peak base force; < 1: ours lower):")
         for (maneuver, peer), ratio in ratios.items():
             change = (1.0 - ratio) * 100.0
             relation = f"{change:.1f} % below" if change >= 0.0 else f"{-change:.1f} % ABOVE"
-            print(f"  {maneuver:<28} {peer:<20} {ratio:.3f}  (ours {relation} the peer)")
+            collides = "" if by_row[(maneuver, peer)].measurement.collision_free else "; the peer hits a box"
+            print(f"  {maneuver:<26} {peer:<18} {ratio:.3f}  (ours {relation} the peer{collides})")
+    print()
+    print("targets (ours lowest among collision-free methods; >= 25 % below min-jerk without boxes):")
+    for line in target_verdicts(results):
+        print(f"  {line}")
     failed = [r for r in results if r.measurement is None]
     if failed:
         print()

@@ -26,9 +26,20 @@ OURS = "peakforce"
 METHODS = (OURS, "min-jerk", "ruckig", "ruckig (phase)", "toppra", "toppra (own path)")
 
 
+#: TOPP-RA stages on the planner's own path: its force-relevant part (the CM motion) can be
+#: concentrated in a short stretch of the joint arc length (null-space motion elsewhere), and
+#: 200 uniform stages left TOPP-RA up to 8 % above the planner on the Panda; 500 stay within 3 %.
+OWN_PATH_GRIDPOINTS = 500
+
+
+#: Relative difference in peak force below which two methods count as tied in the verdicts.
+TIE_TOLERANCE = 1e-3
+
+
 @dataclass
 class MethodResult:
-    """One row: ``method`` on ``maneuver``; ``measurement`` is None when the method failed (``error``)."""
+    """One row: ``method`` on ``maneuver`` (with ``boxes`` obstacle boxes); ``measurement`` is None
+    when the method failed (``error``)."""
 
     maneuver: str
     method: str
@@ -36,6 +47,7 @@ class MethodResult:
     planning_time_s: float
     error: str | None = None
     info: dict | None = None
+    boxes: int = 0
 
 
 def _ours(maneuver: Maneuver, options: ManeuverOptions):
@@ -54,12 +66,12 @@ def run_maneuver(maneuver: Maneuver, options: ManeuverOptions | None = None, met
                  rate_hz: float = YARDSTICK_RATE_HZ, progress=None) -> list[MethodResult]:
     """Plan ``maneuver`` with every method in ``methods``, measure each; one :class:`MethodResult` each.
 
-    ``options`` are the planner's (its ``gravity`` is replaced by the maneuver's); peers sample at
-    the planner's ``output_rate_hz``. A method that raises gets a row with its error message.
+    ``options`` are the planner's (default: the maneuver's; their ``gravity`` is replaced by the
+    maneuver's); peers sample at the planner's ``output_rate_hz``. A method that raises gets a row with its error message.
     ``progress`` (optional) is called with the method name before each method runs.
     """
     if options is None:
-        options = ManeuverOptions()
+        options = maneuver.options
     options = _with_gravity(options, maneuver.gravity)
     rate = options.output_rate_hz
     robot, q0, q1, T = maneuver.robot, maneuver.q_start, maneuver.q_goal, maneuver.duration
@@ -90,15 +102,16 @@ def run_maneuver(maneuver: Maneuver, options: ManeuverOptions | None = None, met
                 started = time.perf_counter()
                 path = joint_path_from_samples(ours_trajectory.positions)
                 trajectory = toppra_trajectory(robot, q0, q1, T, path=path, gravity=maneuver.gravity,
-                                               sample_rate_hz=rate)
+                                               sample_rate_hz=rate, gridpoints=OWN_PATH_GRIDPOINTS)
                 trajectory.planning_time_s = time.perf_counter() - started
             else:
                 raise ValueError(f"unknown method {method!r}; known: {', '.join(METHODS)}")
             measurement = measure(robot, trajectory, q0, q1, maneuver.gravity, maneuver.boxes, 0.0, rate_hz)
             results.append(MethodResult(maneuver.name, method, measurement, trajectory.planning_time_s,
-                                        info=trajectory.info))
+                                        info=trajectory.info, boxes=len(maneuver.boxes)))
         except Exception as exc:  # a failed method is a row of the table, not the end of the run
-            results.append(MethodResult(maneuver.name, method, None, float("nan"), f"{type(exc).__name__}: {exc}"))
+            results.append(MethodResult(maneuver.name, method, None, float("nan"), f"{type(exc).__name__}: {exc}",
+                                        boxes=len(maneuver.boxes)))
     return results
 
 
@@ -115,6 +128,47 @@ def ours_over_peer(results: list[MethodResult]) -> dict:
             continue
         ratios[(r.maneuver, r.method)] = ours[r.maneuver].measurement.peak_base_force / r.measurement.peak_base_force
     return ratios
+
+
+def target_verdicts(results: list[MethodResult], min_jerk_margin: float = 0.25) -> list[str]:
+    """The issue's targets per maneuver, one line each.
+
+    ``lowest``: ours has the lowest peak among the methods whose motion is collision-free (a peer
+    that hits a box is not an alternative; it is named). ``min-jerk``: on maneuvers without
+    boxes, ours at least ``min_jerk_margin`` below min-jerk.
+    """
+    lines = []
+    for maneuver in dict.fromkeys(r.maneuver for r in results):
+        rows = [r for r in results if r.maneuver == maneuver]
+        ours = next((r for r in rows if r.method == OURS), None)
+        if ours is None or ours.measurement is None:
+            lines.append(f"{maneuver}: no plan from {OURS} ({ours.error if ours else 'not run'})")
+            continue
+        peak = ours.measurement.peak_base_force
+        free = [r for r in rows if r.method != OURS and r.measurement is not None and r.measurement.collision_free]
+        colliding = [r.method for r in rows if r.method != OURS and r.measurement is not None
+                     and not r.measurement.collision_free]
+        lower = [r for r in free if r.measurement.peak_base_force < peak * (1.0 - TIE_TOLERANCE)]
+        tied = [r for r in free if r not in lower and r.measurement.peak_base_force < peak]
+        if lower:
+            text = f"{maneuver}: NOT lowest, below ours ({peak:.4g} N): " + ", ".join(
+                f"{r.method} {r.measurement.peak_base_force:.4g} N" for r in lower)
+        elif tied:
+            text = f"{maneuver}: lowest but tied (within {TIE_TOLERANCE * 100:g} %) with " + ", ".join(
+                f"{r.method} {r.measurement.peak_base_force:.6g} N vs ours {peak:.6g} N" for r in tied)
+        else:
+            text = f"{maneuver}: lowest"
+        if colliding:
+            text += f" (colliding, not counted: {', '.join(colliding)})"
+        if not ours.measurement.collision_free:
+            text += f"; OURS COLLIDES at t = {ours.measurement.first_collision_time:.3f} s"
+        mj = next((r for r in rows if r.method == "min-jerk" and r.measurement is not None), None)
+        if mj is not None and ours.boxes == 0:
+            below = 1.0 - peak / mj.measurement.peak_base_force
+            text += f"; {below * 100.0:.1f} % below min-jerk ({'meets' if below >= min_jerk_margin else 'MISSES'} " \
+                    f"the {min_jerk_margin * 100:.0f} % target)"
+        lines.append(text)
+    return lines
 
 
 def format_table(results: list[MethodResult], markdown: bool = False) -> str:

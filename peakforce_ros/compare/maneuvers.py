@@ -1,18 +1,36 @@
-"""The maneuvers of the comparison: robot, start and goal at rest, duration, boxes, gravity."""
+"""The maneuvers of the comparison: robot, start and goal at rest, duration, boxes, gravity.
+
+The robot scenarios shipped in ``config/scenarios`` (``paper_two_link``, ``ur5_box``,
+``panda_box``) each give two maneuvers: the scenario as written (with its boxes) and the same
+motion without boxes. The double pendulum (example-robot-data) has no scenario file and is
+defined here, without a box.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
+import yaml
 
-from peakforce_ros.robot import ObstacleBox, RobotModel
+from peakforce_ros.robot import ManeuverOptions, RobotModel
+from peakforce_ros.robot.scenario import RobotScenario
+
+#: Scenario files compared by default, in table order.
+DEFAULT_SCENARIOS = ("paper_two_link.yaml", "ur5_box.yaml", "panda_box.yaml")
+
+#: The paper's two-link maneuver (method.md): CM (2.5, -0.2) -> (3.45, 1.2) m in 5 s, no gravity.
+PAPER_Q_START = (0.2389, -2.2374)
+PAPER_Q_GOAL = (0.5641, -0.9799)
+PAPER_DURATION = 5.0
 
 
 @dataclass(frozen=True)
 class Maneuver:
     """One rest-to-rest maneuver: ``q_start``/``q_goal`` (rad, ``robot.joint_names`` order),
-    ``duration`` (s), obstacle ``boxes`` (base frame), ``gravity`` (3,) m/s^2 base frame."""
+    ``duration`` (s), obstacle ``boxes`` (base frame), ``gravity`` (3,) m/s^2 base frame,
+    the planner's ``options`` (their gravity is the maneuver's), ``source`` (file or "built-in")."""
 
     name: str
     robot: RobotModel
@@ -21,46 +39,49 @@ class Maneuver:
     duration: float
     boxes: tuple = ()
     gravity: tuple = (0.0, 0.0, 0.0)
+    options: ManeuverOptions = field(default_factory=ManeuverOptions)
     source: str = "built-in"
-    notes: dict = field(default_factory=dict)
-
-    def without_boxes(self) -> "Maneuver":
-        """The same maneuver with no obstacle."""
-        return Maneuver(f"{self.name}", self.robot, self.q_start, self.q_goal, self.duration, (), self.gravity,
-                        self.source, dict(self.notes))
 
 
-#: The paper's two-link maneuver (method.md): CM (2.5, -0.2) -> (3.45, 1.2) in 5 s, no gravity.
-PAPER_Q_START = (0.2389, -2.2374)
-PAPER_Q_GOAL = (0.5641, -0.9799)
-PAPER_DURATION = 5.0
+def scenario_folder() -> Path:
+    """``config/scenarios`` of this checkout, or of the installed package's share directory."""
+    folder = Path(__file__).resolve().parents[2] / "config" / "scenarios"
+    if folder.is_dir():
+        return folder
+    from ament_index_python.packages import get_package_share_directory
+
+    return Path(get_package_share_directory("peakforce_ros")) / "config" / "scenarios"
 
 
-def paper_two_link() -> Maneuver:
-    """The paper's two-link arm maneuver without the obstacle."""
-    return Maneuver("two_link", RobotModel.paper_two_link(), np.array(PAPER_Q_START), np.array(PAPER_Q_GOAL),
-                    PAPER_DURATION)
+def maneuvers_from_scenario(path) -> list[Maneuver]:
+    """The maneuvers of one robot scenario file: without its boxes (``<name> (no box)``, named
+    after the robot) and, when it has boxes, as written (``<name>``)."""
+    path = Path(path)
+    with open(path, encoding="utf-8") as stream:
+        data = yaml.safe_load(stream)
+    scenario = RobotScenario(data, path, default_name=path.stem)
+    options = scenario.options()
+    common = dict(robot=scenario.robot, q_start=scenario.q_start, q_goal=scenario.q_goal,
+                  duration=float(scenario.duration), gravity=scenario.gravity, options=options, source=str(path))
+    robot_name = scenario.robot.name
+    maneuvers = [Maneuver(f"{robot_name} (no box)", boxes=(), **common)]
+    if scenario.boxes:
+        maneuvers.append(Maneuver(f"{scenario.name} ({len(scenario.boxes)} box)", boxes=scenario.boxes, **common))
+    return maneuvers
 
 
 def double_pendulum() -> Maneuver:
     """example-robot-data's double pendulum, planar, no gravity: (0.3, 0.6) -> (1.2, 1.4) rad in 2 s
     (one elbow branch throughout)."""
-    return Maneuver("double_pendulum", RobotModel.from_example_robot_data("double_pendulum"),
+    return Maneuver("double_pendulum (no box)", RobotModel.from_example_robot_data("double_pendulum"),
                     np.array([0.3, 0.6]), np.array([1.2, 1.4]), 2.0)
 
 
-def ur5() -> Maneuver:
-    """UR5, spatial, no gravity: a 1 rad pan swing with shoulder, elbow and wrist motion in 3 s."""
-    return Maneuver("ur5", RobotModel.from_example_robot_data("ur5"),
-                    np.array([-0.5, -1.3, 1.2, -1.5, -1.57, 0.0]),
-                    np.array([0.5, -1.0, 0.8, -1.5, -1.57, 0.3]), 3.0)
-
-
-def builtin_maneuvers() -> list[Maneuver]:
-    """The maneuvers compared when no scenario file is given."""
-    return [paper_two_link(), double_pendulum(), ur5()]
-
-
-def box(id, center, size, quaternion=(0.0, 0.0, 0.0, 1.0)) -> ObstacleBox:
-    """An obstacle box in the base frame (m)."""
-    return ObstacleBox(id, tuple(center), tuple(quaternion), tuple(size), "")
+def default_maneuvers() -> list[Maneuver]:
+    """Every maneuver of the comparison, in table order."""
+    folder = scenario_folder()
+    maneuvers = maneuvers_from_scenario(folder / DEFAULT_SCENARIOS[0])
+    maneuvers.append(double_pendulum())
+    for name in DEFAULT_SCENARIOS[1:]:
+        maneuvers += maneuvers_from_scenario(folder / name)
+    return maneuvers

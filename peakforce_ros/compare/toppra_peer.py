@@ -103,6 +103,7 @@ def toppra_trajectory(
     max_steps=100,
     parametrizer="ParametrizeConstAccel",
     discretization="auto",
+    joint_speed_bound=1e3,
 ) -> PeerTrajectory:
     """TOPP-RA retiming of ``path`` (default: the straight joint line) rest to rest in ``duration`` s.
 
@@ -118,7 +119,11 @@ def toppra_trajectory(
     ``"collocation"`` scheme; ``"auto"`` (default) uses interpolation and falls back to collocation
     when interpolation does not reach the duration (seen: "not controllable" on the double
     pendulum's planner path at every bound); ``info["discretization"]`` says which was used.
-    Raises RuntimeError when no bound gives the duration. ``info`` holds the bound (``force_bound``) and the number of TOPP-RA runs.
+    ``joint_speed_bound`` (rad/s or m/s, every joint) is a loose joint velocity constraint added
+    for conditioning only: without any bound on the path speed, TOPP-RA's seidel solver reported
+    "not controllable" at every force bound on the Panda planner path, whose early stretch is
+    mostly null-space motion (CM moving little per radian). It must not bind: RuntimeError if
+    the result comes within 10 % of it. Raises RuntimeError when no bound gives the duration. ``info`` holds the bound (``force_bound``) and the number of TOPP-RA runs.
     """
     started = time.perf_counter()
     if not np.isfinite(duration) or duration <= 0.0:
@@ -143,11 +148,11 @@ def toppra_trajectory(
         try:
             return toppra_trajectory(robot, q_start, q_goal, duration, path, gravity, sample_rate_hz, gridpoints,
                                      polygon_edges, sphere_directions, rel_tol, max_steps, parametrizer,
-                                     "interpolation")
+                                     "interpolation", joint_speed_bound)
         except RuntimeError:
             trajectory = toppra_trajectory(robot, q_start, q_goal, duration, path, gravity, sample_rate_hz,
                                            gridpoints, polygon_edges, sphere_directions, rel_tol, max_steps,
-                                           parametrizer, "collocation")
+                                           parametrizer, "collocation", joint_speed_bound)
             trajectory.planning_time_s = time.perf_counter() - started
             return trajectory
     schemes = {"interpolation": DiscretizationType.Interpolation, "collocation": DiscretizationType.Collocation}
@@ -160,6 +165,8 @@ def toppra_trajectory(
         base_force, lambda q: directions, lambda q: ones, model.nv,
         discretization_scheme=scheme,
     )
+    speed_limits = np.column_stack([-np.full(model.nv, joint_speed_bound), np.full(model.nv, joint_speed_bound)])
+    speed_constraint = toppra.constraint.JointVelocityConstraint(speed_limits)
     grid = np.linspace(s0, s1, gridpoints + 1)
     constraint = _ScaledForceBound(
         second_order.compute_constraint_params(path, grid), scheme
@@ -170,7 +177,7 @@ def toppra_trajectory(
         nonlocal runs
         runs += 1
         constraint.force_bound = force_bound
-        instance = toppra.algorithm.TOPPRA([constraint], path, gridpoints=grid, solver_wrapper="seidel",
+        instance = toppra.algorithm.TOPPRA([constraint, speed_constraint], path, gridpoints=grid, solver_wrapper="seidel",
                                            parametrizer=parametrizer)
         trajectory = instance.compute_trajectory(0.0, 0.0)
         return (np.inf, None) if trajectory is None else (float(trajectory.duration), trajectory)
@@ -214,6 +221,8 @@ def toppra_trajectory(
     positions = hi_trajectory(t)
     velocities = hi_trajectory(t, 1)
     accelerations = hi_trajectory(t, 2)
+    if np.abs(velocities).max() > 0.9 * joint_speed_bound:
+        raise RuntimeError(f"TOPP-RA motion reaches the conditioning joint speed bound {joint_speed_bound} rad/s")
     return PeerTrajectory(
         t=t,
         positions=positions,

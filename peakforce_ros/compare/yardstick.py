@@ -14,9 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from peakforce_ros.robot.interpolation import quintic_resample
-from peakforce_ros.robot.obstacles import CollisionChecker, validate_boxes
-from peakforce_ros.robot.wrench import base_wrench
+from peakforce_ros.robot import CollisionChecker, base_wrench, quintic_resample
+from peakforce_ros.robot.obstacles import validate_boxes
 
 #: Rate (Hz) of the resampled motion on which force and collisions are measured.
 YARDSTICK_RATE_HZ = 1000.0
