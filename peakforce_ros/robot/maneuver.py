@@ -472,7 +472,7 @@ def _skew(v):
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
-def _null_space_configuration(mapping, checker, cm_target, q_collide, budget, seed):
+def _null_space_configuration(mapping, checker, cm_target, q_collide, budget, seed, walk_steps=None, random_search=True):
     """A configuration with CM cm_target, within limits, clear of the boxes (checker's margin); or None.
 
     First a repulsive walk: steps along the contact points' push direction projected into the
@@ -481,7 +481,7 @@ def _null_space_configuration(mapping, checker, cm_target, q_collide, budget, se
     """
     robot = mapping.robot
     q = np.array(q_collide, dtype=float)
-    for _ in range(NULL_SPACE_WALK_STEPS):
+    for _ in range(NULL_SPACE_WALK_STEPS if walk_steps is None else walk_steps):
         budget.check("moving the links clear of the boxes in the null space")
         contacts = checker.contacts(q)
         if not contacts:
@@ -496,6 +496,8 @@ def _null_space_configuration(mapping, checker, cm_target, q_collide, budget, se
         q, error = mapping.project(cm_target, seed_q, seed_q)
         if error > 1e-8 or not robot.within_limits(q):
             break
+    if not random_search:
+        return None
     _, jac = robot.cm_jacobian(q_collide)
     null = np.eye(robot.nq) - np.linalg.pinv(jac) @ jac
     rng = np.random.default_rng(1000 + seed)
@@ -536,7 +538,9 @@ def _derive_via(robot, mapping, checker, c_mid, cd_mid, chord, q_mid, branch, bo
             if checker.in_collision(q):
                 if not redundant:
                     continue
-                q = _null_space_configuration(mapping, checker, candidate, q, budget, seed=iteration * 97 + i)
+                # a short null-space walk only: the thorough search already failed at the colliding CM
+                q = _null_space_configuration(mapping, checker, candidate, q, budget, seed=iteration * 97 + i,
+                                              walk_steps=5, random_search=False)
                 if q is None:
                     continue
             return ViaConstraint(candidate, "at_least", direction=d), q
