@@ -158,3 +158,57 @@ def test_quintic_resample_reproduces_a_quintic():
     np.testing.assert_allclose(q[:, 0], poly(t_new), atol=1e-12)
     np.testing.assert_allclose(qd[:, 0], poly.deriv(1)(t_new), atol=1e-10)
     np.testing.assert_allclose(qdd[:, 0], poly.deriv(2)(t_new), atol=1e-8)
+
+
+@pytest.mark.parametrize("name", ["two_link", "ur5", "panda"])
+def test_sweep_radii_bound_the_motion_of_every_collision_geometry(name, two_link, ur5, panda):
+    from peakforce_ros.robot.obstacles import sweep_radii
+
+    robot = {"two_link": two_link, "ur5": ur5, "panda": panda}[name]
+    radii = sweep_radii(robot)
+    model = robot.model
+    geometry = robot.collision_model
+    data, geometry_data = model.createData(), geometry.createData()
+    rng = np.random.default_rng(7)
+    lower = np.where(np.isfinite(robot.lower_limits), robot.lower_limits, -np.pi)
+    upper = np.where(np.isfinite(robot.upper_limits), robot.upper_limits, np.pi)
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
+
+    def points(q):
+        pin.updateGeometryPlacements(model, data, geometry, geometry_data, q)
+        out = []
+        for index, geom in enumerate(geometry.geometryObjects):
+            shape = geom.geometry
+            shape.computeLocalAABB()
+            local = np.array(shape.aabb_local.center()) + corners * 0.5 * (
+                np.array(shape.aabb_local.max_) - np.array(shape.aabb_local.min_))
+            placement = geometry_data.oMg[index]
+            out.append(local @ np.array(placement.rotation).T + np.array(placement.translation))
+        return np.vstack(out)
+
+    for _ in range(20):
+        q1 = rng.uniform(lower, upper)
+        q2 = np.clip(q1 + rng.normal(0.0, 0.05, robot.nq), lower, upper)
+        moved = np.linalg.norm(points(q2) - points(q1), axis=1).max()
+        assert moved <= radii @ np.abs(q2 - q1) + 1e-12
+
+
+def test_certified_motion_check_agrees_with_a_brute_force_1khz_check(two_link):
+    from peakforce_ros.robot import plan_maneuver
+
+    result = plan_maneuver(two_link, Q_START, Q_GOAL, 5.0)
+    trajectory = result.trajectory
+    t_fine, q_fine, _, _ = quintic_resample(trajectory.t, trajectory.positions, trajectory.velocities,
+                                            trajectory.accelerations, 1000.0)
+    verdicts = []
+    for height in np.linspace(-1.2, 0.2, 15):  # table tops from well below the sweep to into it
+        box = ObstacleBox("t", (7.6, height - 1.0, 0.0), size=(2.8, 2.0, 1.0)).validated(two_link.base_frame)
+        checker = CollisionChecker(two_link, [box], 0.01)
+        run = checker.motion_collision_run(trajectory.t, trajectory.positions, trajectory.velocities,
+                                           trajectory.accelerations, 1000.0)
+        brute = CollisionChecker(two_link, [box], 0.01).first_collision(q_fine)
+        assert (run is None) == (brute < 0)
+        if run is not None:
+            assert run[2] == brute  # the same first colliding 1 kHz sample
+        verdicts.append(run is None)
+    assert any(verdicts) and not all(verdicts)
