@@ -212,3 +212,21 @@ def test_certified_motion_check_agrees_with_a_brute_force_1khz_check(two_link):
             assert run[2] == brute  # the same first colliding 1 kHz sample
         verdicts.append(run is None)
     assert any(verdicts) and not all(verdicts)
+
+
+def test_robot_description_with_package_meshes_loads(ur5):
+    from example_robot_data.robots_loader import UR5Loader
+
+    with open(UR5Loader().df_path) as handle:
+        robot = RobotModel.from_urdf_string(handle.read())
+    assert robot.joint_names == ur5.joint_names
+    assert robot.collision_model.ngeoms == ur5.collision_model.ngeoms
+    q = np.array([0.3, -1.0, 1.2, -1.5, -1.57, 0.2])
+    np.testing.assert_allclose(robot.cm_position(q), ur5.cm_position(q), atol=1e-12)
+
+
+def test_bad_urdf_is_an_invalid_request():
+    from peakforce_ros.errors import InvalidRequestError
+
+    with pytest.raises(InvalidRequestError, match="URDF"):
+        RobotModel.from_urdf_string("<robot name='x'><link name='a'/>")

@@ -29,6 +29,26 @@ LIMIT_TOLERANCE = 1e-9
 _REPO_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
+def default_package_dirs() -> list[str]:
+    """Folders searched for ``package://`` mesh URIs: ROS_PACKAGE_PATH, the ``share`` folders of
+    AMENT_PREFIX_PATH, and the one holding example-robot-data's ``example-robot-data`` package."""
+    dirs = []
+    for entry in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep):
+        if entry:
+            dirs.append(entry)
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        if prefix:
+            dirs.append(os.path.join(prefix, "share"))
+    try:
+        from example_robot_data.robots_loader import getModelPath
+
+        robots = getModelPath("ur_description")  # .../share/example-robot-data/robots
+        dirs.append(os.path.dirname(os.path.dirname(os.path.abspath(robots))))
+    except Exception:  # example-robot-data absent or laid out differently: not needed then
+        pass
+    return [d for d in dict.fromkeys(dirs) if os.path.isdir(d)]
+
+
 def _default_locked(model: pin.Model) -> list[str]:
     """Joints locked by default: the gripper fingers (names containing 'finger')."""
     return [name for name in list(model.names)[1:] if "finger" in name.lower()]
@@ -116,13 +136,20 @@ class RobotModel:
 
     # ----------------------------------------------------------------- constructors
     @classmethod
-    def from_urdf_string(cls, xml: str, name=None, package_dirs=(), locked_joints=None):
-        """From a URDF document (the ROS ``robot_description``). Meshes resolve via ``package_dirs``."""
+    def from_urdf_string(cls, xml: str, name=None, package_dirs=None, locked_joints=None):
+        """From a URDF document (the ROS ``robot_description``).
+
+        ``package://`` meshes resolve via ``package_dirs`` (default :func:`default_package_dirs`).
+        """
         try:
             model = pin.buildModelFromXML(xml)
         except Exception as exc:  # pinocchio raises ValueError/RuntimeError on bad XML
             raise InvalidRequestError(f"cannot parse the robot URDF: {exc}") from exc
-        collision = pin.buildGeomFromUrdfString(model, xml, pin.GeometryType.COLLISION, package_dirs=list(package_dirs))
+        dirs = default_package_dirs() if package_dirs is None else list(package_dirs)
+        try:
+            collision = pin.buildGeomFromUrdfString(model, xml, pin.GeometryType.COLLISION, package_dirs=dirs)
+        except Exception as exc:
+            raise InvalidRequestError(f"cannot load the robot's collision geometry: {exc} (searched {dirs})") from exc
         return cls._finish(model, collision, name, locked_joints, {"urdf_string": True})
 
     @classmethod
@@ -132,9 +159,17 @@ class RobotModel:
         if not os.path.isfile(path):
             raise InvalidRequestError(f"URDF file not found: {path}")
         if package_dirs is None:
-            package_dirs = [os.path.dirname(os.path.dirname(os.path.abspath(path)))]
-        model = pin.buildModelFromUrdf(path)
-        collision = pin.buildGeomFromUrdf(model, path, pin.GeometryType.COLLISION, package_dirs=list(package_dirs))
+            package_dirs = [os.path.dirname(os.path.dirname(os.path.abspath(path)))] + default_package_dirs()
+        try:
+            model = pin.buildModelFromUrdf(path)
+        except Exception as exc:
+            raise InvalidRequestError(f"cannot parse the robot URDF {path}: {exc}") from exc
+        try:
+            collision = pin.buildGeomFromUrdf(model, path, pin.GeometryType.COLLISION, package_dirs=list(package_dirs))
+        except Exception as exc:
+            raise InvalidRequestError(
+                f"cannot load the collision geometry of {path}: {exc} (searched {list(package_dirs)})"
+            ) from exc
         return cls._finish(model, collision, name, locked_joints, {"urdf_path": path})
 
     @classmethod
