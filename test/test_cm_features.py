@@ -147,8 +147,9 @@ def test_via_window_is_respected(method):
     # the unconstrained optimum reaches the via at 0.5 s; the window forces it later
     via = ViaConstraint([0.5, 0.5], earliest=0.6, latest=0.8)
     problem = CMProblem([0.0, 0.0], [1.0, 0.0], 1.0, vias=(via,))
-    free = plan(CMProblem([0.0, 0.0], [1.0, 0.0], 1.0, vias=(ViaConstraint([0.5, 0.5]),)), PlannerOptions(method=method))
-    result = plan(problem, PlannerOptions(method=method))
+    options = PlannerOptions(method=method, via_samples=10)
+    free = plan(CMProblem([0.0, 0.0], [1.0, 0.0], 1.0, vias=(ViaConstraint([0.5, 0.5]),)), options)
+    result = plan(problem, options)
     assert result.feasible
     assert 0.6 - 1e-12 <= result.via_times[0] <= 0.8 + 1e-12
     assert result.peak_accel > free.peak_accel
@@ -162,3 +163,23 @@ def test_via_window_at_a_fixed_instant_that_is_met():
     result = plan(problem)
     assert result.feasible
     assert result.peak_accel == pytest.approx(4.0, rel=1e-6)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_continuous_via_search_finds_the_best_via_time(seed):
+    # random states, velocities and via kinds: no via time on a fine grid does better
+    rng = np.random.default_rng(seed)
+    direction = rng.normal(size=2)
+    position = rng.uniform(-1.5, 1.5, 2)
+    via = ViaConstraint(position) if seed % 2 else ViaConstraint(position, kind="at_least", direction=direction)
+    T = rng.uniform(0.5, 3.0)
+    problem = CMProblem(
+        rng.uniform(-1, 1, 2), rng.uniform(-1, 1, 2), T,
+        start_velocity=rng.uniform(-2, 2, 2), goal_velocity=rng.uniform(-2, 2, 2), vias=(via,),
+    )
+    result = plan(problem, PlannerOptions(time_steps=40))
+    transcription = Transcription(problem, 40, "zoh")
+    method, calls = ExactMethod(), SolverCalls(None)
+    grid = np.linspace(0.0, T, 121)[1:-1]
+    best = min(method.solve(transcription, (t,), calls).peak_accel for t in grid)
+    assert result.peak_accel <= best * (1 + 1e-6)
