@@ -47,6 +47,16 @@ def _pyplot():
     return plt
 
 
+def _figure(width, height, rows=1, legend_width=0.0, sharex=False):
+    """A figure with fixed margins (inches): room for axis labels, a title and, with
+    ``legend_width`` > 0, a legend right of the axes. (No layout engine: it would draw twice.)"""
+    plt = _pyplot()
+    fig, axes = plt.subplots(rows, 1, figsize=(width, height), sharex=sharex)
+    fig.subplots_adjust(left=0.85 / width, right=1.0 - (0.2 + legend_width) / width,
+                        bottom=0.6 / height, top=1.0 - 0.45 / height, hspace=0.1 if sharex else 0.35)
+    return fig, axes
+
+
 def _legend_outside(ax, fontsize=7):
     """Legend to the right of the axes, so it never hides a curve."""
     ax.legend(fontsize=fontsize, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
@@ -54,7 +64,6 @@ def _legend_outside(ax, fontsize=7):
 
 def _save(fig, path) -> Path:
     plt = _pyplot()
-    fig.tight_layout()
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
     return Path(path)
@@ -69,7 +78,7 @@ def _via_curve_figure(times, forces, chosen_time, chosen_force, path, title) -> 
     times = np.asarray(times, dtype=float)
     forces = np.asarray(forces, dtype=float)
     finite = np.isfinite(forces)
-    fig, ax = plt.subplots(figsize=(6.0, 4.0))
+    fig, ax = _figure(6.0, 4.0)
     ax.plot(times[finite], forces[finite], "o-", ms=3, label="minimal peak force at this via time")
     if np.any(~finite):
         ax.plot(times[~finite], np.full(np.count_nonzero(~finite), np.nan), "x")
@@ -112,7 +121,7 @@ def plot_control_input(cm_plan, path, gravity=None, title=None, executed=None) -
     u = cm_plan.accelerations
     times = cm_plan.times
     g = np.zeros(u.shape[1]) if gravity is None else np.asarray(gravity, dtype=float)
-    fig, ax = plt.subplots(figsize=(8.0, 4.0))
+    fig, ax = _figure(8.0, 4.0, legend_width=2.2)
     for j in range(u.shape[1]):
         ax.step(times, np.append(u[:, j], u[-1, j]), where="post", label=f"planned a_{_AXIS_NAMES[j]}")
     magnitude = np.linalg.norm(u - g[None, :], axis=1)
@@ -149,7 +158,7 @@ def _draw_vias(ax, vias, scale):
 def _cm_path_figure(samples, start, goal, vias, reached, path, title, executed=None) -> Path:
     plt = _pyplot()
     samples = np.asarray(samples, dtype=float)
-    fig, ax = plt.subplots(figsize=(6.0, 4.5))
+    fig, ax = _figure(6.0, 4.5)
     ax.plot(samples[:, 0], samples[:, 1], "-", label="planned CM path")
     if executed is not None:
         executed = np.asarray(executed, dtype=float)
@@ -291,7 +300,7 @@ def plot_arm_motion(robot, trajectory, boxes, path, instants=ARM_INSTANTS, cm_vi
     everything = np.vstack([np.vstack([np.vstack(s) for s in segs]) for segs, _ in drawn.values()] + [tips])
     projection, labels, note = _projection(robot, everything)
 
-    fig, ax = plt.subplots(figsize=(6.5, 5.0))
+    fig, ax = _figure(6.5, 5.0)
     for index, box in enumerate(boxes):
         outline = _box_outline(box, projection)
         ax.add_patch(Polygon(outline, closed=True, facecolor="tab:red", edgecolor="darkred", alpha=0.35,
@@ -331,7 +340,7 @@ def plot_arm_motion(robot, trajectory, boxes, path, instants=ARM_INSTANTS, cm_vi
 def plot_joint_angles(trajectory, joint_names, path, via_times=(), title=None) -> Path:
     """Joint positions (rad) over time (s), via times marked (Fig 10)."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7.5, 4.0))
+    fig, ax = _figure(7.5, 4.0, legend_width=1.9)
     positions = np.asarray(trajectory.positions, dtype=float)
     for j, name in enumerate(joint_names):
         ax.plot(trajectory.t, positions[:, j], label=name)
@@ -350,7 +359,7 @@ def plot_base_wrench(planned, checked, path, force_bound=None, title=None) -> Pa
     solid lines, checked (RNEA at 1 kHz on the quintic resampling) dashed; ``force_bound`` (N,
     the CM plan's m M) as a red line. Components that stay zero are left out."""
     plt = _pyplot()
-    fig, (ax_f, ax_m) = plt.subplots(2, 1, figsize=(8.5, 6.0), sharex=True)
+    fig, (ax_f, ax_m) = _figure(8.5, 6.0, rows=2, legend_width=2.5, sharex=True)
     colours = ("tab:blue", "tab:green", "tab:purple")
     for ax, planned_values, checked_values, name, unit in (
         (ax_f, planned.force, checked.force, "F", "N"),
