@@ -58,3 +58,32 @@ def test_cli_lists_maneuvers_and_rejects_unknown_ones(capsys):
     assert "two_link (no box)" in listed and "panda_box (1 box)" in listed
     assert compare_cli.main(["--maneuver", "no such maneuver"]) == 2
     assert "unknown maneuver" in capsys.readouterr().err
+
+
+class _Terminal:
+    """A stand-in stderr that says it is a terminal and keeps what is written."""
+
+    def __init__(self):
+        self.text = ""
+
+    def isatty(self):
+        return True
+
+    def write(self, text):
+        self.text += text
+        return len(text)
+
+    def flush(self):
+        pass
+
+
+def test_progress_goes_to_stderr_only_when_it_is_a_terminal(capsys, monkeypatch):
+    args = ["--maneuver", "two_link (no box)", "--method", "min-jerk"]
+    assert compare_cli.main(args) == 0
+    captured = capsys.readouterr()
+    assert captured.err == ""
+    assert "min-jerk" in captured.out and "45." in captured.out  # ours about 46 % below min-jerk
+    terminal = _Terminal()
+    monkeypatch.setattr("sys.stderr", terminal)
+    assert compare_cli.main(args) == 0
+    assert "2/2" in terminal.text

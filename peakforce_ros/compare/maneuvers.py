@@ -8,6 +8,7 @@ defined here, without a box.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -78,10 +79,16 @@ def double_pendulum() -> Maneuver:
 
 
 def default_maneuvers() -> list[Maneuver]:
-    """Every maneuver of the comparison, in table order."""
+    """Every maneuver of the comparison, in table order (loaded once per process: the robot
+    models are immutable)."""
+    return list(_default_maneuvers())
+
+
+@functools.lru_cache(maxsize=1)
+def _default_maneuvers() -> tuple:
     folder = scenario_folder()
     maneuvers = maneuvers_from_scenario(folder / DEFAULT_SCENARIOS[0])
     maneuvers.append(double_pendulum())
     for name in DEFAULT_SCENARIOS[1:]:
         maneuvers += maneuvers_from_scenario(folder / name)
-    return maneuvers
+    return tuple(maneuvers)
