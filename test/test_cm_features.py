@@ -147,7 +147,7 @@ def test_via_window_is_respected(method):
     # the unconstrained optimum reaches the via at 0.5 s; the window forces it later
     via = ViaConstraint([0.5, 0.5], earliest=0.6, latest=0.8)
     problem = CMProblem([0.0, 0.0], [1.0, 0.0], 1.0, vias=(via,))
-    options = PlannerOptions(method=method, via_samples=10)
+    options = PlannerOptions(method=method, via_samples=12)
     free = plan(CMProblem([0.0, 0.0], [1.0, 0.0], 1.0, vias=(ViaConstraint([0.5, 0.5]),)), options)
     result = plan(problem, options)
     assert result.feasible
