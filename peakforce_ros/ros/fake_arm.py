@@ -116,6 +116,9 @@ class FakeArm(Node):
         except Exception as exc:
             self.get_logger().error(f"ignoring trajectory: {exc}")
             return
+        jump = float(np.max(np.abs(self.execution.first - self.positions[self.execution.columns])))
+        if jump > 1e-3:
+            self.get_logger().warning(f"the trajectory starts {jump:.4g} rad away from the current state: the arm jumps there")
         self.get_logger().info(f"executing a trajectory of {len(msg.points)} points, {trajectory.duration:.3f} s")
 
     def _publish(self) -> None:

@@ -165,9 +165,10 @@ CHECKER_PARAMETERS = ROBOT_PARAMETERS + (
 )
 
 FAKE_ARM_PARAMETERS = ROBOT_PARAMETERS + (
-    ParameterSpec("joint_names", None, "str[]", "joints to publish, unset (default): the robot model's joints"),
-    ParameterSpec("initial_positions", None, "float[]", "initial joint positions (rad or m), one per joint; unset (default): zero clipped to the limits"),
-    ParameterSpec("publish_rate", 100.0, float, "rate of /joint_states (Hz)", value_range=(1.0, 1000.0)),
+    ParameterSpec("joint_names", None, "str[]", "joints to publish, unset (default): the robot model's joints", read_only=True),
+    ParameterSpec("initial_positions", None, "float[]", "initial joint positions (rad or m), one per joint; unset (default): zero clipped to the limits",
+                  read_only=True),
+    ParameterSpec("publish_rate", 100.0, float, "rate of /joint_states (Hz)", value_range=(1.0, 1000.0), read_only=True),
 )
 
 
