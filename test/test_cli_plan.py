@@ -107,6 +107,14 @@ def test_bad_option_exits_2(capsys, option, words):
     assert words in capsys.readouterr().err
 
 
+def test_bad_argument_exits_2_with_one_line(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main([GENERAL, "--method", "simplex"])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("peakforce-plan: error:") and "simplex" in err and "\n" not in err
+
+
 def test_missing_file_exits_2(capsys, tmp_path):
     assert main([str(tmp_path / "none.yaml")]) == 2
     assert "cannot read scenario file" in capsys.readouterr().err

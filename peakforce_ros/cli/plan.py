@@ -26,8 +26,15 @@ from peakforce_ros.errors import PeakforceError
 PROG = "peakforce-plan"
 
 
+class _OneLineErrors(argparse.ArgumentParser):
+    """Usage errors as one line on stderr, exit code 2 (like every other bad input)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _OneLineErrors(
         prog=PROG, description="Plan a maneuver that minimises the peak base reaction force."
     )
     parser.add_argument("scenario", help="scenario YAML file (CM space, or a robot scenario with 'robot:')")
