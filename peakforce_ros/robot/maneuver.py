@@ -289,7 +289,7 @@ def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOp
     for iteration in range(options.max_iterations + 1):
         diagnostics["iterations"] = iteration + 1
         budget.check("before planning the CM motion")
-        if planned_vias != [id(v) for v in vias]:
+        if planned_vias != _via_key(vias):
             tick = time.perf_counter()
             problem = CMProblem(
                 start=c_start, goal=c_goal, duration=duration - (0.0 if options.minimum_time else window),
@@ -308,7 +308,7 @@ def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOp
                         f"derived vias {[np.round(v.position, 4).tolist() for v in vias]}"
                     )
                 raise InfeasibleError(f"the CM-space problem has no solution: {cm_plan.reason}")
-            planned_vias = [id(v) for v in vias]
+            planned_vias = _via_key(vias)
             trajectory = SmoothedCMTrajectory(cm_plan, c_start, c_goal, window)
             t_out = trajectory.output_times(options.output_rate_hz)
             c, cd, cdd = trajectory.sample(t_out)
@@ -438,6 +438,14 @@ def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOp
         duration=float(total),
         timings=timings,
         diagnostics=diagnostics,
+    )
+
+
+def _via_key(vias):
+    """A value key of a via list (to tell whether the CM must be re-planned)."""
+    return tuple(
+        (v.position.tobytes(), v.kind, None if v.direction is None else v.direction.tobytes(), v.earliest, v.latest)
+        for v in vias
     )
 
 
