@@ -25,6 +25,8 @@ REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]
 Response = PlanManeuver.Response
 #: The plan's peak may exceed the CM-space optimum of the same problem by this much (joint mapping, 100 Hz output).
 PEAK_TOLERANCE = 0.02
+#: joint_state_timeout of the planner under test (s).
+JOINT_STATE_TIMEOUT = 0.5
 
 
 def params(name):
@@ -35,7 +37,10 @@ def params(name):
 def nodes():
     processes = {}
     try:
-        processes["planner_node"] = NodeProcess("planner_node", params("planner.yaml"))
+        # A short joint_state_timeout: an empty start fails unless /joint_states keeps flowing while planning.
+        processes["planner_node"] = NodeProcess(
+            "planner_node", params("planner.yaml") + ["-p", f"joint_state_timeout:={JOINT_STATE_TIMEOUT}"]
+        )
         processes["checker_node"] = NodeProcess("checker_node", params("checker.yaml"))
         processes["fake_arm"] = NodeProcess("fake_arm", params("fake_arm.yaml"))
         for name, process in processes.items():
@@ -152,6 +157,25 @@ def test_fake_arm_executes_and_the_checker_verdict_is_ok(client, paper_plan):
     latest = client.received("joint_states")[-1]
     np.testing.assert_allclose(latest.position, paper.PAPER_Q_GOAL, atol=1e-6)
     np.testing.assert_allclose(latest.velocity, 0.0, atol=1e-9)
+
+
+def test_joint_states_stay_fresh_while_a_long_plan_runs(client):
+    """A slow request (paper method, 30 via samples: seconds) runs while an empty-start request arrives a
+    second later; its start is /joint_states from that moment (not older than joint_state_timeout), so
+    the subscription kept being served during planning. The arm rests at the goal: a zero maneuver."""
+    slow = paper.paper_request()
+    slow.method, slow.via_samples = "paper", 30
+    slow_future = client.call_async(slow)
+    time.sleep(2 * JOINT_STATE_TIMEOUT)
+    arm = client.received("joint_states")[-1]
+    zero = client.call(paper.paper_request(start=None, goal=tuple(arm.position), cm_via=None), timeout=30.0)
+    assert not slow_future.done(), "the slow request should still be planning"
+    assert zero.error_code == Response.SUCCESS, zero.message
+    assert_rest_to_rest(zero, arm.position, arm.position, paper.PAPER_DURATION)
+    assert zero.peak_base_force < 1e-9
+    slow_response = client.wait_all([slow_future], timeout=30.0)[0]
+    assert slow_response.error_code == Response.SUCCESS, slow_response.message
+    assert slow_response.method == "paper"
 
 
 def test_empty_start_is_the_fake_arm_state(client, robot):
