@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import sys
 import time
 from pathlib import Path
 
@@ -31,7 +32,12 @@ def benchmark_scenario(path, repeats: int = 15, warmup: int = 2) -> dict:
     for _ in range(warmup):
         scenario.plan(options)
     totals, stages, result = [], {}, None
-    for _ in range(repeats):
+    runs = range(repeats)
+    if sys.stderr.isatty():  # progress on a terminal only, quiet in pipes and CI
+        from tqdm import tqdm
+
+        runs = tqdm(runs, desc=scenario.name, file=sys.stderr, leave=False)
+    for _ in runs:
         started = time.perf_counter()
         result = scenario.plan(options)
         totals.append(time.perf_counter() - started)

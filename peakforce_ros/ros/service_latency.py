@@ -35,7 +35,12 @@ def measure(calls: int, warmup: int) -> tuple[np.ndarray, np.ndarray]:
                 raise RuntimeError("no /peakforce_planner/plan_maneuver service")
             request = paper.paper_request()
             round_trips, planning_times = [], []
-            for index in range(warmup + calls):
+            indices = range(warmup + calls)
+            if sys.stderr.isatty():  # progress on a terminal only, quiet in pipes and CI
+                from tqdm import tqdm
+
+                indices = tqdm(indices, desc="plan_maneuver calls", file=sys.stderr, leave=False)
+            for index in indices:
                 started = time.perf_counter()
                 response = client.call(request, timeout=30.0)
                 elapsed = time.perf_counter() - started
