@@ -132,7 +132,8 @@ def plot_control_input(cm_plan, path, gravity=None, title=None, executed=None) -
         ax.plot(t_exec, np.linalg.norm(np.asarray(a_exec), axis=1), color="tab:cyan", ls="--", lw=1.2, zorder=4,
                 label=f"executed {'|a - g|' if gravity is not None else '|a|'} (RNEA, 1 kHz)")
     ax.axhline(cm_plan.peak_accel, color="r", ls="--", lw=1.0, zorder=5, label=f"M = {cm_plan.peak_accel:.4f} m/s^2")
-    ax.axhline(-cm_plan.peak_accel, color="r", ls="--", lw=1.0, zorder=5)
+    if not np.any(g != 0.0):  # without gravity the components lie within +-M as well
+        ax.axhline(-cm_plan.peak_accel, color="r", ls="--", lw=1.0, zorder=5)
     for t in cm_plan.via_times:
         ax.axvline(t, color="grey", ls=":", lw=1)
     ax.set_xlabel("time (s)")
