@@ -221,13 +221,14 @@ def checked_base_wrench(robot, trajectory, gravity=(0.0, 0.0, 0.0), rate_hz=CHEC
     return base_wrench(robot, t, q, qd, qdd, gravity)
 
 
-def _chain_segments(robot, q):
-    """Line segments (list of (p0, p1), m, base frame) of the arm at ``q``: joint origin to child
-    joint origin, and from each leaf joint to its farthest attached frame (the link's tip)."""
+def _chain_segments(robot, q, data=None):
+    """(segments, joint origins) of the arm at ``q`` (m, base frame): segments (p0, p1) from each
+    joint origin to its child joints' origins, and from each leaf joint to its farthest attached
+    frame (the link's tip). ``data``: a ``pin.Data`` of ``robot.model`` to reuse."""
     import pinocchio as pin
 
     model = robot.model
-    data = model.createData()
+    data = model.createData() if data is None else data
     pin.forwardKinematics(model, data, np.asarray(q, dtype=float))
     pin.updateFramePlacements(model, data)
     origins = [np.array(data.oMi[j].translation) for j in range(model.njoints)]
@@ -295,8 +296,9 @@ def plot_arm_motion(robot, trajectory, boxes, path, instants=ARM_INSTANTS, cm_vi
     t = np.asarray(trajectory.t, dtype=float)
     rows = np.unique(np.linspace(0, len(t) - 1, max(2, int(instants))).round().astype(int))
     dense = np.unique(np.linspace(0, len(t) - 1, min(len(t), 200)).round().astype(int))
-    drawn = {k: _chain_segments(robot, positions[k]) for k in rows}
-    tips = np.array([_chain_segments(robot, positions[k])[0][-1][1] for k in dense])
+    data = robot.model.createData()
+    drawn = {k: _chain_segments(robot, positions[k], data) for k in rows}
+    tips = np.array([_chain_segments(robot, positions[k], data)[0][-1][1] for k in dense])
     cm_path = np.array([robot.cm_position_3d(positions[k]) for k in dense])
     everything = np.vstack([np.vstack([np.vstack(s) for s in segs]) for segs, _ in drawn.values()] + [tips])
     projection, labels, note = _projection(robot, everything)
