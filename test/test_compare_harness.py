@@ -86,4 +86,4 @@ def test_progress_goes_to_stderr_only_when_it_is_a_terminal(capsys, monkeypatch)
     terminal = _Terminal()
     monkeypatch.setattr("sys.stderr", terminal)
     assert compare_cli.main(args) == 0
-    assert "2/2" in terminal.text
+    assert "two_link (no box): peakforce" in terminal.text and "/2 [" in terminal.text

@@ -3,7 +3,10 @@
 Every method gets the same start, goal, duration and gravity; its samples (at the planner's
 output rate) are measured by :func:`peakforce_ros.compare.yardstick.measure`. The peers do not
 know about the boxes (except ``toppra (own path)``, which re-times the planner's own joint path),
-so "collision-free" says whether a user of that peer would have hit the box.
+so "collision-free" says whether a user of that peer would have hit the box. TOPP-RA's solution
+is turned into a joint trajectory both ways toppra offers (cubic spline, constant acceleration
+per stage) and the one the arm executes with the lower peak is kept (the kinder choice for the
+peer; ``MethodResult.info["parametrizer"]`` says which).
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ import numpy as np
 from peakforce_ros.compare.maneuvers import Maneuver
 from peakforce_ros.compare.min_jerk import min_jerk_trajectory
 from peakforce_ros.compare.ruckig_peer import ruckig_trajectory
-from peakforce_ros.compare.toppra_peer import joint_path_from_samples, toppra_trajectory
+from peakforce_ros.compare.toppra_peer import joint_path_from_samples, toppra_trajectories
 from peakforce_ros.compare.trajectory import PeerTrajectory
 from peakforce_ros.compare.yardstick import YARDSTICK_RATE_HZ, Measurement, measure
 from peakforce_ros.robot import ManeuverOptions, plan_maneuver
@@ -95,18 +98,26 @@ def run_maneuver(maneuver: Maneuver, options: ManeuverOptions | None = None, met
             elif method == "ruckig (phase)":
                 trajectory = ruckig_trajectory(robot, q0, q1, T, sample_rate_hz=rate, synchronization="phase")
             elif method == "toppra":
-                trajectory = toppra_trajectory(robot, q0, q1, T, gravity=maneuver.gravity, sample_rate_hz=rate)
+                trajectory = toppra_trajectories(robot, q0, q1, T, gravity=maneuver.gravity, sample_rate_hz=rate)
             elif method == "toppra (own path)":
                 if ours_trajectory is None:
                     raise RuntimeError(f"no planner path to re-time ({ours_error or 'planner not run'})")
                 started = time.perf_counter()
                 path = joint_path_from_samples(ours_trajectory.positions)
-                trajectory = toppra_trajectory(robot, q0, q1, T, path=path, gravity=maneuver.gravity,
-                                               sample_rate_hz=rate, gridpoints=OWN_PATH_GRIDPOINTS)
-                trajectory.planning_time_s = time.perf_counter() - started
+                trajectory = toppra_trajectories(robot, q0, q1, T, path=path, gravity=maneuver.gravity,
+                                                 sample_rate_hz=rate, gridpoints=OWN_PATH_GRIDPOINTS)
+                for candidate in trajectory.values():
+                    candidate.planning_time_s = time.perf_counter() - started
             else:
                 raise ValueError(f"unknown method {method!r}; known: {', '.join(METHODS)}")
-            measurement = measure(robot, trajectory, q0, q1, maneuver.gravity, maneuver.boxes, 0.0, rate_hz)
+            if isinstance(trajectory, dict):
+                # TOPP-RA: the output parametrisation the arm executes with the lower peak.
+                measured = {name: measure(robot, candidate, q0, q1, maneuver.gravity, maneuver.boxes, 0.0, rate_hz)
+                            for name, candidate in trajectory.items()}
+                best = min(measured, key=lambda name: measured[name].peak_base_force)
+                trajectory, measurement = trajectory[best], measured[best]
+            else:
+                measurement = measure(robot, trajectory, q0, q1, maneuver.gravity, maneuver.boxes, 0.0, rate_hz)
             results.append(MethodResult(maneuver.name, method, measurement, trajectory.planning_time_s,
                                         info=trajectory.info, boxes=len(maneuver.boxes)))
         except Exception as exc:  # a failed method is a row of the table, not the end of the run

@@ -88,7 +88,17 @@ class _ScaledForceBound(LinearConstraint):
         return a, b, c, F, g * self.force_bound, ubound, xbound
 
 
-def toppra_trajectory(
+PARAMETRIZERS = ("ParametrizeSpline", "ParametrizeConstAccel")
+
+
+def toppra_trajectory(robot, q_start, q_goal, duration, path=None, parametrizer="ParametrizeSpline",
+                      **options) -> PeerTrajectory:
+    """One TOPP-RA retiming (see :func:`toppra_trajectories`) with toppra's output ``parametrizer``."""
+    return toppra_trajectories(robot, q_start, q_goal, duration, path, parametrizers=(parametrizer,),
+                               **options)[parametrizer]
+
+
+def toppra_trajectories(
     robot,
     q_start,
     q_goal,
@@ -101,10 +111,10 @@ def toppra_trajectory(
     sphere_directions=200,
     rel_tol=1e-4,
     max_steps=100,
-    parametrizer="ParametrizeConstAccel",
+    parametrizers=PARAMETRIZERS,
     discretization="auto",
     joint_speed_bound=1e3,
-) -> PeerTrajectory:
+) -> dict:
     """TOPP-RA retiming of ``path`` (default: the straight joint line) rest to rest in ``duration`` s.
 
     ``path`` is a toppra geometric path from ``q_start`` to ``q_goal`` (see
@@ -112,10 +122,14 @@ def toppra_trajectory(
     stages (uniform in s, interpolation discretisation). The force bound F (N) is bisected
     (geometrically) until the duration is within ``rel_tol * duration`` of the target; the motion of
     the last bound that is fast enough is returned (duration <= target), sampled at
-    ``sample_rate_hz``. ``parametrizer``: toppra's ``"ParametrizeConstAccel"`` (default: the
-    exact TOPP-RA solution, constant path acceleration per stage, so the samples peak at the
-    bound) or ``"ParametrizeSpline"`` (a cubic spline through the stage times, which rings by a
-    few per cent at a bang-bang switch). ``discretization``: TOPP-RA's ``"interpolation"`` or
+    ``sample_rate_hz``, as ``{parametrizer: PeerTrajectory}`` for each of toppra's output
+    ``parametrizers`` (the same solution, two ways of turning it into a joint trajectory; the
+    planning time of each includes the whole bisection): ``"ParametrizeSpline"`` (toppra's
+    default: a cubic spline through the stage times; it rings at a bang-bang switch, over a few
+    milliseconds) and ``"ParametrizeConstAccel"`` (constant path acceleration per stage, the exact
+    solution: its samples peak at the bound, but the controller's quintic interpolation of
+    100 Hz samples overshoots at each jump of acceleration). Which one the arm executes with the
+    lower peak depends on the maneuver and the sample rate. ``discretization``: TOPP-RA's ``"interpolation"`` or
     ``"collocation"`` scheme; ``"auto"`` (default) uses interpolation and falls back to collocation
     when interpolation does not reach the duration (seen: "not controllable" on the double
     pendulum's planner path at every bound); ``info["discretization"]`` says which was used.
@@ -146,15 +160,16 @@ def toppra_trajectory(
 
     if discretization == "auto":
         try:
-            return toppra_trajectory(robot, q_start, q_goal, duration, path, gravity, sample_rate_hz, gridpoints,
-                                     polygon_edges, sphere_directions, rel_tol, max_steps, parametrizer,
-                                     "interpolation", joint_speed_bound)
+            return toppra_trajectories(robot, q_start, q_goal, duration, path, gravity, sample_rate_hz, gridpoints,
+                                       polygon_edges, sphere_directions, rel_tol, max_steps, parametrizers,
+                                       "interpolation", joint_speed_bound)
         except RuntimeError:
-            trajectory = toppra_trajectory(robot, q_start, q_goal, duration, path, gravity, sample_rate_hz,
-                                           gridpoints, polygon_edges, sphere_directions, rel_tol, max_steps,
-                                           parametrizer, "collocation", joint_speed_bound)
-            trajectory.planning_time_s = time.perf_counter() - started
-            return trajectory
+            trajectories = toppra_trajectories(robot, q_start, q_goal, duration, path, gravity, sample_rate_hz,
+                                               gridpoints, polygon_edges, sphere_directions, rel_tol, max_steps,
+                                               parametrizers, "collocation", joint_speed_bound)
+            for trajectory in trajectories.values():
+                trajectory.planning_time_s = time.perf_counter() - started
+            return trajectories
     schemes = {"interpolation": DiscretizationType.Interpolation, "collocation": DiscretizationType.Collocation}
     if discretization not in schemes:
         raise ValueError(f"discretization must be 'auto', 'interpolation' or 'collocation', got {discretization!r}")
@@ -173,14 +188,22 @@ def toppra_trajectory(
     )
     runs = 0
 
+    unknown = [name for name in parametrizers if name not in PARAMETRIZERS]
+    if unknown or not parametrizers:
+        raise ValueError(f"parametrizers must be some of {PARAMETRIZERS}, got {parametrizers!r}")
+
     def retime(force_bound):
+        """(duration, TOPP-RA solution: gridpoints and path speeds) for one force bound (N)."""
         nonlocal runs
         runs += 1
         constraint.force_bound = force_bound
-        instance = toppra.algorithm.TOPPRA([constraint, speed_constraint], path, gridpoints=grid, solver_wrapper="seidel",
-                                           parametrizer=parametrizer)
+        instance = toppra.algorithm.TOPPRA([constraint, speed_constraint], path, gridpoints=grid,
+                                           solver_wrapper="seidel", parametrizer="ParametrizeConstAccel")
         trajectory = instance.compute_trajectory(0.0, 0.0)
-        return (np.inf, None) if trajectory is None else (float(trajectory.duration), trajectory)
+        if trajectory is None:
+            return np.inf, None
+        data = instance.problem_data
+        return float(trajectory.duration), (np.array(data.gridpoints), np.array(data.sd_vec))
 
     # Bracket the bound: lo too slow (or infeasible), hi fast enough.
     c_start = np.array(pin.centerOfMass(model, data, q_start, False))
@@ -217,18 +240,23 @@ def toppra_trajectory(
             f"TOPP-RA ({discretization}) did not match duration {duration} s: closest {hi_duration:.6g} s "
             f"at force bound {hi:.6g} N after {runs} runs"
         )
-    t = sample_times(hi_duration, sample_rate_hz)
-    positions = hi_trajectory(t)
-    velocities = hi_trajectory(t, 1)
-    accelerations = hi_trajectory(t, 2)
-    if np.abs(velocities).max() > 0.9 * joint_speed_bound:
-        raise RuntimeError(f"TOPP-RA motion reaches the conditioning joint speed bound {joint_speed_bound} rad/s")
-    return PeerTrajectory(
-        t=t,
-        positions=positions,
-        velocities=velocities,
-        accelerations=accelerations,
-        planning_time_s=time.perf_counter() - started,
-        info={"force_bound": float(hi), "toppra_runs": runs, "gridpoints": gridpoints,
-              "discretization": discretization},
-    )
+    results = {}
+    planning_time = time.perf_counter() - started
+    for name in parametrizers:
+        trajectory = getattr(toppra, name)(path, *hi_trajectory)
+        t = sample_times(float(trajectory.duration), sample_rate_hz)
+        positions = trajectory(t)
+        velocities = trajectory(t, 1)
+        accelerations = trajectory(t, 2)
+        if np.abs(velocities).max() > 0.9 * joint_speed_bound:
+            raise RuntimeError(f"TOPP-RA motion reaches the conditioning joint speed bound {joint_speed_bound} rad/s")
+        results[name] = PeerTrajectory(
+            t=t,
+            positions=positions,
+            velocities=velocities,
+            accelerations=accelerations,
+            planning_time_s=planning_time,
+            info={"force_bound": float(hi), "toppra_runs": runs, "gridpoints": gridpoints,
+                  "discretization": discretization, "parametrizer": name},
+        )
+    return results
