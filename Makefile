@@ -19,7 +19,7 @@ help:
 	@echo "make setup    create .venv from requirements.txt, build peakforce_interfaces and peakforce_ros with colcon"
 	@echo "make demo     plan the paper's two-link maneuver through the ROS service (sets up first)"
 	@echo "make test     run the whole test suite (sets up first)"
-	@echo "make bench    planner benchmark (peakforce-bench)"
+	@echo "make bench    benchmarks: planner (peakforce-bench), pipeline, service round trip"
 	@echo "make compare  comparison against min-jerk, ruckig, TOPP-RA (peakforce-compare)"
 
 setup: $(BUILD_STAMP)
@@ -52,7 +52,7 @@ test: setup
 	source scripts/env.sh && python -m pytest test -q
 
 bench: setup
-	source scripts/env.sh && peakforce-bench
+	source scripts/env.sh && peakforce-bench && peakforce-bench-pipeline && peakforce-bench-service
 
 compare: setup
 	source scripts/env.sh && peakforce-compare

@@ -35,6 +35,8 @@ setup(
             "peakforce-plan = peakforce_ros.cli.plan:main",
             "peakforce-bench = peakforce_ros.cli.bench:main",
             "peakforce-compare = peakforce_ros.cli.compare:main",
+            "peakforce-bench-pipeline = peakforce_ros.robot.benchmark:main",
+            "peakforce-bench-service = peakforce_ros.ros.service_latency:main",
         ],
     },
 )
