@@ -186,11 +186,11 @@ def format_table(results: list[MethodResult], markdown: bool = False) -> str:
     """The comparison as a text (or Markdown) table, one row per maneuver and method."""
     ratios = ours_over_peer(results)
     header = ["maneuver", "method", "peak |F_base| (N)", "ours/peer", "at samples (N)", "collision-free",
-              "duration (s)", "planning (s)"]
+              "max |qd|/limit", "duration (s)", "planning (s)"]
     rows = []
     for r in results:
         if r.measurement is None:
-            rows.append([r.maneuver, r.method, "failed", "", "", "", "", ""])
+            rows.append([r.maneuver, r.method, "failed", "", "", "", "", "", ""])
             continue
         m = r.measurement
         ratio = ratios.get((r.maneuver, r.method))
@@ -201,6 +201,7 @@ def format_table(results: list[MethodResult], markdown: bool = False) -> str:
             "" if ratio is None else f"{ratio:.3f}",
             f"{m.peak_at_samples:.4g}",
             "yes" if m.collision_free else f"no (t={m.first_collision_time:.3f} s)",
+            "" if np.isnan(m.speed_over_limit) else f"{m.speed_over_limit:.2f}",
             f"{m.duration:.4f}",
             f"{r.planning_time_s:.4f}",
         ])

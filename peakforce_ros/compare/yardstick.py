@@ -33,6 +33,9 @@ class Measurement:
     ``end_speed``: largest joint speed (rad/s) at either end. ``peak_at_samples`` (N): the peak by
     RNEA on the method's own samples, without resampling (what a planner reporting its samples
     would claim; the difference to ``peak_base_force`` is what the controller's interpolation adds).
+    ``speed_over_limit``: the largest ``|qd_j| / v_max_j`` over the resampled motion and the joints
+    with a positive velocity limit in the model (nan if none has one); above 1 the motion breaks
+    the robot's velocity limits, which no method here is asked to respect.
     """
 
     peak_base_force: float
@@ -45,6 +48,7 @@ class Measurement:
     goal_error: float
     end_speed: float
     peak_at_samples: float
+    speed_over_limit: float
 
 
 def measure(robot, trajectory, q_start, q_goal, gravity=(0.0, 0.0, 0.0), boxes=(), margin=0.0,
@@ -68,6 +72,9 @@ def measure(robot, trajectory, q_start, q_goal, gravity=(0.0, 0.0, 0.0), boxes=(
         first = CollisionChecker(robot, boxes, margin).first_collision(q)
     q_start = np.asarray(q_start, dtype=float)
     q_goal = np.asarray(q_goal, dtype=float)
+    limits = np.array(robot.model.velocityLimit, dtype=float)
+    limited = np.isfinite(limits) & (limits > 0.0)
+    speed_over_limit = float(np.max(np.abs(qd[:, limited]) / limits[limited])) if limited.any() else float("nan")
     return Measurement(
         peak_base_force=float(norms[peak_index]),
         peak_time=float(t[peak_index]),
@@ -79,4 +86,5 @@ def measure(robot, trajectory, q_start, q_goal, gravity=(0.0, 0.0, 0.0), boxes=(
         goal_error=float(np.max(np.abs(q[-1] - q_goal))),
         end_speed=float(max(np.max(np.abs(qd[0])), np.max(np.abs(qd[-1])))),
         peak_at_samples=at_samples.peak_force,
+        speed_over_limit=speed_over_limit,
     )
