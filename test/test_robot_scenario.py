@@ -1,4 +1,4 @@
-"""Robot scenarios: the shipped files load and plan; run() output; CLI dispatch; input errors."""
+"""Robot scenarios: the shipped files load and plan; peakforce-plan run_robot() output; CLI dispatch; input errors."""
 
 import argparse
 import json
@@ -10,7 +10,8 @@ import yaml
 
 from peakforce_ros.errors import InvalidRequestError, InvalidStartError
 from peakforce_ros.robot import CollisionChecker, quintic_resample
-from peakforce_ros.robot.scenario import RobotScenario, resolve_urdf_path, run
+from peakforce_ros.cli.plan import run_robot as run
+from peakforce_ros.robot.scenario import RobotScenario, resolve_urdf_path
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = ROOT / "config" / "scenarios"

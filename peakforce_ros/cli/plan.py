@@ -3,7 +3,7 @@
 
 Plans the scenario and prints the result. Command-line options override the scenario's
 ``planner`` settings. A scenario with a top-level ``robot`` key is handed to
-``peakforce_ros.robot.scenario.run(scenario: dict, args: argparse.Namespace) -> int``
+``run_robot`` (scenario loading in ``peakforce_ros.robot.scenario``)
 (imported only then); everything else is a CM-space scenario (``peakforce_ros.scenario``).
 
 Exit codes: 0 planned, 1 infeasible (a result, printed as such), 2 bad input (one-line error
@@ -128,6 +128,69 @@ def run_cm(data: dict, args) -> int:
     return 0 if cm_plan.feasible else 1
 
 
+def _print_robot_text(summary: dict) -> None:
+    import numpy as np
+
+    print(f"scenario:        {summary['scenario']}  (robot {summary['robot']})")
+    print(f"method:          {summary['method']}")
+    if not summary["feasible"]:
+        print(f"no plan:         {summary['reason']}")
+        return
+    print(f"duration:        {summary['duration']:.6g} s, {len(summary['trajectory']['t'])} samples")
+    print(f"peak base force: {summary['peak_base_force']:.6f} N  (CM plan {summary['peak_force']:.6f} N, "
+          f"mass {summary['mass']:.6g} kg)")
+    print(f"peak base torque:{summary['peak_base_torque']:10.6f} N m")
+    if summary["via_times"]:
+        print("via times:       " + ", ".join(f"{t:.4f}" for t in summary["via_times"]) + " s")
+        for via in summary["cm_vias"]:
+            print(f"  via {via['kind']:8s} {np.round(via['position'], 4).tolist()}"
+                  + (f" along {np.round(via['direction'], 4).tolist()}" if via["direction"] else ""))
+    print(f"iterations:      {summary['iterations']}, {summary['collision_checks']} collision checks")
+    print(f"solve time:      {summary['solve_time_s'] * 1e3:.1f} ms (whole pipeline)")
+
+
+def run_robot(data: dict, args) -> int:
+    """Plan a robot scenario for ``peakforce-plan``; returns the exit code (0 planned, 1 no plan).
+
+    Input errors raise (the CLI prints them, exit 2); an infeasible CM problem, no collision-free
+    plan or a timeout is a result: printed, exit code 1.
+    """
+    import time
+    from pathlib import Path
+
+    from peakforce_ros.errors import InfeasibleError, NoCollisionFreePlanError, PlanningTimeoutError
+    from peakforce_ros.robot.scenario import RobotScenario, failure_dict, result_dict
+
+    path = getattr(args, "scenario", None)
+    scenario = RobotScenario(data, path, default_name=Path(str(path)).stem if path else "scenario")
+    options = scenario.options(
+        method=getattr(args, "method", None), circle_segments=getattr(args, "circle_segments", None),
+        time_steps=getattr(args, "time_steps", None), via_samples=getattr(args, "via_samples", None),
+    )
+    started = time.perf_counter()
+    try:
+        result = scenario.plan(options)
+    except (InfeasibleError, NoCollisionFreePlanError, PlanningTimeoutError) as error:
+        summary = failure_dict(scenario, options, error, time.perf_counter() - started)
+        if getattr(args, "json", False):
+            print(json.dumps(summary))
+        else:
+            _print_robot_text(summary)
+        return 1
+    summary = result_dict(scenario, options, result, time.perf_counter() - started)
+    if getattr(args, "json", False):
+        print(json.dumps(summary))
+    else:
+        _print_robot_text(summary)
+    if getattr(args, "plot", None):
+        from peakforce_ros.figures import write_maneuver_figures  # after planning: not in solve_time_s
+
+        for figure in write_maneuver_figures(result, scenario.robot, scenario.boxes, args.plot,
+                                             prefix=f"{scenario.name}_{options.method}", options=options):
+            print(f"wrote {figure}", file=sys.stderr if getattr(args, "json", False) else sys.stdout)
+    return 0
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -136,9 +199,7 @@ def main(argv=None) -> int:
 
         data = load_scenario_file(args.scenario)
         if is_robot_scenario(data):
-            from peakforce_ros.robot import scenario as robot_scenario
-
-            return int(robot_scenario.run(data, args))
+            return run_robot(data, args)
         return run_cm(data, args)
     except PeakforceError as exc:
         message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__

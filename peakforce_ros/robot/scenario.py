@@ -1,4 +1,4 @@
-"""Robot scenarios (YAML) for ``peakforce-plan``: loading and running.
+"""Robot scenarios (YAML) for ``peakforce-plan``: loading, planning and the JSON summary.
 
 Schema (radians, metres, seconds, m/s^2, newtons; positions in the robot's base frame)::
 
@@ -32,22 +32,16 @@ Command-line options (``--method`` ...) override the ``planner`` block.
 
 from __future__ import annotations
 
-import json
 import os
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 from peakforce_ros.cm_planner import ViaConstraint
 from peakforce_ros.errors import (
-    InfeasibleError,
     InvalidGoalError,
     InvalidRequestError,
     InvalidStartError,
-    NoCollisionFreePlanError,
-    PlanningTimeoutError,
 )
 from peakforce_ros.robot.maneuver import ManeuverOptions, plan_maneuver
 from peakforce_ros.robot.model import _REPO_ROOT, RobotModel
@@ -241,7 +235,7 @@ def result_dict(scenario: RobotScenario, options: ManeuverOptions, result, solve
     }
 
 
-def _failure_dict(scenario, options, error, solve_time_s):
+def failure_dict(scenario: RobotScenario, options: ManeuverOptions, error, solve_time_s: float) -> dict:
     return {
         "scenario": scenario.name,
         "robot": dict(scenario.robot_spec),
@@ -253,58 +247,3 @@ def _failure_dict(scenario, options, error, solve_time_s):
         "gravity": [float(g) for g in options.gravity],
         "solve_time_s": float(solve_time_s),
     }
-
-
-def _print_text(summary):
-    print(f"scenario:        {summary['scenario']}  (robot {summary['robot']})")
-    print(f"method:          {summary['method']}")
-    if not summary["feasible"]:
-        print(f"no plan:         {summary['reason']}")
-        return
-    print(f"duration:        {summary['duration']:.6g} s, {len(summary['trajectory']['t'])} samples")
-    print(f"peak base force: {summary['peak_base_force']:.6f} N  (CM plan {summary['peak_force']:.6f} N, "
-          f"mass {summary['mass']:.6g} kg)")
-    print(f"peak base torque:{summary['peak_base_torque']:10.6f} N m")
-    if summary["via_times"]:
-        print("via times:       " + ", ".join(f"{t:.4f}" for t in summary["via_times"]) + " s")
-        for via in summary["cm_vias"]:
-            print(f"  via {via['kind']:8s} {np.round(via['position'], 4).tolist()}"
-                  + (f" along {np.round(via['direction'], 4).tolist()}" if via["direction"] else ""))
-    print(f"iterations:      {summary['iterations']}, {summary['collision_checks']} collision checks")
-    print(f"solve time:      {summary['solve_time_s'] * 1e3:.1f} ms (whole pipeline)")
-
-
-def run(data: dict, args) -> int:
-    """Plan a robot scenario for ``peakforce-plan``; returns the exit code (0 planned, 1 no plan).
-
-    Input errors raise (the CLI prints them, exit 2); an infeasible CM problem, no collision-free
-    plan or a timeout is a result: printed, exit code 1.
-    """
-    path = getattr(args, "scenario", None)
-    scenario = RobotScenario(data, path, default_name=Path(str(path)).stem if path else "scenario")
-    options = scenario.options(
-        method=getattr(args, "method", None), circle_segments=getattr(args, "circle_segments", None),
-        time_steps=getattr(args, "time_steps", None), via_samples=getattr(args, "via_samples", None),
-    )
-    started = time.perf_counter()
-    try:
-        result = scenario.plan(options)
-    except (InfeasibleError, NoCollisionFreePlanError, PlanningTimeoutError) as error:
-        summary = _failure_dict(scenario, options, error, time.perf_counter() - started)
-        if getattr(args, "json", False):
-            print(json.dumps(summary))
-        else:
-            _print_text(summary)
-        return 1
-    summary = result_dict(scenario, options, result, time.perf_counter() - started)
-    if getattr(args, "json", False):
-        print(json.dumps(summary))
-    else:
-        _print_text(summary)
-    if getattr(args, "plot", None):
-        from peakforce_ros.figures import write_maneuver_figures  # after planning: not in solve_time_s
-
-        for figure in write_maneuver_figures(result, scenario.robot, scenario.boxes, args.plot,
-                                             prefix=f"{scenario.name}_{options.method}", options=options):
-            print(f"wrote {figure}", file=sys.stderr if getattr(args, "json", False) else sys.stdout)
-    return 0
