@@ -3,11 +3,11 @@
 import json
 import subprocess
 import sys
-import types
 from pathlib import Path
 
 import pytest
 
+from peakforce_ros.cli import plan as plan_cli
 from peakforce_ros.cli.plan import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -139,16 +139,11 @@ def test_minimum_time_scenario(capsys, tmp_path):
 def test_robot_scenario_is_dispatched(monkeypatch, tmp_path):
     seen = {}
 
-    def run(scenario, args):
+    def run_robot(scenario, args):
         seen["scenario"], seen["args"] = scenario, args
         return 0
 
-    fake = types.ModuleType("peakforce_ros.robot.scenario")
-    fake.run = run
-    monkeypatch.setitem(sys.modules, "peakforce_ros.robot.scenario", fake)
-    import peakforce_ros.robot as robot_package
-
-    monkeypatch.setattr(robot_package, "scenario", fake, raising=False)
+    monkeypatch.setattr(plan_cli, "run_robot", run_robot)
     path = write(tmp_path, "robot: two_link\nduration: 5\n")
     assert main([path, "--method", "paper"]) == 0
     assert seen["scenario"]["robot"] == "two_link" and seen["args"].method == "paper"
