@@ -165,8 +165,10 @@ def target_verdicts(results: list[MethodResult], min_jerk_margin: float = 0.25) 
             text = f"{maneuver}: NOT lowest, below ours ({peak:.4g} N): " + ", ".join(
                 f"{r.method} {r.measurement.peak_base_force:.4g} N" for r in lower)
         elif tied:
-            text = f"{maneuver}: lowest but tied (within {TIE_TOLERANCE * 100:g} %) with " + ", ".join(
-                f"{r.method} {r.measurement.peak_base_force:.6g} N vs ours {peak:.6g} N" for r in tied)
+            text = f"{maneuver}: tied, not strictly lowest: " + ", ".join(
+                f"{r.method} {r.measurement.peak_base_force:.6g} N vs ours {peak:.6g} N "
+                f"({(1.0 - r.measurement.peak_base_force / peak) * 100:.2f} % lower, within the "
+                f"{TIE_TOLERANCE * 100:g} % tie tolerance)" for r in tied)
         else:
             text = f"{maneuver}: lowest"
         if colliding:
@@ -206,8 +208,11 @@ def format_table(results: list[MethodResult], markdown: bool = False) -> str:
             f"{r.planning_time_s:.4f}",
         ])
     if markdown:
-        lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-        lines += ["| " + " | ".join(row) + " |" for row in rows]
+        def cells(row):
+            return "| " + " | ".join(str(cell).replace("|", "\\|") for cell in row) + " |"
+
+        lines = [cells(header), "|" + "|".join("---" for _ in header) + "|"]
+        lines += [cells(row) for row in rows]
         return "\n".join(lines)
     widths = [max(len(str(row[i])) for row in rows + [header]) for i in range(len(header))]
     fmt = "  ".join("{:<%d}" % w for w in widths)
