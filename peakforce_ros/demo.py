@@ -11,6 +11,7 @@ here is stopped on success, failure, Ctrl-C or SIGTERM.
 from __future__ import annotations
 
 import os
+import pathlib
 import signal
 import sys
 
@@ -22,6 +23,7 @@ from peakforce_ros.ros.conversions import LEVEL_NAMES, duration_to_seconds
 from peakforce_ros.ros.node_processes import start_nodes, stop_nodes
 
 STARTUP_TIMEOUT_S = 60.0
+FIGURE_DIRECTORY = pathlib.Path("out") / "demo"
 
 
 class DemoFailure(Exception):
@@ -66,9 +68,35 @@ def run(processes) -> int:
         executed = client.wait_for_status(EXECUTED_STATUS, key, timeout=duration + 30.0)
         if executed is None:
             raise DemoFailure("the checker gave no verdict on the executed motion")
+        for line in write_figures(request, response):
+            print(line)
         print(f"checker verdict (executed motion): {executed.message}")
         passed = LEVEL_NAMES.get(planned.level) == "OK" and LEVEL_NAMES.get(executed.level) == "OK"
         return 0 if passed else 1
+
+
+def write_figures(request, response) -> list[str]:
+    """The paper's figures for the demo's plan, under FIGURE_DIRECTORY; returns lines to print.
+
+    The service response carries no CM plan, so the same maneuver (start and goal as planned,
+    the request's via, default options) is planned again in this process; its peak base force
+    is printed beside the service's so that a mismatch shows.
+    """
+    import numpy as np
+
+    from peakforce_ros.figures import write_maneuver_figures
+    from peakforce_ros.robot import ManeuverOptions, RobotModel, plan_maneuver
+    from peakforce_ros.ros.conversions import via_from_msg
+
+    robot = RobotModel.paper_two_link()
+    vias = tuple(via_from_msg(via, robot, index) for index, via in enumerate(request.cm_vias))
+    options = ManeuverOptions(method=response.method, cm_vias=vias or None)
+    result = plan_maneuver(robot, np.array(response.trajectory.points[0].positions),
+                           np.array(response.trajectory.points[-1].positions),
+                           duration_to_seconds(response.planned_duration), (), options)
+    paths = write_maneuver_figures(result, robot, (), FIGURE_DIRECTORY, prefix="paper_two_link", options=options)
+    return [f"  figures:          {len(paths)} PNG files in {FIGURE_DIRECTORY}/ "
+            f"(re-planned in-process: peak {result.peak_base_force:.4f} N)"]
 
 
 def main() -> int:
