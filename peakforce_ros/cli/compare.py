@@ -13,6 +13,7 @@ import dataclasses
 import datetime
 import os
 import platform
+import shlex
 import sys
 
 from peakforce_ros.compare.harness import METHODS, OURS, format_table, ours_over_peer, run_maneuver, target_verdicts
@@ -84,8 +85,7 @@ def main(argv=None) -> int:
         results += run_maneuver(maneuver, options=options, methods=methods, progress=progress)
     if bar is not None:
         bar.close()
-    command = "peakforce-compare" + ("" if argv is None and len(sys.argv) <= 1 else " " + " ".join(
-        sys.argv[1:] if argv is None else argv))
+    command = " ".join(["peakforce-compare"] + [shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv)])
     print(f"# {command}")
     print(f"# {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M UTC}, {machine_summary()}")
     print(format_table(results, markdown=args.markdown))
