@@ -117,27 +117,32 @@ def toppra_trajectories(
 ) -> dict:
     """TOPP-RA retiming of ``path`` (default: the straight joint line) rest to rest in ``duration`` s.
 
-    ``path`` is a toppra geometric path from ``q_start`` to ``q_goal`` (see
-    :func:`joint_path_from_samples`); ``gravity`` (3,) m/s^2 base frame; ``gridpoints`` TOPP-RA
-    stages (uniform in s, interpolation discretisation). The force bound F (N) is bisected
-    (geometrically) until the duration is within ``rel_tol * duration`` of the target; the motion of
-    the last bound that is fast enough is returned (duration <= target), sampled at
-    ``sample_rate_hz``, as ``{parametrizer: PeerTrajectory}`` for each of toppra's output
-    ``parametrizers`` (the same solution, two ways of turning it into a joint trajectory; the
-    planning time of each includes the whole bisection): ``"ParametrizeSpline"`` (toppra's
-    default: a cubic spline through the stage times; it rings at a bang-bang switch, over a few
-    milliseconds) and ``"ParametrizeConstAccel"`` (constant path acceleration per stage, the exact
-    solution: its samples peak at the bound, but the controller's quintic interpolation of
-    100 Hz samples overshoots at each jump of acceleration). Which one the arm executes with the
-    lower peak depends on the maneuver and the sample rate. ``discretization``: TOPP-RA's ``"interpolation"`` or
-    ``"collocation"`` scheme; ``"auto"`` (default) uses interpolation and falls back to collocation
-    when interpolation does not reach the duration (seen: "not controllable" on the double
-    pendulum's planner path at every bound); ``info["discretization"]`` says which was used.
-    ``joint_speed_bound`` (rad/s or m/s, every joint) is a loose joint velocity constraint added
-    for conditioning only: without any bound on the path speed, TOPP-RA's seidel solver reported
-    "not controllable" at every force bound on the Panda planner path, whose early stretch is
-    mostly null-space motion (CM moving little per radian). It must not bind: RuntimeError if
-    the result comes within 10 % of it. Raises RuntimeError when no bound gives the duration. ``info`` holds the bound (``force_bound``) and the number of TOPP-RA runs.
+    ``path``: a toppra geometric path from ``q_start`` to ``q_goal`` (see
+    :func:`joint_path_from_samples`). ``gravity`` (3,) m/s^2, base frame. ``gridpoints``: TOPP-RA
+    stages, uniform in s. The force bound F (N) is bisected (geometrically) until the duration is
+    within ``rel_tol * duration`` of the target; the solution of the last bound that is fast enough
+    (duration <= target) is returned, sampled at ``sample_rate_hz``, as ``{parametrizer:
+    PeerTrajectory}`` for each of toppra's output ``parametrizers`` (one solution, two ways of
+    turning it into a joint trajectory; each planning time includes the whole bisection):
+
+    - ``"ParametrizeSpline"`` (toppra's default): a cubic spline through the stage times; it rings
+      for a few milliseconds at a bang-bang switch.
+    - ``"ParametrizeConstAccel"``: constant path acceleration per stage, the exact solution; its
+      samples peak at the bound, but the controller's quintic interpolation of 100 Hz samples
+      overshoots at each jump of acceleration.
+
+    Which one the arm executes with the lower peak depends on the maneuver and the sample rate.
+
+    ``discretization``: TOPP-RA's ``"interpolation"`` or ``"collocation"`` scheme; ``"auto"``
+    (default) uses interpolation and falls back to collocation if interpolation cannot reach the
+    duration (seen on the double pendulum's planner path before ``joint_speed_bound`` was added;
+    not needed on the shipped maneuvers since). ``joint_speed_bound`` (rad/s or m/s, every joint):
+    a loose joint velocity constraint for conditioning only; without any bound on the path speed,
+    TOPP-RA's seidel solver reported "not controllable" at every force bound on the Panda planner
+    path, whose early stretch is mostly null-space motion (the CM moving little per radian). It must
+    not bind: RuntimeError if the motion comes within 10 % of it. RuntimeError also when no bound
+    gives the duration. ``info``: ``force_bound`` (N), ``toppra_runs``, ``gridpoints``,
+    ``discretization``, ``parametrizer``.
     """
     started = time.perf_counter()
     if not np.isfinite(duration) or duration <= 0.0:
