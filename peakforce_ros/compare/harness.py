@@ -31,7 +31,7 @@ METHODS = (OURS, "min-jerk", "ruckig", "ruckig (phase)", "toppra", "toppra (own 
 
 #: TOPP-RA stages on the planner's own path: its force-relevant part (the CM motion) can be
 #: concentrated in a short stretch of the joint arc length (null-space motion elsewhere), and
-#: 200 uniform stages left TOPP-RA up to 8 % above the planner on the Panda; 500 stay within 3 %.
+#: 200 uniform stages gave TOPP-RA a bound 9 % above the planner's peak on panda_box, 500 gave 3 %.
 OWN_PATH_GRIDPOINTS = 500
 
 
