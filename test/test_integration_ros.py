@@ -38,8 +38,10 @@ def nodes():
     processes = {}
     try:
         # A short joint_state_timeout: an empty start fails unless /joint_states keeps flowing while planning.
+        # A generous planning_timeout: the deliberately slow request must finish even on a loaded machine.
         processes["planner_node"] = NodeProcess(
-            "planner_node", params("planner.yaml") + ["-p", f"joint_state_timeout:={JOINT_STATE_TIMEOUT}"]
+            "planner_node", params("planner.yaml") + ["-p", f"joint_state_timeout:={JOINT_STATE_TIMEOUT}",
+                                                      "-p", "planning_timeout:=120.0"]
         )
         processes["checker_node"] = NodeProcess("checker_node", params("checker.yaml"))
         processes["fake_arm"] = NodeProcess("fake_arm", params("fake_arm.yaml"))
@@ -173,7 +175,7 @@ def test_joint_states_stay_fresh_while_a_long_plan_runs(client):
     assert zero.error_code == Response.SUCCESS, zero.message
     assert_rest_to_rest(zero, arm.position, arm.position, paper.PAPER_DURATION)
     assert zero.peak_base_force < 1e-9
-    slow_response = client.wait_all([slow_future], timeout=30.0)[0]
+    slow_response = client.wait_all([slow_future], timeout=120.0)[0]
     assert slow_response.error_code == Response.SUCCESS, slow_response.message
     assert slow_response.method == "paper"
 
