@@ -57,7 +57,7 @@ def benchmark_scenario(path, repeats: int = 15, warmup: int = 2) -> dict:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="peakforce-robot-bench", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="peakforce-bench-pipeline", description=__doc__.splitlines()[0])
     parser.add_argument("scenarios", nargs="*", help="robot scenario files (default: the shipped ones)")
     parser.add_argument("--repeats", type=int, default=15, help="timed runs per scenario (default 15)")
     args = parser.parse_args(argv)
