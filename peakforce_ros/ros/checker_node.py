@@ -30,20 +30,17 @@ import threading
 from dataclasses import dataclass
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from peakforce_interfaces.msg import BaseWrenchProfile
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from peakforce_ros.errors import InvalidRequestError, PeakforceError
+from peakforce_ros.errors import InvalidRequestError
 from peakforce_ros.ros import conversions
-from peakforce_ros.ros.spinning import spin_until_shutdown
+from peakforce_ros.ros.spinning import run_node
 from peakforce_ros.ros.parameters import CHECKER_PARAMETERS, declare_parameters, load_robot_from_node, validate_initial
 
 PLANNED_STATUS = "reaction_checker: planned trajectory"
@@ -318,23 +315,7 @@ class ReactionChecker(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ReactionChecker()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        spin_until_shutdown(node, executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (PeakforceError, ParameterException) as exc:
-        print(f"reaction_checker: cannot start: {exc}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node("reaction_checker", ReactionChecker, args=args)
 
 
 if __name__ == "__main__":

@@ -14,9 +14,6 @@ from __future__ import annotations
 import sys
 
 import numpy as np
-import rclpy
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
@@ -24,9 +21,9 @@ from scipy.interpolate import BPoly
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from peakforce_ros.errors import InvalidRequestError, PeakforceError
+from peakforce_ros.errors import InvalidRequestError
 from peakforce_ros.ros import conversions
-from peakforce_ros.ros.spinning import spin_until_shutdown
+from peakforce_ros.ros.spinning import run_node
 from peakforce_ros.ros.parameters import FAKE_ARM_PARAMETERS, declare_parameters, load_robot_from_node, parameter_value, validate_initial
 
 
@@ -137,23 +134,7 @@ class FakeArm(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = FakeArm()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        spin_until_shutdown(node, executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (PeakforceError, ParameterException) as exc:
-        print(f"fake_arm: cannot start: {exc}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node("fake_arm", FakeArm, args=args)
 
 
 if __name__ == "__main__":

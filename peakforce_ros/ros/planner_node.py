@@ -22,12 +22,10 @@ import threading
 import time
 
 import numpy as np
-import rclpy
 from peakforce_interfaces.msg import BaseWrenchProfile
 from peakforce_interfaces.srv import PlanManeuver
 from rclpy.callback_groups import CallbackGroup, MutuallyExclusiveCallbackGroup
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
@@ -36,7 +34,7 @@ from visualization_msgs.msg import MarkerArray
 
 from peakforce_ros.errors import InvalidStartError, PeakforceError, PlanningTimeoutError
 from peakforce_ros.ros import conversions
-from peakforce_ros.ros.spinning import spin_until_shutdown
+from peakforce_ros.ros.spinning import run_node
 from peakforce_ros.ros.parameters import PLANNER_PARAMETERS, declare_parameters, load_robot_from_node, validate_initial
 
 #: Extra wall time (s) granted to a worker that honours the timeout itself before the node answers TIMED_OUT.
@@ -221,23 +219,7 @@ class PlannerNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = PlannerNode()
-        executor = MultiThreadedExecutor(num_threads=node.max_concurrent_plans + 2)
-        executor.add_node(node)
-        spin_until_shutdown(node, executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (PeakforceError, ParameterException) as exc:
-        print(f"peakforce_planner: cannot start: {exc}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node("peakforce_planner", PlannerNode, lambda node: MultiThreadedExecutor(num_threads=node.max_concurrent_plans + 2), args=args)
 
 
 if __name__ == "__main__":

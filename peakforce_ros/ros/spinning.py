@@ -8,7 +8,13 @@ vanished client never stops a node. Ctrl-C, SIGTERM-driven shutdown and context 
 
 from __future__ import annotations
 
-from rclpy.executors import ExternalShutdownException
+import sys
+
+import rclpy
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+from peakforce_ros.errors import PeakforceError
 
 
 def spin_until_shutdown(node, executor) -> None:
@@ -23,3 +29,28 @@ def spin_until_shutdown(node, executor) -> None:
             if not context.ok():
                 break
             node.get_logger().error(f"a callback raised {type(exc).__name__}: {exc}; the node keeps running")
+
+
+def run_node(node_name: str, make_node, make_executor=lambda node: SingleThreadedExecutor(), args=None) -> int:
+    """The ``main`` of every executable: init, build the node, spin until shutdown, clean up.
+
+    Returns 0 after Ctrl-C or shutdown, 2 when the node cannot start (bad parameters or robot
+    description; the reason goes to stderr).
+    """
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = make_node()
+        executor = make_executor(node)
+        executor.add_node(node)
+        spin_until_shutdown(node, executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (PeakforceError, ParameterException) as exc:
+        print(f"{node_name}: cannot start: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
