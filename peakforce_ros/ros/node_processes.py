@@ -1,7 +1,6 @@
 """Start the package's nodes as separate processes, resolved as `ros2 run peakforce_ros <exe>` resolves them.
 
-For `make demo` and the service-latency benchmark (the tests have their own copy in
-test/ros_processes.py). Every process runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and the
+For `make demo`, the service-latency benchmark, the fuzz script and the tests. Every process runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and the
 caller's ROS_DOMAIN_ID, in its own session, with its output in a log file.
 """
 
