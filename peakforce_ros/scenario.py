@@ -73,7 +73,8 @@ def is_robot_scenario(data: dict) -> bool:
     return "robot" in data
 
 
-def _check_keys(mapping, allowed, where):
+def check_keys(mapping, allowed, where: str) -> None:
+    """Refuse a non-mapping or a key outside ``allowed`` (InvalidRequestError naming the key and where)."""
     if not isinstance(mapping, dict):
         raise InvalidRequestError(f"{where} must be a mapping, got {mapping!r}")
     unknown = sorted(set(mapping) - set(allowed))
@@ -85,7 +86,7 @@ def _state(data, name):
     if name not in data:
         raise InvalidRequestError(f"scenario needs '{name}' with a 'position'")
     state = data[name]
-    _check_keys(state, STATE_KEYS, f"'{name}'")
+    check_keys(state, STATE_KEYS, f"'{name}'")
     if "position" not in state:
         raise InvalidRequestError(f"'{name}' needs a 'position' (list of 2 or 3 numbers, m)")
     return state["position"], state.get("velocity")
@@ -112,7 +113,7 @@ class CMScenario:
 
 def cm_scenario_from_dict(data: dict, default_name: str = "scenario") -> CMScenario:
     """Build a :class:`CMScenario` from a parsed YAML mapping (see the module docstring)."""
-    _check_keys(data, CM_KEYS, "the scenario")
+    check_keys(data, CM_KEYS, "the scenario")
     if "duration" not in data:
         raise InvalidRequestError("scenario needs 'duration' (s, > 0)")
     start, start_velocity = _state(data, "start")
@@ -122,7 +123,7 @@ def cm_scenario_from_dict(data: dict, default_name: str = "scenario") -> CMScena
         raise InvalidRequestError(f"'vias' must be a list of mappings, got {raw_vias!r}")
     vias = []
     for index, raw in enumerate(raw_vias):
-        _check_keys(raw, VIA_KEYS, f"via {index}")
+        check_keys(raw, VIA_KEYS, f"via {index}")
         if "position" not in raw:
             raise InvalidRequestError(f"via {index} needs a 'position'")
         try:
@@ -130,10 +131,10 @@ def cm_scenario_from_dict(data: dict, default_name: str = "scenario") -> CMScena
         except InvalidRequestError as exc:
             raise InvalidRequestError(f"via {index}: {exc}") from exc
     planner = data.get("planner") or {}
-    _check_keys(planner, PLANNER_KEYS | set(METHOD_NAMES), "'planner'")
+    check_keys(planner, PLANNER_KEYS | set(METHOD_NAMES), "'planner'")
     for method in METHOD_NAMES:
         if method in planner:
-            _check_keys(planner[method] or {}, PLANNER_KEYS - {"method"}, f"'planner.{method}'")
+            check_keys(planner[method] or {}, PLANNER_KEYS - {"method"}, f"'planner.{method}'")
     problem = CMProblem(
         start=start,
         goal=goal,

@@ -46,6 +46,7 @@ from peakforce_ros.errors import (
 from peakforce_ros.robot.maneuver import ManeuverOptions, plan_maneuver
 from peakforce_ros.robot.model import _REPO_ROOT, RobotModel
 from peakforce_ros.robot.obstacles import ObstacleBox
+from peakforce_ros.scenario import METHOD_NAMES, check_keys
 
 ROBOT_SCENARIO_KEYS = {
     "name", "description", "robot", "duration", "gravity", "peak_force_limit", "start", "goal",
@@ -56,15 +57,6 @@ BOX_KEYS = {"id", "center", "quaternion", "size", "frame"}
 VIA_KEYS = {"position", "kind", "direction", "earliest", "latest"}
 MANEUVER_KEYS = {"output_rate_hz", "collision_margin", "collision_check_rate_hz", "timeout_s", "max_iterations", "jerk_limit"}
 PLANNER_KEYS = {"method", "circle_segments", "time_steps", "via_samples"}
-METHOD_NAMES = ("exact", "paper", "lp")
-
-
-def _check_keys(mapping, allowed, where):
-    if not isinstance(mapping, dict):
-        raise InvalidRequestError(f"{where} must be a mapping, got {mapping!r}")
-    unknown = sorted(set(mapping) - set(allowed))
-    if unknown:
-        raise InvalidRequestError(f"unknown key {unknown[0]!r} in {where}; expected some of {sorted(allowed)}")
 
 
 def _search_roots(scenario_path):
@@ -98,7 +90,7 @@ def resolve_urdf_path(urdf_path, scenario_path=None) -> Path:
 
 def load_robot(spec, scenario_path=None) -> RobotModel:
     """The RobotModel of a scenario's ``robot`` mapping."""
-    _check_keys(spec, ROBOT_KEYS, "'robot'")
+    check_keys(spec, ROBOT_KEYS, "'robot'")
     if ("urdf_path" in spec) == ("name" in spec):
         raise InvalidRequestError(f"'robot' needs exactly one of 'urdf_path' or 'name', got {spec!r}")
     if "name" in spec:
@@ -123,7 +115,7 @@ class RobotScenario:
     """A loaded robot scenario: robot, start/goal (rad), duration (s), boxes, options."""
 
     def __init__(self, data: dict, scenario_path=None, default_name="scenario"):
-        _check_keys(data, ROBOT_SCENARIO_KEYS, "the robot scenario")
+        check_keys(data, ROBOT_SCENARIO_KEYS, "the robot scenario")
         self.name = str(data.get("name", default_name))
         self.robot_spec = dict(data["robot"]) if isinstance(data.get("robot"), dict) else data.get("robot")
         self.robot = load_robot(self.robot_spec, scenario_path)
@@ -142,7 +134,7 @@ class RobotScenario:
             raise InvalidRequestError(f"'boxes' must be a list of mappings, got {raw_boxes!r}")
         boxes = []
         for index, raw in enumerate(raw_boxes):
-            _check_keys(raw, BOX_KEYS, f"box {index}")
+            check_keys(raw, BOX_KEYS, f"box {index}")
             for key in ("center", "size"):
                 if key not in raw:
                     raise InvalidRequestError(f"box {index} needs '{key}'")
@@ -157,19 +149,19 @@ class RobotScenario:
                 raise InvalidRequestError(f"'cm_vias' must be a list of mappings, got {raw_vias!r}")
             vias = []
             for index, raw in enumerate(raw_vias):
-                _check_keys(raw, VIA_KEYS, f"cm via {index}")
+                check_keys(raw, VIA_KEYS, f"cm via {index}")
                 try:
                     vias.append(ViaConstraint(**raw))
                 except InvalidRequestError as exc:
                     raise InvalidRequestError(f"cm via {index}: {exc}") from exc
             self.cm_vias = tuple(vias)
         self.maneuver = dict(data.get("maneuver") or {})
-        _check_keys(self.maneuver, MANEUVER_KEYS, "'maneuver'")
+        check_keys(self.maneuver, MANEUVER_KEYS, "'maneuver'")
         self.planner = dict(data.get("planner") or {})
-        _check_keys(self.planner, PLANNER_KEYS | set(METHOD_NAMES), "'planner'")
+        check_keys(self.planner, PLANNER_KEYS | set(METHOD_NAMES), "'planner'")
         for method in METHOD_NAMES:
             if method in self.planner:
-                _check_keys(self.planner[method] or {}, PLANNER_KEYS - {"method"}, f"'planner.{method}'")
+                check_keys(self.planner[method] or {}, PLANNER_KEYS - {"method"}, f"'planner.{method}'")
         self.options()  # validate now
 
     def options(self, method=None, circle_segments=None, time_steps=None, via_samples=None) -> ManeuverOptions:
