@@ -418,6 +418,9 @@ def test_fifty_requests_from_five_clients_at_once_each_get_their_own_answer(plan
     try:
         for load_client in clients:
             assert load_client.wait_for_service(20.0)
+            # One answered call each first: wait_for_service sees the server in the graph, not that this
+            # client's request writer is matched to it yet (a request sent before that would be lost).
+            assert load_client.call(paper.paper_request(), timeout=20.0).error_code == Response.SUCCESS
         sent = []
         for index in range(50):
             load_client = clients[index % 5]

@@ -1,0 +1,224 @@
+"""Faults over real processes: vanishing clients, and each node killed (SIGKILL) and restarted while the others run.
+
+The three nodes start once for the module with the installed parameter files (planner with a
+0.5 s joint_state_timeout). Nobody is told about a restart: the survivors must recover by
+themselves (DDS rediscovery), and every node must be running, without a traceback in its log,
+at the end. Tests run in file order.
+"""
+
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticStatus
+from peakforce_interfaces.srv import PlanManeuver
+
+from peakforce_ros.ros import client as paper
+from peakforce_ros.ros.checker_node import PLANNED_STATUS, stamp_key
+from ros_processes import NodeProcess
+
+REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]
+Response = PlanManeuver.Response
+#: planning_timeout of config/planner.yaml (s) and the transport allowance on top of it.
+PLANNING_TIMEOUT = 10.0
+TRANSPORT_MARGIN = 2.0
+JOINT_STATE_TIMEOUT = 0.5
+#: A short maneuver (s): the fake arm has executed it soon after it is planned.
+SHORT_DURATION = 1.0
+ARGUMENTS = {
+    "planner_node": ["--params-file", str(REPO_ROOT / "config" / "planner.yaml"), "-p", f"joint_state_timeout:={JOINT_STATE_TIMEOUT}"],
+    "checker_node": ["--params-file", str(REPO_ROOT / "config" / "checker.yaml")],
+    "fake_arm": ["--params-file", str(REPO_ROOT / "config" / "fake_arm.yaml")],
+}
+#: Everything each node's process printed, over all its restarts (checked for tracebacks at the end).
+LOGS = {}
+
+
+def start(name) -> NodeProcess:
+    process = NodeProcess(name, ["--ros-args", *ARGUMENTS[name]])
+    assert process.wait_for_output("ready", timeout=60), f"{name} did not start:\n{process.output()}"
+    return process
+
+
+def kill(process: NodeProcess) -> None:
+    """SIGKILL: the node gets no chance to say goodbye to the graph."""
+    LOGS.setdefault(process.executable, []).append(process.output())
+    os.killpg(process.process.pid, signal.SIGKILL)
+    process.process.wait(10)
+
+
+@pytest.fixture(scope="module")
+def nodes():
+    processes = {}
+    try:
+        for name in ARGUMENTS:
+            processes[name] = start(name)
+        yield processes
+    finally:
+        for process in processes.values():
+            process.stop()
+
+
+@pytest.fixture(scope="module")
+def client(nodes):
+    planner_client = paper.PlannerClient("faults_client", topics=("diagnostics", "joint_states"))
+    try:
+        assert planner_client.wait_for_service(30.0), "no /peakforce_planner/plan_maneuver"
+        assert planner_client.wait_for("joint_states", timeout=20.0) is not None, "no /joint_states from the fake arm"
+        yield planner_client
+    finally:
+        planner_client.close()
+        for name, process in nodes.items():
+            assert process.running(), f"{name} exited:\n{process.output()}"
+            for output in LOGS.get(name, []) + [process.output()]:
+                assert "Traceback" not in output, f"{name}:\n{output}"
+
+
+def answer(client, request) -> PlanManeuver.Response:
+    return client.call(request, timeout=PLANNING_TIMEOUT + TRANSPORT_MARGIN)
+
+
+def short_request(start=paper.PAPER_Q_START, goal=paper.PAPER_Q_GOAL):
+    return paper.paper_request(start=start, goal=goal, duration=SHORT_DURATION, cm_via=None)
+
+
+def checked_plan(client, attempts=4):
+    """Plan a short maneuver until the checker's planned-trajectory verdict for it arrives (a node that has
+    just (re)started may miss the first publication while discovery completes); (response, status)."""
+    for _ in range(attempts):
+        since = time.monotonic()
+        response = answer(client, short_request())
+        assert response.error_code == Response.SUCCESS, response.message
+        status = client.wait_for_status(PLANNED_STATUS, stamp_key(response.trajectory.header.stamp), timeout=5.0, since=since)
+        if status is not None:
+            return response, status
+    return response, None
+
+
+def wait_until(predicate, timeout):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.05)
+    return predicate()
+
+
+def plans_logged(process) -> int:
+    return process.output().count("plan_maneuver: planned")
+
+
+VANISHING_CLIENT = """
+import sys
+from peakforce_ros.ros import client as paper
+client = paper.PlannerClient("vanishing_client", topics=())
+assert client.wait_for_service(30.0)
+# One answered call first: wait_for_service sees the server in the graph, not that this client's
+# request writer has been matched to it yet (a request sent before that is lost).
+assert client.call(paper.paper_request(goal=paper.PAPER_Q_START, cm_via=None), timeout=30.0).error_code == 1
+request = paper.paper_request()
+request.method, request.via_samples = "paper", 30  # seconds of planning
+client.call_async(request)
+print("sent", flush=True)
+sys.stdin.read()
+"""
+
+
+def test_a_client_killed_in_the_middle_of_a_call_does_not_hurt_the_planner(nodes, client):
+    """A client process sends a slow request (paper method, 30 via samples: seconds) and is SIGKILLed
+    while it is planned. The planner finishes it, cannot deliver the answer, and keeps serving."""
+    planner = nodes["planner_node"]
+    before = plans_logged(planner)
+    vanishing = subprocess.Popen([sys.executable, "-c", VANISHING_CLIENT], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                 env=dict(os.environ), start_new_session=True)
+    try:
+        assert vanishing.stdout.readline().strip() == b"sent"
+        before += 1  # its connecting call
+        time.sleep(0.5)
+        assert plans_logged(planner) == before, "the slow request should still be planning"
+    finally:
+        os.killpg(vanishing.pid, signal.SIGKILL)
+        vanishing.wait(10)
+    assert wait_until(lambda: plans_logged(planner) > before, PLANNING_TIMEOUT), "the orphaned request was never planned"
+    response = answer(client, paper.paper_request())
+    assert response.error_code == Response.SUCCESS, response.message
+    assert planner.running()
+
+
+def test_a_client_closed_with_calls_in_flight_does_not_hurt_the_planner(nodes, client):
+    """The same from a client node destroyed in-process with ten requests outstanding."""
+    planner = nodes["planner_node"]
+    leaving = paper.PlannerClient("leaving_client", topics=())
+    assert leaving.wait_for_service(20.0)
+    assert leaving.call(paper.paper_request(), timeout=20.0).error_code == Response.SUCCESS  # connected (see VANISHING_CLIENT)
+    before = plans_logged(planner)
+    for index in range(10):
+        leaving.call_async(paper.paper_request(duration=3.0 + 0.1 * index))
+    time.sleep(0.05)
+    leaving.close()
+    assert wait_until(lambda: plans_logged(planner) >= before + 10, PLANNING_TIMEOUT), planner.output()[-2000:]
+    response = answer(client, paper.paper_request())
+    assert response.error_code == Response.SUCCESS, response.message
+
+
+def test_checker_killed_and_restarted_while_the_planner_runs(nodes, client):
+    _, status = checked_plan(client)
+    assert status is not None and status.level == DiagnosticStatus.OK, status
+    kill(nodes["checker_node"])
+    response = answer(client, short_request())
+    assert response.error_code == Response.SUCCESS, response.message  # the planner does not need the checker
+    nodes["checker_node"] = start("checker_node")
+    response, status = checked_plan(client)
+    assert status is not None, "the restarted checker never judged a new plan"
+    assert status.level == DiagnosticStatus.OK, status.message
+    values = {pair.key: pair.value for pair in status.values}
+    assert float(values["measured_peak_force"]) == pytest.approx(response.peak_base_force, rel=0.01)
+
+
+def test_fake_arm_killed_and_restarted_while_the_planner_runs(nodes, client):
+    """Without the arm an empty start is refused as stale (after joint_state_timeout); once it is back,
+    an empty start plans from the state it publishes again (its configured initial positions)."""
+    kill(nodes["fake_arm"])
+    time.sleep(2 * JOINT_STATE_TIMEOUT)
+    response = answer(client, short_request(start=None))
+    assert response.error_code == Response.INVALID_START, response.message
+    assert "stale" in response.message
+    assert answer(client, short_request()).error_code == Response.SUCCESS  # explicit starts still plan
+    since = time.monotonic()
+    nodes["fake_arm"] = start("fake_arm")
+    assert client.wait_for("joint_states", timeout=20.0, since=since) is not None
+    # The arm is back at its initial positions (the paper start): a zero maneuver from there plans as soon
+    # as the planner has rediscovered the arm (the client may have seen it first).
+    zero = lambda: answer(client, short_request(start=None, goal=paper.PAPER_Q_START))  # noqa: E731
+    assert wait_until(lambda: zero().error_code == Response.SUCCESS, 10.0), "the planner never heard the restarted arm"
+    response = zero()
+    assert response.error_code == Response.SUCCESS, response.message
+    np.testing.assert_allclose(response.trajectory.points[0].positions, client.received("joint_states")[-1].position, atol=1e-6)
+
+
+def test_planner_killed_and_restarted_while_the_others_run(nodes, client):
+    """The client, checker and fake arm keep running through a planner SIGKILL; the restarted planner is
+    found by the same client, takes its empty start from the surviving fake arm, the surviving checker
+    judges its plan and the surviving fake arm executes it."""
+    kill(nodes["planner_node"])
+    # (DDS forgets the killed participant only when its lease expires; the client need not wait for that.)
+    nodes["planner_node"] = start("planner_node")
+    assert client.wait_for_service(30.0)
+    response, status = checked_plan(client)
+    assert status is not None, "the checker never judged a plan of the restarted planner"
+    assert status.level == DiagnosticStatus.OK, status.message
+    at_rest = lambda goal: lambda msg: np.allclose(msg.position, goal, atol=1e-6) and np.allclose(msg.velocity, 0.0)  # noqa: E731
+    time.sleep(SHORT_DURATION + 0.5)  # the arm has finished the last trajectory: it rests at its goal
+    arm = client.wait_for("joint_states", at_rest(paper.PAPER_Q_GOAL), timeout=10.0, since=time.monotonic())
+    assert arm is not None, "the fake arm did not execute the restarted planner's plan"
+    since = time.monotonic()
+    response = answer(client, short_request(start=None, goal=paper.PAPER_Q_START))
+    assert response.error_code == Response.SUCCESS, response.message
+    np.testing.assert_allclose(response.trajectory.points[0].positions, paper.PAPER_Q_GOAL, atol=1e-6)
+    assert client.wait_for("joint_states", at_rest(paper.PAPER_Q_START), timeout=SHORT_DURATION + 10.0, since=since) is not None
+    assert nodes["checker_node"].running() and nodes["fake_arm"].running()
