@@ -64,10 +64,12 @@ class ClarabelBackend:
         self.reuse = reuse
         self._solvers = {}
 
-    def _settings(self):
+    def _settings(self, time_limit: float | None = None):
         import clarabel
 
         settings = clarabel.DefaultSettings()
+        if time_limit is not None:
+            settings.time_limit = float(time_limit)
         settings.verbose = False
         settings.tol_gap_abs = self.tolerance
         settings.tol_gap_rel = self.tolerance
@@ -96,7 +98,8 @@ class ClarabelBackend:
             b_parts.append(program.soc_b)
         return blocks, np.concatenate(b_parts), sum(block.shape[0] for block in blocks[1:-1 if program.soc_dims else None])
 
-    def solve(self, program: ConvexProgram) -> BackendSolution:
+    def solve(self, program: ConvexProgram, time_limit: float | None = None) -> BackendSolution:
+        """Solve ``program``; Clarabel stops after ``time_limit`` seconds (None: no limit)."""
         import clarabel
 
         n = program.num_variables
@@ -113,7 +116,7 @@ class ClarabelBackend:
         ):
             data = np.concatenate([_block_data(block) for block in blocks])[cached["permutation"]]
             solver = cached["solver"]
-            solver.update(q=program.c, A=data, b=b)
+            solver.update(q=program.c, A=data, b=b, settings=self._settings(time_limit))
         else:
             patterns = [_block_pattern(block) for block in blocks]
             patterns = [p if isinstance(p, tuple) else p.copy() for p in patterns]
@@ -132,7 +135,7 @@ class ClarabelBackend:
             if inequality_count:
                 cones.append(clarabel.NonnegativeConeT(inequality_count))
             cones.extend(clarabel.SecondOrderConeT(size) for size in program.soc_dims)
-            solver = clarabel.DefaultSolver(sp.csc_matrix((n, n)), program.c, A, b, cones, self._settings())
+            solver = clarabel.DefaultSolver(sp.csc_matrix((n, n)), program.c, A, b, cones, self._settings(time_limit))
             if self.reuse:
                 self._solvers[signature] = {
                     "solver": solver,
@@ -160,7 +163,8 @@ class HighsBackend:
 
     name = "highs"
 
-    def solve(self, program: ConvexProgram) -> BackendSolution:
+    def solve(self, program: ConvexProgram, time_limit: float | None = None) -> BackendSolution:
+        """Solve ``program``; HiGHS stops after ``time_limit`` seconds (None: no limit)."""
         from scipy.optimize import linprog
 
         if program.soc_A is not None and program.soc_A.shape[0]:
@@ -177,6 +181,7 @@ class HighsBackend:
             b_eq=program.b_eq,
             bounds=bounds,
             method="highs",
+            options={} if time_limit is None else {"time_limit": float(time_limit)},
         )
         if result.status == 0:
             return BackendSolution("optimal", np.asarray(result.x), float(result.fun), result.message)

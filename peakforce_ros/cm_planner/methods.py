@@ -35,12 +35,23 @@ class SolverCalls:
         self.count = 0
 
     def solve(self, backend, program):
-        if self.deadline is not None and time.monotonic() > self.deadline:
+        if self.deadline is None:
+            self.count += 1
+            return backend.solve(program)
+        remaining = self.deadline - time.monotonic()
+        if remaining <= 0.0:
             raise PlanningTimeoutError(
                 f"CM planning passed its deadline after {self.count} solver calls"
             )
         self.count += 1
-        return backend.solve(program)
+        # One large LP can run for minutes: the solver itself stops at the deadline, and a solve that
+        # ended past it (stopped or not) is a timeout, not an infeasible problem.
+        solution = backend.solve(program, time_limit=remaining)
+        if time.monotonic() > self.deadline:
+            raise PlanningTimeoutError(
+                f"CM planning passed its deadline during solver call {self.count} (time limit {remaining:.3g} s)"
+            )
+        return solution
 
 
 @dataclass
