@@ -407,6 +407,26 @@ def test_a_valid_parameter_change_takes_effect_and_the_planner_still_plans(clien
     assert response.error_code == Response.SUCCESS and response.method == "exact"
 
 
+def test_requests_that_overrun_the_timeout_do_not_block_the_ones_after_them(client, parameter_clients):
+    """With planning_timeout 2 s, two lp requests at 500 time steps x 64 segments (one LP of 128000 rows:
+    about 11 s of HiGHS alone on this machine) occupy both planning workers. Both are answered TIMED_OUT on
+    time, and the solver stops at the deadline too: a valid request sent right after them is planned
+    instead of waiting for the abandoned solves (and being TIMED_OUT in turn)."""
+    assert set_parameter(parameter_clients, "planning_timeout", 2.0).successful
+    try:
+        heavy = paper.paper_request()
+        heavy.method, heavy.time_steps, heavy.circle_segments, heavy.via_samples = "lp", 500, 64, 1
+        futures = [client.call_async(heavy) for _ in range(2)]
+        time.sleep(0.2)
+        futures.append(client.call_async(paper.paper_request()))
+        responses = client.wait_all(futures, timeout=3 * (2.0 + TRANSPORT_MARGIN))
+        for response in responses[:2]:
+            assert_refused(response, Response.TIMED_OUT, "planning_timeout 2 s")
+        assert responses[2].error_code == Response.SUCCESS, responses[2].message
+    finally:
+        assert set_parameter(parameter_clients, "planning_timeout", PLANNING_TIMEOUT).successful
+
+
 # ---------------------------------------------------------------------------------------- load
 
 
