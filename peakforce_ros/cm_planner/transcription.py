@@ -144,13 +144,21 @@ class Transcription:
             A_eq = self.position_rows(via_time)
             return A_eq, offset, np.zeros((0, self.num_variables)), np.zeros(0)
         direction = via.direction
-        orthogonal = orthogonal_complement(direction)
+        orthogonal = self._orthogonal_complement(direction)
         A_eq = self.position_rows(via_time, orthogonal)
         b_eq = orthogonal @ offset
         # direction . c(t) >= direction . position  <=>  -direction . (c - c0 - v0 t) <= -direction . offset
         A_ub = -self.position_rows(via_time, direction[None, :])
         b_ub = np.array([-direction @ offset])
         return A_eq, b_eq, A_ub, b_ub
+
+    def _orthogonal_complement(self, direction: np.ndarray) -> np.ndarray:
+        """:func:`orthogonal_complement` of a via direction, computed once per direction."""
+        cache = self.__dict__.setdefault("_orthogonal_cache", {})
+        key = direction.tobytes()
+        if key not in cache:
+            cache[key] = orthogonal_complement(direction)
+        return cache[key]
 
     def jerk_rows(self) -> tuple[sp.csc_matrix, np.ndarray]:
         """``|u_{k+1,j} - u_{k,j}| <= jerk_limit * dt`` for every component j, as ``A_ub x <= b_ub``."""
@@ -189,7 +197,11 @@ class Transcription:
         A_eq = np.vstack(A_eq_parts)
         b_eq = np.concatenate(b_eq_parts)
         if ub_count:
-            A_ub = sp.vstack([dense_rows_as_sparse(np.vstack(A_ub_parts)), static["A_ub"]], format="csc")
+            via_A_ub = dense_rows_as_sparse(np.vstack(A_ub_parts))
+            if static["A_ub"].shape[0]:
+                A_ub = sp.vstack([via_A_ub, static["A_ub"]], format="csc")
+            else:  # nothing to stack under the via rows (cone bound, no jerk limit)
+                A_ub = via_A_ub
             b_ub = np.concatenate(b_ub_parts + [static["b_ub"]])
         else:
             A_ub, b_ub = static["A_ub"], static["b_ub"]
@@ -239,7 +251,7 @@ class Transcription:
             if via.kind == "equality":
                 gradient[index] = eq_duals[eq_slice] @ velocity
             else:
-                orthogonal = orthogonal_complement(via.direction)
+                orthogonal = self._orthogonal_complement(via.direction)
                 gradient[index] = eq_duals[eq_slice] @ (orthogonal @ velocity) - ub_duals[ub_slice] @ (
                     via.direction[None, :] @ velocity
                 )
