@@ -19,6 +19,7 @@ window left by their neighbours, so they stay in order.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -81,15 +82,37 @@ def _gradient(solution, index):
     return float(gradient[index])
 
 
+def _cubic_minimiser(left, right):
+    """Minimiser of the cubic Hermite interpolant of M between two ``(t, M, dM/dt)`` points.
+
+    ``left`` has dM/dt < 0 and ``right`` dM/dt > 0, so the interpolant has exactly one local
+    minimum between them (the line-search step of More and Thuente).
+    """
+    (t0, m0, g0), (t1, m1, g1) = left, right
+    d1 = g0 + g1 - 3.0 * (m0 - m1) / (t0 - t1)
+    d2 = math.sqrt(max(d1 * d1 - g0 * g1, 0.0))
+    return t1 - (t1 - t0) * (g1 + d2 - d1) / (g1 - g0 + 2.0 * d2)
+
+
 def _secant_search(memo, index, low, high, start, gain_tolerance, curvature=None, known=()):
     """Find dM/dt = 0 in ``[low, high]`` from ``start``: Newton/secant steps inside a shrinking bracket.
 
     Stops when the predicted further decrease of M, ``g^2 / (2 h)`` (h the secant curvature),
-    is below ``gain_tolerance * M``. ``known``: earlier ``(t, dM/dt)`` pairs at this resolution
-    (grid neighbours) for the first secant. Returns the last curvature estimate (m/s^2 per s^2).
+    is below ``gain_tolerance * M``. ``known``: earlier ``(t, dM/dt, M)`` triples at this
+    resolution (grid neighbours) for the first secant. Once points with dM/dt < 0 and > 0 bound
+    the bracket, the next time is the minimiser of the cubic through their M and dM/dt (fewer
+    steps than the secant where dM/dt is far from linear). Returns the last curvature estimate
+    (m/s^2 per s^2).
     """
     a, b = low, high
     points = [point for point in known if point[1] is not None]
+    # (t, M, dM/dt) of the bracket's ends where known: dM/dt < 0 on the left, > 0 on the right
+    left = right = None
+    for t_known, g_known, m_known in points:
+        if g_known < 0 and a <= t_known and (left is None or t_known > left[0]):
+            left = (t_known, m_known, g_known)
+        if g_known > 0 and t_known <= b and (right is None or t_known < right[0]):
+            right = (t_known, m_known, g_known)
     t = start
     for _ in range(MAX_SECANT_STEPS):
         solution = memo(t)
@@ -98,21 +121,25 @@ def _secant_search(memo, index, low, high, start, gain_tolerance, curvature=None
             best_t, _ = memo.best()
             if best_t < t:
                 b = t
+                right = None
             else:
                 a = t
+                left = None
             t = 0.5 * (a + b)
             continue
         if g > 0:
-            b = min(b, t)
+            if t <= b:
+                b, right = t, (t, solution.peak_accel, g)
         elif g < 0:
-            a = max(a, t)
+            if t >= a:
+                a, left = t, (t, solution.peak_accel, g)
         else:
             break
         # secant curvature from the nearest earlier point
         others = [point for point in points if point[0] != t]
-        points.append((t, g))
+        points.append((t, g, solution.peak_accel))
         if others:
-            t_other, g_other = min(others, key=lambda point: abs(point[0] - t))
+            t_other, g_other, _ = min(others, key=lambda point: abs(point[0] - t))
             slope = (g - g_other) / (t - t_other)
             if slope > 0:
                 curvature = slope
@@ -122,6 +149,11 @@ def _secant_search(memo, index, low, high, start, gain_tolerance, curvature=None
             candidate = t - g / curvature
         else:
             candidate = 0.5 * (a + b)
+        same_side = len(points) >= 2 and points[-2][1] * g > 0
+        if left is not None and right is not None and left[0] < right[0] and not (same_side and a < candidate < b):
+            # the cubic through the bracket's ends; after two steps on one side the secant
+            # through them instead (the cubic alone then closes in from that side only)
+            candidate = _cubic_minimiser(left, right)
         if not (a < candidate < b):
             candidate = 0.5 * (a + b)
         if abs(candidate - t) <= 1e-12 * max(abs(t), 1.0):
@@ -145,7 +177,8 @@ def _refine_continuous(memo, coarse_memo, index, grid, values, low, high):
         neighbour = position + 1
     known = []
     if 0 <= neighbour < grid.size:
-        known.append((grid[neighbour], _gradient(coarse_memo(grid[neighbour]), index)))
+        neighbour_solution = coarse_memo(grid[neighbour])
+        known.append((grid[neighbour], _gradient(neighbour_solution, index), neighbour_solution.peak_accel))
     fine_tolerance = PEAK_RELATIVE_TOLERANCE
     coarse_tolerance = COARSE_PEAK_RELATIVE_TOLERANCE if coarse_memo is not memo else fine_tolerance
     curvature = _secant_search(coarse_memo, index, left, right, grid[position], coarse_tolerance, known=known)
