@@ -15,12 +15,20 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from peakforce_ros.cm_planner.transcription import ConvexProgram, dense_rows_as_sparse
+from peakforce_ros.cm_planner.transcription import ConvexProgram
 
 
 def _block_data(block) -> np.ndarray:
     """Values of a block in CSC order (a dense block is stored with its full pattern)."""
     return block.T.ravel() if isinstance(block, np.ndarray) else block.data
+
+
+def _block_coordinates(block, row_offset):
+    """Row and column of every entry of a block, in the order of :func:`_block_data`."""
+    if isinstance(block, np.ndarray):  # column-major, every entry (zeros too)
+        count, columns = block.shape
+        return np.tile(np.arange(count), columns) + row_offset, np.repeat(np.arange(columns), count)
+    return block.indices + row_offset, np.repeat(np.arange(block.shape[1]), np.diff(block.indptr))
 
 
 def _block_pattern(block):
@@ -120,13 +128,12 @@ class ClarabelBackend:
         else:
             patterns = [_block_pattern(block) for block in blocks]
             patterns = [p if isinstance(p, tuple) else p.copy() for p in patterns]
-            blocks = [dense_rows_as_sparse(block) if isinstance(block, np.ndarray) else block for block in blocks]
             # stack once with entry numbers as values: the numbers give, for every entry of the
             # stacked matrix, its place in the blocks' concatenated data (for in-place updates)
             offsets = np.cumsum([0] + [block.shape[0] for block in blocks])
-            rows = np.concatenate([block.tocoo().row + offset for block, offset in zip(blocks, offsets)])
-            cols = np.concatenate([block.tocoo().col for block in blocks])
-            values = np.concatenate([block.data for block in blocks])
+            rows, cols = zip(*(_block_coordinates(block, offset) for block, offset in zip(blocks, offsets)))
+            rows, cols = np.concatenate(rows), np.concatenate(cols)
+            values = np.concatenate([_block_data(block) for block in blocks])
             numbers = np.arange(1, values.size + 1, dtype=np.float64)
             A = sp.csc_matrix((numbers, (rows, cols)), shape=(offsets[-1], n))
             permutation = A.data.astype(np.int64) - 1

@@ -153,10 +153,19 @@ class PaperMethod:
         return FixedViaSolution(high, x_hi, "optimal")
 
 
-def make_method(options):
-    """The fixed-via-time method object for ``options.method``."""
+def make_backend(options):
+    """A new solver backend for ``options.method`` (Clarabel for exact, HiGHS for paper and lp)."""
+    return ClarabelBackend() if options.method == "exact" else HighsBackend()
+
+
+def make_method(options, backend=None):
+    """The fixed-via-time method object for ``options.method``.
+
+    ``backend``: the solver backend to use (default: a new one, :func:`make_backend`); one backend
+    shared by several plans lets Clarabel reuse the solvers it has set up for a sparsity pattern.
+    """
     if options.method == "exact":
-        return ExactMethod()
+        return ExactMethod(backend)
     if options.method == "lp":
-        return LinearProgramMethod(options.circle_segments)
-    return PaperMethod(options.circle_segments)
+        return LinearProgramMethod(options.circle_segments, backend)
+    return PaperMethod(options.circle_segments, backend=backend)

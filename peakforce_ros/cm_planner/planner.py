@@ -9,7 +9,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from peakforce_ros.cm_planner.cm_plan import CMPlan
-from peakforce_ros.cm_planner.methods import SolverCalls, make_method
+from peakforce_ros.cm_planner.methods import SolverCalls, make_backend, make_method
 from peakforce_ros.cm_planner.options import PlannerOptions
 from peakforce_ros.cm_planner.problem import CMProblem, ViaConstraint
 from peakforce_ros.cm_planner.transcription import Transcription
@@ -57,10 +57,10 @@ def _check_inputs(problem, options):
     return options
 
 
-def _plan(problem: CMProblem, options: PlannerOptions, calls: SolverCalls) -> CMPlan:
+def _plan(problem: CMProblem, options: PlannerOptions, calls: SolverCalls, backend=None) -> CMPlan:
     started = time.perf_counter()
     transcription = Transcription(problem, options.resolved_time_steps, options.resolved_discretisation)
-    method = make_method(options)
+    method = make_method(options, backend)
 
     def evaluate(via_times):
         return method.solve(transcription, via_times, calls)
@@ -119,14 +119,16 @@ def _plan(problem: CMProblem, options: PlannerOptions, calls: SolverCalls) -> CM
     )
 
 
-def plan(problem: CMProblem, options: PlannerOptions | None = None) -> CMPlan:
+def plan(problem: CMProblem, options: PlannerOptions | None = None, backend=None) -> CMPlan:
     """Minimal-peak-force CM trajectory for ``problem`` (fixed duration) with ``options``.
 
     Returns a :class:`CMPlan`; an infeasible problem gives ``feasible=False`` and a reason.
     Raises InvalidRequestError for malformed input, PlanningTimeoutError past ``options.deadline``.
+    ``backend``: a solver backend for ``options.method`` (``methods.make_backend(options)``) to
+    share between plans, e.g. the re-plans of one maneuver (not between threads); default a new one.
     """
     options = _check_inputs(problem, options)
-    return _plan(problem, options, SolverCalls(options.deadline))
+    return _plan(problem, options, SolverCalls(options.deadline), backend)
 
 
 def via_time_curve(problem: CMProblem, options: PlannerOptions | None, times, other_via_times=()) -> np.ndarray:
@@ -166,13 +168,16 @@ def rescaled_problem(problem: CMProblem, duration: float) -> CMProblem:
 MINIMUM_TIME_RELATIVE_TOLERANCE = 1e-6
 
 
-def minimum_time(problem: CMProblem, peak_force_limit: float, options: PlannerOptions | None = None) -> CMPlan:
+def minimum_time(
+    problem: CMProblem, peak_force_limit: float, options: PlannerOptions | None = None, backend=None
+) -> CMPlan:
     """The shortest maneuver whose peak base force ``mass * M`` stays within ``peak_force_limit`` (N).
 
     ``problem.duration`` serves as the first guess; via windows, if given, are scaled with the
     duration. Uses the fixed-duration planner in a 1-D root search on the duration
     (M*(T) decreases with T; rest to rest without gravity M* scales as 1/T^2 exactly, which
     gives the first step). Infeasible (feasible=False) when no duration reaches the limit.
+    ``backend``: as in :func:`plan`; by default one new backend serves all the durations tried.
     """
     options = _check_inputs(problem, options)
     try:
@@ -183,12 +188,13 @@ def minimum_time(problem: CMProblem, peak_force_limit: float, options: PlannerOp
         raise InvalidRequestError(f"peak force limit must be finite and > 0 N, got {peak_force_limit!r}")
     started = time.perf_counter()
     calls = SolverCalls(options.deadline)
+    backend = make_backend(options) if backend is None else backend
     target = limit / problem.mass
     plans = {}
 
     def excess(duration):
         if duration not in plans:
-            plans[duration] = _plan(rescaled_problem(problem, duration), options, calls)
+            plans[duration] = _plan(rescaled_problem(problem, duration), options, calls, backend)
         result = plans[duration]
         peak = result.peak_accel if result.feasible else np.inf
         return np.log(peak / target) if np.isfinite(peak) else 50.0

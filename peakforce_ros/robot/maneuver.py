@@ -46,6 +46,7 @@ import numpy as np
 import pinocchio as pin
 
 from peakforce_ros.cm_planner import CMProblem, PlannerOptions, ViaConstraint, minimum_time, plan
+from peakforce_ros.cm_planner.methods import make_backend
 from peakforce_ros.errors import (
     GoalInCollisionError,
     InfeasibleError,
@@ -281,6 +282,9 @@ def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOp
         via_samples=options.via_samples, discretisation="zoh", deadline=budget.deadline,
     )
     checker.checks = strict_checker.checks = 0
+    # one solver backend for all re-plans of this maneuver: the solvers set up for a sparsity
+    # pattern (same time steps, same via kinds) are reused when only the via data change
+    cm_backend = make_backend(planner_options)
 
     cm_plan = trajectory = None
     planned_vias = None
@@ -296,9 +300,9 @@ def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOp
                 vias=tuple(vias), mass=robot.total_mass, gravity=gravity_cm, jerk_limit=options.jerk_limit,
             )
             if options.minimum_time:
-                cm_plan = minimum_time(problem, options.peak_force_limit, planner_options)
+                cm_plan = minimum_time(problem, options.peak_force_limit, planner_options, cm_backend)
             else:
-                cm_plan = plan(problem, planner_options)
+                cm_plan = plan(problem, planner_options, cm_backend)
             diagnostics["cm_plans"] += 1
             timings["cm_plan_s"] += time.perf_counter() - tick
             if not cm_plan.feasible:
