@@ -124,7 +124,15 @@ class ClarabelBackend:
         ):
             data = np.concatenate([_block_data(block) for block in blocks])[cached["permutation"]]
             solver = cached["solver"]
-            solver.update(q=program.c, A=data, b=b, settings=self._settings(time_limit))
+            # send only the entries that changed since the solver's last data (a moved via
+            # time changes a few columns of the via rows): Clarabel rescales just those
+            update = {}
+            for name, values, key in (("q", program.c, "c"), ("A", data, "data"), ("b", b, "b")):
+                changed = np.flatnonzero(values != cached[key])
+                if changed.size:
+                    update[name] = (changed, values[changed]) if 2 * changed.size < values.size else values
+                    cached[key] = values.copy()
+            solver.update(**update, settings=self._settings(time_limit))
         else:
             patterns = [_block_pattern(block) for block in blocks]
             patterns = [p if isinstance(p, tuple) else p.copy() for p in patterns]
@@ -148,6 +156,9 @@ class ClarabelBackend:
                     "solver": solver,
                     "permutation": permutation,
                     "patterns": patterns,
+                    "c": program.c.copy(),
+                    "data": A.data.copy(),
+                    "b": b.copy(),
                 }
         result = solver.solve()
         status = str(result.status)
