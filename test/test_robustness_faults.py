@@ -100,6 +100,31 @@ def checked_plan(client, attempts=4):
     return response, None
 
 
+def first_answer(client, timeout, attempt_timeout=2.0):
+    """The response to a zero maneuver resent every ``attempt_timeout`` s until one is answered, or None."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            return client.call(short_request(goal=paper.PAPER_Q_START), timeout=attempt_timeout)
+        except TimeoutError:
+            continue
+    return None
+
+
+def executed(client, request, goal, attempts=3):
+    """Plan ``request`` until the fake arm is seen moving along it and then resting at ``goal``; that
+    /joint_states message, or None."""
+    at_rest = lambda msg: np.allclose(msg.position, goal, atol=1e-6) and np.allclose(msg.velocity, 0.0)  # noqa: E731
+    for _ in range(attempts):
+        since = time.monotonic()
+        response = answer(client, request)
+        assert response.error_code == Response.SUCCESS, response.message
+        moving = client.wait_for("joint_states", lambda msg: np.linalg.norm(msg.velocity) > 1e-3, timeout=3.0, since=since)
+        if moving is not None:
+            return client.wait_for("joint_states", at_rest, timeout=SHORT_DURATION + 5.0, since=time.monotonic())
+    return None
+
+
 def wait_until(predicate, timeout):
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
@@ -110,7 +135,9 @@ def wait_until(predicate, timeout):
 
 
 def plans_logged(process) -> int:
-    return process.output().count("plan_maneuver: planned")
+    """Requests the planner has finished (planned, or refused such as TIMED_OUT on a loaded machine)."""
+    output = process.output()
+    return output.count("plan_maneuver: planned") + output.count("plan_maneuver refused")
 
 
 VANISHING_CLIENT = """
@@ -122,7 +149,7 @@ assert client.wait_for_service(30.0)
 # request writer has been matched to it yet (a request sent before that is lost).
 assert client.call(paper.paper_request(goal=paper.PAPER_Q_START, cm_via=None), timeout=30.0).error_code == 1
 request = paper.paper_request()
-request.method, request.via_samples = "paper", 30  # seconds of planning
+request.method = "paper"  # LP bisection on 18 via samples: over a second of planning
 client.call_async(request)
 print("sent", flush=True)
 sys.stdin.read()
@@ -130,7 +157,7 @@ sys.stdin.read()
 
 
 def test_a_client_killed_in_the_middle_of_a_call_does_not_hurt_the_planner(nodes, client):
-    """A client process sends a slow request (paper method, 30 via samples: seconds) and is SIGKILLed
+    """A client process sends a slow request (paper method: over a second) and is SIGKILLed
     while it is planned. The planner finishes it, cannot deliver the answer, and keeps serving."""
     planner = nodes["planner_node"]
     before = plans_logged(planner)
@@ -139,7 +166,7 @@ def test_a_client_killed_in_the_middle_of_a_call_does_not_hurt_the_planner(nodes
     try:
         assert vanishing.stdout.readline().strip() == b"sent"
         before += 1  # its connecting call
-        time.sleep(0.5)
+        time.sleep(0.3)
         assert plans_logged(planner) == before, "the slow request should still be planning"
     finally:
         os.killpg(vanishing.pid, signal.SIGKILL)
@@ -206,19 +233,21 @@ def test_planner_killed_and_restarted_while_the_others_run(nodes, client):
     found by the same client, takes its empty start from the surviving fake arm, the surviving checker
     judges its plan and the surviving fake arm executes it."""
     kill(nodes["planner_node"])
-    # (DDS forgets the killed participant only when its lease expires; the client need not wait for that.)
     nodes["planner_node"] = start("planner_node")
     assert client.wait_for_service(30.0)
+    # wait_for_service may still see the killed planner (until its DDS lease expires), and a request sent
+    # before the client's writer is matched to the new server is lost: resend a cheap one until answered.
+    assert first_answer(client, timeout=30.0) is not None, "the restarted planner never answered"
     response, status = checked_plan(client)
     assert status is not None, "the checker never judged a plan of the restarted planner"
     assert status.level == DiagnosticStatus.OK, status.message
-    at_rest = lambda goal: lambda msg: np.allclose(msg.position, goal, atol=1e-6) and np.allclose(msg.velocity, 0.0)  # noqa: E731
-    time.sleep(SHORT_DURATION + 0.5)  # the arm has finished the last trajectory: it rests at its goal
-    arm = client.wait_for("joint_states", at_rest(paper.PAPER_Q_GOAL), timeout=10.0, since=time.monotonic())
+    # the surviving fake arm executes a plan of the restarted planner (it may miss one while rediscovering it)
+    arm = executed(client, short_request(start=paper.PAPER_Q_GOAL, goal=paper.PAPER_Q_START), paper.PAPER_Q_START)
     assert arm is not None, "the fake arm did not execute the restarted planner's plan"
-    since = time.monotonic()
-    response = answer(client, short_request(start=None, goal=paper.PAPER_Q_START))
+    # ... and the restarted planner takes an empty start from the surviving arm, resting where it stopped
+    # (after 10 more /joint_states: the planner's latest sample may lag the client's by one)
+    time.sleep(0.1)
+    response = answer(client, short_request(start=None, goal=paper.PAPER_Q_GOAL))
     assert response.error_code == Response.SUCCESS, response.message
-    np.testing.assert_allclose(response.trajectory.points[0].positions, paper.PAPER_Q_GOAL, atol=1e-6)
-    assert client.wait_for("joint_states", at_rest(paper.PAPER_Q_START), timeout=SHORT_DURATION + 10.0, since=since) is not None
+    np.testing.assert_allclose(response.trajectory.points[0].positions, paper.PAPER_Q_START, atol=1e-6)
     assert nodes["checker_node"].running() and nodes["fake_arm"].running()
