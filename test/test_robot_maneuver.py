@@ -310,3 +310,16 @@ def test_planar_vias_accept_base_frame_points(two_link):
     a = plan_maneuver(two_link, Q_START, Q_GOAL, 5.0, options=ManeuverOptions(cm_vias=(via2,)))
     b = plan_maneuver(two_link, Q_START, Q_GOAL, 5.0, options=ManeuverOptions(cm_vias=(via3,)))
     assert a.peak_base_force == pytest.approx(b.peak_base_force, rel=1e-9)
+
+
+def test_joint_faster_than_its_velocity_limit_is_refused_with_a_duration_that_fits(ur5):
+    """UR5 joints are limited to 3.15 rad/s: 1.5 rad of pan in 0.4 s is refused, naming the joint,
+    and the duration the message suggests does plan, within the limits."""
+    q_start = np.array([0.0, -1.2, 1.4, -1.7, -1.57, 0.0])
+    q_goal = np.array([1.5, -1.0, 1.0, -1.5, -1.57, 0.0])
+    with pytest.raises(InfeasibleError, match=r"joint '\w+' would move at .* above its velocity limit 3\.15") as error:
+        plan_maneuver(ur5, q_start, q_goal, 0.4)
+    suggested = float(str(error.value).split("at least ")[1].split(" s")[0])
+    assert suggested > 0.4
+    result = plan_maneuver(ur5, q_start, q_goal, 1.05 * suggested)
+    assert np.all(np.abs(result.trajectory.velocities).max(axis=0) <= ur5.velocity_limits)

@@ -414,12 +414,13 @@ def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOp
             f"no collision-free maneuver within {options.max_iterations} repair iterations: {last_problem}"
         )
 
+    _check_velocity_limits(robot, qd, total)
     tick = time.perf_counter()
     wrench = base_wrench(robot, t_out, q, qd, qdd, gravity3)
     timings["wrench_s"] = time.perf_counter() - tick
     diagnostics["collision_checks"] = checker.checks + strict_checker.checks
     diagnostics["output_samples"] = len(t_out)
-    diagnostics["max_joint_speed"] = float(np.abs(qd).max())  # rad/s (joint limits on speed are not planned)
+    diagnostics["max_joint_speed"] = float(np.abs(qd).max())  # rad/s (checked against the limits, not planned)
     diagnostics["max_joint_acceleration"] = float(np.abs(qdd).max())  # rad/s^2
     diagnostics["collision_check_rate_hz"] = float(options.collision_check_rate_hz)
     diagnostics["averaging_window_s"] = window
@@ -443,6 +444,24 @@ def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOp
         timings=timings,
         diagnostics=diagnostics,
     )
+
+
+def _check_velocity_limits(robot, qd, duration: float) -> None:
+    """Refuse a joint trajectory that a controller would reject: a joint faster than its URDF limit.
+
+    Joint speed limits are not constraints of the CM plan; a plan that breaks one is reported as
+    infeasible with the joint, its speed, its limit and a duration that would scale the motion
+    under the limit (rest-to-rest speeds scale as 1/T).
+    """
+    ratios = np.abs(qd).max(axis=0) / robot.velocity_limits
+    worst = int(np.argmax(ratios))
+    if ratios[worst] > 1.0:
+        name = robot.joint_names[worst]
+        raise InfeasibleError(
+            f"joint '{name}' would move at {np.abs(qd[:, worst]).max():.4g} rad/s, above its velocity limit "
+            f"{robot.velocity_limits[worst]:.4g} rad/s; a duration of at least {duration * ratios[worst]:.3g} s "
+            f"(instead of {duration:.3g} s) keeps it within the limit"
+        )
 
 
 def _via_key(vias):
