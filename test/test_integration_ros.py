@@ -180,9 +180,20 @@ def test_joint_states_stay_fresh_while_a_long_plan_runs(client):
     assert slow_response.method == "paper"
 
 
+def wait_until_at_rest(client, timeout):
+    """The latest /joint_states once the fake arm has stopped (it may still execute an earlier plan)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        arm = client.received("joint_states")[-1]
+        if not any(arm.velocity):
+            return arm
+        time.sleep(0.1)
+    raise AssertionError(f"the fake arm did not come to rest within {timeout} s")
+
+
 def test_empty_start_is_the_fake_arm_state(client, robot):
-    """After the execution the arm rests at the paper's goal; plan back from there without a via."""
-    arm = client.received("joint_states")[-1]
+    """Once the arm rests (at the paper's goal, after the last executed plan), plan back from there without a via."""
+    arm = wait_until_at_rest(client, paper.PAPER_DURATION + 10.0)
     response = client.call(paper.paper_request(start=None, goal=paper.PAPER_Q_START, cm_via=None), timeout=30.0)
     assert response.error_code == Response.SUCCESS, response.message
     assert_rest_to_rest(response, arm.position, paper.PAPER_Q_START, paper.PAPER_DURATION)
