@@ -52,5 +52,8 @@ def run_node(node_name: str, make_node, make_executor=lambda node: SingleThreade
     finally:
         if node is not None:
             node.destroy_node()
-        rclpy.try_shutdown()
+        try:
+            rclpy.try_shutdown()
+        except RuntimeError:  # rclpy's SIGINT handler shut the context down at the same moment
+            pass
     return 0
