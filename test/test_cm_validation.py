@@ -105,3 +105,6 @@ def test_absurd_combined_resolution_is_refused_quickly():
         plan(problem, PlannerOptions(method="paper", circle_segments=64, time_steps=5000, via_samples=1000))
     with pytest.raises(InvalidRequestError, match="time_steps"):
         minimum_time(problem, 10.0, PlannerOptions(method="lp", circle_segments=64, time_steps=5000))
+    planar = CMProblem([0.0, 0.0], [1.0, 0.0], 1.0, vias=(ViaConstraint([0.5, 0.5]),))
+    with pytest.raises(InvalidRequestError, match=r"about 3\.9e\+06 non-zeros \(limit 2e\+06\)"):
+        plan(planar, PlannerOptions(method="lp", circle_segments=64, time_steps=5000, via_samples=1))

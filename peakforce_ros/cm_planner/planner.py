@@ -17,8 +17,10 @@ from peakforce_ros.cm_planner.via_search import search_via_times
 from peakforce_ros.errors import InvalidRequestError
 
 
-# Largest transcription accepted (non-zeros of the constraint matrix); about 0.2 GB in scipy.
-MAX_NONZEROS = 10_000_000
+# Largest transcription accepted (non-zeros of the constraint matrix). HiGHS holds about 450 bytes
+# per non-zero (measured: lp, 2-D, 5000 steps x 64 segments, 3.9e6 non-zeros, 1.8 GB), so this
+# keeps one request under about 1 GB.
+MAX_NONZEROS = 2_000_000
 
 
 def estimated_nonzeros(problem: CMProblem, options: PlannerOptions) -> int:
