@@ -1,5 +1,7 @@
 """Robot loading, CM coordinates, joint-vector validation, obstacle validation, base wrench (RNEA)."""
 
+from pathlib import Path
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -59,7 +61,7 @@ def test_spatial_arms_and_panda_fingers_locked(ur5, panda):
 
 
 def test_from_urdf_string_equals_file(two_link):
-    with open("config/urdf/two_link.urdf") as handle:
+    with open(Path(__file__).resolve().parents[1] / "config" / "urdf" / "two_link.urdf") as handle:
         robot = RobotModel.from_urdf_string(handle.read())
     np.testing.assert_allclose(robot.cm_position(Q_GOAL), two_link.cm_position(Q_GOAL))
     assert robot.collision_model.ngeoms == two_link.collision_model.ngeoms == 2
