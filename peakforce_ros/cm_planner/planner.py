@@ -11,7 +11,7 @@ from scipy.optimize import brentq
 from peakforce_ros.cm_planner.cm_plan import CMPlan
 from peakforce_ros.cm_planner.methods import SolverCalls, make_backend, make_method
 from peakforce_ros.cm_planner.options import PlannerOptions
-from peakforce_ros.cm_planner.problem import CMProblem, ViaConstraint
+from peakforce_ros.cm_planner.problem import CMProblem, as_positive_float
 from peakforce_ros.cm_planner.transcription import Transcription
 from peakforce_ros.cm_planner.via_search import search_via_times
 from peakforce_ros.errors import InvalidRequestError
@@ -182,12 +182,7 @@ def minimum_time(
     ``backend``: as in :func:`plan`; by default one new backend serves all the durations tried.
     """
     options = _check_inputs(problem, options)
-    try:
-        limit = float(peak_force_limit)
-    except (TypeError, ValueError) as exc:
-        raise InvalidRequestError(f"peak force limit must be a number in N, got {peak_force_limit!r}") from exc
-    if not np.isfinite(limit) or limit <= 0.0:
-        raise InvalidRequestError(f"peak force limit must be finite and > 0 N, got {peak_force_limit!r}")
+    limit = as_positive_float(peak_force_limit, "peak force limit (N)")
     started = time.perf_counter()
     calls = SolverCalls(options.deadline)
     backend = make_backend(options) if backend is None else backend

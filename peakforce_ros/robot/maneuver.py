@@ -47,6 +47,7 @@ import pinocchio as pin
 
 from peakforce_ros.cm_planner import CMProblem, PlannerOptions, ViaConstraint, minimum_time, plan
 from peakforce_ros.cm_planner.methods import make_backend
+from peakforce_ros.cm_planner.problem import as_positive_float
 from peakforce_ros.errors import (
     GoalInCollisionError,
     InfeasibleError,
@@ -59,7 +60,7 @@ from peakforce_ros.errors import (
 )
 from peakforce_ros.robot.cm_mapping import RedundantMapping, TwoJointPlanarMapping, make_cm_mapping
 from peakforce_ros.robot.cm_trajectory import SmoothedCMTrajectory
-from peakforce_ros.robot.interpolation import JointTrajectorySamples, quintic_resample
+from peakforce_ros.robot.interpolation import JointTrajectorySamples
 from peakforce_ros.robot.obstacles import CollisionChecker, validate_boxes
 from peakforce_ros.robot.wrench import WrenchProfile, base_wrench
 
@@ -243,12 +244,7 @@ def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOp
             guess = 1.0
         duration = guess
     else:
-        try:
-            duration = float(duration)
-        except (TypeError, ValueError) as exc:
-            raise InvalidRequestError(f"duration must be a number of seconds, got {duration!r}") from exc
-        if not math.isfinite(duration) or duration <= 0.0:
-            raise InvalidRequestError(f"duration must be finite and > 0 s, got {duration!r}")
+        duration = as_positive_float(duration, "duration (s)")
     window = 1.0 / float(options.output_rate_hz)
     if not options.minimum_time and duration <= 2.0 * window:
         raise InvalidRequestError(
