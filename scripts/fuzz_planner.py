@@ -21,39 +21,16 @@ from __future__ import annotations
 
 import argparse
 import collections
-import fcntl
 import math
 import os
-import pathlib
 import random
 import sys
-import tempfile
 import time
 
-#: Lock directory shared with test/ros_processes.py, so a fuzz run never shares a domain with a test run.
-DOMAIN_LOCK_DIR = pathlib.Path(tempfile.gettempdir()) / "peakforce_ros_domains"
+from peakforce_ros.ros.node_processes import reserve_domain_id  # no rclpy import: safe before ROS_DOMAIN_ID is set
+
 #: planning_timeout of config/planner.yaml (s); a response later than this plus --hang-margin is a hang.
 PLANNING_TIMEOUT_S = 10.0
-
-_held_lock = None
-
-
-def reserve_domain_id() -> int:
-    """A ROS_DOMAIN_ID in 1..100 held (file lock) for the life of this process."""
-    global _held_lock
-    DOMAIN_LOCK_DIR.mkdir(exist_ok=True)
-    candidates = list(range(1, 101))
-    random.Random(os.getpid()).shuffle(candidates)
-    for domain_id in candidates:
-        handle = open(DOMAIN_LOCK_DIR / f"{domain_id}.lock", "w")
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.close()
-            continue
-        _held_lock = handle
-        return domain_id
-    raise RuntimeError(f"no free ROS_DOMAIN_ID in 1..100 (locks under {DOMAIN_LOCK_DIR})")
 
 
 # ------------------------------------------------------------------------------------------ mutations

@@ -6,8 +6,10 @@ caller's ROS_DOMAIN_ID, in its own session, with its output in a log file.
 
 from __future__ import annotations
 
+import fcntl
 import os
 import pathlib
+import random
 import signal
 import subprocess
 import tempfile
@@ -16,6 +18,29 @@ import time
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 
 PACKAGE = "peakforce_ros"
+DOMAIN_LOCK_DIR = pathlib.Path(tempfile.gettempdir()) / "peakforce_ros_domains"
+_held_domain_locks: list = []
+
+
+def reserve_domain_id() -> int:
+    """Reserve a ROS_DOMAIN_ID in 1..100 for the life of this process and return it.
+
+    The id is held with an exclusive file lock under DOMAIN_LOCK_DIR, so concurrent test runs,
+    fuzz runs and benchmarks on one machine never share a DDS domain.
+    """
+    DOMAIN_LOCK_DIR.mkdir(exist_ok=True)
+    candidates = list(range(1, 101))
+    random.Random(os.getpid()).shuffle(candidates)
+    for domain_id in candidates:
+        handle = open(DOMAIN_LOCK_DIR / f"{domain_id}.lock", "w")
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        _held_domain_locks.append(handle)
+        return domain_id
+    raise RuntimeError(f"no free ROS_DOMAIN_ID in 1..100 (locks under {DOMAIN_LOCK_DIR})")
 
 
 def executable_path(executable: str) -> pathlib.Path:
