@@ -499,6 +499,12 @@ def _skew(v):
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
+def _cm_null_space_projector(robot, q):
+    """Projector onto the joint motions at ``q`` that leave the CM where it is (I - J^+ J)."""
+    _, jac = robot.cm_jacobian(q)
+    return np.eye(robot.nq) - np.linalg.pinv(jac) @ jac
+
+
 def _null_space_configuration(mapping, checker, cm_target, q_collide, budget, seed, walk_steps=None, random_search=True):
     """A configuration with CM cm_target, within limits, clear of the boxes (checker's margin); or None.
 
@@ -513,9 +519,7 @@ def _null_space_configuration(mapping, checker, cm_target, q_collide, budget, se
         contacts = checker.contacts(q)
         if not contacts:
             return q
-        _, jac = robot.cm_jacobian(q)
-        null = np.eye(robot.nq) - np.linalg.pinv(jac) @ jac
-        step = null @ _push_direction(robot, contacts, q)
+        step = _cm_null_space_projector(robot, q) @ _push_direction(robot, contacts, q)
         size = float(np.abs(step).max())
         if size < 1e-9:
             break
@@ -525,8 +529,7 @@ def _null_space_configuration(mapping, checker, cm_target, q_collide, budget, se
             break
     if not random_search:
         return None
-    _, jac = robot.cm_jacobian(q_collide)
-    null = np.eye(robot.nq) - np.linalg.pinv(jac) @ jac
+    null = _cm_null_space_projector(robot, q_collide)
     rng = np.random.default_rng(1000 + seed)
     for scale in NULL_SPACE_SCALES:
         budget.check("searching a collision-free configuration in the null space")
