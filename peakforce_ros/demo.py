@@ -19,7 +19,8 @@ from peakforce_interfaces.srv import PlanManeuver
 
 from peakforce_ros.ros import client as paper
 from peakforce_ros.ros.checker_node import EXECUTED_STATUS, PLANNED_STATUS, stamp_key
-from peakforce_ros.ros.conversions import LEVEL_NAMES, duration_to_seconds
+from peakforce_ros.ros.diagnostics import LEVEL_NAMES
+from peakforce_ros.ros.messages import duration_to_seconds
 from peakforce_ros.ros.node_processes import start_nodes, stop_nodes
 
 STARTUP_TIMEOUT_S = 60.0
@@ -86,7 +87,7 @@ def write_figures(request, response) -> list[str]:
 
     from peakforce_ros.figures import write_maneuver_figures
     from peakforce_ros.robot import ManeuverOptions, RobotModel, plan_maneuver
-    from peakforce_ros.ros.conversions import via_from_msg
+    from peakforce_ros.ros.messages import via_from_msg
 
     robot = RobotModel.paper_two_link()
     vias = tuple(via_from_msg(via, robot, index) for index, via in enumerate(request.cm_vias))

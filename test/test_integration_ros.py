@@ -18,7 +18,7 @@ from peakforce_ros.cm_planner import CMProblem, PlannerOptions, ViaConstraint, p
 from peakforce_ros.robot import RobotModel
 from peakforce_ros.ros import client as paper
 from peakforce_ros.ros.checker_node import EXECUTED_STATUS, PLANNED_STATUS, stamp_key
-from peakforce_ros.ros.conversions import duration_to_seconds
+from peakforce_ros.ros.messages import duration_to_seconds
 from ros_processes import NodeProcess
 
 REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -222,7 +222,7 @@ def test_obstacle_box_gives_a_collision_free_plan_near_the_optimum_of_its_vias(c
     from peakforce_interfaces.msg import ObstacleBox as ObstacleBoxMsg
 
     from peakforce_ros.robot import CollisionChecker, ObstacleBox, quintic_resample
-    from peakforce_ros.ros.conversions import via_from_msg
+    from peakforce_ros.ros.messages import via_from_msg
 
     request = paper.paper_request(cm_via=None)
     table = ObstacleBoxMsg(id="table", size=Vector3(x=2.8, y=2.0, z=1.0))

@@ -13,7 +13,8 @@ from peakforce_interfaces.msg import ObstacleBox as ObstacleBoxMsg
 from visualization_msgs.msg import Marker
 
 from peakforce_ros.robot.scenario import RobotScenario
-from peakforce_ros.ros import conversions
+from peakforce_ros.ros import requests
+from peakforce_ros.ros.markers import plan_markers
 from peakforce_ros.ros.planner_node import MARKER_PATH_POINTS, PlannerNode
 from peakforce_ros.scenario import load_scenario_file
 
@@ -30,7 +31,7 @@ def node_markers(robot, boxes, result, stamp, frame="base_link"):
     """What PlannerNode._on_plan_maneuver publishes on ~/markers for ``result``."""
     node = SimpleNamespace(robot=robot)
     vias = [robot.to_base_frame(v.position) for v in (result.cm_vias or ())]
-    return conversions.plan_markers(boxes, PlannerNode.cm_path(node, result), vias, frame, stamp).markers
+    return plan_markers(boxes, PlannerNode.cm_path(node, result), vias, frame, stamp).markers
 
 
 def rviz_display(arrays):
@@ -97,9 +98,9 @@ def test_box_orientation_and_frame_from_the_request():
     half = math.sqrt(0.5)
     msg.pose.orientation = Quaternion(x=0.0, y=0.0, z=half, w=half)  # 90 degrees about z
     msg.size = Vector3(x=0.3, y=0.2, z=0.1)
-    box = conversions.obstacle_from_msg(msg, 0, "world")
+    box = requests.obstacle_from_msg(msg, 0, "world")
     path = np.array([[0.0, 0.0, 0.3], [0.1, 0.2, 0.4]])
-    markers = conversions.plan_markers([box], path, [np.array([0.05, 0.1, 0.35])], "world", Time(sec=1)).markers
+    markers = plan_markers([box], path, [np.array([0.05, 0.1, 0.35])], "world", Time(sec=1)).markers
     cube = markers[1]
     assert cube.header.frame_id == "world" and cube.type == Marker.CUBE
     q = cube.pose.orientation

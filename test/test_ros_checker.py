@@ -5,7 +5,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
 
 from peakforce_ros.robot import RobotModel, base_wrench
-from peakforce_ros.ros import conversions
+from peakforce_ros.ros import messages
 from peakforce_ros.ros.checker_node import (
     ExecutedCheck, PlannedCheck, check_executed, check_planned, executed_level, integration_drift, planned_level,
     relative_error,
@@ -30,7 +30,7 @@ Q0, Q1 = (0.2389, -2.2374), (0.5641, -0.9799)
 
 
 def arrays(t, q, qd, qdd):
-    return conversions.TrajectoryArrays(["joint1", "joint2"], t, q, qd, qdd)
+    return messages.TrajectoryArrays(["joint1", "joint2"], t, q, qd, qdd)
 
 
 def test_drift_is_small_for_a_consistent_trajectory_and_large_for_an_inconsistent_one():
@@ -45,7 +45,7 @@ def test_planned_check_recomputes_the_peak_at_1khz(robot):
     t = np.linspace(0.0, 5.0, 101)
     q, qd, qdd = minimum_jerk(t, 5.0, Q0, Q1)
     planned = base_wrench(robot, t, q, qd, qdd)
-    planned_arrays = conversions.wrench_profile_from_msg(conversions.wrench_profile_to_msg(planned, conversions.seconds_to_time(0.0)))
+    planned_arrays = messages.wrench_profile_from_msg(messages.wrench_profile_to_msg(planned, messages.seconds_to_time(0.0)))
     check = check_planned(robot, arrays(t, q, qd, qdd), planned_arrays, 1000.0, (0.0, 0.0, 0.0))
     t_fine = np.linspace(0.0, 5.0, 5001)
     reference = base_wrench(robot, t_fine, *minimum_jerk(t_fine, 5.0, Q0, Q1)).peak_force
@@ -55,7 +55,7 @@ def test_planned_check_recomputes_the_peak_at_1khz(robot):
     assert check.profile_max_deviation < 1e-6 * reference
     assert planned_level(check, 0.01, 0.05, 1e-3) == DiagnosticStatus.OK
     # A profile that claims 10 % less force than the motion needs is an ERROR.
-    scaled = conversions.WrenchArrays(planned_arrays.t, 0.9 * planned_arrays.force, planned_arrays.torque, "", 0.0, 0.0)
+    scaled = messages.WrenchArrays(planned_arrays.t, 0.9 * planned_arrays.force, planned_arrays.torque, "", 0.0, 0.0)
     bad = check_planned(robot, arrays(t, q, qd, qdd), scaled, 1000.0, (0.0, 0.0, 0.0))
     assert bad.relative_error == pytest.approx(check.measured_peak_force / (0.9 * check.planned_peak_force) - 1, rel=1e-9)
     assert planned_level(bad, 0.01, 0.05, 1e-3) == DiagnosticStatus.ERROR

@@ -39,7 +39,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from peakforce_ros.errors import InvalidRequestError
-from peakforce_ros.ros import conversions
+from peakforce_ros.ros import diagnostics, messages
 from peakforce_ros.ros.spinning import run_node
 from peakforce_ros.ros.parameters import CHECKER_PARAMETERS, declare_parameters, load_robot_from_node, validate_initial
 
@@ -76,7 +76,7 @@ class PlannedCheck:
     profile: object  # WrenchProfile at the check rate
 
 
-def integration_drift(trajectory: conversions.TrajectoryArrays, rate_hz: float | None = None) -> float:
+def integration_drift(trajectory: messages.TrajectoryArrays, rate_hz: float | None = None) -> float:
     """Largest |q_integrated - q_commanded| over the points (rad or m).
 
     q_integrated starts at the first point's position and integrates the commanded velocities
@@ -95,14 +95,14 @@ def integration_drift(trajectory: conversions.TrajectoryArrays, rate_hz: float |
     return float(np.max(np.abs(integrated - trajectory.positions)))
 
 
-def check_planned(robot, trajectory: conversions.TrajectoryArrays, planned: conversions.WrenchArrays,
+def check_planned(robot, trajectory: messages.TrajectoryArrays, planned: messages.WrenchArrays,
                   rate_hz: float, gravity) -> PlannedCheck:
     """Recompute the base wrench of ``trajectory`` at ``rate_hz`` (quintic interpolation) and compare with ``planned``."""
     from peakforce_ros.robot import base_wrench, quintic_resample
 
-    q = conversions.reorder_columns(trajectory.positions, trajectory.joint_names, robot.joint_names)
-    qd = conversions.reorder_columns(trajectory.velocities, trajectory.joint_names, robot.joint_names)
-    qdd = conversions.reorder_columns(trajectory.accelerations, trajectory.joint_names, robot.joint_names)
+    q = messages.reorder_columns(trajectory.positions, trajectory.joint_names, robot.joint_names)
+    qd = messages.reorder_columns(trajectory.velocities, trajectory.joint_names, robot.joint_names)
+    qdd = messages.reorder_columns(trajectory.accelerations, trajectory.joint_names, robot.joint_names)
     if len(trajectory.t) >= 2:
         t_fine, q_fine, qd_fine, qdd_fine = quintic_resample(trajectory.t, q, qd, qdd, rate_hz)
     else:
@@ -141,7 +141,7 @@ def check_executed(robot, t, positions, joint_names, planned_peak: float, goal_p
     t = np.asarray(t, dtype=float)
     if len(t) < 5:
         raise InvalidRequestError(f"the executed motion has only {len(t)} /joint_states samples; need at least 5")
-    q = conversions.reorder_columns(np.asarray(positions, dtype=float), joint_names, robot.joint_names)
+    q = messages.reorder_columns(np.asarray(positions, dtype=float), joint_names, robot.joint_names)
     qd = np.gradient(q, t, axis=0, edge_order=2)
     qdd = np.gradient(qd, t, axis=0, edge_order=2)
     profile = base_wrench(robot, t - t[0], q, qd, qdd, gravity)
@@ -223,11 +223,11 @@ class ReactionChecker(Node):
         trajectory_msg, received_ns = self._trajectories.pop(key)
         profile_msg = self._profiles.pop(key)
         try:
-            trajectory = conversions.trajectory_from_msg(trajectory_msg)
-            planned = conversions.wrench_profile_from_msg(profile_msg)
+            trajectory = messages.trajectory_from_msg(trajectory_msg)
+            planned = messages.wrench_profile_from_msg(profile_msg)
             check = check_planned(self.robot, trajectory, planned, self.value("check_rate"), self.value("gravity"))
             level = planned_level(check, self.value("warn_tolerance"), self.value("error_tolerance"), self.value("drift_tolerance"))
-            word = conversions.LEVEL_NAMES[level]
+            word = diagnostics.LEVEL_NAMES[level]
             message = (
                 f"{word}: measured peak base force {check.measured_peak_force:.4f} N vs planned "
                 f"{check.planned_peak_force:.4f} N (relative error {100 * check.relative_error:.3f} %), "
@@ -239,7 +239,7 @@ class ReactionChecker(Node):
                 "drift": check.drift, "profile_max_deviation": check.profile_max_deviation,
                 "samples": check.samples, "check_rate": float(self.value("check_rate")),
             }
-            self.measured_publisher.publish(conversions.wrench_profile_to_msg(check.profile, trajectory_msg.header.stamp, self.robot.base_frame))
+            self.measured_publisher.publish(messages.wrench_profile_to_msg(check.profile, trajectory_msg.header.stamp, self.robot.base_frame))
             self._publish_status(PLANNED_STATUS, level, message, values)
             if self.value("check_executed"):
                 self._schedule_executed(key, trajectory, received_ns, check.planned_peak_force)
@@ -281,11 +281,11 @@ class ReactionChecker(Node):
             if not rows:
                 raise InvalidRequestError("no /joint_states of the robot's joints arrived during the motion")
             t = (np.array(times, dtype=np.int64) - times[0]) * 1e-9
-            goal = conversions.reorder_columns(trajectory.positions[-1:], names, self.robot.joint_names)[0]
+            goal = messages.reorder_columns(trajectory.positions[-1:], names, self.robot.joint_names)[0]
             check = check_executed(self.robot, t, rows, self.robot.joint_names, planned_peak, goal, self.value("gravity"))
             tolerance = 10.0 * float(self.value("drift_tolerance"))
             level = executed_level(check, self.value("executed_warn_tolerance"), self.value("executed_error_tolerance"), tolerance)
-            word = conversions.LEVEL_NAMES[level]
+            word = diagnostics.LEVEL_NAMES[level]
             message = (
                 f"{word}: executed peak base force {check.measured_peak_force:.4f} N vs planned "
                 f"{check.planned_peak_force:.4f} N (relative error {100 * check.relative_error:.3f} %), "
@@ -297,14 +297,14 @@ class ReactionChecker(Node):
                 "final_position_error": check.final_position_error, "samples": check.samples,
             }
             stamp = Time(nanoseconds=times[0]).to_msg()
-            self.executed_publisher.publish(conversions.wrench_profile_to_msg(check.profile, stamp, self.robot.base_frame))
+            self.executed_publisher.publish(messages.wrench_profile_to_msg(check.profile, stamp, self.robot.base_frame))
             self._publish_status(EXECUTED_STATUS, level, message, values)
         except Exception as exc:
             self._publish_status(EXECUTED_STATUS, DiagnosticStatus.ERROR, f"ERROR: cannot check the executed motion: {exc}",
                                  {"trajectory_stamp": key})
 
     def _publish_status(self, name: str, level: bytes, message: str, values: dict) -> None:
-        status = conversions.diagnostic_status(name, self.robot.name, level, message, values)
+        status = diagnostics.diagnostic_status(name, self.robot.name, level, message, values)
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self.diagnostics_publisher.publish(array)

@@ -22,7 +22,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from peakforce_ros.ros.conversions import seconds_to_duration
+from peakforce_ros.ros.messages import seconds_to_duration
 
 SERVICE = "/peakforce_planner/plan_maneuver"
 TOPICS = {

@@ -22,7 +22,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from peakforce_ros.errors import InvalidRequestError
-from peakforce_ros.ros import conversions
+from peakforce_ros.ros import messages
 from peakforce_ros.ros.spinning import run_node
 from peakforce_ros.ros.parameters import FAKE_ARM_PARAMETERS, declare_parameters, load_robot_from_node, parameter_value, validate_initial
 
@@ -30,7 +30,7 @@ from peakforce_ros.ros.parameters import FAKE_ARM_PARAMETERS, declare_parameters
 class TrajectoryExecution:
     """A received trajectory as piecewise quintics (in the arm's joint order) and the time it starts (ns, ROS clock)."""
 
-    def __init__(self, trajectory: conversions.TrajectoryArrays, joint_names, start_ns: int, hold_positions):
+    def __init__(self, trajectory: messages.TrajectoryArrays, joint_names, start_ns: int, hold_positions):
         self.start_ns = start_ns
         self.duration = trajectory.duration
         positions = np.array(hold_positions, dtype=float)
@@ -98,7 +98,7 @@ class FakeArm(Node):
 
     def _on_trajectory(self, msg: JointTrajectory) -> None:
         try:
-            trajectory = conversions.trajectory_from_msg(msg)
+            trajectory = messages.trajectory_from_msg(msg)
             unknown = [name for name in trajectory.joint_names if name not in self.joint_names]
             if unknown:
                 raise InvalidRequestError(f"trajectory joints {unknown} are not joints of this arm {self.joint_names}")

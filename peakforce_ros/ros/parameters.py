@@ -16,6 +16,27 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from peakforce_ros.cm_planner.options import CIRCLE_SEGMENTS_RANGE, METHODS, TIME_STEPS_RANGE, VIA_SAMPLES_RANGE
 from peakforce_ros.errors import InvalidRequestError
 
+@dataclass(frozen=True)
+class PlannerDefaults:
+    """The planner node's parameters that a request may override (see config/planner.yaml).
+
+    ``time_steps`` / ``via_samples`` 0 mean "the method's default"; ``gravity`` in m/s^2, base frame;
+    ``output_rate_hz`` in Hz; ``collision_margin`` in metres; ``planning_timeout`` in seconds.
+    """
+
+    method: str = "exact"
+    circle_segments: int = 5
+    time_steps: int = 0
+    via_samples: int = 0
+    gravity: tuple = (0.0, 0.0, 0.0)
+    output_rate_hz: float = 100.0
+    collision_margin: float = 0.01
+    planning_timeout: float = 10.0
+    max_iterations: int = 8
+
+
+
+
 _TYPES = {
     bool: ParameterType.PARAMETER_BOOL,
     int: ParameterType.PARAMETER_INTEGER,

@@ -33,9 +33,10 @@ from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from peakforce_ros.errors import InvalidStartError, PeakforceError, PlanningTimeoutError
-from peakforce_ros.ros import conversions
+from peakforce_ros.ros import requests, responses
+from peakforce_ros.ros.markers import plan_markers
 from peakforce_ros.ros.spinning import run_node
-from peakforce_ros.ros.parameters import PLANNER_PARAMETERS, declare_parameters, load_robot_from_node, validate_initial
+from peakforce_ros.ros.parameters import PLANNER_PARAMETERS, PlannerDefaults, declare_parameters, load_robot_from_node, validate_initial
 
 #: Extra wall time (s) granted to a worker that honours the timeout itself before the node answers TIMED_OUT.
 TIMEOUT_GRACE_S = 0.05
@@ -132,12 +133,12 @@ class PlannerNode(Node):
                 f"the request's start is empty and the latest /joint_states is stale: {age:.3f} s old, "
                 f"more than joint_state_timeout {timeout:g} s"
             )
-        return conversions.select_robot_joints(msg, self.robot.joint_names)
+        return requests.select_robot_joints(msg, self.robot.joint_names)
 
-    def defaults(self) -> conversions.PlannerDefaults:
+    def defaults(self) -> PlannerDefaults:
         """The current values of the parameters a request may override."""
         value = lambda name: self.get_parameter(name).value  # noqa: E731
-        return conversions.PlannerDefaults(
+        return PlannerDefaults(
             method=value("method"), circle_segments=value("circle_segments"), time_steps=value("time_steps"),
             via_samples=value("via_samples"), gravity=tuple(value("gravity")), output_rate_hz=value("output_rate"),
             collision_margin=value("collision_margin"), planning_timeout=value("planning_timeout"),
@@ -150,7 +151,7 @@ class PlannerNode(Node):
         try:
             response = self.plan(request, received)
         except Exception as exc:  # every request gets an answer, whatever went wrong
-            response = conversions.error_response(exc)
+            response = responses.error_response(exc)
             if isinstance(exc, PeakforceError):
                 self.get_logger().warning(f"plan_maneuver refused ({exc.code}): {exc}")
             else:
@@ -163,12 +164,12 @@ class PlannerNode(Node):
 
         defaults = self.defaults()
         deadline = received + defaults.planning_timeout
-        duration = conversions.request_duration(request, defaults.output_rate_hz)
+        duration = requests.request_duration(request, defaults.output_rate_hz)
         start = self.latest_start() if _is_empty(request.start) else request.start
-        q_start = conversions.joint_state_vector(self.robot, start, "start")
-        q_goal = conversions.joint_state_vector(self.robot, request.goal, "goal")
-        boxes = conversions.obstacle_boxes_from_request(request, self.base_frame)
-        options = conversions.maneuver_options(request, defaults, self.robot)
+        q_start = requests.joint_state_vector(self.robot, start, "start")
+        q_goal = requests.joint_state_vector(self.robot, request.goal, "goal")
+        boxes = requests.obstacle_boxes_from_request(request, self.base_frame)
+        options = requests.maneuver_options(request, defaults, self.robot)
 
         def job():
             remaining = deadline - time.monotonic()
@@ -176,7 +177,7 @@ class PlannerNode(Node):
                 raise PlanningTimeoutError(
                     f"planning did not start within planning_timeout {defaults.planning_timeout:g} s (the planner is busy)"
                 )
-            timed_options = conversions.with_timeout(options, remaining)
+            timed_options = requests.with_timeout(options, remaining)
             return plan_maneuver(self.robot, q_start, q_goal, duration, boxes, timed_options)
 
         future = self._planning_pool.submit(job)
@@ -187,13 +188,13 @@ class PlannerNode(Node):
             raise PlanningTimeoutError(
                 f"planning did not finish within planning_timeout {defaults.planning_timeout:g} s"
             ) from None
-        conversions.check_result_size(result, request, defaults.output_rate_hz)
+        requests.check_result_size(result, request, defaults.output_rate_hz)
         planning_time = time.monotonic() - received
         stamp = self.get_clock().now().to_msg()
-        response, trajectory, profile = conversions.success_response(
+        response, trajectory, profile = responses.success_response(
             result, self.robot, options.method, stamp, self.base_frame, planning_time
         )
-        markers = conversions.plan_markers(
+        markers = plan_markers(
             boxes, self.cm_path(result), [self.robot.to_base_frame(v.position) for v in (result.cm_vias or ())],
             self.base_frame, stamp,
         )

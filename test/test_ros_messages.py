@@ -1,4 +1,4 @@
-"""Message <-> domain conversions of the ROS layer, on plain message objects (no ROS graph)."""
+"""Requests, messages, responses, markers and diagnostics of the ROS layer, on plain message objects (no ROS graph)."""
 
 import inspect
 import math
@@ -17,7 +17,8 @@ from visualization_msgs.msg import Marker
 
 from peakforce_ros import errors
 from peakforce_ros.robot import RobotModel, base_wrench, quintic_resample
-from peakforce_ros.ros import conversions
+from peakforce_ros.ros import diagnostics, messages, parameters, requests, responses
+from peakforce_ros.ros.markers import plan_markers
 from peakforce_ros.ros.client import paper_request
 
 Response = PlanManeuver.Response
@@ -46,7 +47,7 @@ def box_msg(box_id="table", center=(3.0, 1.0, 0.0), quaternion=(0.0, 0.0, 0.0, 1
 
 
 def code_of(excinfo) -> int:
-    return conversions.error_code(excinfo.value)
+    return responses.error_code(excinfo.value)
 
 
 # ------------------------------------------------------------------------------------------ time
@@ -54,16 +55,16 @@ def code_of(excinfo) -> int:
 
 @pytest.mark.parametrize("seconds, sec, nanosec", [(5.0, 5, 0), (1.25, 1, 250_000_000), (-0.5, -1, 500_000_000), (1e-9, 0, 1)])
 def test_duration_round_trip(seconds, sec, nanosec):
-    msg = conversions.seconds_to_duration(seconds)
+    msg = messages.seconds_to_duration(seconds)
     assert (msg.sec, msg.nanosec) == (sec, nanosec)
-    assert conversions.duration_to_seconds(msg) == pytest.approx(seconds, abs=1e-12)
+    assert messages.duration_to_seconds(msg) == pytest.approx(seconds, abs=1e-12)
 
 
 # ------------------------------------------------------------------------------------------ joint states
 
 
 def test_joint_state_is_reordered_into_the_robot_joint_order(robot):
-    q = conversions.joint_state_vector(robot, joint_state(["joint2", "joint1"], [-2.2374, 0.2389]), "start")
+    q = requests.joint_state_vector(robot, joint_state(["joint2", "joint1"], [-2.2374, 0.2389]), "start")
     np.testing.assert_allclose(q, [0.2389, -2.2374])
 
 
@@ -82,35 +83,35 @@ def test_joint_state_is_reordered_into_the_robot_joint_order(robot):
 def test_malformed_joint_states_map_to_invalid_start_and_invalid_goal(robot, names, positions, velocities, fragment):
     for role, code in (("start", Response.INVALID_START), ("goal", Response.INVALID_GOAL)):
         with pytest.raises(errors.PeakforceError) as excinfo:
-            conversions.joint_state_vector(robot, joint_state(names, positions, velocities), role)
+            requests.joint_state_vector(robot, joint_state(names, positions, velocities), role)
         assert code_of(excinfo) == code
         assert fragment in str(excinfo.value)
 
 
 def test_joint_states_of_other_joints_are_dropped_for_an_empty_start(robot):
     msg = joint_state(["gripper", "joint2", "joint1"], [0.04, -2.2, 0.2], [0.0, 0.0, 0.0])
-    selected = conversions.select_robot_joints(msg, robot.joint_names)
+    selected = requests.select_robot_joints(msg, robot.joint_names)
     assert list(selected.name) == ["joint2", "joint1"]
-    np.testing.assert_allclose(conversions.joint_state_vector(robot, selected, "start"), [0.2, -2.2])
+    np.testing.assert_allclose(requests.joint_state_vector(robot, selected, "start"), [0.2, -2.2])
     with pytest.raises(errors.InvalidStartError, match="malformed"):
-        conversions.select_robot_joints(joint_state(["joint1", "joint2"], [0.2]), robot.joint_names)
+        requests.select_robot_joints(joint_state(["joint1", "joint2"], [0.2]), robot.joint_names)
 
 
 # ------------------------------------------------------------------------------------------ duration
 
 
 def test_request_duration_is_validated():
-    assert conversions.request_duration(paper_request(), 100.0) == pytest.approx(5.0)
+    assert requests.request_duration(paper_request(), 100.0) == pytest.approx(5.0)
     for seconds in (0.0, -1.0):
         request = paper_request(duration=seconds)
         with pytest.raises(errors.InvalidRequestError, match="duration must be > 0") as excinfo:
-            conversions.request_duration(request, 100.0)
+            requests.request_duration(request, 100.0)
         assert code_of(excinfo) == Response.INVALID_REQUEST
     with pytest.raises(errors.InvalidRequestError, match="trajectory points"):
-        conversions.request_duration(paper_request(duration=1e6), 100.0)
+        requests.request_duration(paper_request(duration=1e6), 100.0)
     with pytest.raises(errors.InvalidRequestError, match="20001 trajectory points"):
-        conversions.request_duration(paper_request(duration=200.01), 100.0)
-    assert conversions.request_duration(paper_request(duration=200.0), 100.0) == 200.0
+        requests.request_duration(paper_request(duration=200.01), 100.0)
+    assert requests.request_duration(paper_request(duration=200.0), 100.0) == 200.0
 
 
 @pytest.mark.parametrize("limit", [0.0, -3.0, float("nan"), float("inf")])
@@ -119,19 +120,19 @@ def test_minimum_time_needs_a_positive_force_limit(limit):
     request.minimum_time = True
     request.peak_force_limit = limit
     with pytest.raises(errors.InvalidRequestError, match="peak_force_limit"):
-        conversions.request_duration(request, 100.0)
+        requests.request_duration(request, 100.0)
 
 
 # ------------------------------------------------------------------------------------------ obstacles
 
 
 def test_obstacle_box_from_message(robot):
-    box = conversions.obstacle_from_msg(box_msg(frame="base_link"), 0, robot.base_frame)
+    box = requests.obstacle_from_msg(box_msg(frame="base_link"), 0, robot.base_frame)
     assert box.id == "table"
     np.testing.assert_allclose(box.center, [3.0, 1.0, 0.0])
     np.testing.assert_allclose(box.size, [1.0, 0.5, 0.4])
     np.testing.assert_allclose(box.quaternion, [0.0, 0.0, 0.0, 1.0])
-    assert conversions.obstacle_from_msg(box_msg(box_id=""), 3, robot.base_frame).id == "box_3"
+    assert requests.obstacle_from_msg(box_msg(box_id=""), 3, robot.base_frame).id == "box_3"
 
 
 @pytest.mark.parametrize(
@@ -147,7 +148,7 @@ def test_obstacle_box_from_message(robot):
 )
 def test_invalid_obstacle_boxes_are_refused(robot, kwargs, fragment):
     with pytest.raises(errors.InvalidObstacleError) as excinfo:
-        conversions.obstacle_from_msg(box_msg(**kwargs), 0, robot.base_frame)
+        requests.obstacle_from_msg(box_msg(**kwargs), 0, robot.base_frame)
     assert code_of(excinfo) == Response.INVALID_OBSTACLE
     assert fragment in str(excinfo.value)
 
@@ -156,7 +157,7 @@ def test_obstacle_ids_must_be_unique(robot):
     request = paper_request()
     request.obstacles = [box_msg(), box_msg(center=(0.0, 5.0, 0.0))]
     with pytest.raises(errors.InvalidObstacleError, match="'table'"):
-        conversions.obstacle_boxes_from_request(request, robot.base_frame)
+        requests.obstacle_boxes_from_request(request, robot.base_frame)
 
 
 # ------------------------------------------------------------------------------------------ vias and options
@@ -164,28 +165,28 @@ def test_obstacle_ids_must_be_unique(robot):
 
 def test_cm_vias_round_trip(robot):
     equality = CMViaConstraint(kind=CMViaConstraint.EQUALITY, position=Point(x=2.82, y=1.3))
-    via = conversions.via_from_msg(equality, robot)
+    via = messages.via_from_msg(equality, robot)
     assert via.kind == "equality"
     np.testing.assert_allclose(via.position, [2.82, 1.3])
-    back = conversions.via_to_msg(via, robot)
+    back = messages.via_to_msg(via, robot)
     assert (back.kind, back.position.x, back.position.y, back.position.z) == (CMViaConstraint.EQUALITY, 2.82, 1.3, 0.0)
 
     at_least = CMViaConstraint(kind=CMViaConstraint.AT_LEAST, position=Point(x=2.82, y=1.3), direction=Vector3(y=2.0))
-    via = conversions.via_from_msg(at_least, robot)
+    via = messages.via_from_msg(at_least, robot)
     assert via.kind == "at_least"
     np.testing.assert_allclose(via.direction, [0.0, 1.0])
-    back = conversions.via_to_msg(via, robot)
+    back = messages.via_to_msg(via, robot)
     assert (back.kind, back.direction.y) == (CMViaConstraint.AT_LEAST, 1.0)
 
     with pytest.raises(errors.InvalidRequestError, match="kind"):
-        conversions.via_from_msg(CMViaConstraint(kind=7), robot, 0)
+        messages.via_from_msg(CMViaConstraint(kind=7), robot, 0)
 
 
 def test_request_options_default_to_the_node_parameters(robot):
-    defaults = conversions.PlannerDefaults(method="paper", circle_segments=3, time_steps=0, via_samples=14,
+    defaults = parameters.PlannerDefaults(method="paper", circle_segments=3, time_steps=0, via_samples=14,
                                            gravity=(0.0, 0.0, -9.81), output_rate_hz=250.0, collision_margin=0.02,
                                            planning_timeout=4.0, max_iterations=3)
-    options = conversions.maneuver_options(paper_request(), defaults, robot)
+    options = requests.maneuver_options(paper_request(), defaults, robot)
     assert (options.method, options.circle_segments, options.time_steps, options.via_samples) == ("paper", 3, None, 14)
     assert options.gravity == (0.0, 0.0, -9.81)
     assert (options.output_rate_hz, options.collision_margin, options.timeout_s, options.max_iterations) == (250.0, 0.02, 4.0, 3)
@@ -193,10 +194,10 @@ def test_request_options_default_to_the_node_parameters(robot):
 
     request = paper_request(cm_via=None)
     request.method, request.circle_segments, request.time_steps, request.via_samples = "lp", 2, 60, 10
-    options = conversions.maneuver_options(request, defaults, robot)
+    options = requests.maneuver_options(request, defaults, robot)
     assert (options.method, options.circle_segments, options.time_steps, options.via_samples) == ("lp", 2, 60, 10)
     assert options.cm_vias is None
-    assert conversions.with_timeout(options, 0.5).timeout_s == 0.5
+    assert requests.with_timeout(options, 0.5).timeout_s == 0.5
 
 
 @pytest.mark.parametrize(
@@ -214,7 +215,7 @@ def test_out_of_range_options_are_refused_with_the_allowed_range(robot, field, v
     request = paper_request()
     setattr(request, field, value)
     with pytest.raises(errors.InvalidRequestError) as excinfo:
-        conversions.maneuver_options(request, conversions.PlannerDefaults(), robot)
+        requests.maneuver_options(request, parameters.PlannerDefaults(), robot)
     assert code_of(excinfo) == Response.INVALID_REQUEST
     assert fragment in str(excinfo.value)
 
@@ -238,40 +239,40 @@ def rest_to_rest_samples(robot, duration=2.0, rate=50.0):
 
 def test_trajectory_round_trip(robot):
     samples, _ = rest_to_rest_samples(robot)
-    msg = conversions.trajectory_to_msg(robot.joint_names, samples, Time(sec=3, nanosec=7), "base_link")
+    msg = messages.trajectory_to_msg(robot.joint_names, samples, Time(sec=3, nanosec=7), "base_link")
     assert list(msg.joint_names) == ["joint1", "joint2"] and len(msg.points) == len(samples.t)
     assert (msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id) == (3, 7, "base_link")
-    back = conversions.trajectory_from_msg(msg)
+    back = messages.trajectory_from_msg(msg)
     np.testing.assert_allclose(back.t, samples.t, atol=1e-9)
     np.testing.assert_array_equal(back.positions, samples.positions)
     np.testing.assert_array_equal(back.velocities, samples.velocities)
     np.testing.assert_array_equal(back.accelerations, samples.accelerations)
-    swapped = conversions.reorder_columns(back.positions, back.joint_names, ["joint2", "joint1"])
+    swapped = messages.reorder_columns(back.positions, back.joint_names, ["joint2", "joint1"])
     np.testing.assert_array_equal(swapped[:, 0], samples.positions[:, 1])
 
 
 def test_malformed_trajectories_are_refused(robot):
     samples, _ = rest_to_rest_samples(robot)
-    msg = conversions.trajectory_to_msg(robot.joint_names, samples, Time(), "")
-    empty = conversions.trajectory_to_msg(robot.joint_names, SimpleNamespace(t=[], positions=[], velocities=[], accelerations=[]), Time(), "")
+    msg = messages.trajectory_to_msg(robot.joint_names, samples, Time(), "")
+    empty = messages.trajectory_to_msg(robot.joint_names, SimpleNamespace(t=[], positions=[], velocities=[], accelerations=[]), Time(), "")
     with pytest.raises(errors.InvalidRequestError, match="no points"):
-        conversions.trajectory_from_msg(empty)
+        messages.trajectory_from_msg(empty)
     msg.points[3].time_from_start = msg.points[2].time_from_start
     with pytest.raises(errors.InvalidRequestError, match="increase"):
-        conversions.trajectory_from_msg(msg)
-    msg = conversions.trajectory_to_msg(robot.joint_names, samples, Time(), "")
+        messages.trajectory_from_msg(msg)
+    msg = messages.trajectory_to_msg(robot.joint_names, samples, Time(), "")
     msg.points[4].positions = [0.1]
     with pytest.raises(errors.InvalidRequestError, match="positions"):
-        conversions.trajectory_from_msg(msg)
+        messages.trajectory_from_msg(msg)
 
 
 def test_wrench_profile_round_trip_and_peaks(robot):
     _, profile = rest_to_rest_samples(robot)
-    msg = conversions.wrench_profile_to_msg(profile, Time(sec=1), "base_link")
+    msg = messages.wrench_profile_to_msg(profile, Time(sec=1), "base_link")
     assert msg.peak_force == pytest.approx(profile.peak_force, rel=1e-12)
     assert msg.peak_torque == pytest.approx(profile.peak_torque, rel=1e-12)
     assert msg.peak_force > 0.0 and msg.header.frame_id == "base_link"
-    back = conversions.wrench_profile_from_msg(msg)
+    back = messages.wrench_profile_from_msg(msg)
     np.testing.assert_array_equal(back.force, profile.force)
     np.testing.assert_array_equal(back.torque, profile.torque)
     np.testing.assert_allclose(back.t, profile.t, atol=1e-9)
@@ -284,30 +285,30 @@ def test_every_project_error_maps_to_its_response_constant():
     classes = [c for _, c in inspect.getmembers(errors, inspect.isclass) if issubclass(c, errors.PeakforceError)]
     assert len(classes) >= 10
     for error_class in classes:
-        response = conversions.error_response(error_class("the offending value 42"))
+        response = responses.error_response(error_class("the offending value 42"))
         assert response.error_code == getattr(Response, error_class.code), error_class
         assert response.message == "the offending value 42"
-    assert conversions.error_code(errors.PlanningTimeoutError("x")) == Response.TIMED_OUT
-    internal = conversions.error_response(ZeroDivisionError("float division by zero"))
+    assert responses.error_code(errors.PlanningTimeoutError("x")) == Response.TIMED_OUT
+    internal = responses.error_response(ZeroDivisionError("float division by zero"))
     assert internal.error_code == Response.INTERNAL_ERROR
     assert "ZeroDivisionError" in internal.message and "float division by zero" in internal.message
 
 
 def test_success_response_carries_the_result(robot):
     samples, profile = rest_to_rest_samples(robot)
-    via = conversions.via_from_msg(CMViaConstraint(position=Point(x=2.82, y=1.3)), robot)
+    via = messages.via_from_msg(CMViaConstraint(position=Point(x=2.82, y=1.3)), robot)
     result = SimpleNamespace(
         joint_names=robot.joint_names, trajectory=samples, base_wrench=profile, peak_base_force=profile.peak_force,
         cm_plan=SimpleNamespace(peak_accel=profile.peak_force / robot.total_mass), via_times=(1.1,),
         via_curve_times=np.array([0.5, 1.0, 1.5]), via_curve_peak_force=np.array([3.0, 2.0, np.inf]),
         cm_vias=(via,), duration=2.0,
     )
-    response, trajectory, wrench = conversions.success_response(result, robot, "exact", Time(sec=9), "base_link", 0.042)
+    response, trajectory, wrench = responses.success_response(result, robot, "exact", Time(sec=9), "base_link", 0.042)
     assert response.error_code == Response.SUCCESS
     assert response.trajectory is trajectory and response.base_wrench is wrench
     assert response.peak_base_force == profile.peak_force
     assert response.peak_cm_acceleration == pytest.approx(profile.peak_force)  # total mass 1 kg
-    assert conversions.duration_to_seconds(response.planned_duration) == 2.0
+    assert messages.duration_to_seconds(response.planned_duration) == 2.0
     assert list(response.via_times) == [1.1]
     assert list(response.via_time_samples) == [0.5, 1.0, 1.5]
     assert list(response.via_time_sample_peak_forces)[:2] == [3.0, 2.0]
@@ -318,9 +319,9 @@ def test_success_response_carries_the_result(robot):
 
 
 def test_markers_replace_the_previous_plan(robot):
-    box = conversions.obstacle_from_msg(box_msg(), 0, robot.base_frame)
+    box = requests.obstacle_from_msg(box_msg(), 0, robot.base_frame)
     path = np.array([[2.5, -0.2, 0.0], [3.0, 0.5, 0.0], [3.45, 1.2, 0.0]])
-    markers = conversions.plan_markers([box], path, [np.array([2.82, 1.3, 0.0])], "base_link", Time(sec=2)).markers
+    markers = plan_markers([box], path, [np.array([2.82, 1.3, 0.0])], "base_link", Time(sec=2)).markers
     assert markers[0].action == Marker.DELETEALL
     assert all(m.header.frame_id == "base_link" for m in markers)
     by_ns = {(m.ns, m.id): m for m in markers[1:]}
@@ -331,15 +332,15 @@ def test_markers_replace_the_previous_plan(robot):
     assert strip.type == Marker.LINE_STRIP and [(p.x, p.y) for p in strip.points] == [(2.5, -0.2), (3.0, 0.5), (3.45, 1.2)]
     assert (by_ns[("cm_vias", 0)].pose.position.x, by_ns[("cm_vias", 0)].pose.position.y) == (2.82, 1.3)
     assert all(m.lifetime.sec == 0 and m.lifetime.nanosec == 0 for m in markers)
-    without_vias = conversions.plan_markers([], path, [], "base_link", Time(sec=3)).markers
+    without_vias = plan_markers([], path, [], "base_link", Time(sec=3)).markers
     assert [(m.ns, m.type) for m in without_vias[1:]] == [("cm_path", Marker.LINE_STRIP)]
 
 
 def test_diagnostic_status_values():
-    status = conversions.diagnostic_status("checker", "two_link", DiagnosticStatus.WARN, "WARN: x",
+    status = diagnostics.diagnostic_status("checker", "two_link", DiagnosticStatus.WARN, "WARN: x",
                                            {"relative_error": 0.0123456789, "trajectory_stamp": "1.000000002", "samples": 5001})
     assert status.level == DiagnosticStatus.WARN and status.hardware_id == "two_link"
-    assert conversions.diagnostic_values(status) == {"relative_error": "0.0123457", "trajectory_stamp": "1.000000002", "samples": "5001"}
+    assert diagnostics.diagnostic_values(status) == {"relative_error": "0.0123457", "trajectory_stamp": "1.000000002", "samples": "5001"}
 
 
 def test_quintic_resample_is_what_the_checker_integrates(robot):
@@ -347,8 +348,8 @@ def test_quintic_resample_is_what_the_checker_integrates(robot):
     from peakforce_ros.ros.checker_node import check_planned
 
     samples, profile = rest_to_rest_samples(robot, rate=20.0)
-    trajectory = conversions.trajectory_from_msg(conversions.trajectory_to_msg(robot.joint_names, samples, Time(), ""))
-    planned = conversions.wrench_profile_from_msg(conversions.wrench_profile_to_msg(profile, Time(), ""))
+    trajectory = messages.trajectory_from_msg(messages.trajectory_to_msg(robot.joint_names, samples, Time(), ""))
+    planned = messages.wrench_profile_from_msg(messages.wrench_profile_to_msg(profile, Time(), ""))
     check = check_planned(robot, trajectory, planned, 1000.0, (0.0, 0.0, 0.0))
     t_fine, q, qd, qdd = quintic_resample(samples.t, samples.positions, samples.velocities, samples.accelerations, 1000.0)
     assert check.samples == len(t_fine) == 2001

@@ -1,0 +1,198 @@
+"""Domain objects <-> ROS messages: times, joint trajectories, base wrench profiles, CM via constraints.
+
+Plain message objects only: nothing here needs a running ROS graph. Units: seconds, metres,
+radians, newtons; positions, wrenches and vias in the robot's base frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from builtin_interfaces.msg import Duration, Time
+from geometry_msgs.msg import Point, Vector3, Wrench
+from peakforce_interfaces.msg import BaseWrenchProfile, CMViaConstraint
+from std_msgs.msg import Header
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from peakforce_ros.cm_planner.problem import ViaConstraint
+from peakforce_ros.errors import InvalidRequestError
+
+# ---------------------------------------------------------------------------------------- time
+
+
+def duration_to_seconds(msg: Duration) -> float:
+    """A builtin_interfaces Duration (or Time) as float seconds."""
+    return float(msg.sec) + 1e-9 * float(msg.nanosec)
+
+
+def seconds_to_duration(seconds: float) -> Duration:
+    """Float seconds (finite) as a builtin_interfaces Duration, nanoseconds rounded."""
+    total_ns = int(round(float(seconds) * 1e9))
+    sec, nanosec = divmod(total_ns, 1_000_000_000)
+    return Duration(sec=int(sec), nanosec=int(nanosec))
+
+
+def seconds_to_time(seconds: float) -> Time:
+    """Float seconds since the epoch as a builtin_interfaces Time."""
+    duration = seconds_to_duration(seconds)
+    return Time(sec=duration.sec, nanosec=duration.nanosec)
+
+
+# ---------------------------------------------------------------------------------------- CM vias
+
+
+def via_from_msg(msg: CMViaConstraint, robot, index: int = 0) -> ViaConstraint:
+    """A CM-space ViaConstraint (CM coordinates of ``robot``) from its message (base frame, metres).
+
+    For a planar robot the point is projected onto its CM plane (for the two-link arm: x and y).
+    """
+    position = robot.cm_from_base_frame((msg.position.x, msg.position.y, msg.position.z))
+    if msg.kind == CMViaConstraint.EQUALITY:
+        return ViaConstraint(position=position, kind="equality")
+    if msg.kind == CMViaConstraint.AT_LEAST:
+        direction = np.asarray(robot.cm_basis).T @ np.array([msg.direction.x, msg.direction.y, msg.direction.z])
+        return ViaConstraint(position=position, kind="at_least", direction=direction)
+    raise InvalidRequestError(
+        f"cm_vias[{index}].kind must be EQUALITY ({CMViaConstraint.EQUALITY}) or AT_LEAST "
+        f"({CMViaConstraint.AT_LEAST}), got {msg.kind}"
+    )
+
+
+def via_to_msg(via, robot) -> CMViaConstraint:
+    """A CM-space via constraint (CM coordinates of ``robot``) as a message in the base frame (metres)."""
+    position = np.asarray(robot.to_base_frame(via.position), dtype=float)
+    msg = CMViaConstraint(position=Point(x=float(position[0]), y=float(position[1]), z=float(position[2])))
+    if via.kind == "at_least":
+        direction = np.asarray(robot.cm_basis) @ np.asarray(via.direction, dtype=float)
+        msg.kind = CMViaConstraint.AT_LEAST
+        msg.direction = Vector3(x=float(direction[0]), y=float(direction[1]), z=float(direction[2]))
+    else:
+        msg.kind = CMViaConstraint.EQUALITY
+    return msg
+
+
+
+# ---------------------------------------------------------------------------------------- trajectories
+
+
+@dataclass(frozen=True)
+class TrajectoryArrays:
+    """A joint trajectory as arrays: ``t`` (N,) s from start, ``positions`` / ``velocities`` /
+    ``accelerations`` (N, dof) in rad, rad/s, rad/s^2, columns in ``joint_names`` order."""
+
+    joint_names: list
+    t: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray
+    accelerations: np.ndarray
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1]) if len(self.t) else 0.0
+
+
+def trajectory_to_msg(joint_names, trajectory, stamp: Time, frame_id: str) -> JointTrajectory:
+    """JointTrajectorySamples (t, positions, velocities, accelerations) as a JointTrajectory.
+
+    ``stamp`` is left as given (zero means "start on receipt", the controller convention).
+    """
+    msg = JointTrajectory(header=Header(stamp=stamp, frame_id=frame_id), joint_names=list(joint_names))
+    t = np.asarray(trajectory.t, dtype=float)
+    positions = np.asarray(trajectory.positions, dtype=float)
+    velocities = np.asarray(trajectory.velocities, dtype=float)
+    accelerations = np.asarray(trajectory.accelerations, dtype=float)
+    points = []
+    for k in range(len(t)):
+        point = JointTrajectoryPoint()
+        point.positions = positions[k].tolist()
+        point.velocities = velocities[k].tolist()
+        point.accelerations = accelerations[k].tolist()
+        point.time_from_start = seconds_to_duration(t[k])
+        points.append(point)
+    msg.points = points
+    return msg
+
+
+def trajectory_from_msg(msg: JointTrajectory) -> TrajectoryArrays:
+    """A JointTrajectory as arrays. Missing velocities/accelerations become zero when no point has them.
+
+    Raises InvalidRequestError for no points, ragged points, non-finite values or times that
+    do not strictly increase.
+    """
+    names = list(msg.joint_names)
+    dof = len(names)
+    if not msg.points:
+        raise InvalidRequestError("trajectory has no points")
+    if dof == 0 or len(set(names)) != dof:
+        raise InvalidRequestError(f"trajectory joint_names must be non-empty and unique, got {names}")
+    t = np.array([duration_to_seconds(p.time_from_start) for p in msg.points])
+    arrays = {}
+    for field in ("positions", "velocities", "accelerations"):
+        lengths = {len(getattr(p, field)) for p in msg.points}
+        if field != "positions" and lengths == {0}:
+            arrays[field] = np.zeros((len(t), dof))
+            continue
+        if lengths != {dof}:
+            raise InvalidRequestError(f"trajectory {field} must have {dof} values in every point, got lengths {sorted(lengths)}")
+        arrays[field] = np.array([np.asarray(getattr(p, field), dtype=float) for p in msg.points])
+    for field, values in arrays.items():
+        if not np.all(np.isfinite(values)):
+            raise InvalidRequestError(f"trajectory {field} contain non-finite values")
+    if len(t) > 1 and not np.all(np.diff(t) > 0.0):
+        raise InvalidRequestError("trajectory time_from_start must strictly increase")
+    return TrajectoryArrays(names, t, arrays["positions"], arrays["velocities"], arrays["accelerations"])
+
+
+def reorder_columns(values: np.ndarray, from_names, to_names) -> np.ndarray:
+    """Columns of ``values`` (N, len(from_names)) rearranged into ``to_names`` order."""
+    index = {name: i for i, name in enumerate(from_names)}
+    missing = [name for name in to_names if name not in index]
+    if missing:
+        raise InvalidRequestError(f"joints {missing} are missing (have {list(from_names)})")
+    return np.asarray(values)[:, [index[name] for name in to_names]]
+
+
+
+# ---------------------------------------------------------------------------------------- wrenches
+
+
+@dataclass(frozen=True)
+class WrenchArrays:
+    """A base wrench profile as arrays: ``t`` (N,) s, ``force`` (N, 3) N, ``torque`` (N, 3) N m, base frame."""
+
+    t: np.ndarray
+    force: np.ndarray
+    torque: np.ndarray
+    frame: str
+    peak_force: float
+    peak_torque: float
+
+
+def wrench_profile_to_msg(profile, stamp: Time, frame_id: str | None = None) -> BaseWrenchProfile:
+    """A WrenchProfile (t, force (N,3), torque (N,3), frame) as BaseWrenchProfile; peaks from the samples."""
+    t = np.asarray(profile.t, dtype=float)
+    force = np.asarray(profile.force, dtype=float).reshape(len(t), 3)
+    torque = np.asarray(profile.torque, dtype=float).reshape(len(t), 3)
+    frame = frame_id if frame_id is not None else getattr(profile, "frame", "")
+    msg = BaseWrenchProfile(header=Header(stamp=stamp, frame_id=frame))
+    msg.time_from_start = [seconds_to_duration(tk) for tk in t]
+    wrenches = []
+    for f, m in zip(force.tolist(), torque.tolist()):
+        wrenches.append(Wrench(force=Vector3(x=f[0], y=f[1], z=f[2]), torque=Vector3(x=m[0], y=m[1], z=m[2])))
+    msg.wrench = wrenches
+    msg.peak_force = float(np.max(np.linalg.norm(force, axis=1))) if len(t) else 0.0
+    msg.peak_torque = float(np.max(np.linalg.norm(torque, axis=1))) if len(t) else 0.0
+    return msg
+
+
+def wrench_profile_from_msg(msg: BaseWrenchProfile) -> WrenchArrays:
+    """A BaseWrenchProfile as arrays (times and wrench lists must have equal lengths)."""
+    if len(msg.time_from_start) != len(msg.wrench):
+        raise InvalidRequestError(
+            f"base wrench profile has {len(msg.time_from_start)} times but {len(msg.wrench)} wrenches"
+        )
+    t = np.array([duration_to_seconds(d) for d in msg.time_from_start])
+    force = np.array([[w.force.x, w.force.y, w.force.z] for w in msg.wrench]).reshape(-1, 3)
+    torque = np.array([[w.torque.x, w.torque.y, w.torque.z] for w in msg.wrench]).reshape(-1, 3)
+    return WrenchArrays(t, force, torque, msg.header.frame_id, float(msg.peak_force), float(msg.peak_torque))

@@ -1,0 +1,173 @@
+"""Validation of a PlanManeuver request, at the boundary where it enters: start, goal, duration,
+obstacle boxes, options.
+
+Raises the shared error types of :mod:`peakforce_ros.errors` with messages that name the field and
+the offending value. Plain message objects only: nothing here needs a running ROS graph.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from peakforce_interfaces.msg import ObstacleBox as ObstacleBoxMsg
+from sensor_msgs.msg import JointState
+
+from peakforce_ros.cm_planner.options import CIRCLE_SEGMENTS_RANGE, METHODS, TIME_STEPS_RANGE, VIA_SAMPLES_RANGE
+from peakforce_ros.errors import InvalidObstacleError, InvalidRequestError, InvalidStartError
+from peakforce_ros.ros.messages import duration_to_seconds, via_from_msg
+from peakforce_ros.ros.parameters import PlannerDefaults
+
+#: Most output samples one trajectory may have (duration x output rate, e.g. 200 s at 100 Hz); refused
+#: above it before planning, so that building and sending the messages stays well under a second.
+MAX_TRAJECTORY_POINTS = 20_000
+
+
+def joint_state_vector(robot, msg: JointState, role: str) -> np.ndarray:
+    """The positions of ``msg`` in ``robot.joint_names`` order (rad or m), validated by the robot model.
+
+    Raises InvalidStartError / InvalidGoalError (by ``role``) for unknown, missing, duplicated names,
+    length mismatches, non-finite values, positions outside the limits or non-zero velocities.
+    """
+    return robot.joint_vector(list(msg.name), list(msg.position), list(msg.velocity), role=role)
+
+
+def select_robot_joints(msg: JointState, joint_names) -> JointState:
+    """The entries of a /joint_states message that belong to ``joint_names`` (others, e.g. grippers, dropped).
+
+    Raises InvalidStartError if the message is malformed (lengths differ) so the caller learns
+    that the published joint state, not its request, is at fault.
+    """
+    names = list(msg.name)
+    positions = list(msg.position)
+    velocities = list(msg.velocity)
+    if len(positions) != len(names) or len(velocities) not in (0, len(names)):
+        raise InvalidStartError(
+            f"the latest /joint_states is malformed: {len(names)} names, {len(positions)} positions, "
+            f"{len(velocities)} velocities"
+        )
+    wanted = set(joint_names)
+    keep = [i for i, name in enumerate(names) if name in wanted]
+    selected = JointState(header=msg.header)
+    selected.name = [names[i] for i in keep]
+    selected.position = [float(positions[i]) for i in keep]
+    selected.velocity = [float(velocities[i]) for i in keep] if velocities else []
+    return selected
+
+
+def request_duration(request, output_rate_hz: float) -> float:
+    """The requested maneuver duration (s), validated; in minimum-time mode the field is ignored (0 returned).
+
+    Refuses a duration that is not finite and > 0, and one that would need more than
+    MAX_TRAJECTORY_POINTS output samples at ``output_rate_hz``.
+    """
+    if request.minimum_time:
+        limit = float(request.peak_force_limit)
+        if not math.isfinite(limit) or limit <= 0.0:
+            raise InvalidRequestError(
+                f"minimum_time needs peak_force_limit finite and > 0 N, got {request.peak_force_limit!r}"
+            )
+        return 0.0
+    duration = duration_to_seconds(request.duration)
+    if not math.isfinite(duration) or duration <= 0.0:
+        raise InvalidRequestError(f"duration must be > 0 s, got {duration!r} s")
+    points = duration * output_rate_hz
+    if points > MAX_TRAJECTORY_POINTS:
+        raise InvalidRequestError(
+            f"duration {duration:g} s at output_rate {output_rate_hz:g} Hz gives {points:.0f} trajectory points, "
+            f"more than {MAX_TRAJECTORY_POINTS}; shorten the maneuver or lower output_rate"
+        )
+    return duration
+
+
+def check_result_size(result, request, output_rate_hz: float) -> None:
+    """Refuse a plan with more than MAX_TRAJECTORY_POINTS samples (a minimum-time maneuver with a tiny force
+    limit can last hours) before it is turned into messages."""
+    points = len(result.trajectory.t)
+    if points > MAX_TRAJECTORY_POINTS:
+        raise InvalidRequestError(
+            f"the planned maneuver lasts {result.duration:g} s: {points} trajectory points at output_rate "
+            f"{output_rate_hz:g} Hz, more than {MAX_TRAJECTORY_POINTS}; raise peak_force_limit "
+            f"(got {request.peak_force_limit:g} N) or lower output_rate"
+        )
+
+
+def obstacle_from_msg(msg: ObstacleBoxMsg, index: int, base_frame: str):
+    """A domain ObstacleBox from its message; ``header.frame_id`` must be empty or ``base_frame``.
+
+    Raises InvalidObstacleError for an unknown frame (there is no TF here) and, through the
+    domain constructor, for bad sizes or quaternions.
+    """
+    from peakforce_ros.robot import ObstacleBox
+
+    box_id = msg.id or f"box_{index}"
+    frame = msg.header.frame_id
+    if frame not in ("", base_frame):
+        raise InvalidObstacleError(
+            f"obstacle {box_id!r} is in frame {frame!r}, which is unknown: give boxes in the base frame "
+            f"{base_frame!r} (or leave frame_id empty)"
+        )
+    p, o, s = msg.pose.position, msg.pose.orientation, msg.size
+    # Past the frame check the box is in the robot's base frame: the domain object's frame is "".
+    box = ObstacleBox(box_id, center=(p.x, p.y, p.z), quaternion=(o.x, o.y, o.z, o.w), size=(s.x, s.y, s.z), frame="")
+    return box.validated(base_frame)
+
+
+def obstacle_boxes_from_request(request, base_frame: str) -> list:
+    """All obstacle boxes of a request as domain objects; ids must be unique within the request."""
+    boxes = [obstacle_from_msg(msg, index, base_frame) for index, msg in enumerate(request.obstacles)]
+    seen = set()
+    for box in boxes:
+        if box.id in seen:
+            raise InvalidObstacleError(f"obstacle id {box.id!r} is used more than once in the request")
+        seen.add(box.id)
+    return boxes
+
+
+def _resolution(value: int, parameter: int, name: str, allowed: tuple[int, int]) -> int | None:
+    """A request's resolution option: -1 takes the node's parameter (0 there = method default)."""
+    value = int(value)
+    if value == -1:
+        return None if parameter == 0 else int(parameter)
+    if not allowed[0] <= value <= allowed[1]:
+        raise InvalidRequestError(f"{name} must be in {allowed[0]}..{allowed[1]} (or -1 for the node's default), got {value}")
+    return value
+
+
+def maneuver_options(request, defaults: PlannerDefaults, robot, timeout_s: float | None = None):
+    """ManeuverOptions for a request: each option field left at its default takes the node's parameter.
+
+    Ranges are checked here, before anything is allocated (circle_segments 1..64, time_steps
+    4..5000, via_samples 1..1000, method one of exact/paper/lp).
+    """
+    from peakforce_ros.robot import ManeuverOptions
+
+    method = request.method or defaults.method
+    if method not in METHODS:
+        raise InvalidRequestError(f"method must be one of {list(METHODS)} (or empty for the node's default), got {method!r}")
+    circle_segments = _resolution(request.circle_segments, defaults.circle_segments, "circle_segments", CIRCLE_SEGMENTS_RANGE)
+    time_steps = _resolution(request.time_steps, defaults.time_steps, "time_steps", TIME_STEPS_RANGE)
+    via_samples = _resolution(request.via_samples, defaults.via_samples, "via_samples", VIA_SAMPLES_RANGE)
+    cm_vias = [via_from_msg(msg, robot, index) for index, msg in enumerate(request.cm_vias)] or None
+    minimum_time = bool(request.minimum_time)
+    return ManeuverOptions(
+        method=method,
+        circle_segments=circle_segments if circle_segments is not None else defaults.circle_segments,
+        time_steps=time_steps,
+        via_samples=via_samples,
+        gravity=tuple(float(g) for g in defaults.gravity),
+        output_rate_hz=float(defaults.output_rate_hz),
+        collision_margin=float(defaults.collision_margin),
+        timeout_s=float(defaults.planning_timeout if timeout_s is None else timeout_s),
+        max_iterations=int(defaults.max_iterations),
+        cm_vias=cm_vias,
+        minimum_time=minimum_time,
+        peak_force_limit=float(request.peak_force_limit) if minimum_time else None,
+    )
+
+
+
+def with_timeout(options, timeout_s: float):
+    """A copy of ManeuverOptions with ``timeout_s`` (s) replaced: the time left until the request's deadline."""
+    return dataclasses.replace(options, timeout_s=float(timeout_s))

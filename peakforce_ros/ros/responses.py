@@ -1,0 +1,65 @@
+"""PlanManeuver responses: the error code of an exception, failure and SUCCESS responses.
+
+Plain message objects only: nothing here needs a running ROS graph.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from peakforce_interfaces.srv import PlanManeuver
+
+from peakforce_ros.errors import PeakforceError
+from peakforce_ros.ros.messages import seconds_to_duration, trajectory_to_msg, via_to_msg, wrench_profile_to_msg
+
+
+def error_code(exc: BaseException) -> int:
+    """The PlanManeuver response constant for an exception: a PeakforceError's own code, else INTERNAL_ERROR."""
+    if isinstance(exc, PeakforceError):
+        return int(getattr(PlanManeuver.Response, exc.code, PlanManeuver.Response.INTERNAL_ERROR))
+    return PlanManeuver.Response.INTERNAL_ERROR
+
+
+def error_response(exc: BaseException) -> PlanManeuver.Response:
+    """A fresh failure response for ``exc``: its code and a message naming the problem."""
+    response = PlanManeuver.Response()
+    response.error_code = error_code(exc)
+    if isinstance(exc, PeakforceError):
+        response.message = str(exc)
+    else:
+        response.message = f"internal error ({type(exc).__name__}): {exc}"
+    return response
+
+
+def _floats(values) -> list:
+    return [] if values is None else [float(v) for v in np.asarray(values, dtype=float).reshape(-1)]
+
+
+def success_response(result, robot, method: str, stamp: Time, frame_id: str, planning_time: float):
+    """The SUCCESS response, and the trajectory and profile messages it carries, for a ManeuverResult.
+
+    Returns ``(response, trajectory_msg, profile_msg)``; the same message objects are meant to be
+    published, so published and returned data are identical.
+    """
+    trajectory = trajectory_to_msg(result.joint_names, result.trajectory, stamp, frame_id)
+    profile = wrench_profile_to_msg(result.base_wrench, stamp, frame_id)
+    response = PlanManeuver.Response()
+    response.error_code = PlanManeuver.Response.SUCCESS
+    response.trajectory = trajectory
+    response.base_wrench = profile
+    response.peak_base_force = float(result.peak_base_force)
+    cm_plan = getattr(result, "cm_plan", None)
+    response.peak_cm_acceleration = float(getattr(cm_plan, "peak_accel", float("nan")))
+    response.planned_duration = seconds_to_duration(result.duration)
+    response.via_times = _floats(result.via_times)
+    response.via_time_samples = _floats(getattr(result, "via_curve_times", None))
+    response.via_time_sample_peak_forces = _floats(getattr(result, "via_curve_peak_force", None))
+    response.cm_vias = [via_to_msg(via, robot) for via in (result.cm_vias if result.cm_vias is not None else ())]
+    response.method = method
+    response.planning_time = float(planning_time)
+    via_text = ", ".join(f"{v:.3f}" for v in response.via_times) or "none"
+    response.message = (
+        f"planned {result.duration:.3f} s, peak base force {response.peak_base_force:.4f} N, "
+        f"via times [{via_text}] s, {planning_time * 1000:.1f} ms"
+    )
+    return response, trajectory, profile
