@@ -1,0 +1,196 @@
+"""The ways a maneuver can be planned, each one strategy with the same call.
+
+A strategy takes the validated :class:`ManeuverRequest` and returns a :class:`JointPlan` (joint
+samples at the output rate, rest to rest, collision-free, inside the position limits), or raises
+the domain error that says why it could not. :func:`.maneuver.plan_maneuver` tries them in order
+(MoveIt's planning pipeline: planner, then request/response adapters) and the result names the
+strategy that won.
+
+- :class:`CMOptimal` (``"cm_optimal"``): the CM plan minimising the peak base force, mapped to
+  joints (:mod:`.cm_mapping`), collision-checked (certified between samples) and repaired with
+  null-space way-points and CM vias (:mod:`.repair`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from peakforce_ros.cm_planner import CMProblem, minimum_time, plan
+from peakforce_ros.errors import InfeasibleError, NoCollisionFreePlanError, PlanningTimeoutError
+from peakforce_ros.robot.cm_mapping import TwoJointPlanarMapping
+from peakforce_ros.robot.cm_trajectory import SmoothedCMTrajectory
+from peakforce_ros.robot.repair import Collision, CollisionRepair, via_key
+
+
+class Budget:
+    """The wall-time budget (s) of one plan_maneuver call."""
+
+    def __init__(self, timeout_s):
+        self.deadline = time.monotonic() + timeout_s
+        self.timeout_s = timeout_s
+
+    def check(self, stage):
+        if time.monotonic() > self.deadline:
+            raise PlanningTimeoutError(f"planning took longer than the timeout of {self.timeout_s} s ({stage})")
+
+    def remaining(self) -> float:
+        return max(0.0, self.deadline - time.monotonic())
+
+
+@dataclass
+class ManeuverRequest:
+    """A validated maneuver request and what every strategy shares (SI units, base frame).
+
+    ``duration`` (s): the output duration (a first guess with ``options.minimum_time``);
+    ``window`` (s): the CM averaging window 1/output rate; ``checker`` / ``strict_checker``: the
+    boxes with the margin / with the extra clearance of derived configurations; ``mapping`` and
+    ``branch`` (planar 2-joint arms) from :func:`.cm_mapping.make_cm_mapping`; ``c_start``,
+    ``c_goal`` (CM coordinates); ``gravity`` (3,) and ``gravity_cm`` (CM coordinates or None);
+    ``user_vias``: the caller's CM vias in CM coordinates, or None; ``planner_options`` and
+    ``cm_backend`` for every CM plan of the call; ``timings`` (s) and ``diagnostics`` are filled
+    in by the strategies.
+    """
+
+    robot: object
+    q_start: np.ndarray
+    q_goal: np.ndarray
+    duration: float
+    boxes: tuple
+    options: object
+    window: float
+    checker: object
+    strict_checker: object
+    mapping: object
+    branch: float | None
+    c_start: np.ndarray
+    c_goal: np.ndarray
+    gravity: np.ndarray
+    gravity_cm: np.ndarray | None
+    user_vias: tuple | None
+    planner_options: object
+    cm_backend: object
+    budget: Budget
+    timings: dict = field(default_factory=dict)
+    diagnostics: dict = field(default_factory=dict)
+
+
+@dataclass
+class JointPlan:
+    """A strategy's plan: output samples ``t`` (s), ``q``, ``qd``, ``qdd`` (rad, rad/s, rad/s^2),
+    the CM plan behind it, the vias used (CM coordinates) with their output times (s) and the
+    paper's via curve (output times, s; minimal peak CM acceleration, m/s^2)."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    cm_plan: object
+    vias: tuple
+    via_times: tuple
+    via_curve_times: np.ndarray
+    via_curve_peak_accel: np.ndarray
+    cm_control_correction: float = 0.0
+
+
+class CMOptimal:
+    """The CM-optimal plan, mapped to joints, with collision repair by null-space way-points and CM vias."""
+
+    name = "cm_optimal"
+
+    def __call__(self, request: ManeuverRequest) -> JointPlan:
+        robot, options, mapping, budget = request.robot, request.options, request.mapping, request.budget
+        timings, diagnostics = request.timings, request.diagnostics
+        repair = CollisionRepair(robot, mapping, request.strict_checker, request.boxes, request.branch, budget,
+                                 request.user_vias, diagnostics)
+        cm_plan = trajectory = None
+        planned_vias = None
+        last_problem = ""
+        for iteration in range(options.max_iterations + 1):
+            diagnostics["iterations"] = iteration + 1
+            budget.check("before planning the CM motion")
+            vias = repair.constraints()
+            if planned_vias != via_key(vias):
+                tick = time.perf_counter()
+                cm_plan = self._plan_cm(request, vias)
+                diagnostics["cm_plans"] += 1
+                timings["cm_plan_s"] += time.perf_counter() - tick
+                if not cm_plan.feasible:
+                    if repair.derived_count:
+                        raise NoCollisionFreePlanError(
+                            f"the CM via constraints derived from the boxes cannot be met: {cm_plan.reason}; "
+                            f"derived vias {[np.round(v.position, 4).tolist() for v in vias]}"
+                        )
+                    raise InfeasibleError(f"the CM-space problem has no solution: {cm_plan.reason}")
+                planned_vias = via_key(vias)
+                trajectory = SmoothedCMTrajectory(cm_plan, request.c_start, request.c_goal, request.window)
+                t_out = trajectory.output_times(options.output_rate_hz)
+                c, cd, cdd = trajectory.sample(t_out)
+            total = trajectory.duration
+            via_times_out = [float(x) for x in trajectory.plan_to_output_time(np.array(cm_plan.via_times, dtype=float))]
+
+            tick = time.perf_counter()
+            if isinstance(mapping, TwoJointPlanarMapping):
+                q, qd, qdd = mapping.joint_trajectory(t_out, c, cd, cdd, request.q_start, request.q_goal, request.branch)
+            else:
+                waypoints = repair.reference_waypoints(total, via_times_out, request.q_start, request.q_goal)
+                q, qd, qdd = mapping.joint_trajectory(t_out, c, cd, cdd, request.q_start, request.q_goal, waypoints)
+            timings["mapping_s"] += time.perf_counter() - tick
+            budget.check("after mapping the CM motion to joints")
+
+            tick = time.perf_counter()
+            collision = self._first_collision(request, t_out, q, qd, qdd, c, cd)
+            timings["collision_s"] += time.perf_counter() - tick
+            if collision is None:
+                return JointPlan(
+                    t_out, q, qd, qdd, cm_plan, vias, tuple(via_times_out),
+                    np.asarray(trajectory.plan_to_output_time(np.asarray(cm_plan.via_curve_times, dtype=float))),
+                    np.asarray(cm_plan.via_curve_peak_accel, dtype=float), trajectory.correction,
+                )
+            last_problem = collision.description
+            if iteration == options.max_iterations:
+                break
+            budget.check("before repairing a collision")
+            tick = time.perf_counter()
+            repaired = repair.repair(collision, total, via_times_out, cm_plan.via_times, request.c_goal - request.c_start)
+            timings["repair_s"] += time.perf_counter() - tick
+            if not repaired:
+                raise NoCollisionFreePlanError(
+                    f"no collision-free maneuver: {last_problem}, and no clear configuration was found nearby "
+                    f"({'via search exhausted' if repair.derive else 'CM vias are given by the caller, so none is derived'})"
+                )
+        raise NoCollisionFreePlanError(
+            f"no collision-free maneuver within {options.max_iterations} repair iterations: {last_problem}"
+        )
+
+    @staticmethod
+    def _plan_cm(request, vias):
+        options = request.options
+        problem = CMProblem(
+            start=request.c_start, goal=request.c_goal,
+            duration=request.duration - (0.0 if options.minimum_time else request.window),
+            vias=tuple(vias), mass=request.robot.total_mass, gravity=request.gravity_cm, jerk_limit=options.jerk_limit,
+        )
+        if options.minimum_time:
+            return minimum_time(problem, options.peak_force_limit, request.planner_options, request.cm_backend)
+        return plan(problem, request.planner_options, request.cm_backend)
+
+    @staticmethod
+    def _first_collision(request, t_out, q, qd, qdd, c, cd):
+        checker = request.checker
+        run = checker.motion_collision_run(t_out, q, qd, qdd, request.options.collision_check_rate_hz)
+        if run is None:
+            return None
+        t_run, q_run, first, last = run
+        middle_time = 0.5 * (t_run[first] + t_run[last])
+        k_mid = int(np.clip(np.searchsorted(t_out, middle_time), 0, len(t_out) - 1))
+        q_mid = q_run[(first + last) // 2]
+        pairs = checker.colliding_pairs(q_mid)
+        description = (
+            f"collision from t = {t_run[first]:.4g} s to {t_run[last]:.4g} s"
+            + (f" ({', '.join(f'{g} with box {b}' for g, b in pairs[:3])})" if pairs else "")
+        )
+        return Collision(float(t_out[k_mid]), k_mid, c[k_mid], cd[k_mid], q[k_mid], tuple({b for _, b in pairs}),
+                         description)
