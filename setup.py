@@ -33,10 +33,10 @@ setup(
             "checker_node = peakforce_ros.ros.checker_node:main",
             "fake_arm = peakforce_ros.ros.fake_arm:main",
             "peakforce-plan = peakforce_ros.cli.plan:main",
-            "peakforce-bench = peakforce_ros.cli.bench:main",
+            "peakforce-bench = peakforce_ros.bench.planner:main",
             "peakforce-compare = peakforce_ros.cli.compare:main",
-            "peakforce-bench-pipeline = peakforce_ros.robot.benchmark:main",
-            "peakforce-bench-service = peakforce_ros.ros.service_latency:main",
+            "peakforce-bench-pipeline = peakforce_ros.bench.pipeline:main",
+            "peakforce-bench-service = peakforce_ros.bench.service:main",
         ],
     },
 )

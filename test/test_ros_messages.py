@@ -17,7 +17,7 @@ from visualization_msgs.msg import Marker
 
 from peakforce_ros import errors
 from peakforce_ros.robot import RobotModel, base_wrench, quintic_resample
-from peakforce_ros.ros import diagnostics, messages, parameters, requests, responses
+from peakforce_ros.ros import diagnostics, error_codes, messages, parameters, requests, responses
 from peakforce_ros.ros.markers import plan_markers
 from peakforce_ros.ros.client import paper_request
 
@@ -47,7 +47,7 @@ def box_msg(box_id="table", center=(3.0, 1.0, 0.0), quaternion=(0.0, 0.0, 0.0, 1
 
 
 def code_of(excinfo) -> int:
-    return responses.error_code(excinfo.value)
+    return error_codes.error_code(excinfo.value)
 
 
 # ------------------------------------------------------------------------------------------ time
@@ -284,11 +284,24 @@ def test_wrench_profile_round_trip_and_peaks(robot):
 def test_every_project_error_maps_to_its_response_constant():
     classes = [c for _, c in inspect.getmembers(errors, inspect.isclass) if issubclass(c, errors.PeakforceError)]
     assert len(classes) >= 10
+    assert set(classes) == set(error_codes.CODE_NAMES)  # every error type has its own entry
     for error_class in classes:
         response = responses.error_response(error_class("the offending value 42"))
-        assert response.error_code == getattr(Response, error_class.code), error_class
+        assert response.error_code == getattr(Response, error_codes.CODE_NAMES[error_class]), error_class
         assert response.message == "the offending value 42"
-    assert responses.error_code(errors.PlanningTimeoutError("x")) == Response.TIMED_OUT
+    # one code per error type, each a PlanManeuver constant
+    named = [name for cls, name in error_codes.CODE_NAMES.items() if cls is not errors.PeakforceError]
+    assert len(set(named)) == len(named) and "INTERNAL_ERROR" not in named
+    assert error_codes.error_code(errors.PlanningTimeoutError("x")) == Response.TIMED_OUT
+    # a subclass without an entry of its own takes its base's code
+    assert error_codes.error_code(type("Sub", (errors.InvalidObstacleError,), {})("x")) == Response.INVALID_OBSTACLE
+
+
+def test_cli_failure_codes_are_the_service_codes():
+    from peakforce_ros.scenarios.robot import FAILURE_CODES
+
+    for error_class, name in FAILURE_CODES.items():
+        assert name == error_codes.code_name(error_class("x"))
     internal = responses.error_response(ZeroDivisionError("float division by zero"))
     assert internal.error_code == Response.INTERNAL_ERROR
     assert "ZeroDivisionError" in internal.message and "float division by zero" in internal.message

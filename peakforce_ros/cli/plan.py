@@ -3,8 +3,8 @@
 
 Plans the scenario and prints the result. Command-line options override the scenario's
 ``planner`` settings. A scenario with a top-level ``robot`` key is handed to
-``run_robot`` (scenario loading in ``peakforce_ros.robot.scenario``)
-(imported only then); everything else is a CM-space scenario (``peakforce_ros.scenario``).
+``run_robot`` (scenario loading in ``peakforce_ros.scenarios.robot``, imported only then);
+everything else is a CM-space scenario (``peakforce_ros.scenarios.cm``).
 
 Exit codes: 0 planned, 1 infeasible (a result, printed as such), 2 bad input (one-line error
 on stderr naming the problem).
@@ -24,6 +24,8 @@ import sys
 from peakforce_ros.errors import PeakforceError
 
 PROG = "peakforce-plan"
+#: Rate (Hz) of the checked base wrench in the figures: what a controller executes, resampled.
+CHECK_RATE_HZ = 1000.0
 
 
 class _OneLineErrors(argparse.ArgumentParser):
@@ -94,7 +96,7 @@ def run_cm(data: dict, args) -> int:
     import numpy as np
 
     from peakforce_ros.cm_planner import minimum_time, plan, via_time_curve
-    from peakforce_ros.scenario import cm_scenario_from_dict
+    from peakforce_ros.scenarios.cm import cm_scenario_from_dict
 
     scenario = cm_scenario_from_dict(data, default_name=str(args.scenario))
     options = scenario.options(
@@ -110,7 +112,7 @@ def run_cm(data: dict, args) -> int:
     else:
         _print_text(summary)
     if args.plot and cm_plan.feasible:
-        from peakforce_ros.figures import write_cm_figures
+        from peakforce_ros.viz.figures import write_cm_figures
 
         problem = scenario.problem
         if scenario.peak_force_limit is not None:
@@ -159,7 +161,7 @@ def run_robot(data: dict, args) -> int:
     from pathlib import Path
 
     from peakforce_ros.errors import InfeasibleError, NoCollisionFreePlanError, PlanningTimeoutError
-    from peakforce_ros.robot.scenario import RobotScenario, failure_dict, result_dict
+    from peakforce_ros.scenarios.robot import RobotScenario, failure_dict, result_dict
 
     path = getattr(args, "scenario", None)
     scenario = RobotScenario(data, path, default_name=Path(str(path)).stem if path else "scenario")
@@ -183,19 +185,29 @@ def run_robot(data: dict, args) -> int:
     else:
         _print_robot_text(summary)
     if getattr(args, "plot", None):
-        from peakforce_ros.figures import write_maneuver_figures  # after planning: not in solve_time_s
-
-        for figure in write_maneuver_figures(result, scenario.robot, scenario.boxes, args.plot,
-                                             prefix=f"{scenario.name}_{options.method}", options=options):
+        for figure in write_robot_figures(result, scenario, options, args.plot):  # after planning: not in solve_time_s
             print(f"wrote {figure}", file=sys.stderr if getattr(args, "json", False) else sys.stdout)
     return 0
+
+
+def write_robot_figures(result, scenario, options, directory) -> list:
+    """The figures of a planned robot scenario: the checked wrench (RNEA on the 1 kHz quintic
+    resampling) and the via curve on a fine grid are computed here, then drawn."""
+    from peakforce_ros.robot import interpolated_base_wrench
+    from peakforce_ros.robot.via_curve import maneuver_via_curve
+    from peakforce_ros.viz.figures import ManeuverFigureData, write_maneuver_figures
+
+    _, checked = interpolated_base_wrench(scenario.robot, result.trajectory, CHECK_RATE_HZ, options.gravity)
+    data = ManeuverFigureData.from_result(result, scenario.robot, checked, scenario.boxes, options.gravity,
+                                          maneuver_via_curve(result, scenario.robot, options))
+    return write_maneuver_figures(data, directory, prefix=f"{scenario.name}_{options.method}")
 
 
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        from peakforce_ros.scenario import is_robot_scenario, load_scenario_file
+        from peakforce_ros.scenarios.files import is_robot_scenario, load_scenario_file
 
         data = load_scenario_file(args.scenario)
         if is_robot_scenario(data):

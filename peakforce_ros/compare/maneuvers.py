@@ -13,18 +13,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from peakforce_ros.robot import ManeuverOptions, RobotModel
-from peakforce_ros.robot.scenario import RobotScenario
+from peakforce_ros.scenarios.files import load_scenario_file, scenario_folder
+from peakforce_ros.scenarios.robot import RobotScenario
 
 #: Scenario files compared by default, in table order.
 DEFAULT_SCENARIOS = ("paper_two_link.yaml", "ur5_box.yaml", "panda_box.yaml")
-
-#: The paper's two-link maneuver (method.md): CM (2.5, -0.2) -> (3.45, 1.2) m in 5 s, no gravity.
-PAPER_Q_START = (0.2389, -2.2374)
-PAPER_Q_GOAL = (0.5641, -0.9799)
-PAPER_DURATION = 5.0
 
 
 @dataclass(frozen=True)
@@ -44,23 +39,11 @@ class Maneuver:
     source: str = "built-in"
 
 
-def scenario_folder() -> Path:
-    """``config/scenarios`` of this checkout, or of the installed package's share directory."""
-    folder = Path(__file__).resolve().parents[2] / "config" / "scenarios"
-    if folder.is_dir():
-        return folder
-    from ament_index_python.packages import get_package_share_directory
-
-    return Path(get_package_share_directory("peakforce_ros")) / "config" / "scenarios"
-
-
 def maneuvers_from_scenario(path) -> list[Maneuver]:
     """The maneuvers of one robot scenario file: without its boxes (``<name> (no box)``, named
     after the robot) and, when it has boxes, as written (``<name>``)."""
     path = Path(path)
-    with open(path, encoding="utf-8") as stream:
-        data = yaml.safe_load(stream)
-    scenario = RobotScenario(data, path, default_name=path.stem)
+    scenario = RobotScenario(load_scenario_file(path), path, default_name=path.stem)
     options = scenario.options()
     common = dict(robot=scenario.robot, q_start=scenario.q_start, q_goal=scenario.q_goal,
                   duration=float(scenario.duration), gravity=scenario.gravity, options=options, source=str(path))

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from peakforce_ros.robot.interpolation import JointTrajectorySamples, quintic_resample
+
 
 @dataclass(frozen=True)
 class WrenchProfile:
@@ -76,3 +78,18 @@ def base_wrench(robot, t, q, qd, qdd, gravity=(0.0, 0.0, 0.0)) -> WrenchProfile:
         force[k] = f
         torque[k] = tau
     return WrenchProfile(t, force, torque, robot.base_frame)
+
+
+def interpolated_base_wrench(robot, trajectory, rate_hz: float, gravity=(0.0, 0.0, 0.0)):
+    """The wrench on the base of the motion a joint trajectory controller executes.
+
+    ``trajectory`` (``t``, ``positions``, ``velocities``, ``accelerations``; ``robot.joint_names``
+    order) is resampled at ``rate_hz`` with the controller's quintic interpolation
+    (:func:`~peakforce_ros.robot.interpolation.quintic_resample`), then RNEA runs on every
+    sample (:func:`base_wrench`, ``gravity`` (3,) m/s^2 base frame). A trajectory of fewer than
+    two samples is used as it is. Returns ``(resampled JointTrajectorySamples, WrenchProfile)``.
+    """
+    arrays = (trajectory.t, trajectory.positions, trajectory.velocities, trajectory.accelerations)
+    resampled = JointTrajectorySamples(*(quintic_resample(*arrays, rate_hz) if len(trajectory.t) >= 2 else arrays))
+    profile = base_wrench(robot, resampled.t, resampled.positions, resampled.velocities, resampled.accelerations, gravity)
+    return resampled, profile

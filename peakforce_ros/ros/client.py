@@ -23,6 +23,7 @@ from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from peakforce_ros.ros.messages import seconds_to_duration
+from peakforce_ros.scenarios.paper import PAPER_CM_VIA, PAPER_DURATION, PAPER_JOINT_NAMES, PAPER_Q_GOAL, PAPER_Q_START
 
 SERVICE = "/peakforce_planner/plan_maneuver"
 TOPICS = {
@@ -36,12 +37,6 @@ TOPICS = {
 #: Messages kept per topic.
 HISTORY = 2000
 
-#: The paper's two-link maneuver (method.md): joint configurations (rad), duration (s), CM via (m, base frame).
-PAPER_JOINT_NAMES = ("joint1", "joint2")
-PAPER_Q_START = (0.2389, -2.2374)
-PAPER_Q_GOAL = (0.5641, -0.9799)
-PAPER_DURATION = 5.0
-PAPER_CM_VIA = (2.82, 1.3)
 
 
 def joint_state(names, positions) -> JointState:

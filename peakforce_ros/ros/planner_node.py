@@ -34,6 +34,7 @@ from visualization_msgs.msg import MarkerArray
 
 from peakforce_ros.errors import InvalidStartError, PeakforceError, PlanningTimeoutError
 from peakforce_ros.ros import requests, responses
+from peakforce_ros.ros.error_codes import code_name
 from peakforce_ros.ros.markers import plan_markers
 from peakforce_ros.ros.spinning import run_node
 from peakforce_ros.ros.parameters import PLANNER_PARAMETERS, PlannerDefaults, declare_parameters, load_robot_from_node, validate_initial
@@ -153,7 +154,7 @@ class PlannerNode(Node):
         except Exception as exc:  # every request gets an answer, whatever went wrong
             response = responses.error_response(exc)
             if isinstance(exc, PeakforceError):
-                self.get_logger().warning(f"plan_maneuver refused ({exc.code}): {exc}")
+                self.get_logger().warning(f"plan_maneuver refused ({code_name(exc)}): {exc}")
             else:
                 self.get_logger().error(f"plan_maneuver failed with an internal error: {type(exc).__name__}: {exc}")
         return response

@@ -10,14 +10,8 @@ from builtin_interfaces.msg import Time
 from peakforce_interfaces.srv import PlanManeuver
 
 from peakforce_ros.errors import PeakforceError
+from peakforce_ros.ros.error_codes import error_code
 from peakforce_ros.ros.messages import seconds_to_duration, trajectory_to_msg, via_to_msg, wrench_profile_to_msg
-
-
-def error_code(exc: BaseException) -> int:
-    """The PlanManeuver response constant for an exception: a PeakforceError's own code, else INTERNAL_ERROR."""
-    if isinstance(exc, PeakforceError):
-        return int(getattr(PlanManeuver.Response, exc.code, PlanManeuver.Response.INTERNAL_ERROR))
-    return PlanManeuver.Response.INTERNAL_ERROR
 
 
 def error_response(exc: BaseException) -> PlanManeuver.Response:

@@ -7,34 +7,33 @@ CM-space figures, as in the paper:
 - :func:`plot_control_input`: CM acceleration components and magnitude with the bound M (Figs 5, 8);
 - :func:`plot_cm_path`: the CM path with start, goal and vias (Fig 8).
 
-Robot figures (a :class:`~peakforce_ros.robot.ManeuverResult` and its ``RobotModel``):
+Robot figures (a :class:`ManeuverFigureData`: the joint trajectory, the planned and the checked
+base wrench, vias, boxes, and the CM plan when known):
 
 - :func:`plot_arm_motion`: links drawn at several instants with the obstacle boxes (Fig 9), in
   the arm's plane for planar arms, else projected onto the two base axes of largest extent;
 - :func:`plot_joint_angles`: joint positions over time (Fig 10);
 - :func:`plot_base_wrench`: base force and moment over time, planned (RNEA at the output
   samples) against checked (RNEA on the 1 kHz quintic resampling of the samples, what a joint
-  trajectory controller executes; :func:`checked_base_wrench`).
+  trajectory controller executes; ``robot.interpolated_base_wrench`` computes it).
 
 :func:`write_cm_figures` writes the CM figures of a CM-space plan, :func:`write_maneuver_figures`
-all figures of a robot maneuver; both return the paths written. Nothing here runs inside a
-planner's timing: call these after planning.
+all figures of a robot maneuver; both return the paths written. The figures plan nothing and
+recompute no wrench: they draw what they are given (from a planning result or a service
+response). Nothing here runs inside a planner's timing: call these after planning.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 #: Resolution of the PNG files (dots per inch); 6 x 4 inch figures -> 600 x 400 pixels.
 DPI = 100
-#: Rate (Hz) of the checked base wrench: RNEA on the quintic resampling of the output samples.
-CHECK_RATE_HZ = 1000.0
 #: Number of instants at which the arm is drawn in :func:`plot_arm_motion`.
 ARM_INSTANTS = 8
-#: Sampled via times of the robot's via curve (interior points of the via's window).
-VIA_CURVE_SAMPLES = 39
 _AXIS_NAMES = "xyz"
 
 
@@ -117,28 +116,42 @@ def plot_control_input(cm_plan, path, gravity=None, title=None, executed=None) -
     ``gravity`` (m/s^2, CM coordinates) or None. ``executed``: optional ``(t, a_minus_g)``
     (s, (N, dim) m/s^2) of the executed motion, drawn as its magnitude.
     """
+    return _control_input_figure(
+        cm_plan.times, cm_plan.accelerations, True, cm_plan.peak_accel, cm_plan.via_times, gravity, executed, path,
+        title or f"Control input ({cm_plan.method}), peak force {cm_plan.peak_force:.4f} N",
+    )
+
+
+def _control_input_figure(times, u, piecewise_constant, bound, via_times, gravity, executed, path, title) -> Path:
+    """``u`` (N, dim) m/s^2 over ``times`` (s; N + 1 interval ends when ``piecewise_constant``, else
+    N sample times), ``|u - g|``, the bound M (m/s^2) and, optionally, the executed ``|a - g|``."""
     plt = _pyplot()
-    u = cm_plan.accelerations
-    times = cm_plan.times
+    u = np.asarray(u, dtype=float)
     g = np.zeros(u.shape[1]) if gravity is None else np.asarray(gravity, dtype=float)
+
+    def draw(ax, values, *args, **kwargs):
+        if piecewise_constant:
+            ax.step(times, np.append(values, values[-1]), *args, where="post", **kwargs)
+        else:
+            ax.plot(times, values, *args, **kwargs)
+
     fig, ax = _figure(8.0, 4.0, legend_width=2.2)
     for j in range(u.shape[1]):
-        ax.step(times, np.append(u[:, j], u[-1, j]), where="post", label=f"planned a_{_AXIS_NAMES[j]}")
+        draw(ax, u[:, j], label=f"planned a_{_AXIS_NAMES[j]}")
     magnitude = np.linalg.norm(u - g[None, :], axis=1)
-    ax.step(times, np.append(magnitude, magnitude[-1]), where="post", color="k", lw=2.0, zorder=3,
-            label="planned |a - g|" if gravity is not None else "planned |a|")
+    draw(ax, magnitude, color="k", lw=2.0, zorder=3, label="planned |a - g|" if gravity is not None else "planned |a|")
     if executed is not None:
         t_exec, a_exec = executed
         ax.plot(t_exec, np.linalg.norm(np.asarray(a_exec), axis=1), color="tab:cyan", ls="--", lw=1.2, zorder=4,
                 label=f"executed {'|a - g|' if gravity is not None else '|a|'} (RNEA, 1 kHz)")
-    ax.axhline(cm_plan.peak_accel, color="r", ls="--", lw=1.0, zorder=5, label=f"M = {cm_plan.peak_accel:.4f} m/s^2")
+    ax.axhline(bound, color="r", ls="--", lw=1.0, zorder=5, label=f"M = {bound:.4f} m/s^2")
     if not np.any(g != 0.0):  # without gravity the components lie within +-M as well
-        ax.axhline(-cm_plan.peak_accel, color="r", ls="--", lw=1.0, zorder=5)
-    for t in cm_plan.via_times:
+        ax.axhline(-bound, color="r", ls="--", lw=1.0, zorder=5)
+    for t in via_times:
         ax.axvline(t, color="grey", ls=":", lw=1)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("CM acceleration (m/s^2)")
-    ax.set_title(title or f"Control input ({cm_plan.method}), peak force {cm_plan.peak_force:.4f} N")
+    ax.set_title(title)
     ax.grid(True, alpha=0.3)
     _legend_outside(ax)
     return _save(fig, path)
@@ -209,16 +222,6 @@ def write_cm_figures(cm_plan, problem, directory, prefix="cm", via_curve=None) -
 
 
 # -------------------------------------------------------------------------------- robot figures
-
-
-def checked_base_wrench(robot, trajectory, gravity=(0.0, 0.0, 0.0), rate_hz=CHECK_RATE_HZ):
-    """Base wrench (WrenchProfile, base frame) by RNEA on the quintic resampling of ``trajectory``
-    (JointTrajectorySamples) at ``rate_hz``: what the arm exerts when a controller executes it."""
-    from peakforce_ros.robot import base_wrench, quintic_resample
-
-    t, q, qd, qdd = quintic_resample(trajectory.t, trajectory.positions, trajectory.velocities,
-                                     trajectory.accelerations, rate_hz)
-    return base_wrench(robot, t, q, qd, qdd, gravity)
 
 
 def _chain_segments(robot, q, data=None):
@@ -391,94 +394,101 @@ def plot_base_wrench(planned, checked, path, force_bound=None, title=None) -> Pa
     return _save(fig, path)
 
 
-def maneuver_via_curve(result, robot, options=None, samples=VIA_CURVE_SAMPLES):
-    """The paper's curve for a robot maneuver: ``(times, peak_force, index)`` with the minimal peak
-    base force (N) when via ``index`` (the one with the widest free window; the others held at
-    their chosen times) is placed at each of ``times`` (s, output time), or None without vias.
+@dataclass(frozen=True)
+class ManeuverFigureData:
+    """What the robot figures of one maneuver draw; the figures compute none of it.
 
-    Re-solves the CM problem of ``result.cm_plan`` (same method and resolution) ``samples`` times.
-    ``options`` (ManeuverOptions) supplies gravity and jerk limit (default: none).
+    ``robot`` (RobotModel); ``trajectory`` (``t`` s, ``positions``/``velocities``/``accelerations``
+    in ``robot.joint_names`` order); ``planned_wrench`` and ``checked_wrench`` (``t``, ``force`` N,
+    ``torque`` N m, ``frame``, base frame): RNEA at the output samples and on the controller's
+    quintic resampling; ``method``; ``peak_force`` (N, the CM plan's m M); ``via_times`` (s,
+    output time); ``cm_vias`` (ViaConstraint, CM coordinates); ``boxes`` (ObstacleBox, base
+    frame); ``gravity`` (3,) m/s^2 base frame; ``via_curve``: ``(times (s, output time), minimal
+    peak force (N), via index)`` or None; ``cm_plan``: the CM plan (on its own clock, which starts
+    ``plan_offset`` s after the output's), or None when only the joint trajectory is known (a
+    service response): then the control input is the planned wrench's ``-F/m`` and the CM path
+    that of the joint trajectory.
     """
-    from peakforce_ros.cm_planner import CMProblem, PlannerOptions, via_time_curve
 
-    plan = result.cm_plan
-    vias = tuple(result.cm_vias or ())
-    if not vias or not plan.feasible:
-        return None
-    gravity = np.zeros(3) if options is None else np.asarray(options.gravity, dtype=float)
-    gravity_cm = np.asarray(robot.cm_basis, dtype=float).T @ gravity if np.any(gravity != 0.0) else None
-    chosen = [float(t) for t in plan.via_times]
-    windows = []
-    for k, via in enumerate(vias):
-        low, high = via.window(plan.duration)
-        if k > 0:
-            low = max(low, chosen[k - 1])
-        if k + 1 < len(vias):
-            high = min(high, chosen[k + 1])
-        windows.append((low, high))
-    index = int(np.argmax([high - low for low, high in windows]))
-    low, high = windows[index]
-    if not high - low > 1e-9:
-        return None
-    order = [index] + [k for k in range(len(vias)) if k != index]
-    problem = CMProblem(
-        start=plan.positions[0], goal=plan.positions[-1], duration=plan.duration,
-        vias=tuple(vias[k] for k in order), mass=plan.mass, gravity=gravity_cm,
-        jerk_limit=None if options is None else options.jerk_limit,
-    )
-    planner_options = PlannerOptions(method=plan.method, circle_segments=plan.circle_segments or 5,
-                                     time_steps=plan.time_steps or None, discretisation=plan.discretisation)
-    plan_times = np.linspace(low, high, samples + 2)[1:-1]
-    accel = via_time_curve(problem, planner_options, plan_times, [chosen[k] for k in order[1:]])
-    output_offset = float(result.via_times[index]) - chosen[index]
-    return plan_times + output_offset, plan.mass * accel, index
+    robot: object
+    trajectory: object
+    planned_wrench: object
+    checked_wrench: object
+    method: str
+    peak_force: float
+    via_times: tuple = ()
+    cm_vias: tuple = ()
+    boxes: tuple = ()
+    gravity: tuple = (0.0, 0.0, 0.0)
+    via_curve: tuple | None = None
+    cm_plan: object = None
+    plan_offset: float = 0.0
+
+    @classmethod
+    def from_result(cls, result, robot, checked_wrench, boxes=(), gravity=(0.0, 0.0, 0.0), via_curve=None):
+        """The figure data of a ManeuverResult of ``plan_maneuver(robot, ..., boxes, options)``."""
+        plan = result.cm_plan
+        offset = float(result.via_times[0] - plan.via_times[0]) if plan.via_times else 0.5 * (result.duration - plan.duration)
+        return cls(robot, result.trajectory, result.base_wrench, checked_wrench, plan.method, float(plan.peak_force),
+                   tuple(result.via_times), tuple(result.cm_vias or ()), tuple(boxes), tuple(gravity), via_curve,
+                   plan, offset)
 
 
-def write_maneuver_figures(result, robot, boxes=(), directory=".", prefix="maneuver", options=None) -> list:
+def write_maneuver_figures(figure_data: ManeuverFigureData, directory=".", prefix="maneuver") -> list:
     """Write every figure of a robot maneuver into ``directory`` (created if needed).
 
-    ``result``: the ManeuverResult of ``plan_maneuver(robot, ..., boxes, options)``; ``boxes``
-    (ObstacleBox) drawn in the arm figure; ``options`` (ManeuverOptions, optional) gives the
-    gravity (default zero) and jerk limit. Writes ``{prefix}_via_curve.png`` (when there are vias
-    with a free time), ``_control_input``, ``_cm_path``, ``_arm_motion``, ``_joint_angles``,
-    ``_base_wrench`` and returns their paths.
+    Writes ``{prefix}_via_curve.png`` (when ``figure_data.via_curve`` is given), ``_control_input``,
+    ``_cm_path``, ``_arm_motion``, ``_joint_angles``, ``_base_wrench`` and returns their paths.
     """
+    data = figure_data
+    robot = data.robot
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    gravity = np.zeros(3) if options is None else np.asarray(options.gravity, dtype=float)
-    plan = result.cm_plan
+    gravity = np.asarray(data.gravity, dtype=float)
+    plan = data.cm_plan
     written = []
-    curve = maneuver_via_curve(result, robot, options)
-    if curve is not None:
-        times, forces, index = curve
+    if data.via_curve is not None:
+        times, forces, index = data.via_curve
         written.append(_via_curve_figure(
-            times, forces, float(result.via_times[index]), float(plan.peak_force),
-            directory / f"{prefix}_via_curve.png",
-            f"Peak base force over the time of via {index + 1} of {len(result.cm_vias)} ({plan.method})",
+            times, forces, float(data.via_times[index]), data.peak_force, directory / f"{prefix}_via_curve.png",
+            f"Peak base force over the time of via {index + 1} of {len(data.cm_vias)} ({data.method})",
         ))
-    checked = checked_base_wrench(robot, result.trajectory, gravity)
     basis = np.asarray(robot.cm_basis, dtype=float)
     gravity_cm = basis.T @ gravity if np.any(gravity != 0.0) else None
-    # executed a - g = -F / m (the wrench on the base), in CM coordinates; on the plan's clock
-    offset = float(result.via_times[0] - plan.via_times[0]) if plan.via_times else 0.5 * (result.duration - plan.duration)
-    executed = (checked.t - offset, -(checked.force @ basis) / robot.total_mass)
-    written.append(plot_control_input(
-        plan, directory / f"{prefix}_control_input.png", gravity_cm, executed=executed,
-        title=f"Control input ({plan.method}, plan time), peak force {plan.peak_force:.4f} N",
-    ))
-    samples, _, _ = plan.sample(np.linspace(0.0, plan.duration, 400))
-    cm_executed = np.array([robot.cm_position(q) for q in result.trajectory.positions])
-    reached = plan.sample(np.array(plan.via_times))[0] if result.cm_vias else None
+    checked = data.checked_wrench
+    # executed a - g = -F / m (the wrench on the base), in CM coordinates
+    executed = (checked.t - data.plan_offset, -(checked.force @ basis) / robot.total_mass)
+    cm_executed = np.array([robot.cm_position(q) for q in data.trajectory.positions])
+    if plan is not None:
+        written.append(plot_control_input(
+            plan, directory / f"{prefix}_control_input.png", gravity_cm, executed=executed,
+            title=f"Control input ({data.method}, plan time), peak force {data.peak_force:.4f} N",
+        ))
+        samples, _, _ = plan.sample(np.linspace(0.0, plan.duration, 400))
+        start, goal = plan.positions[0], plan.positions[-1]
+        reached = plan.sample(np.array(plan.via_times))[0] if data.cm_vias else None
+        shown_executed = cm_executed
+    else:
+        planned = data.planned_wrench
+        written.append(_control_input_figure(
+            planned.t, -(planned.force @ basis) / robot.total_mass, False, data.peak_force / robot.total_mass,
+            data.via_times, gravity_cm, executed, directory / f"{prefix}_control_input.png",
+            f"Control input ({data.method}, from the planned base wrench), peak force {data.peak_force:.4f} N",
+        ))
+        samples, start, goal = cm_executed, cm_executed[0], cm_executed[-1]
+        t = np.asarray(data.trajectory.t, dtype=float)
+        reached = (np.column_stack([np.interp(data.via_times, t, cm_executed[:, j]) for j in range(cm_executed.shape[1])])
+                   if data.cm_vias else None)
+        shown_executed = None
     written.append(_cm_path_figure(
-        samples, plan.positions[0], plan.positions[-1], tuple(result.cm_vias or ()), reached,
-        directory / f"{prefix}_cm_path.png",
-        f"CM path of '{robot.name}' ({plan.method}){' (x-y projection)' if robot.cm_dim == 3 else ''}",
-        executed=cm_executed,
+        samples, start, goal, data.cm_vias, reached, directory / f"{prefix}_cm_path.png",
+        f"CM path of '{robot.name}' ({data.method}){' (x-y projection)' if robot.cm_dim == 3 else ''}",
+        executed=shown_executed,
     ))
-    written.append(plot_arm_motion(robot, result.trajectory, boxes, directory / f"{prefix}_arm_motion.png",
-                                   cm_vias=result.cm_vias))
-    written.append(plot_joint_angles(result.trajectory, result.joint_names, directory / f"{prefix}_joint_angles.png",
-                                     result.via_times, title=f"Joint angles of '{robot.name}'"))
-    written.append(plot_base_wrench(result.base_wrench, checked, directory / f"{prefix}_base_wrench.png",
-                                    force_bound=float(plan.peak_force)))
+    written.append(plot_arm_motion(robot, data.trajectory, data.boxes, directory / f"{prefix}_arm_motion.png",
+                                   cm_vias=data.cm_vias))
+    written.append(plot_joint_angles(data.trajectory, robot.joint_names, directory / f"{prefix}_joint_angles.png",
+                                     data.via_times, title=f"Joint angles of '{robot.name}'"))
+    written.append(plot_base_wrench(data.planned_wrench, checked, directory / f"{prefix}_base_wrench.png",
+                                    force_bound=data.peak_force))
     return written

@@ -22,16 +22,6 @@ SCENARIOS = ("paper_general", "paper_two_link_cm")
 SCALING_STEPS = (50, 100, 200, 500, 1000, 2000)
 
 
-def default_scenario_dir() -> Path:
-    """The repository's ``config/scenarios``, else the installed share directory."""
-    here = Path(__file__).resolve().parents[2] / "config" / "scenarios"
-    if here.is_dir():
-        return here
-    from ament_index_python.packages import get_package_share_directory
-
-    return Path(get_package_share_directory("peakforce_ros")) / "config" / "scenarios"
-
-
 def _progress(iterable, total, description):
     if sys.stderr.isatty():
         from tqdm import tqdm
@@ -96,10 +86,11 @@ def main(argv=None) -> int:
 
     from peakforce_ros.cm_planner import PlannerOptions
     from peakforce_ros.errors import PeakforceError
-    from peakforce_ros.scenario import cm_scenario_from_dict, load_scenario_file
+    from peakforce_ros.scenarios.cm import cm_scenario_from_dict
+    from peakforce_ros.scenarios.files import load_scenario_file, scenario_folder
 
-    directory = args.scenario_dir or default_scenario_dir()
     try:
+        directory = args.scenario_dir or scenario_folder()
         scenarios = [cm_scenario_from_dict(load_scenario_file(directory / f"{name}.yaml")) for name in SCENARIOS]
     except PeakforceError as exc:
         print(f"peakforce-bench: error: {exc}", file=sys.stderr)

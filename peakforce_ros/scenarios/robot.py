@@ -37,16 +37,24 @@ from pathlib import Path
 
 import numpy as np
 
-from peakforce_ros.cm_planner import ViaConstraint
 from peakforce_ros.errors import (
+    InfeasibleError,
     InvalidGoalError,
     InvalidRequestError,
     InvalidStartError,
+    NoCollisionFreePlanError,
+    PlanningTimeoutError,
 )
 from peakforce_ros.robot.maneuver import ManeuverOptions, plan_maneuver
-from peakforce_ros.robot.model import _REPO_ROOT, RobotModel
+from peakforce_ros.robot.model import RobotModel
 from peakforce_ros.robot.obstacles import ObstacleBox
-from peakforce_ros.scenario import METHOD_NAMES, check_keys
+from peakforce_ros.scenarios.files import (
+    check_keys,
+    check_planner_block,
+    package_roots,
+    planner_settings,
+    via_constraints,
+)
 
 ROBOT_SCENARIO_KEYS = {
     "name", "description", "robot", "duration", "gravity", "peak_force_limit", "start", "goal",
@@ -54,25 +62,26 @@ ROBOT_SCENARIO_KEYS = {
 }
 ROBOT_KEYS = {"urdf_path", "name"}
 BOX_KEYS = {"id", "center", "quaternion", "size", "frame"}
-VIA_KEYS = {"position", "kind", "direction", "earliest", "latest"}
 MANEUVER_KEYS = {"output_rate_hz", "collision_margin", "collision_check_rate_hz", "timeout_s", "max_iterations", "jerk_limit"}
 PLANNER_KEYS = {"method", "circle_segments", "time_steps", "via_samples"}
+#: ``error_code`` of the JSON summary of a plan that failed as a result (not as bad input): the
+#: name of the PlanManeuver response code the service gives for the same failure.
+FAILURE_CODES = {
+    InfeasibleError: "INFEASIBLE",
+    NoCollisionFreePlanError: "NO_COLLISION_FREE_PLAN",
+    PlanningTimeoutError: "TIMED_OUT",
+}
 
 
 def _search_roots(scenario_path):
+    """Folders a relative ``urdf_path`` is looked up in: the package root above the scenario's
+    folder and that folder, the cwd, the source checkout and the installed share directory."""
     roots = []
     if scenario_path is not None:
         folder = Path(scenario_path).resolve().parent
         roots += [folder.parent.parent, folder]
     roots.append(Path.cwd())
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        roots.append(Path(get_package_share_directory("peakforce_ros")))
-    except Exception:  # not installed as a ROS package: fine
-        pass
-    roots.append(Path(_REPO_ROOT))
-    return roots
+    return roots + package_roots()
 
 
 def resolve_urdf_path(urdf_path, scenario_path=None) -> Path:
@@ -143,35 +152,16 @@ class RobotScenario:
                                      str(raw.get("frame", "") or "")))
         self.boxes = tuple(boxes)
         raw_vias = data.get("cm_vias")
-        self.cm_vias = None
-        if raw_vias is not None:
-            if not isinstance(raw_vias, list):
-                raise InvalidRequestError(f"'cm_vias' must be a list of mappings, got {raw_vias!r}")
-            vias = []
-            for index, raw in enumerate(raw_vias):
-                check_keys(raw, VIA_KEYS, f"cm via {index}")
-                try:
-                    vias.append(ViaConstraint(**raw))
-                except InvalidRequestError as exc:
-                    raise InvalidRequestError(f"cm via {index}: {exc}") from exc
-            self.cm_vias = tuple(vias)
+        self.cm_vias = None if raw_vias is None else via_constraints(raw_vias, "cm_vias", "cm via")
         self.maneuver = dict(data.get("maneuver") or {})
         check_keys(self.maneuver, MANEUVER_KEYS, "'maneuver'")
-        self.planner = dict(data.get("planner") or {})
-        check_keys(self.planner, PLANNER_KEYS | set(METHOD_NAMES), "'planner'")
-        for method in METHOD_NAMES:
-            if method in self.planner:
-                check_keys(self.planner[method] or {}, PLANNER_KEYS - {"method"}, f"'planner.{method}'")
+        self.planner = check_planner_block(data.get("planner"), PLANNER_KEYS)
         self.options()  # validate now
 
     def options(self, method=None, circle_segments=None, time_steps=None, via_samples=None) -> ManeuverOptions:
         """ManeuverOptions: scenario planner keys, the method's block, then non-None overrides."""
-        settings = {k: v for k, v in self.planner.items() if k not in METHOD_NAMES}
-        method = method or settings.get("method", "exact")
-        settings.update(self.planner.get(method) or {})
-        overrides = {"circle_segments": circle_segments, "time_steps": time_steps, "via_samples": via_samples}
-        settings.update({k: v for k, v in overrides.items() if v is not None})
-        settings["method"] = method
+        settings = planner_settings(self.planner, {"method": method, "circle_segments": circle_segments,
+                                                   "time_steps": time_steps, "via_samples": via_samples})
         settings.update(self.maneuver)
         settings["gravity"] = self.gravity
         settings["cm_vias"] = self.cm_vias
@@ -235,7 +225,7 @@ def failure_dict(scenario: RobotScenario, options: ManeuverOptions, error, solve
         "method": options.method,
         "feasible": False,
         "reason": str(error),
-        "error_code": error.code,
+        "error_code": FAILURE_CODES.get(type(error), "INTERNAL_ERROR"),
         "gravity": [float(g) for g in options.gravity],
         "solve_time_s": float(solve_time_s),
     }

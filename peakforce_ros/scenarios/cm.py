@@ -1,7 +1,7 @@
-"""Scenario files (YAML) for ``peakforce-plan``.
+"""CM-space scenarios (YAML) for ``peakforce-plan``.
 
-A scenario with a top-level ``robot`` key is a robot scenario (handled by
-``peakforce_ros.robot.scenario``); anything else is a CM-space scenario, described here.
+A scenario with a top-level ``robot`` key is a robot scenario (:mod:`peakforce_ros.scenarios.robot`);
+anything else is a CM-space scenario, described here.
 
 CM-space scenario schema (positions in metres in the base frame, seconds, kilograms, m/s^2)::
 
@@ -33,53 +33,17 @@ message names the key and the value.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
-import yaml
-
-from peakforce_ros.cm_planner import CMProblem, PlannerOptions, ViaConstraint
+from peakforce_ros.cm_planner import CMProblem, PlannerOptions
 from peakforce_ros.errors import InvalidRequestError
+from peakforce_ros.scenarios.files import check_keys, check_planner_block, planner_settings, via_constraints
 
 CM_KEYS = {
     "name", "description", "duration", "mass", "gravity", "jerk_limit", "peak_force_limit",
     "start", "goal", "vias", "planner",
 }
 STATE_KEYS = {"position", "velocity"}
-VIA_KEYS = {"position", "kind", "direction", "earliest", "latest"}
 PLANNER_KEYS = {"method", "circle_segments", "time_steps", "via_samples", "discretisation", "coarse_time_steps"}
-METHOD_NAMES = ("exact", "paper", "lp")
-
-
-def load_scenario_file(path) -> dict:
-    """The parsed YAML mapping of a scenario file; InvalidRequestError if unreadable or not a mapping."""
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise InvalidRequestError(f"cannot read scenario file {str(path)!r}: {exc.strerror or exc}") from exc
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise InvalidRequestError(f"scenario file {str(path)!r} is not valid YAML{where}") from exc
-    if not isinstance(data, dict):
-        raise InvalidRequestError(f"scenario file {str(path)!r} must hold a mapping, got {type(data).__name__}")
-    return data
-
-
-def is_robot_scenario(data: dict) -> bool:
-    """True when the scenario describes a robot (a top-level ``robot`` key)."""
-    return "robot" in data
-
-
-def check_keys(mapping, allowed, where: str) -> None:
-    """Refuse a non-mapping or a key outside ``allowed`` (InvalidRequestError naming the key and where)."""
-    if not isinstance(mapping, dict):
-        raise InvalidRequestError(f"{where} must be a mapping, got {mapping!r}")
-    unknown = sorted(set(mapping) - set(allowed))
-    if unknown:
-        raise InvalidRequestError(f"unknown key {unknown[0]!r} in {where}; expected some of {sorted(allowed)}")
 
 
 def _state(data, name):
@@ -103,12 +67,7 @@ class CMScenario:
 
     def options(self, **overrides) -> PlannerOptions:
         """Planner options: scenario settings, then the method block, then non-None ``overrides``."""
-        settings = {key: value for key, value in self.planner.items() if key not in METHOD_NAMES}
-        method = overrides.get("method") or settings.get("method", "exact")
-        settings.update(self.planner.get(method) or {})
-        settings.update({key: value for key, value in overrides.items() if value is not None})
-        settings["method"] = method
-        return PlannerOptions(**settings)
+        return PlannerOptions(**planner_settings(self.planner, overrides))
 
 
 def cm_scenario_from_dict(data: dict, default_name: str = "scenario") -> CMScenario:
@@ -118,30 +77,15 @@ def cm_scenario_from_dict(data: dict, default_name: str = "scenario") -> CMScena
         raise InvalidRequestError("scenario needs 'duration' (s, > 0)")
     start, start_velocity = _state(data, "start")
     goal, goal_velocity = _state(data, "goal")
-    raw_vias = data.get("vias") or []
-    if not isinstance(raw_vias, list):
-        raise InvalidRequestError(f"'vias' must be a list of mappings, got {raw_vias!r}")
-    vias = []
-    for index, raw in enumerate(raw_vias):
-        check_keys(raw, VIA_KEYS, f"via {index}")
-        if "position" not in raw:
-            raise InvalidRequestError(f"via {index} needs a 'position'")
-        try:
-            vias.append(ViaConstraint(**raw))
-        except InvalidRequestError as exc:
-            raise InvalidRequestError(f"via {index}: {exc}") from exc
-    planner = data.get("planner") or {}
-    check_keys(planner, PLANNER_KEYS | set(METHOD_NAMES), "'planner'")
-    for method in METHOD_NAMES:
-        if method in planner:
-            check_keys(planner[method] or {}, PLANNER_KEYS - {"method"}, f"'planner.{method}'")
+    vias = via_constraints(data.get("vias") or [], "vias", "via", need_position=True)
+    planner = check_planner_block(data.get("planner"), PLANNER_KEYS)
     problem = CMProblem(
         start=start,
         goal=goal,
         duration=data["duration"],
         start_velocity=start_velocity,
         goal_velocity=goal_velocity,
-        vias=tuple(vias),
+        vias=vias,
         mass=data.get("mass", 1.0),
         gravity=data.get("gravity"),
         jerk_limit=data.get("jerk_limit"),
@@ -152,6 +96,6 @@ def cm_scenario_from_dict(data: dict, default_name: str = "scenario") -> CMScena
             limit = float(limit)
         except (TypeError, ValueError) as exc:
             raise InvalidRequestError(f"'peak_force_limit' must be a number in N, got {limit!r}") from exc
-    scenario = CMScenario(str(data.get("name", default_name)), problem, dict(planner), limit)
+    scenario = CMScenario(str(data.get("name", default_name)), problem, planner, limit)
     scenario.options()  # validate the planner settings now, not at planning time
     return scenario

@@ -1,6 +1,6 @@
 """Benchmark of the robot pipeline: median wall time of ``plan_maneuver`` on the shipped scenarios.
 
-``python -m peakforce_ros.robot.benchmark [--repeats N] [SCENARIO.yaml ...]`` prints, per
+``peakforce-bench-pipeline [--repeats N] [SCENARIO.yaml ...]`` prints, per
 scenario, the median / min / max time of the whole ``plan_maneuver`` call (CM planning,
 mapping to joints, collision checks, repair iterations, RNEA), the stage medians, and the peak
 base force. Robot loading is done once, outside the timing. Targets (issue 4): the two-link
@@ -15,7 +15,8 @@ import sys
 import time
 from pathlib import Path
 
-from peakforce_ros.robot.model import _REPO_ROOT
+from peakforce_ros.scenarios.files import load_scenario_file, scenario_folder
+from peakforce_ros.scenarios.robot import RobotScenario
 
 DEFAULT_SCENARIOS = ("paper_two_link.yaml", "ur5_box.yaml", "panda_box.yaml")
 TARGETS_MS = {"paper_two_link": 100.0, "ur5_box": 500.0, "panda_box": 500.0}
@@ -23,9 +24,6 @@ TARGETS_MS = {"paper_two_link": 100.0, "ur5_box": 500.0, "panda_box": 500.0}
 
 def benchmark_scenario(path, repeats: int = 15, warmup: int = 2) -> dict:
     """Timings (s) and result numbers of ``repeats`` runs of one robot scenario file."""
-    from peakforce_ros.robot.scenario import RobotScenario
-    from peakforce_ros.scenario import load_scenario_file
-
     data = load_scenario_file(path)
     scenario = RobotScenario(data, path, default_name=Path(path).stem)
     options = scenario.options()
@@ -61,7 +59,7 @@ def main(argv=None) -> int:
     parser.add_argument("scenarios", nargs="*", help="robot scenario files (default: the shipped ones)")
     parser.add_argument("--repeats", type=int, default=15, help="timed runs per scenario (default 15)")
     args = parser.parse_args(argv)
-    paths = args.scenarios or [str(Path(_REPO_ROOT) / "config" / "scenarios" / name) for name in DEFAULT_SCENARIOS]
+    paths = args.scenarios or [str(scenario_folder() / name) for name in DEFAULT_SCENARIOS]
     print(f"{'scenario':16s} {'median ms':>10s} {'min ms':>8s} {'max ms':>8s} {'target ms':>10s} "
           f"{'peak N':>10s} {'iter':>5s} {'vias':>5s} {'null wp':>8s}  stage medians (ms)")
     for path in paths:

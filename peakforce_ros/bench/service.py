@@ -17,7 +17,7 @@ import time
 import numpy as np
 from peakforce_interfaces.srv import PlanManeuver
 
-from peakforce_ros.ros import client as paper
+from peakforce_ros.ros.client import PlannerClient, paper_request
 from peakforce_ros.ros.node_processes import start_nodes, stop_nodes
 
 TARGET_P50_S = 0.150
@@ -30,10 +30,10 @@ def measure(calls: int, warmup: int) -> tuple[np.ndarray, np.ndarray]:
     try:
         if not processes["planner_node"].wait_for_output("ready", timeout=60.0):
             raise RuntimeError(f"planner_node did not start:\n{processes['planner_node'].output()}")
-        with paper.PlannerClient("peakforce_latency") as client:
+        with PlannerClient("peakforce_latency") as client:
             if not client.wait_for_service(60.0):
                 raise RuntimeError("no /peakforce_planner/plan_maneuver service")
-            request = paper.paper_request()
+            request = paper_request()
             round_trips, planning_times = [], []
             indices = range(warmup + calls)
             if sys.stderr.isatty():  # progress on a terminal only, quiet in pipes and CI
@@ -55,13 +55,13 @@ def measure(calls: int, warmup: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="peakforce-bench-service", description=__doc__.split("\n\n")[0])
     parser.add_argument("--calls", type=int, default=100, help="counted service calls (default 100)")
     parser.add_argument("--warmup", type=int, default=5, help="calls before measuring, not counted (default 5)")
     parser.add_argument("--check", action="store_true", help="exit 1 if p50 or p99 misses its target")
     args = parser.parse_args(argv)
     if "ROS_DOMAIN_ID" not in os.environ:
-        print("service_latency: ROS_DOMAIN_ID is not set; source scripts/env.sh first", file=sys.stderr)
+        print("peakforce-bench-service: ROS_DOMAIN_ID is not set; source scripts/env.sh first", file=sys.stderr)
         return 2
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     round_trips, planning_times = measure(args.calls, args.warmup)

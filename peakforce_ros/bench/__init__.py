@@ -1,0 +1,3 @@
+"""Benchmarks that print numbers: ``peakforce-bench`` (CM planner, :mod:`.planner`),
+``peakforce-bench-pipeline`` (robot pipeline, :mod:`.pipeline`), ``peakforce-bench-service``
+(ROS service round trip, :mod:`.service`; the only one that needs ROS)."""
