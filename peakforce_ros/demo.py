@@ -17,7 +17,7 @@ import sys
 
 from peakforce_interfaces.srv import PlanManeuver
 
-from peakforce_ros.ros import client as paper
+from peakforce_ros.ros.client import PlannerClient, paper_request
 from peakforce_ros.ros.checker_node import EXECUTED_STATUS, PLANNED_STATUS, stamp_key
 from peakforce_ros.ros.diagnostics import LEVEL_NAMES
 from peakforce_ros.ros.messages import duration_to_seconds
@@ -25,6 +25,8 @@ from peakforce_ros.ros.node_processes import start_nodes, stop_nodes
 
 STARTUP_TIMEOUT_S = 60.0
 FIGURE_DIRECTORY = pathlib.Path("out") / "demo"
+#: Rate (Hz) of the checked base wrench in the figures (the checker node's default check_rate).
+CHECK_RATE_HZ = 1000.0
 
 
 class DemoFailure(Exception):
@@ -39,12 +41,12 @@ def run(processes) -> int:
     for name, process in processes.items():
         if not process.wait_for_output("ready", timeout=STARTUP_TIMEOUT_S):
             raise DemoFailure(f"{name} did not start:\n{process.output()}")
-    with paper.PlannerClient("peakforce_demo") as client:
+    with PlannerClient("peakforce_demo") as client:
         if not client.wait_for_service(STARTUP_TIMEOUT_S):
             raise DemoFailure("the service /peakforce_planner/plan_maneuver did not appear")
         if client.wait_for("joint_states", timeout=STARTUP_TIMEOUT_S) is None:
             raise DemoFailure("the fake arm publishes no /joint_states")
-        request = paper.paper_request(start=None)
+        request = paper_request(start=None)
         response = client.call(request, timeout=60.0)
         if response.error_code != PlanManeuver.Response.SUCCESS:
             raise DemoFailure(f"planning failed (error code {response.error_code}): {response.message}")
@@ -69,35 +71,44 @@ def run(processes) -> int:
         executed = client.wait_for_status(EXECUTED_STATUS, key, timeout=duration + 30.0)
         if executed is None:
             raise DemoFailure("the checker gave no verdict on the executed motion")
-        for line in write_figures(request, response):
+        for line in write_figures(response):
             print(line)
         print(f"checker verdict (executed motion): {executed.message}")
         passed = LEVEL_NAMES.get(planned.level) == "OK" and LEVEL_NAMES.get(executed.level) == "OK"
         return 0 if passed else 1
 
 
-def write_figures(request, response) -> list[str]:
-    """The paper's figures for the demo's plan, under FIGURE_DIRECTORY; returns lines to print.
+def write_figures(response, directory=FIGURE_DIRECTORY) -> list[str]:
+    """The paper's figures of the plan the service returned, into ``directory``; returns lines to print.
 
-    The service response carries no CM plan, so the same maneuver (start and goal as planned,
-    the request's via, default options) is planned again in this process; its peak base force
-    is printed beside the service's so that a mismatch shows.
+    Drawn from the response alone: its trajectory, base wrench, CM vias, via times and via-time
+    curve (the planner's own samples). The checked wrench is RNEA on the 1 kHz quintic resampling
+    of the returned trajectory, what the arm's controller executes. Nothing is planned here.
     """
     import numpy as np
 
-    from peakforce_ros.figures import write_maneuver_figures
-    from peakforce_ros.robot import ManeuverOptions, RobotModel, plan_maneuver
-    from peakforce_ros.ros.messages import via_from_msg
+    from peakforce_ros.robot import JointTrajectorySamples, RobotModel, WrenchProfile, interpolated_base_wrench
+    from peakforce_ros.ros.messages import reorder_columns, trajectory_from_msg, via_from_msg, wrench_profile_from_msg
+    from peakforce_ros.viz.figures import ManeuverFigureData, write_maneuver_figures
 
     robot = RobotModel.paper_two_link()
-    vias = tuple(via_from_msg(via, robot, index) for index, via in enumerate(request.cm_vias))
-    options = ManeuverOptions(method=response.method, cm_vias=vias or None)
-    result = plan_maneuver(robot, np.array(response.trajectory.points[0].positions),
-                           np.array(response.trajectory.points[-1].positions),
-                           duration_to_seconds(response.planned_duration), (), options)
-    paths = write_maneuver_figures(result, robot, (), FIGURE_DIRECTORY, prefix="paper_two_link", options=options)
-    return [f"  figures:          {len(paths)} PNG files in {FIGURE_DIRECTORY}/ "
-            f"(re-planned in-process: peak {result.peak_base_force:.4f} N)"]
+    arrays = trajectory_from_msg(response.trajectory)
+    trajectory = JointTrajectorySamples(arrays.t, *(
+        reorder_columns(values, arrays.joint_names, robot.joint_names)
+        for values in (arrays.positions, arrays.velocities, arrays.accelerations)))
+    wrench = wrench_profile_from_msg(response.base_wrench)
+    planned = WrenchProfile(wrench.t, wrench.force, wrench.torque, wrench.frame)
+    _, checked = interpolated_base_wrench(robot, trajectory, CHECK_RATE_HZ)
+    vias = tuple(via_from_msg(via, robot, index) for index, via in enumerate(response.cm_vias))
+    curve = None
+    if vias and len(response.via_time_samples):
+        curve = (np.array(response.via_time_samples), np.array(response.via_time_sample_peak_forces), 0)
+    data = ManeuverFigureData(robot, trajectory, planned, checked, response.method,
+                              robot.total_mass * response.peak_cm_acceleration, tuple(response.via_times), vias,
+                              via_curve=curve)
+    paths = write_maneuver_figures(data, directory, prefix="paper_two_link")
+    return [f"  figures:          {len(paths)} PNG files in {directory}/ "
+            f"(of the returned plan: peak {response.peak_base_force:.4f} N)"]
 
 
 def main() -> int:

@@ -5,8 +5,9 @@ import pytest
 
 from peakforce_ros.cli import compare as compare_cli
 from peakforce_ros.compare.harness import OURS, ours_over_peer, run_maneuver, target_verdicts
-from peakforce_ros.compare.maneuvers import (PAPER_Q_GOAL, PAPER_Q_START, default_maneuvers,
-                                             maneuvers_from_scenario, scenario_folder)
+from peakforce_ros.compare.maneuvers import default_maneuvers, maneuvers_from_scenario
+from peakforce_ros.scenarios.files import scenario_folder
+from peakforce_ros.scenarios.paper import PAPER_Q_GOAL, PAPER_Q_START
 
 
 def test_scenarios_give_each_maneuver_with_and_without_its_boxes():

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from peakforce_ros.compare.maneuvers import PAPER_DURATION, PAPER_Q_GOAL, PAPER_Q_START
+from peakforce_ros.scenarios.paper import PAPER_DURATION, PAPER_Q_GOAL, PAPER_Q_START
 from peakforce_ros.compare.min_jerk import min_jerk_trajectory
 from peakforce_ros.compare.ruckig_peer import ruckig_trajectory
 from peakforce_ros.compare.toppra_peer import joint_path_from_samples, toppra_trajectory

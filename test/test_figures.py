@@ -7,11 +7,14 @@ import matplotlib.image
 import numpy as np
 import pytest
 
-from peakforce_ros import figures
+from peakforce_ros.robot import interpolated_base_wrench
+from peakforce_ros.robot.via_curve import VIA_CURVE_SAMPLES, maneuver_via_curve
+from peakforce_ros.viz import figures
 from peakforce_ros.cli.plan import main as plan_main
 from peakforce_ros.cm_planner import PlannerOptions, plan
-from peakforce_ros.robot.scenario import RobotScenario
-from peakforce_ros.scenario import cm_scenario_from_dict, load_scenario_file
+from peakforce_ros.scenarios.cm import cm_scenario_from_dict
+from peakforce_ros.scenarios.files import load_scenario_file
+from peakforce_ros.scenarios.robot import RobotScenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "config" / "scenarios"
@@ -72,7 +75,7 @@ def test_robot_scenario_plot_option_writes_every_figure(tmp_path, capsys):
 
 def test_checked_wrench_agrees_with_the_planned_samples(two_link):
     scenario, options, result = two_link
-    checked = figures.checked_base_wrench(scenario.robot, result.trajectory, options.gravity)
+    _, checked = interpolated_base_wrench(scenario.robot, result.trajectory, 1000.0, options.gravity)
     assert checked.t[0] == 0.0 and checked.t[-1] == pytest.approx(result.duration)
     assert np.all(np.diff(checked.t) <= 1e-3 + 1e-12)  # 1 kHz
     # the executed wrench follows the planned samples (within linear-interpolation error of 1 ms)
@@ -89,10 +92,10 @@ def test_checked_wrench_agrees_with_the_planned_samples(two_link):
 
 def test_via_curve_has_its_minimum_at_the_chosen_via_time(two_link):
     scenario, options, result = two_link
-    curve = figures.maneuver_via_curve(result, scenario.robot, options)
+    curve = maneuver_via_curve(result, scenario.robot, options)
     assert curve is not None
     times, forces, index = curve
-    assert len(times) == figures.VIA_CURVE_SAMPLES and np.all(np.diff(times) > 0)
+    assert len(times) == VIA_CURVE_SAMPLES and np.all(np.diff(times) > 0)
     chosen_time, chosen_force = result.via_times[index], result.cm_plan.peak_force
     assert times[0] < chosen_time < times[-1]
     finite = forces[np.isfinite(forces)]
@@ -123,3 +126,26 @@ def test_spatial_projection_uses_the_axes_of_largest_extent(two_link):
     projection, labels, note = figures._projection(spatial, points)
     assert labels == ["y (m)", "z (m)"] and note == "y-z projection"
     np.testing.assert_array_equal(points @ projection, points[:, 1:])
+
+
+def test_demo_draws_the_figures_of_the_returned_plan(tmp_path):
+    """The demo's figures come from a PlanManeuver response alone (no re-planning): a response
+    built from a plan with the paper's CM via gives every figure, drawn from its numbers."""
+    from builtin_interfaces.msg import Time
+
+    from peakforce_ros import demo
+    from peakforce_ros.cm_planner import ViaConstraint
+    from peakforce_ros.robot import ManeuverOptions, RobotModel, plan_maneuver
+    from peakforce_ros.ros.responses import success_response
+    from peakforce_ros.scenarios.paper import PAPER_CM_VIA, PAPER_DURATION, PAPER_Q_GOAL, PAPER_Q_START
+
+    robot = RobotModel.paper_two_link()
+    options = ManeuverOptions(cm_vias=(ViaConstraint(PAPER_CM_VIA),))
+    result = plan_maneuver(robot, np.array(PAPER_Q_START), np.array(PAPER_Q_GOAL), PAPER_DURATION, (), options)
+    response, _, _ = success_response(result, robot, "exact", Time(), robot.base_frame, 0.01)
+    lines = demo.write_figures(response, tmp_path)
+    expected = [tmp_path / f"paper_two_link_{kind}.png" for kind in ROBOT_FIGURES]
+    assert sorted(tmp_path.glob("*.png")) == sorted(expected)
+    for path in expected:
+        assert_valid_png(path)
+    assert f"peak {result.peak_base_force:.4f} N" in lines[0]

@@ -12,11 +12,11 @@ from geometry_msgs.msg import Point, Quaternion, Vector3
 from peakforce_interfaces.msg import ObstacleBox as ObstacleBoxMsg
 from visualization_msgs.msg import Marker
 
-from peakforce_ros.robot.scenario import RobotScenario
+from peakforce_ros.scenarios.robot import RobotScenario
 from peakforce_ros.ros import requests
 from peakforce_ros.ros.markers import plan_markers
 from peakforce_ros.ros.planner_node import MARKER_PATH_POINTS, PlannerNode
-from peakforce_ros.scenario import load_scenario_file
+from peakforce_ros.scenarios.files import load_scenario_file
 
 SCENARIO = Path(__file__).resolve().parents[1] / "config" / "scenarios" / "paper_two_link.yaml"
 

@@ -11,7 +11,7 @@ import yaml
 from peakforce_ros.errors import InvalidRequestError, InvalidStartError
 from peakforce_ros.robot import CollisionChecker, quintic_resample
 from peakforce_ros.cli.plan import run_robot as run
-from peakforce_ros.robot.scenario import RobotScenario, resolve_urdf_path
+from peakforce_ros.scenarios.robot import RobotScenario, resolve_urdf_path
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = ROOT / "config" / "scenarios"
