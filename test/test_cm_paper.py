@@ -28,6 +28,64 @@ def test_table_1_row_within_two_percent(paper_rows, n):
     assert len(result.via_curve_times) == 17
 
 
+# Our rows of Table 1 (M, LP count), recorded with the scipy.optimize.linprog implementation of the
+# bisection (one problem built per step): solving through highspy with warm starts must not change them.
+OUR_TABLE_1 = {
+    1: (10.5, 453),
+    2: (8.93939208984375, 447),
+    3: (8.726585388183594, 447),
+    4: (8.704200744628906, 447),
+    5: (8.686546325683594, 447),
+}
+
+
+@pytest.mark.parametrize("n", sorted(OUR_TABLE_1))
+def test_table_1_row_and_lp_count_as_recorded(paper_rows, n):
+    M, lp_count = OUR_TABLE_1[n]
+    assert paper_rows[n].peak_accel == pytest.approx(M, rel=1e-6)
+    assert paper_rows[n].solver_calls == lp_count
+
+
+def test_warm_started_feasibility_answers_equal_fresh_solves():
+    # the bisection's model (loaded once, only M's bounds changed, each solve from the last basis)
+    # answers every step as a program solved from scratch does, in any order of steps
+    from peakforce_ros.cm_planner.backends import HighsBackend
+    from peakforce_ros.cm_planner.peak_bounds import PolygonBound
+    from peakforce_ros.cm_planner.transcription import Transcription
+
+    transcription = Transcription(GENERAL, 18, "euler")
+    program = transcription.build((0.5,), PolygonBound(5))
+    program.c = np.zeros_like(program.c)
+    index = transcription.peak_index
+    model = HighsBackend().load(program)
+    for peak in (4.0, 16.0, 8.0, 12.0, 8.7, 8.68, 8.69, 8.6865, 8.6866, 100.0, 1.0):
+        model.set_variable_bounds(index, peak, peak)
+        warm = model.solve()
+        program.lower[index] = program.upper[index] = peak
+        fresh = HighsBackend().solve(program)
+        assert warm.status == fresh.status == ("optimal" if peak >= 8.6866 else "infeasible"), peak
+        if warm.optimal:
+            assert warm.x[index] == pytest.approx(peak)
+            np.testing.assert_allclose(program.A_eq @ warm.x, program.b_eq, atol=1e-7)
+            assert np.all(program.A_ub @ warm.x <= program.b_ub + 1e-7)
+
+
+def test_paper_method_stops_at_the_deadline_inside_a_long_lp():
+    # a fine grid makes every LP slow: HiGHS gets the time left as its limit, so planning ends near
+    # the deadline with PlanningTimeoutError instead of finishing the LP (or the bisection)
+    import time
+
+    from peakforce_ros.errors import PlanningTimeoutError
+
+    started = time.monotonic()
+    options = PlannerOptions(
+        method="paper", circle_segments=16, time_steps=3000, via_samples=18, deadline=started + 0.3
+    )
+    with pytest.raises(PlanningTimeoutError, match="deadline"):
+        plan(GENERAL, options)
+    assert time.monotonic() - started < 5.0
+
+
 def test_table_1_decreases_with_segments(paper_rows):
     values = [paper_rows[n].peak_accel for n in sorted(TABLE_1)]
     assert all(a > b for a, b in zip(values, values[1:]))

@@ -2,8 +2,8 @@
 
 - :class:`ClarabelBackend`: interior-point conic solver (equalities, inequalities, second-order
   cones), used by the exact method.
-- :class:`HighsBackend`: HiGHS through ``scipy.optimize.linprog`` (linear programs only), used by
-  the paper and lp methods.
+- :class:`HighsBackend`: HiGHS through ``highspy`` (linear programs only), used by the paper and
+  lp methods; :meth:`HighsBackend.load` keeps a program in HiGHS for warm-started re-solves.
 
 A backend knows nothing about CM problems; a method never builds solver-specific data.
 """
@@ -84,6 +84,7 @@ class ClarabelBackend:
         settings.tol_feas = self.tolerance
         # presolve would drop rows and forbid in-place data updates
         settings.presolve_enable = False
+        settings.iterative_refinement_enable = False
         return settings
 
     @staticmethod
@@ -105,6 +106,10 @@ class ClarabelBackend:
             blocks.append(program.soc_A.tocsc())
             b_parts.append(program.soc_b)
         return blocks, np.concatenate(b_parts), sum(block.shape[0] for block in blocks[1:-1 if program.soc_dims else None])
+
+    def load(self, program: ConvexProgram) -> "ProgramModel":
+        """``program`` for repeated solves with changed variable bounds (each an in-place update)."""
+        return ProgramModel(self, program)
 
     def solve(self, program: ConvexProgram, time_limit: float | None = None) -> BackendSolution:
         """Solve ``program``; Clarabel stops after ``time_limit`` seconds (None: no limit)."""
@@ -176,33 +181,135 @@ class ClarabelBackend:
         return BackendSolution("failed", None, np.inf, status)
 
 
+def _stacked_columns(A_eq, A_ub):
+    """``[A_eq; A_ub]`` in compressed-column form ``(starts, rows, values)`` without a scipy stack.
+
+    ``A_eq`` dense or sparse, ``A_ub`` sparse; zeros of a dense ``A_eq`` are dropped.
+    """
+    m_eq, n = A_eq.shape
+    if isinstance(A_eq, np.ndarray):
+        eq_cols, eq_rows = np.nonzero(A_eq.T)  # column-major order
+        eq_values = A_eq[eq_rows, eq_cols]
+    else:
+        A_eq = A_eq.tocsc()
+        eq_rows, eq_values = A_eq.indices, A_eq.data
+        eq_cols = np.repeat(np.arange(n), np.diff(A_eq.indptr))
+    A_ub = A_ub.tocsc()
+    ub_cols = np.repeat(np.arange(n), np.diff(A_ub.indptr))
+    columns = np.concatenate([eq_cols, ub_cols])
+    order = np.argsort(columns, kind="stable")  # equality rows first within each column
+    rows = np.concatenate([eq_rows, A_ub.indices + m_eq])[order]
+    values = np.concatenate([eq_values, A_ub.data])[order]
+    starts = np.concatenate([[0], np.cumsum(np.bincount(columns, minlength=n))])
+    return starts.astype(np.int32), rows.astype(np.int32), values.astype(np.float64)
+
+
+class ProgramModel:
+    """A loaded program that the backend solves afresh each time (:meth:`HighsBackend.load` keeps
+    the solver's state instead). ``set_variable_bounds`` changes one variable's bounds."""
+
+    def __init__(self, backend, program: ConvexProgram):
+        self.backend = backend
+        self.program = program
+        n = program.num_variables
+        if program.lower is None:
+            program.lower = np.full(n, -np.inf)
+        if program.upper is None:
+            program.upper = np.full(n, np.inf)
+
+    def set_variable_bounds(self, index: int, lower: float, upper: float) -> None:
+        self.program.lower[index] = lower
+        self.program.upper[index] = upper
+
+    def solve(self, time_limit: float | None = None) -> BackendSolution:
+        return self.backend.solve(self.program, time_limit=time_limit)
+
+
+class HighsModel:
+    """One linear program held by HiGHS (``highspy``); variable bounds are changed in place and
+    every solve starts from the basis the previous one ended with (a warm start of the simplex)."""
+
+    def __init__(self, highs, num_variables: int):
+        self._highs = highs
+        self.num_variables = num_variables
+
+    def set_variable_bounds(self, index: int, lower: float, upper: float) -> None:
+        self._highs.changeColBounds(int(index), float(lower), float(upper))
+
+    def solve(self, time_limit: float | None = None) -> BackendSolution:
+        """Solve from the current basis; HiGHS stops after ``time_limit`` seconds (None: no limit)."""
+        import highspy
+
+        highs = self._highs
+        highs.setOptionValue("time_limit", np.inf if time_limit is None else float(time_limit))
+        highs.run()
+        status = highs.getModelStatus()
+        if status == highspy.HighsModelStatus.kUnboundedOrInfeasible and highs.getOptionValue("presolve") != "off":
+            # presolve cannot tell which; the simplex on the unreduced program can
+            highs.setOptionValue("presolve", "off")
+            highs.run()
+            status = highs.getModelStatus()
+        message = highs.modelStatusToString(status)
+        if status == highspy.HighsModelStatus.kOptimal:
+            x = np.asarray(highs.getSolution().col_value)
+            return BackendSolution("optimal", x, float(highs.getInfo().objective_function_value), message)
+        if status == highspy.HighsModelStatus.kInfeasible:
+            return BackendSolution("infeasible", None, np.inf, message)
+        return BackendSolution("failed", None, np.inf, message)
+
+
 class HighsBackend:
-    """HiGHS via ``scipy.optimize.linprog(method="highs")``; rejects cone constraints."""
+    """HiGHS through ``highspy`` (linear programs only; rejects cone constraints).
+
+    :meth:`load` passes a program to HiGHS once and returns a :class:`HighsModel` whose bounds
+    can be changed between warm-started solves (the paper method's bisection on M); one backend
+    holds one HiGHS instance, so loading a program replaces the previous one.
+    """
 
     name = "highs"
 
-    def solve(self, program: ConvexProgram, time_limit: float | None = None) -> BackendSolution:
-        """Solve ``program``; HiGHS stops after ``time_limit`` seconds (None: no limit)."""
-        from scipy.optimize import linprog
+    def __init__(self):
+        self._highs = None
+
+    def _instance(self):
+        if self._highs is None:
+            import highspy
+
+            # the core class: highspy.Highs() also registers callbacks and prints a banner on stdout
+            highs = highspy._Highs()
+            highs.setOptionValue("output_flag", False)
+            self._highs = highs
+        return self._highs
+
+    def load(self, program: ConvexProgram) -> HighsModel:
+        """``program`` passed to HiGHS (constraints as rows ``b_eq = A_eq x``, ``A_ub x <= b_ub``)."""
+        import highspy
 
         if program.soc_A is not None and program.soc_A.shape[0]:
             raise ValueError("HighsBackend solves linear programs only; the program has cone constraints")
         n = program.num_variables
+        m_eq, m_ub = program.A_eq.shape[0], program.A_ub.shape[0]
+        starts, rows, values = _stacked_columns(program.A_eq, program.A_ub)
         lower = program.lower if program.lower is not None else np.full(n, -np.inf)
         upper = program.upper if program.upper is not None else np.full(n, np.inf)
-        bounds = np.column_stack([lower, upper])
-        result = linprog(
-            program.c,
-            A_ub=program.A_ub if program.A_ub.shape[0] else None,
-            b_ub=program.b_ub if program.A_ub.shape[0] else None,
-            A_eq=program.A_eq,
-            b_eq=program.b_eq,
-            bounds=bounds,
-            method="highs",
-            options={} if time_limit is None else {"time_limit": float(time_limit)},
+        row_lower = np.concatenate([program.b_eq, np.full(m_ub, -np.inf)])
+        row_upper = np.concatenate([program.b_eq, program.b_ub])
+        highs = self._instance()
+        # the last program's basis, kept for one of the same shape (e.g. the next via time)
+        basis = highs.getBasis() if highs.getNumCol() == n and highs.getNumRow() == m_eq + m_ub else None
+        highs.setOptionValue("presolve", "choose")
+        status = highs.passModel(
+            n, m_eq + m_ub, values.size, int(highspy.MatrixFormat.kColwise), int(highspy.ObjSense.kMinimize), 0.0,
+            np.asarray(program.c, dtype=np.float64), np.asarray(lower, dtype=np.float64),
+            np.asarray(upper, dtype=np.float64), row_lower, row_upper, starts[:-1], rows, values,
+            np.zeros(n, dtype=np.int32),
         )
-        if result.status == 0:
-            return BackendSolution("optimal", np.asarray(result.x), float(result.fun), result.message)
-        if result.status == 2:
-            return BackendSolution("infeasible", None, np.inf, result.message)
-        return BackendSolution("failed", None, np.inf, result.message)
+        if status == highspy.HighsStatus.kError:
+            raise ValueError(f"HiGHS refused the program ({n} variables, {m_eq + m_ub} rows)")
+        if basis is not None and basis.valid:
+            highs.setBasis(basis)
+        return HighsModel(highs, n)
+
+    def solve(self, program: ConvexProgram, time_limit: float | None = None) -> BackendSolution:
+        """Solve ``program`` once; HiGHS stops after ``time_limit`` seconds (None: no limit)."""
+        return self.load(program).solve(time_limit)

@@ -35,9 +35,14 @@ class SolverCalls:
         self.count = 0
 
     def solve(self, backend, program):
+        """``backend.solve(program)``, counted and within the deadline."""
+        return self.run(lambda time_limit: backend.solve(program, time_limit=time_limit))
+
+    def run(self, solve):
+        """``solve(time_limit)`` (seconds left, None without a deadline), counted as one solver call."""
         if self.deadline is None:
             self.count += 1
-            return backend.solve(program)
+            return solve(None)
         remaining = self.deadline - time.monotonic()
         if remaining <= 0.0:
             raise PlanningTimeoutError(
@@ -46,7 +51,7 @@ class SolverCalls:
         self.count += 1
         # One large LP can run for minutes: the solver itself stops at the deadline, and a solve that
         # ended past it (stopped or not) is a timeout, not an infeasible problem.
-        solution = backend.solve(program, time_limit=remaining)
+        solution = solve(remaining)
         if time.monotonic() > self.deadline:
             raise PlanningTimeoutError(
                 f"CM planning passed its deadline during solver call {self.count} (time limit {remaining:.3g} s)"
@@ -102,7 +107,11 @@ class LinearProgramMethod:
 
 
 class PaperMethod:
-    """Bisection on M; every step is an LP feasibility problem with M fixed and zero objective."""
+    """Bisection on M; every step is an LP feasibility problem with M fixed and zero objective.
+
+    The program for one set of via times is loaded into the backend once (:meth:`load`); the
+    steps change only the bounds of M, so HiGHS re-solves each from the previous basis.
+    """
 
     name = "paper"
 
@@ -115,11 +124,12 @@ class PaperMethod:
         program = transcription.build(via_times, self.bound)
         program.c = np.zeros_like(program.c)
         index = transcription.peak_index
+        # loaded once per via time; each bisection step only fixes M and starts from the last basis
+        model = self.backend.load(program)
 
         def feasible(peak):
-            program.lower[index] = peak
-            program.upper[index] = peak
-            solution = calls.solve(self.backend, program)
+            model.set_variable_bounds(index, peak, peak)
+            solution = calls.run(model.solve)
             return solution.x if solution.optimal else None
 
         problem = transcription.problem
