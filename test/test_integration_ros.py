@@ -162,11 +162,11 @@ def test_fake_arm_executes_and_the_checker_verdict_is_ok(client, paper_plan):
 
 
 def test_joint_states_stay_fresh_while_a_long_plan_runs(client):
-    """A slow request (paper method, 30 via samples: seconds) runs while an empty-start request arrives a
+    """A slow request (paper method, 30 via samples of 200 time steps: seconds) runs while an empty-start request arrives a
     second later; its start is /joint_states from that moment (not older than joint_state_timeout), so
     the subscription kept being served during planning. The arm rests at the goal: a zero maneuver."""
     slow = paper.paper_request()
-    slow.method, slow.via_samples = "paper", 30
+    slow.method, slow.via_samples, slow.time_steps = "paper", 30, 200
     slow_future = client.call_async(slow)
     time.sleep(2 * JOINT_STATE_TIMEOUT)
     arm = client.received("joint_states")[-1]

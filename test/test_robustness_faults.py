@@ -149,7 +149,8 @@ assert client.wait_for_service(30.0)
 # request writer has been matched to it yet (a request sent before that is lost).
 assert client.call(paper.paper_request(goal=paper.PAPER_Q_START, cm_via=None), timeout=30.0).error_code == 1
 request = paper.paper_request()
-request.method = "paper"  # LP bisection on 18 via samples: over a second of planning
+# LP bisection on 30 via samples of 150 steps each: about 700 warm-started LPs, over a second of planning
+request.method, request.via_samples, request.time_steps = "paper", 30, 150
 client.call_async(request)
 print("sent", flush=True)
 sys.stdin.read()
@@ -157,7 +158,7 @@ sys.stdin.read()
 
 
 def test_a_client_killed_in_the_middle_of_a_call_does_not_hurt_the_planner(nodes, client):
-    """A client process sends a slow request (paper method: over a second) and is SIGKILLed
+    """A client process sends a slow request (paper method on a fine grid: over a second) and is SIGKILLed
     while it is planned. The planner finishes it, cannot deliver the answer, and keeps serving."""
     planner = nodes["planner_node"]
     before = plans_logged(planner)
