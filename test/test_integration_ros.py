@@ -177,7 +177,7 @@ def test_joint_states_stay_fresh_while_a_long_plan_runs(client):
     assert zero.peak_base_force < 1e-9
     slow_response = client.wait_all([slow_future], timeout=120.0)[0]
     assert slow_response.error_code == Response.SUCCESS, slow_response.message
-    assert slow_response.method == "paper"
+    assert slow_response.method == "paper" and slow_response.discretisation == "zoh"
 
 
 def wait_until_at_rest(client, timeout):

@@ -302,6 +302,8 @@ def test_polygon_methods_plan_over_the_table(two_link, method):
     # the polygon's circumradius M bounds the achieved peak; inscribed: within 1 - cos(pi / 20)
     assert result.cm_plan.peak_force * np.cos(np.pi / 20) * (1 - 1e-6) <= result.peak_base_force
     assert result.peak_base_force <= result.cm_plan.peak_force * (1 + 1e-6)
+    # the paper's bisection and polygon, on the zero-order hold the joint mapping needs (not its Euler)
+    assert result.cm_plan.method == method and result.discretisation == "zoh"
 
 
 def test_planar_vias_accept_base_frame_points(two_link):

@@ -312,7 +312,7 @@ def test_success_response_carries_the_result(robot):
     via = messages.via_from_msg(CMViaConstraint(position=Point(x=2.82, y=1.3)), robot)
     result = SimpleNamespace(
         joint_names=robot.joint_names, trajectory=samples, base_wrench=profile, peak_base_force=profile.peak_force,
-        cm_plan=SimpleNamespace(peak_accel=profile.peak_force / robot.total_mass), via_times=(1.1,),
+        cm_plan=SimpleNamespace(peak_accel=profile.peak_force / robot.total_mass, discretisation="zoh"), via_times=(1.1,),
         via_curve_times=np.array([0.5, 1.0, 1.5]), via_curve_peak_force=np.array([3.0, 2.0, np.inf]),
         cm_vias=(via,), duration=2.0,
     )
@@ -329,6 +329,7 @@ def test_success_response_carries_the_result(robot):
     assert (response.cm_vias[0].position.x, response.cm_vias[0].position.y) == (2.82, 1.3)
     assert response.method == "exact" and response.planning_time == 0.042
     assert f"{profile.peak_force:.4f} N" in response.message
+    assert response.discretisation == "zoh" and "(exact method, zero-order hold)" in response.message
 
 
 def test_markers_replace_the_previous_plan(robot):

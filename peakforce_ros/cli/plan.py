@@ -134,7 +134,8 @@ def _print_robot_text(summary: dict) -> None:
     import numpy as np
 
     print(f"scenario:        {summary['scenario']}  (robot {summary['robot']})")
-    print(f"method:          {summary['method']}")
+    print(f"method:          {summary['method']}"
+          + (f" ({summary['discretisation']})" if summary.get("discretisation") else ""))
     if not summary["feasible"]:
         print(f"no plan:         {summary['reason']}")
         return

@@ -123,6 +123,7 @@ class ManeuverResult:
     ``via_times`` (s, output time), ``via_curve_times`` (s) and ``via_curve_peak_force`` (N):
     the paper's curve for the first via. ``cm_vias``: the vias used, in CM coordinates.
     ``strategy``: the name of the strategy that produced the plan (see :mod:`.strategies`).
+    ``discretisation``: of the CM dynamics, ``"zoh"`` for every method (``cm_plan.method``).
     ``timings`` (s) and ``diagnostics`` (iterations, collision_checks, ...).
     """
 
@@ -144,6 +145,11 @@ class ManeuverResult:
     @property
     def peak_cm_acceleration(self) -> float:
         return float(self.cm_plan.peak_accel)
+
+    @property
+    def discretisation(self) -> str:
+        """Discretisation of the CM dynamics behind the plan: always ``"zoh"`` here (see :func:`_request`)."""
+        return self.cm_plan.discretisation
 
 
 def _configuration(robot, q, role):
@@ -197,6 +203,9 @@ def _request(robot, q_start, q_goal, duration, boxes, options) -> ManeuverReques
     mapping = make_cm_mapping(robot)
     branch = mapping.check_branches(q_start, q_goal) if isinstance(mapping, TwoJointPlanarMapping) else None
     gravity = np.array(options.gravity, dtype=float)
+    # Zero-order hold for every method, "paper" included: the joints follow the CM motion in continuous
+    # time, so its acceleration must really be piecewise constant (forward Euler's positions lag a step
+    # behind its velocities). The result and the service response report it (``discretisation``).
     planner_options = PlannerOptions(
         method=options.method, circle_segments=options.circle_segments, time_steps=options.time_steps,
         via_samples=options.via_samples, discretisation="zoh", deadline=budget.deadline,

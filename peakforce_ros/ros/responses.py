@@ -14,6 +14,10 @@ from peakforce_ros.ros.error_codes import error_code
 from peakforce_ros.ros.messages import seconds_to_duration, trajectory_to_msg, via_to_msg, wrench_profile_to_msg
 
 
+#: How the success message names a discretisation of the CM dynamics.
+DISCRETISATION_NAMES = {"zoh": "zero-order hold", "euler": "forward Euler"}
+
+
 def error_response(exc: BaseException) -> PlanManeuver.Response:
     """A fresh failure response for ``exc``: its code and a message naming the problem."""
     response = PlanManeuver.Response()
@@ -50,10 +54,12 @@ def success_response(result, robot, method: str, stamp: Time, frame_id: str, pla
     response.via_time_sample_peak_forces = _floats(getattr(result, "via_curve_peak_force", None))
     response.cm_vias = [via_to_msg(via, robot) for via in (result.cm_vias if result.cm_vias is not None else ())]
     response.method = method
+    response.discretisation = str(getattr(cm_plan, "discretisation", ""))
     response.planning_time = float(planning_time)
     via_text = ", ".join(f"{v:.3f}" for v in response.via_times) or "none"
     response.message = (
         f"planned {result.duration:.3f} s, peak base force {response.peak_base_force:.4f} N, "
-        f"via times [{via_text}] s, {planning_time * 1000:.1f} ms"
+        f"via times [{via_text}] s, {planning_time * 1000:.1f} ms ({method} method, "
+        f"{DISCRETISATION_NAMES.get(response.discretisation, response.discretisation or 'unknown')})"
     )
     return response, trajectory, profile
