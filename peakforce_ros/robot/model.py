@@ -78,7 +78,9 @@ class RobotModel:
     unlimited and becomes -inf/+inf); ``total_mass`` (kg, of the moving links, excluding the
     base link); ``cm_dim`` (2 planar, 3 spatial); ``cm_basis`` (3 x cm_dim); ``plane_normal``
     (planar arms: the joint axis, else None); ``base_frame`` (the root link name);
-    ``locked_joint_names`` (joints fixed by ``pin.buildReducedModel``, e.g. the Panda fingers).
+    ``locked_joint_names`` (joints fixed by ``pin.buildReducedModel``, e.g. the Panda fingers);
+    ``source`` (where the description came from: ``urdf_path``, ``urdf_string`` (the URDF text) or
+    ``name`` (example-robot-data), and ``locked_positions``, joint name -> the locked value, rad or m).
     """
 
     def __init__(self, model, collision_model, name=None, base_frame=None, locked_joint_names=(), source=None):
@@ -153,7 +155,7 @@ class RobotModel:
             collision = pin.buildGeomFromUrdfString(model, xml, pin.GeometryType.COLLISION, package_dirs=dirs)
         except Exception as exc:
             raise InvalidRequestError(f"cannot load the robot's collision geometry: {exc} (searched {dirs})") from exc
-        return cls._finish(model, collision, name, locked_joints, {"urdf_string": True})
+        return cls._finish(model, collision, name, locked_joints, {"urdf_string": xml})
 
     @classmethod
     def from_urdf_file(cls, path, name=None, package_dirs=None, locked_joints=None):
@@ -206,6 +208,8 @@ class RobotModel:
             if q_ref is None:
                 q_ref = pin.neutral(model)
             q_ref = np.clip(q_ref, model.lowerPositionLimit, model.upperPositionLimit)
+            source = dict(source, locked_positions={
+                joint: float(q_ref[model.joints[model.getJointId(joint)].idx_q]) for joint in locked_joints})
             model, collision = pin.buildReducedModel(model, collision, ids, q_ref)
         return cls(model, collision, name=name or model.name, locked_joint_names=locked_joints, source=source)
 
