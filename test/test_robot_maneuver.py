@@ -285,6 +285,18 @@ def test_result_fields(two_link, over_the_table):
     assert set(result.timings) >= {"cm_plan_s", "mapping_s", "collision_s", "wrench_s", "total_s"}
     assert dataclasses.is_dataclass(result)
     json.dumps(result.diagnostics)
+    assert result.strategy == "cm_optimal"
+    # the via over the table costs force: the CM-space optimum without it is lower
+    assert 0.0 < result.peak_force_lower_bound < result.peak_base_force
+
+
+def test_lower_bound_is_the_closed_form_optimum_the_plan_reaches(two_link):
+    result = plan_maneuver(two_link, Q_START, Q_GOAL, 5.0)
+    chord = np.linalg.norm(two_link.cm_position(Q_GOAL) - two_link.cm_position(Q_START))
+    assert result.peak_force_lower_bound == pytest.approx(two_link.total_mass * 4 * chord / 25.0, rel=1e-12)
+    # planned for T - w (the averaging window), so above the bound by (T / (T - w))^2 at most
+    window = result.diagnostics["averaging_window_s"]
+    assert result.peak_force_lower_bound <= result.peak_base_force <= result.peak_force_lower_bound * (5 / (5 - window)) ** 2 * (1 + 1e-6)
 
 
 def test_start_at_the_elbow_singularity_is_refused(two_link):

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from peakforce_ros.cm_planner import PlannerOptions, ViaConstraint
+from peakforce_ros.cm_planner import CMProblem, PlannerOptions, ViaConstraint, plan
 from peakforce_ros.cm_planner.methods import make_backend
 from peakforce_ros.cm_planner.problem import as_positive_float
 from peakforce_ros.errors import (
@@ -38,7 +38,12 @@ from peakforce_ros.robot.cm_mapping import TwoJointPlanarMapping, make_cm_mappin
 from peakforce_ros.robot.interpolation import JointTrajectorySamples
 from peakforce_ros.robot.obstacles import CollisionChecker, validate_boxes
 from peakforce_ros.robot.repair import DERIVED_CLEARANCE
-from peakforce_ros.robot.strategies import Budget, CMOptimal, ManeuverRequest
+from peakforce_ros.robot.strategies import (
+    Budget,
+    CMOptimal,
+    ManeuverRequest,
+    NotApplicable,
+)
 from peakforce_ros.robot.wrench import WrenchProfile, base_wrench
 
 #: The strategies, tried in order; the first that returns a plan within the limits wins.
@@ -124,6 +129,9 @@ class ManeuverResult:
     the paper's curve for the first via. ``cm_vias``: the vias used, in CM coordinates.
     ``strategy``: the name of the strategy that produced the plan (see :mod:`.strategies`).
     ``discretisation``: of the CM dynamics, ``"zoh"`` for every method (``cm_plan.method``).
+    ``peak_force_lower_bound`` (N): the CM-space optimum without joint constraints (no derived
+    vias, no joint limits) for the whole duration, a lower bound on any plan's peak base force.
+    For the re-timing strategies ``cm_plan`` is that optimum (their joint motion does not follow it).
     ``timings`` (s) and ``diagnostics`` (iterations, collision_checks, ...).
     """
 
@@ -139,6 +147,7 @@ class ManeuverResult:
     cm_vias: tuple
     duration: float
     strategy: str = "cm_optimal"
+    peak_force_lower_bound: float = float("nan")
     timings: dict = field(default_factory=dict)
     diagnostics: dict = field(default_factory=dict)
 
@@ -240,17 +249,21 @@ def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOp
     started = time.perf_counter()
     request = _request(robot, q_start, q_goal, duration, boxes, options)
     timings, diagnostics = request.timings, request.diagnostics
+    limits = _URDFLimits(robot.velocity_limits, np.full(robot.nq, np.inf))
     failures = []
     for strategy in STRATEGIES:
         try:
             joint_plan = strategy(request)
-            _check_velocity_limits(robot, joint_plan.qd, float(joint_plan.t[-1]))
+            _check_joint_limits(robot, limits, joint_plan.qd, joint_plan.qdd, float(joint_plan.t[-1]))
+        except NotApplicable:
+            continue
         except FALLBACK_ERRORS as exc:
             failures.append((strategy, exc))
             continue
         break
     else:
-        raise failures[0][1]
+        # the last strategy tried is the most general one: its reason is the answer
+        raise failures[-1][1]
     diagnostics["failed_strategies"] = {s.name: str(exc) for s, exc in failures}
     t, q, qd, qdd = joint_plan.t, joint_plan.q, joint_plan.qd, joint_plan.qdd
     total = float(t[-1])
@@ -264,14 +277,20 @@ def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOp
     diagnostics["collision_check_rate_hz"] = float(request.options.collision_check_rate_hz)
     diagnostics["averaging_window_s"] = request.window
     diagnostics["cm_control_correction"] = joint_plan.cm_control_correction
-    diagnostics["cm_solver_calls"] = int(joint_plan.cm_plan.solver_calls)
+    cm_plan = joint_plan.cm_plan
+    if cm_plan is None:  # a re-timed path: report the CM-space optimum it was measured against
+        cm_plan = _unconstrained_cm_plan(request)
+        lower_bound = float(cm_plan.peak_force)
+    else:
+        lower_bound = _lower_bound(request, cm_plan)
+    diagnostics["cm_solver_calls"] = int(cm_plan.solver_calls)
     if request.branch is not None:
         diagnostics["elbow_branch"] = request.branch
     timings["total_s"] = time.perf_counter() - started
     return ManeuverResult(
         joint_names=list(robot.joint_names),
         trajectory=JointTrajectorySamples(t, q, qd, qdd),
-        cm_plan=joint_plan.cm_plan,
+        cm_plan=cm_plan,
         base_wrench=wrench,
         peak_base_force=wrench.peak_force,
         peak_base_torque=wrench.peak_torque,
@@ -281,24 +300,64 @@ def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOp
         cm_vias=joint_plan.vias,
         duration=total,
         strategy=strategy.name,
+        peak_force_lower_bound=lower_bound,
         timings=timings,
         diagnostics=diagnostics,
     )
 
 
-def _check_velocity_limits(robot, qd, duration: float) -> None:
-    """Refuse a joint trajectory that a controller would reject: a joint faster than its URDF limit.
+@dataclass(frozen=True)
+class _URDFLimits:
+    velocity: np.ndarray
+    acceleration: np.ndarray
 
-    Joint speed limits are not constraints of the CM plan; a plan that breaks one is reported as
-    infeasible with the joint, its speed, its limit and a duration that would scale the motion
-    under the limit (rest-to-rest speeds scale as 1/T).
+
+def _check_joint_limits(robot, limits, qd, qdd, duration: float) -> None:
+    """Refuse a joint trajectory that a controller would reject: a joint faster than its velocity
+    limit, or accelerating harder than its acceleration limit (``limits``: JointLimits).
+
+    The CM-optimal plan does not take these limits as constraints; when it breaks one the next
+    strategy (re-timing under the limits) is tried. The message names the joint, the value, the
+    limit and the duration to which this same motion, slowed down uniformly, would fit (speeds
+    scale as 1/T, accelerations as 1/T^2).
     """
-    ratios = np.abs(qd).max(axis=0) / robot.velocity_limits
-    worst = int(np.argmax(ratios))
-    if ratios[worst] > 1.0:
-        name = robot.joint_names[worst]
-        raise InfeasibleError(
-            f"joint '{name}' would move at {np.abs(qd[:, worst]).max():.4g} rad/s, above its velocity limit "
-            f"{robot.velocity_limits[worst]:.4g} rad/s; a duration of at least {duration * ratios[worst]:.3g} s "
-            f"(instead of {duration:.3g} s) keeps it within the limit"
-        )
+    for values, bound, kind, what, unit, power in (
+        (qd, limits.velocity, "velocity", "move at", "rad/s", 1.0),
+        (qdd, limits.acceleration, "acceleration", "accelerate at", "rad/s^2", 0.5),
+    ):
+        ratios = np.abs(values).max(axis=0) / bound
+        worst = int(np.argmax(ratios))
+        if ratios[worst] > 1.0:
+            name = robot.joint_names[worst]
+            raise InfeasibleError(
+                f"joint '{name}' would {what} {np.abs(values[:, worst]).max():.4g} {unit}, above its {kind} limit "
+                f"{bound[worst]:.4g} {unit}; slowed down uniformly to a duration of at least "
+                f"{duration * ratios[worst] ** power:.3g} s (instead of {duration:.3g} s) this motion keeps within it"
+            )
+
+
+def _unconstrained_cm_plan(request):
+    """The CM-space optimum without joint constraints (the caller's CM vias only, no derived
+    vias, no joint limits) for the whole duration: a CMPlan whose ``peak_force`` (N) bounds the
+    peak base force of any plan from below."""
+    options = request.options
+    problem = CMProblem(
+        start=request.c_start, goal=request.c_goal, duration=request.duration, vias=tuple(request.user_vias or ()),
+        mass=request.robot.total_mass, gravity=request.gravity_cm, jerk_limit=options.jerk_limit,
+    )
+    tick = time.perf_counter()
+    lower = plan(problem, request.planner_options, request.cm_backend)
+    request.timings["lower_bound_s"] = time.perf_counter() - tick
+    return lower
+
+
+def _lower_bound(request, cm_plan) -> float:
+    """``peak_force`` (N) of :func:`_unconstrained_cm_plan`; in closed form without gravity, vias
+    or jerk limit (bang-bang along the straight line: ``m 4 |c_goal - c_start| / T^2``); the
+    plan's own peak for minimum-time plans (the duration is free, the force limit is the bound)."""
+    if request.options.minimum_time:
+        return float(cm_plan.peak_force)
+    if request.gravity_cm is None and request.user_vias is None and request.options.jerk_limit is None:
+        chord = float(np.linalg.norm(request.c_goal - request.c_start))
+        return request.robot.total_mass * 4.0 * chord / request.duration**2
+    return float(_unconstrained_cm_plan(request).peak_force)

@@ -7,8 +7,11 @@ the domain error that says why it could not. :func:`.maneuver.plan_maneuver` tri
 strategy that won.
 
 - :class:`CMOptimal` (``"cm_optimal"``): the CM plan minimising the peak base force, mapped to
-  joints (:mod:`.cm_mapping`), collision-checked (certified between samples) and repaired with
+  joints (:mod:`.cm_mapping`) along a global null-space reference (the SCP joint path of
+  :mod:`.joint_path`), collision-checked (certified between samples) and repaired with
   null-space way-points and CM vias (:mod:`.repair`).
+
+A strategy that does not apply to a request raises :class:`NotApplicable`.
 """
 
 from __future__ import annotations
@@ -17,12 +20,24 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from peakforce_ros.cm_planner import CMProblem, minimum_time, plan
-from peakforce_ros.errors import InfeasibleError, NoCollisionFreePlanError, PlanningTimeoutError
+from peakforce_ros.errors import GoalUnreachableError, InfeasibleError, NoCollisionFreePlanError, PlanningTimeoutError
 from peakforce_ros.robot.cm_mapping import TwoJointPlanarMapping
 from peakforce_ros.robot.cm_trajectory import SmoothedCMTrajectory
+from peakforce_ros.robot.joint_path import (
+    CM_PATH_TOLERANCE,
+    DEFAULT_INTERVALS,
+    LIMIT_MARGIN,
+    optimise_joint_path,
+    straight_joint_line,
+)
 from peakforce_ros.robot.repair import Collision, CollisionRepair, via_key
+
+
+class NotApplicable(Exception):
+    """The strategy does not apply to this request (not a refusal: the pipeline skips it)."""
 
 
 class Budget:
@@ -50,8 +65,9 @@ class ManeuverRequest:
     ``branch`` (planar 2-joint arms) from :func:`.cm_mapping.make_cm_mapping`; ``c_start``,
     ``c_goal`` (CM coordinates); ``gravity`` (3,) and ``gravity_cm`` (CM coordinates or None);
     ``user_vias``: the caller's CM vias in CM coordinates, or None; ``planner_options`` and
-    ``cm_backend`` for every CM plan of the call; ``timings`` (s) and ``diagnostics`` are filled
-    in by the strategies.
+    ``cm_backend`` for every CM plan of the call; ``near_optimal_path``: way-points (K+1, nq) of
+    the SCP joint path along the CM-optimal path without vias, once a strategy computed it;
+    ``timings`` (s) and ``diagnostics`` are filled in by the strategies.
     """
 
     robot: object
@@ -73,6 +89,7 @@ class ManeuverRequest:
     planner_options: object
     cm_backend: object
     budget: Budget
+    near_optimal_path: np.ndarray | None = None
     timings: dict = field(default_factory=dict)
     diagnostics: dict = field(default_factory=dict)
 
@@ -107,7 +124,9 @@ class CMOptimal:
                                  request.user_vias, diagnostics)
         cm_plan = trajectory = None
         planned_vias = None
+        last_path = None
         last_problem = ""
+        timings.setdefault("joint_path_s", 0.0)
         for iteration in range(options.max_iterations + 1):
             diagnostics["iterations"] = iteration + 1
             budget.check("before planning the CM motion")
@@ -136,7 +155,10 @@ class CMOptimal:
                 q, qd, qdd = mapping.joint_trajectory(t_out, c, cd, cdd, request.q_start, request.q_goal, request.branch)
             else:
                 waypoints = repair.reference_waypoints(total, via_times_out, request.q_start, request.q_goal)
-                q, qd, qdd = mapping.joint_trajectory(t_out, c, cd, cdd, request.q_start, request.q_goal, waypoints)
+                tick_path = time.perf_counter()
+                reference, last_path = self._global_reference(request, trajectory, waypoints, repair, last_path)
+                timings["joint_path_s"] += time.perf_counter() - tick_path
+                q, qd, qdd = mapping.joint_trajectory(t_out, c, cd, cdd, request.q_start, request.q_goal, reference)
             timings["mapping_s"] += time.perf_counter() - tick
             budget.check("after mapping the CM motion to joints")
 
@@ -164,6 +186,45 @@ class CMOptimal:
         raise NoCollisionFreePlanError(
             f"no collision-free maneuver within {options.max_iterations} repair iterations: {last_problem}"
         )
+
+    @staticmethod
+    def _global_reference(request, trajectory, waypoints, repair, last_path):
+        """The null-space reference way-points: the SCP joint path (:mod:`.joint_path`) along this
+        CM trajectory, through the repair's way-points that lie on it. GoalUnreachableError when
+        no joint path within the limits follows the CM path (the re-timing strategy takes over).
+
+        Returns (way-points, the SCP path for the next warm start)."""
+        robot, total = request.robot, trajectory.duration
+        grid = np.linspace(0.0, total, DEFAULT_INTERVALS + 1)
+        extra = np.array([w[0] for w in waypoints[1:-1]], dtype=float)
+        if extra.size:
+            keep = np.min(np.abs(grid[1:-1, None] - extra[None, :]), axis=1) > 0.25 * total / DEFAULT_INTERVALS
+            grid = np.sort(np.concatenate([grid[:1], grid[1:-1][keep], extra, grid[-1:]]))
+        targets = trajectory.sample(grid)[0]
+        if last_path is not None:
+            spline = CubicSpline(last_path.times, last_path.q, axis=0)
+            q_init = spline(np.clip(grid, last_path.times[0], last_path.times[-1]))
+        else:
+            q_init = straight_joint_line(grid, request.q_start, request.q_goal)
+        q_init[0], q_init[-1] = request.q_start, request.q_goal
+        fixed = [0, len(grid) - 1]
+        for t_w, q_w in waypoints[1:-1]:
+            k = int(np.argmin(np.abs(grid - t_w)))
+            q_init[k] = q_w
+            if np.linalg.norm(robot.cm_position(q_w) - targets[k]) <= CM_PATH_TOLERANCE:
+                fixed.append(k)
+        path = optimise_joint_path(robot, grid, targets, q_init, fixed, deadline=request.budget.deadline)
+        if len(waypoints) == 2 and not repair.vias:
+            request.near_optimal_path = path.q
+        request.diagnostics["joint_path_iterations"] = request.diagnostics.get("joint_path_iterations", 0) + path.iterations
+        if not path.on_cm_path:
+            k = int(np.argmax(path.cm_error))
+            raise GoalUnreachableError(
+                f"the CM path leaves the reachable set of robot '{robot.name}' within its joint limits (margin "
+                f"{LIMIT_MARGIN} rad): at t = {grid[k]:.4g} s the closest joint path found keeps the CM "
+                f"{path.cm_error[k]:.3g} m from the target {np.round(targets[k], 6).tolist()} m"
+            )
+        return list(zip(path.times, path.q)), path
 
     @staticmethod
     def _plan_cm(request, vias):
