@@ -1,0 +1,163 @@
+"""Force-minimal re-timing of a fixed joint path: closed forms on a slider, limits, gravity, real arms."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from peakforce_ros.errors import InfeasibleError, InvalidRequestError
+from peakforce_ros.robot import RobotModel, base_wrench, quintic_resample
+from peakforce_ros.robot.joint_limits import JointLimits
+from peakforce_ros.robot.retiming import DEFAULT_GRIDPOINTS, LIMIT_SAFETY, joint_path, retime_min_peak_force, shortest_duration
+
+MASS = 2.0
+SLIDER_URDF = """<?xml version="1.0"?>
+<robot name="slider">
+  <link name="base"/>
+  <joint name="slide" type="prismatic">
+    <parent link="base"/><child link="carriage"/>
+    <axis xyz="1 0 0"/>
+    <limit lower="-10" upper="10" effort="100" velocity="{velocity}"/>
+  </joint>
+  <link name="carriage">
+    <inertial><origin xyz="0 0 0"/><mass value="2.0"/>
+      <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>
+  </link>
+</robot>
+"""
+RATE = 100.0
+WINDOW = 1.0 / RATE
+
+
+def slider(velocity=5.0):
+    return RobotModel.from_urdf_string(SLIDER_URDF.format(velocity=velocity), name="slider")
+
+
+def _check_samples(robot, result, q_start, q_goal, duration, gravity=(0.0, 0.0, 0.0), limits=None):
+    """What every user of a re-timing relies on: rest to rest, on time, within limits, honest peak."""
+    samples = result.trajectory
+    assert samples.t[0] == 0.0 and samples.t[-1] == pytest.approx(duration, abs=1e-12)
+    assert np.max(np.diff(samples.t)) <= 1.0 / RATE + 1e-12
+    np.testing.assert_allclose(samples.positions[0], q_start, atol=1e-9)
+    np.testing.assert_allclose(samples.positions[-1], q_goal, atol=1e-9)
+    for end in (0, -1):
+        np.testing.assert_allclose(samples.velocities[end], 0.0, atol=1e-9)
+        np.testing.assert_allclose(samples.accelerations[end], 0.0, atol=1e-9)
+    limits = limits or JointLimits.from_robot(robot)
+    assert np.all(samples.positions >= limits.lower - 1e-9) and np.all(samples.positions <= limits.upper + 1e-9)
+    assert np.all(np.abs(samples.velocities) <= limits.velocity)
+    assert np.all(np.abs(samples.accelerations) <= limits.acceleration)
+    wrench = base_wrench(robot, samples.t, samples.positions, samples.velocities, samples.accelerations, gravity)
+    assert result.peak_base_force == pytest.approx(wrench.peak_force, rel=1e-6)
+    # acceleration-continuous output: the controller's quintic interpolation adds next to nothing
+    fine = quintic_resample(samples.t, samples.positions, samples.velocities, samples.accelerations, 1000.0)
+    assert base_wrench(robot, *fine, gravity).peak_force <= result.peak_base_force * 1.005
+
+
+def test_slider_gets_the_bang_bang_force():
+    """1 m in 2 s: bang-bang over the averaged duration T - w, peak 4 m d / (T - w)^2."""
+    robot = slider()
+    result = retime_min_peak_force(robot, [[0.0], [1.0]], 2.0, output_rate_hz=RATE)
+    _check_samples(robot, result, [0.0], [1.0], 2.0)
+    assert result.peak_base_force == pytest.approx(4.0 * MASS * 1.0 / (2.0 - WINDOW) ** 2, rel=1e-3)
+
+
+def test_slider_at_its_velocity_limit_gets_the_trapezoid():
+    """v_max = 0.6 m/s: bang-bang would reach 1 m/s; the optimum cruises at the limit,
+    a = v^2 / (v T - d) (with the imposed limit LIMIT_SAFETY v_max and T - w)."""
+    robot = slider(velocity=0.6)
+    result = retime_min_peak_force(robot, [[0.0], [1.0]], 2.0, output_rate_hz=RATE)
+    _check_samples(robot, result, [0.0], [1.0], 2.0)
+    v = 0.6 * LIMIT_SAFETY
+    assert np.abs(result.trajectory.velocities).max() == pytest.approx(v, rel=1e-4)
+    assert result.peak_base_force == pytest.approx(MASS * v**2 / (v * (2.0 - WINDOW) - 1.0), rel=1e-3)
+
+
+def test_slider_with_gravity_along_its_axis():
+    """|F| = m |a + g| for gravity -g along the axis: accelerate gently against gravity, brake hard
+    with it; the optimum p = P / m solves 1/(p - g) + 1/(p + g) = T^2 / (2 d):
+    p = 2 d / T^2 + sqrt(4 d^2 / T^4 + g^2)."""
+    robot = slider()
+    g = 9.81
+    result = retime_min_peak_force(robot, [[0.0], [1.0]], 2.0, gravity=(-g, 0.0, 0.0), output_rate_hz=RATE)
+    _check_samples(robot, result, [0.0], [1.0], 2.0, gravity=(-g, 0.0, 0.0))
+    T = 2.0 - WINDOW
+    p = 2.0 / T**2 + math.sqrt(4.0 / T**4 + g**2)
+    assert result.peak_base_force == pytest.approx(MASS * p, rel=1e-3)
+
+
+def test_too_short_a_duration_is_infeasible_with_the_shortest_that_fits():
+    """Acceleration limit 0.8 m/s^2: 1 m takes at least 2 sqrt(d / a) = 2.236 s (plus the window)."""
+    robot = slider()
+    urdf = JointLimits.from_robot(robot)
+    limits = dataclasses.replace(urdf, acceleration=np.array([0.8]))
+    shortest = shortest_duration(robot, [[0.0], [1.0]], limits, output_rate_hz=RATE)
+    assert shortest == pytest.approx(2.0 * math.sqrt(1.0 / (0.8 * LIMIT_SAFETY)) * 1.001 + WINDOW, rel=1e-4)
+    with pytest.raises(InfeasibleError, match=f"shortest that fits is {shortest:.4g} s"):
+        retime_min_peak_force(robot, [[0.0], [1.0]], 2.0, limits=limits, output_rate_hz=RATE)
+    for gravity in ((0.0, 0.0, 0.0), (-9.81, 0.0, 0.0), (0.0, 0.0, -9.81)):
+        result = retime_min_peak_force(robot, [[0.0], [1.0]], shortest, gravity=gravity, limits=limits,
+                                       output_rate_hz=RATE)
+        _check_samples(robot, result, [0.0], [1.0], shortest, gravity=gravity, limits=limits)
+
+
+def test_velocity_limit_alone_gives_the_shortest_duration():
+    """TOPP-RA's N uniform stages at the limit, the first and last from or to rest taking twice
+    their time: (N + 2) / N d / v."""
+    robot = slider(velocity=0.6)
+    shortest = shortest_duration(robot, [[0.0], [1.0]], output_rate_hz=RATE)
+    n = DEFAULT_GRIDPOINTS
+    assert shortest == pytest.approx((n + 2) / n / (0.6 * LIMIT_SAFETY) * 1.001 + WINDOW, rel=1e-6)
+    with pytest.raises(InfeasibleError, match="shortest that fits"):
+        retime_min_peak_force(robot, [[0.0], [1.0]], 0.95 * shortest, output_rate_hz=RATE)
+    result = retime_min_peak_force(robot, [[0.0], [1.0]], shortest, output_rate_hz=RATE)
+    _check_samples(robot, result, [0.0], [1.0], shortest)
+
+
+def test_two_link_straight_line_beats_min_jerk_and_keeps_its_path():
+    robot = RobotModel.paper_two_link()
+    q0, q1 = np.array([0.3, 1.2]), np.array([1.2, 0.6])
+    result = retime_min_peak_force(robot, [q0, q1], 5.0, output_rate_hz=RATE)
+    _check_samples(robot, result, q0, q1, 5.0)
+    fraction = (result.trajectory.positions - q0) / (q1 - q0)
+    np.testing.assert_allclose(fraction[:, 0], fraction[:, 1], atol=1e-9)
+    # min-jerk on the same line, same duration
+    t = result.trajectory.t
+    tau = t / 5.0
+    s = tau**3 * (10 - 15 * tau + 6 * tau**2)
+    ds = tau**2 * (30 - 60 * tau + 30 * tau**2) / 5.0
+    dds = tau * (60 - 180 * tau + 120 * tau**2) / 25.0
+    d = q1 - q0
+    min_jerk = base_wrench(robot, t, q0 + np.outer(s, d), np.outer(ds, d), np.outer(dds, d)).peak_force
+    assert result.peak_base_force < 0.9 * min_jerk
+
+
+def test_ur5_bent_path_with_gravity_and_acceleration_limits():
+    robot = RobotModel.from_example_robot_data("ur5")
+    q0 = np.array([0.2, -1.2, 1.0, -1.4, -1.5, 0.1])
+    q1 = np.array([1.1, -0.6, 0.4, -0.8, -1.0, 0.9])
+    waypoints = [q0, 0.5 * (q0 + q1) + np.array([0.3, -0.2, 0.0, 0.2, 0.0, 0.0]), q1]
+    limits = dataclasses.replace(JointLimits.from_robot(robot), acceleration=np.full(6, 1.5))
+    gravity = (0.0, 0.0, -9.81)
+    result = retime_min_peak_force(robot, waypoints, 2.5, gravity=gravity, limits=limits, output_rate_hz=RATE)
+    _check_samples(robot, result, q0, q1, 2.5, gravity=gravity, limits=limits)
+    path = joint_path(waypoints)
+    # every sample lies on the given path
+    s = np.linspace(*path.path_interval, 4001)
+    on_path = path(s)
+    gaps = np.min(np.linalg.norm(result.trajectory.positions[:, None, :] - on_path[None, :, :], axis=2), axis=1)
+    assert gaps.max() < 2e-3
+    assert result.peak_base_force > robot.total_mass * 9.81
+
+
+def test_bad_paths_are_refused_by_name():
+    robot = RobotModel.paper_two_link()
+    with pytest.raises(InvalidRequestError, match="at least two"):
+        retime_min_peak_force(robot, [[0.0, 0.0]], 1.0)
+    with pytest.raises(InvalidRequestError, match="zero length"):
+        retime_min_peak_force(robot, [[0.1, 0.2], [0.1, 0.2]], 1.0)
+    with pytest.raises(InvalidRequestError, match="position limit .* of joint 'joint1'"):
+        retime_min_peak_force(robot, [[3.0, 0.5], [3.2, 0.6], [3.0, 0.7]], 1.0)
+    with pytest.raises(InvalidRequestError, match="duration"):
+        retime_min_peak_force(robot, [[0.1, 0.2], [0.3, 0.4]], -1.0)
