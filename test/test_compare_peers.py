@@ -9,24 +9,10 @@ from peakforce_ros.compare.ruckig_peer import ruckig_trajectory
 from peakforce_ros.compare.toppra_peer import joint_path_from_samples, toppra_trajectory
 from peakforce_ros.compare.yardstick import measure
 from peakforce_ros.robot import RobotModel
+from slider import slider
 
 Q0 = np.array(PAPER_Q_START)
 Q1 = np.array(PAPER_Q_GOAL)
-
-SLIDER_URDF = """<?xml version="1.0"?>
-<robot name="slider">
-  <link name="base"/>
-  <joint name="slide" type="prismatic">
-    <parent link="base"/><child link="carriage"/>
-    <axis xyz="1 0 0"/>
-    <limit lower="-10" upper="10" effort="100" velocity="5"/>
-  </joint>
-  <link name="carriage">
-    <inertial><origin xyz="0 0 0"/><mass value="2.0"/>
-      <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>
-  </link>
-</robot>
-"""
 
 
 @pytest.fixture(scope="module")
@@ -90,8 +76,7 @@ def test_toppra_bisection_matches_the_duration(two_link):
 
 def test_toppra_on_a_slider_finds_the_bang_bang_force():
     """One prismatic joint of 2 kg, 1 m in 2 s: the minimal peak force is 4 m d / T^2 = 2 N."""
-    slider = RobotModel.from_urdf_string(SLIDER_URDF)
-    trajectory = toppra_trajectory(slider, np.array([0.0]), np.array([1.0]), 2.0)
+    trajectory = toppra_trajectory(slider(), np.array([0.0]), np.array([1.0]), 2.0)
     assert trajectory.duration == pytest.approx(2.0, rel=1e-4)
     # The bound and the samples' own peak: the 200-direction polytope is within 0.1 % of the ball
     # along x, the 200-stage grid adds about 0.5 %.

@@ -9,29 +9,13 @@ import pytest
 from peakforce_ros.errors import InfeasibleError, InvalidRequestError
 from peakforce_ros.robot import RobotModel, base_wrench, quintic_resample
 from peakforce_ros.robot.joint_limits import JointLimits
-from peakforce_ros.robot.retiming import DEFAULT_GRIDPOINTS, LIMIT_SAFETY, joint_path, retime_min_peak_force, shortest_duration
+from peakforce_ros.robot.retiming import (DEFAULT_GRIDPOINTS, LIMIT_SAFETY, joint_path, retime_min_peak_force,
+                                          shortest_duration)
+from slider import SLIDER_MASS as MASS
+from slider import slider
 
-MASS = 2.0
-SLIDER_URDF = """<?xml version="1.0"?>
-<robot name="slider">
-  <link name="base"/>
-  <joint name="slide" type="prismatic">
-    <parent link="base"/><child link="carriage"/>
-    <axis xyz="1 0 0"/>
-    <limit lower="-10" upper="10" effort="100" velocity="{velocity}"/>
-  </joint>
-  <link name="carriage">
-    <inertial><origin xyz="0 0 0"/><mass value="2.0"/>
-      <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>
-  </link>
-</robot>
-"""
 RATE = 100.0
 WINDOW = 1.0 / RATE
-
-
-def slider(velocity=5.0):
-    return RobotModel.from_urdf_string(SLIDER_URDF.format(velocity=velocity), name="slider")
 
 
 def _check_samples(robot, result, q_start, q_goal, duration, gravity=(0.0, 0.0, 0.0), limits=None):

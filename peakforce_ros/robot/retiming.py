@@ -37,6 +37,7 @@ import toppra.algorithm
 import toppra.constraint
 from toppra.constraint import DiscretizationType, LinearConstraint
 
+from peakforce_ros.cm_planner.problem import as_positive_float
 from peakforce_ros.errors import InfeasibleError, InvalidRequestError
 from peakforce_ros.robot.interpolation import JointTrajectorySamples
 from peakforce_ros.robot.joint_limits import JointLimits
@@ -463,12 +464,7 @@ def retime_min_peak_force(robot, path, duration, gravity=(0.0, 0.0, 0.0), limits
     """
     if limits is None:
         limits = JointLimits.from_robot(robot)
-    try:
-        duration = float(duration)
-    except (TypeError, ValueError) as exc:
-        raise InvalidRequestError(f"duration must be a number of seconds, got {duration!r}") from exc
-    if not math.isfinite(duration) or duration <= 0.0:
-        raise InvalidRequestError(f"duration must be a positive number of seconds, got {duration!r}")
+    duration = as_positive_float(duration, "duration (s)")
     path = as_joint_path(path)
     if path.dof != robot.nq:
         raise InvalidRequestError(f"the joint path has {path.dof} joints, robot '{robot.name}' has {robot.nq}")
