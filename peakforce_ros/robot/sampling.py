@@ -1,0 +1,208 @@
+"""A collision-free joint path from a sampling planner (OMPL RRTConnect), joined by a C2 spline.
+
+What a MoveIt user runs: RRTConnect in the joint space (the position limits as bounds), every
+state checked with the project's coal collision checker, edges checked every ``resolution``
+(a fraction of the space's extent; OMPL's default of 1 % is about 0.3 rad on a UR5 and misses
+thin boxes), then OMPL's path simplification. The simplified waypoints are joined by the
+natural cubic spline of :func:`.retiming.joint_path`; a spline through few waypoints can swing
+out of the limits or into a box, so it is checked (position limits on a fine grid, collisions
+certified by :meth:`.obstacles.CollisionChecker.motion_collision_run` along the path
+parameter), and where it fails the straight segments between the waypoints are cut into
+pieces of at most ``refit_step`` rad and the spline is fitted through those (then half that,
+and so on), so that it hugs the collision-free polyline.
+
+Deterministic for a given ``seed`` as long as neither the planning nor the simplification runs
+out of time: OMPL's random generators are seeded for each call (``ompl.util.RNG.setSeed``;
+not thread safe: one sampling call at a time per process).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from ompl import base as ob
+from ompl import geometric as og
+from ompl import util as ou
+
+from peakforce_ros.errors import InvalidRequestError, NoCollisionFreePlanError
+from peakforce_ros.robot.joint_limits import JointLimits
+from peakforce_ros.robot.retiming import joint_path, path_limit_violation
+
+ou.setLogLevel(ou.LogLevel.LOG_WARN)
+
+#: OMPL's edge-checking resolution, a fraction of the joint space's extent.
+EDGE_RESOLUTION = 0.002
+#: Longest straight piece (rad) of the polyline a refitted spline is put through, and how often it is halved.
+REFIT_STEP = 0.1
+REFITS = 5
+#: Path-parameter samples per rad for the collision check of the spline (its certified check
+#: fills in between at 1000 per rad where the swept-distance bound does not clear them).
+PATH_CHECK_SAMPLES_PER_RAD = 50.0
+#: Joints without position limits get bounds this far (rad) on both sides of the start.
+UNLIMITED_SPAN = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class SampledPath:
+    """A collision-free joint path from :func:`sample_collision_free_path`.
+
+    ``waypoints`` (K, nq) rad from the start to the goal; ``path`` the C2 spline through them
+    (toppra geometric path, parameter = chord length in rad), inside the position limits and
+    clear of the boxes. ``simplified_waypoints``: OMPL's simplified solution (before any refit).
+    ``refits``: how often the pieces were refined. Times (s): ``solve_s``, ``simplify_s``,
+    ``total_s``; ``validity_checks``: states checked by OMPL.
+    """
+
+    waypoints: np.ndarray
+    path: object
+    simplified_waypoints: np.ndarray
+    refits: int
+    solve_s: float
+    simplify_s: float
+    total_s: float
+    validity_checks: int
+
+
+def path_collision(checker, path, samples_per_rad=PATH_CHECK_SAMPLES_PER_RAD):
+    """None if the geometric ``path`` is clear of the checker's boxes everywhere, else the path
+    parameter (rad) of its first contact. Certified between samples as the motion check is (the
+    path parameter stands in for time)."""
+    if checker.empty:
+        return None
+    s0, s1 = path.path_interval
+    s = np.linspace(s0, s1, max(2, int(math.ceil((s1 - s0) * samples_per_rad)) + 1))
+    run = checker.motion_collision_run(s, path(s), path(s, 1), path(s, 2), 1000.0)
+    if run is None:
+        return None
+    t_fine, _, first, _ = run
+    return float(t_fine[first])
+
+
+def _pieces(waypoints, step):
+    """The polyline through ``waypoints`` with every segment cut into pieces of at most ``step`` rad."""
+    points = [waypoints[0]]
+    for a, b in zip(waypoints[:-1], waypoints[1:]):
+        count = max(1, int(math.ceil(np.max(np.abs(b - a)) / step)))
+        for k in range(1, count + 1):
+            points.append(a + (b - a) * (k / count))
+    return np.array(points)
+
+
+def _boxes_in_the_way(checker, q_start, q_goal, samples=60):
+    """Ids of the boxes the straight joint line from q_start to q_goal meets."""
+    names = []
+    for fraction in np.linspace(0.0, 1.0, samples):
+        for _, box in checker.colliding_pairs(q_start + fraction * (q_goal - q_start)):
+            if box not in names:
+                names.append(box)
+    return names
+
+
+def sample_collision_free_path(robot, checker, q_start, q_goal, budget_s=5.0, seed=0, limits=None,
+                               resolution=EDGE_RESOLUTION, simplify_s=1.0, refit_step=REFIT_STEP) -> SampledPath:
+    """A collision-free C2 joint path from ``q_start`` to ``q_goal`` (rad, ``robot.joint_names`` order).
+
+    ``checker``: a :class:`.obstacles.CollisionChecker` (its margin counts as contact).
+    ``budget_s``: OMPL RRTConnect's planning time; ``simplify_s``: at most this much (and not
+    more than the budget left) for OMPL's simplification. ``seed`` (int >= 0): OMPL's random
+    seed. ``limits``: :class:`JointLimits` (default: the URDF's) give the sampling bounds.
+
+    Raises InvalidRequestError for a start or goal outside the limits, NoCollisionFreePlanError
+    (naming the boxes on the straight line) when no path is found within the budget or no
+    spline through it stays clear.
+    """
+    started = time.perf_counter()
+    limits = JointLimits.from_robot(robot) if limits is None else limits
+    q_start = np.asarray(q_start, dtype=float).reshape(-1)
+    q_goal = np.asarray(q_goal, dtype=float).reshape(-1)
+    n = robot.nq
+    if q_start.size != n or q_goal.size != n:
+        raise InvalidRequestError(f"start and goal need {n} joint positions, got {q_start.size} and {q_goal.size}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InvalidRequestError(f"seed must be an integer >= 0, got {seed!r}")
+    lower = np.where(np.isfinite(limits.lower), limits.lower, q_start - UNLIMITED_SPAN)
+    upper = np.where(np.isfinite(limits.upper), limits.upper, q_start + UNLIMITED_SPAN)
+    for role, q in (("start", q_start), ("goal", q_goal)):
+        outside = np.flatnonzero((q < lower - 1e-9) | (q > upper + 1e-9))
+        if outside.size:
+            j = int(outside[0])
+            raise InvalidRequestError(
+                f"{role} joint '{robot.joint_names[j]}' = {q[j]:.6g} is outside its limits [{lower[j]:.6g}, {upper[j]:.6g}]")
+    checks = 0
+    simplified = np.array([q_start, q_goal])
+    solve_s = simplify_s_used = 0.0
+    straight = joint_path(simplified)
+    if path_collision(checker, straight) is not None:
+        simplified, checks, solve_s, simplify_s_used = _rrt_connect(
+            robot, checker, q_start, q_goal, lower, upper, budget_s, seed, resolution, simplify_s, started)
+    waypoints = simplified
+    refits = 0
+    step = refit_step
+    while True:
+        path = joint_path(waypoints)
+        if path_limit_violation(path, limits) is None and path_collision(checker, path) is None:
+            break
+        if refits == REFITS:
+            raise NoCollisionFreePlanError(
+                f"no spline through the sampled collision-free path of robot '{robot.name}' stays clear of "
+                f"the boxes and inside the limits (pieces down to {step * 2:.3g} rad)")
+        waypoints = _pieces(simplified, step)
+        refits += 1
+        step *= 0.5
+    return SampledPath(waypoints, path, simplified, refits, solve_s, simplify_s_used,
+                       time.perf_counter() - started, checks)
+
+
+def _rrt_connect(robot, checker, q_start, q_goal, lower, upper, budget_s, seed, resolution, simplify_s, started):
+    """OMPL RRTConnect + simplification: (waypoints (K, nq), validity checks, solve s, simplify s)."""
+    n = robot.nq
+    space = ob.RealVectorStateSpace(n)
+    bounds = ob.RealVectorBounds(n)
+    for j in range(n):
+        bounds.setLow(j, float(lower[j]))
+        bounds.setHigh(j, float(upper[j]))
+    space.setBounds(bounds)
+    setup = og.SimpleSetup(space)
+    counter = [0]
+
+    def valid(state):
+        counter[0] += 1
+        q = np.fromiter((state[j] for j in range(n)), dtype=float, count=n)
+        return not checker.in_collision(q)
+
+    setup.setStateValidityChecker(valid)
+    info = setup.getSpaceInformation()
+    info.setStateValidityCheckingResolution(float(resolution))
+    start, goal = space.allocState(), space.allocState()
+    for j in range(n):
+        start[j] = float(q_start[j])
+        goal[j] = float(q_goal[j])
+    setup.setStartAndGoalStates(start, goal)
+    setup.setPlanner(og.RRTConnect(info))
+    # OMPL's generators are created with the planner, after this seed (OMPL warns that seeding
+    # again does not reseed generators that already exist: none of this call's do)
+    ou.setLogLevel(ou.LogLevel.LOG_NONE)
+    try:
+        ou.RNG.setSeed(int(seed) + 1)  # OMPL ignores a seed of 0
+    finally:
+        ou.setLogLevel(ou.LogLevel.LOG_WARN)
+    tick = time.perf_counter()
+    setup.solve(float(budget_s))
+    solve_s = time.perf_counter() - tick
+    if not setup.haveExactSolutionPath():
+        boxes = _boxes_in_the_way(checker, q_start, q_goal)
+        raise NoCollisionFreePlanError(
+            f"OMPL RRTConnect found no collision-free joint path for robot '{robot.name}' within {budget_s:.3g} s "
+            f"(boxes on the straight joint line: {', '.join(repr(b) for b in boxes) or 'none'})")
+    left = max(0.0, float(budget_s) - (time.perf_counter() - started))
+    tick = time.perf_counter()
+    if left > 0.0:
+        setup.simplifySolution(min(float(simplify_s), left))
+    simplify_used = time.perf_counter() - tick
+    states = setup.getSolutionPath().getStates()
+    waypoints = np.array([[state[j] for j in range(n)] for state in states], dtype=float)
+    waypoints[0], waypoints[-1] = q_start, q_goal
+    return waypoints, counter[0], solve_s, simplify_used

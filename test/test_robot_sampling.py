@@ -1,0 +1,93 @@
+"""OMPL RRTConnect joint paths: around the box, inside the limits, deterministic, honest refusals."""
+
+import numpy as np
+import pytest
+
+from peakforce_ros.errors import NoCollisionFreePlanError
+from peakforce_ros.robot import CollisionChecker, ObstacleBox, RobotModel
+from peakforce_ros.robot.joint_limits import JointLimits
+from peakforce_ros.robot.obstacles import validate_boxes
+from peakforce_ros.robot.retiming import joint_path, retime_min_peak_force
+from peakforce_ros.robot.sampling import sample_collision_free_path
+
+# The two-link paper arm over its table (config/scenarios/paper_two_link.yaml).
+TWO_LINK_START = np.array([0.2389, -2.2374])
+TWO_LINK_GOAL = np.array([0.5641, -0.9799])
+TABLE = ObstacleBox("table", (7.6, -1.0, 0.0), size=(2.8, 2.0, 1.0))
+MARGIN = 0.01
+
+
+@pytest.fixture(scope="module")
+def two_link():
+    return RobotModel.paper_two_link()
+
+
+def _checker(robot, boxes):
+    return CollisionChecker(robot, validate_boxes(boxes, robot.base_frame), MARGIN)
+
+
+def _dense_clear(robot, boxes, positions):
+    """Brute force: every configuration clear of every box (a fresh checker, margin as planned)."""
+    return _checker(robot, boxes).first_collision(positions) < 0
+
+
+def test_two_link_path_goes_over_the_table(two_link):
+    checker = _checker(two_link, [TABLE])
+    assert checker.first_collision(joint_path([TWO_LINK_START, TWO_LINK_GOAL])(np.linspace(0, 1.38, 200))) >= 0
+    sampled = sample_collision_free_path(two_link, checker, TWO_LINK_START, TWO_LINK_GOAL, budget_s=2.0, seed=3)
+    s = np.linspace(*sampled.path.path_interval, 5001)
+    q = sampled.path(s)
+    np.testing.assert_allclose(q[0], TWO_LINK_START, atol=1e-12)
+    np.testing.assert_allclose(q[-1], TWO_LINK_GOAL, atol=1e-12)
+    assert _dense_clear(two_link, [TABLE], q)
+    limits = JointLimits.from_robot(two_link)
+    assert np.all(q >= limits.lower) and np.all(q <= limits.upper)
+    # re-timed along it: still clear, at the controller's rate
+    result = retime_min_peak_force(two_link, sampled.path, 5.0)
+    fine = result.trajectory.resample(1000.0)
+    assert _dense_clear(two_link, [TABLE], fine.positions)
+
+
+def test_same_seed_same_path_and_no_box_is_the_straight_line(two_link):
+    checker = _checker(two_link, [TABLE])
+    first = sample_collision_free_path(two_link, checker, TWO_LINK_START, TWO_LINK_GOAL, budget_s=2.0, seed=7)
+    again = sample_collision_free_path(two_link, checker, TWO_LINK_START, TWO_LINK_GOAL, budget_s=2.0, seed=7)
+    np.testing.assert_array_equal(first.waypoints, again.waypoints)
+    free = sample_collision_free_path(two_link, _checker(two_link, []), TWO_LINK_START, TWO_LINK_GOAL, seed=7)
+    np.testing.assert_array_equal(free.waypoints, [TWO_LINK_START, TWO_LINK_GOAL])
+
+
+def test_ur5_around_the_post():
+    robot = RobotModel.from_example_robot_data("ur5")
+    start = np.array([0.0, -1.2, 1.4, -1.7, -1.57, 0.0])
+    goal = np.array([1.5, -1.0, 1.0, -1.5, -1.57, 0.0])
+    post = ObstacleBox("post", (0.36, 0.33, 0.2), size=(0.15, 0.15, 0.3))
+    # a post straight in the way of the straight joint line
+    checker = _checker(robot, [post])
+    line = joint_path([start, goal])
+    s = np.linspace(*line.path_interval, 400)
+    blocked = ObstacleBox("blocker", tuple(_link_point(robot, line(s[200]))), size=(0.12, 0.12, 0.12))
+    boxes = [post, blocked]
+    checker = _checker(robot, boxes)
+    assert checker.first_collision(line(s)) >= 0
+    sampled = sample_collision_free_path(robot, checker, start, goal, budget_s=3.0, seed=0)
+    q = sampled.path(np.linspace(*sampled.path.path_interval, 4001))
+    assert _dense_clear(robot, boxes, q)
+
+
+def _link_point(robot, q):
+    """The origin of the UR5's wrist_1 joint at q (base frame): on the arm, so a box there blocks."""
+    import pinocchio as pin
+
+    data = robot.model.createData()
+    pin.forwardKinematics(robot.model, data, q)
+    return np.array(data.oMi[robot.model.getJointId("wrist_1_joint")].translation)
+
+
+def test_no_path_is_refused_naming_the_box(two_link):
+    # a wall across the whole sweep of the arm between start and goal (joint 1 cannot wrap around)
+    wall = ObstacleBox("wall", (0.0, 4.5, 0.0), size=(0.2, 7.0, 1.0))
+    start, goal = np.array([0.3, 0.5]), np.array([2.8, 0.5])
+    checker = _checker(two_link, [wall])
+    with pytest.raises(NoCollisionFreePlanError, match="'wall'"):
+        sample_collision_free_path(two_link, checker, start, goal, budget_s=0.3, seed=0)
