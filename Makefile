@@ -13,13 +13,14 @@ BUILD_INPUTS := requirements.txt setup.py setup.cfg package.xml $(wildcard peakf
 # Every ROS process started from here stays on loopback, in its own domain.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
-.PHONY: help setup demo test bench compare clean
+.PHONY: help setup demo test bench bench-random compare clean
 
 help:
 	@echo "make setup    create .venv from requirements.txt, build peakforce_interfaces and peakforce_ros with colcon"
 	@echo "make demo     plan the paper's two-link maneuver through the ROS service (sets up first)"
 	@echo "make test     run the whole test suite (sets up first)"
 	@echo "make bench    benchmarks: planner (peakforce-bench), pipeline, service round trip"
+	@echo "make bench-random  random UR5/Panda/two-link maneuvers against min-jerk, TOPP-RA, OMPL+TOPP-RA (peakforce-bench-random)"
 	@echo "make compare  comparison against min-jerk, ruckig, TOPP-RA (peakforce-compare)"
 
 setup: $(BUILD_STAMP)
@@ -53,6 +54,9 @@ test: setup
 
 bench: setup
 	source scripts/env.sh && peakforce-bench && peakforce-bench-pipeline && peakforce-bench-service
+
+bench-random: setup
+	source scripts/env.sh && peakforce-bench-random --robot ur5 panda two_link --scenes 100 --boxes 0 1-3 --seed 1
 
 compare: setup
 	source scripts/env.sh && peakforce-compare
