@@ -37,10 +37,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from peakforce_ros.cli.compare import machine_summary
 from peakforce_ros.compare.min_jerk import min_jerk_trajectory
 from peakforce_ros.compare.trajectory import PeerTrajectory
 from peakforce_ros.compare.yardstick import measure
+from peakforce_ros.bench.planner import machine_description
 from peakforce_ros.errors import PeakforceError
 from peakforce_ros.robot import CollisionChecker, ManeuverOptions, ObstacleBox, RobotModel, plan_maneuver
 from peakforce_ros.robot.obstacles import validate_boxes
@@ -138,7 +138,8 @@ def make_scenes(robot, count, boxes, seed) -> list[Scene]:
 
 @dataclass
 class SceneResult:
-    """One scene: ``ours`` (code "SUCCESS" or the refusal's code), its planning time (s), and the
+    """One scene: ``code`` ("SUCCESS", or the refusal's error type, e.g. ``GoalUnreachableError`` for
+    the service's GOAL_UNREACHABLE), the planning time (s), and the
     yardstick peak (N) of every method that produced a collision-free motion (None otherwise)."""
 
     code: str
@@ -179,9 +180,9 @@ def run_scene(robot, scene, duration=DURATION, ompl_budget_s=OMPL_BUDGET_S, opti
     try:
         result = plan_maneuver(robot, scene.q_start, scene.q_goal, duration, boxes=boxes, options=options)
     except PeakforceError as exc:
-        outcome = SceneResult(exc.code, time.perf_counter() - started, str(exc))
+        outcome = SceneResult(type(exc).__name__, time.perf_counter() - started, str(exc))
     except Exception as exc:  # a crash is a row of the table, not the end of the run
-        outcome = SceneResult("INTERNAL_ERROR", time.perf_counter() - started, f"{type(exc).__name__}: {exc}")
+        outcome = SceneResult(f"crash ({type(exc).__name__})", time.perf_counter() - started, str(exc))
     else:
         planning_s = time.perf_counter() - started
         measurement = measure(robot, _samples(result, planning_s), scene.q_start, scene.q_goal, boxes=boxes)
@@ -319,7 +320,7 @@ def main(argv=None) -> int:
     print(f"# peakforce-bench-random --robot {' '.join(args.robot)} --scenes {scenes} --boxes "
           f"{' '.join(r[0]['boxes'] for r in rows[:len(args.boxes)])} --seed {args.seed}"
           f"{' --quick' if args.quick else ''}")
-    print(f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {machine_summary()}, load average "
+    print(f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {machine_description()}, load average "
           f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f} at the end, {time.time() - started:.0f} s")
     print(format_tables([row for row, _ in rows]))
     for row, results in rows:
