@@ -370,3 +370,34 @@ def test_quintic_resample_is_what_the_checker_integrates(robot):
     fine_samples, fine_profile = rest_to_rest_samples(robot, rate=1000.0)
     assert check.measured_peak_force == pytest.approx(fine_profile.peak_force, rel=1e-6)
     assert check.drift < 1e-3
+
+
+def test_bulk_built_messages_equal_constructor_built_ones(robot, monkeypatch):
+    # the slot-by-slot filling of trajectory points, wrenches, durations and points must give the
+    # very messages (and the same messages through the wire) that the generated constructors give
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    assert messages.BULK_SLOT_FILLING, "the generated message classes changed layout: bulk filling is off"
+    samples, profile = rest_to_rest_samples(robot)
+    # odd times: nanoseconds rounded, whole seconds carried
+    samples.t = samples.t + 0.9999999996
+    path = np.column_stack([samples.positions, np.zeros(len(samples.t))])
+
+    def build():
+        return (
+            messages.trajectory_to_msg(robot.joint_names, samples, Time(sec=3), "base_link"),
+            messages.wrench_profile_to_msg(profile, Time(sec=3), "base_link"),
+            plan_markers([], path, [path[3, :2]], "base_link", Time(sec=3)),
+        )
+
+    bulk = build()
+    monkeypatch.setattr(messages, "BULK_SLOT_FILLING", False)
+    constructed = build()
+    for fast, slow in zip(bulk, constructed):
+        assert fast == slow
+        # (through the wire both ways: float32 fields such as marker colours do not come back equal)
+        wire = [deserialize_message(serialize_message(m), type(slow)) for m in (fast, slow)]
+        assert wire[0] == wire[1]
+    last, expected = bulk[0].points[-1].time_from_start, messages.seconds_to_duration(samples.t[-1])
+    assert (last.sec, last.nanosec) == (expected.sec, expected.nanosec)
+    assert len(bulk[1].wrench) == len(profile.t) and bulk[1].wrench[5].force.x == profile.force[5, 0]

@@ -8,6 +8,8 @@ from geometry_msgs.msg import Point, Pose, Quaternion, Vector3
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
+from peakforce_ros.ros.messages import points
+
 MARKER_NAMESPACES = ("obstacles", "cm_path", "cm_vias")
 
 
@@ -36,24 +38,16 @@ def plan_markers(boxes, cm_positions, via_positions, frame_id: str, stamp: Time)
             )
         )
 
-    def as_points(positions) -> list:
-        if len(positions) == 0:
-            return []
-        positions = np.asarray(positions, dtype=float).reshape(len(positions), -1)
-        padded = np.zeros((len(positions), 3))
-        padded[:, : positions.shape[1]] = positions
-        return [Point(x=p[0], y=p[1], z=p[2]) for p in padded.tolist()]
-
     identity = Pose(orientation=Quaternion(w=1.0))
     if cm_positions is not None and len(cm_positions) >= 2:
         markers.append(
             Marker(
                 header=header, ns="cm_path", id=0, type=Marker.LINE_STRIP, action=Marker.ADD, pose=identity,
-                scale=Vector3(x=0.02), color=ColorRGBA(r=0.1, g=0.4, b=0.9, a=1.0), points=as_points(cm_positions),
+                scale=Vector3(x=0.02), color=ColorRGBA(r=0.1, g=0.4, b=0.9, a=1.0), points=points(cm_positions),
             )
         )
     if via_positions is not None:
-        for index, point in enumerate(as_points(via_positions)):
+        for index, point in enumerate(points(via_positions)):
             markers.append(
                 Marker(
                     header=header, ns="cm_vias", id=index, type=Marker.SPHERE, action=Marker.ADD,

@@ -6,6 +6,7 @@ radians, newtons; positions, wrenches and vias in the robot's base frame.
 
 from __future__ import annotations
 
+import array
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,6 +18,72 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from peakforce_ros.cm_planner.problem import ViaConstraint
 from peakforce_ros.errors import InvalidRequestError
+
+# ---------------------------------------------------------------------------------------- bulk building
+#
+# A plan has hundreds of samples, each a few messages (a JointTrajectoryPoint and its Duration; a
+# Wrench and its two Vector3). The generated constructors first build a default for every field
+# (a JointTrajectoryPoint() makes four arrays and a Duration, a Wrench() two Vector3) and then
+# replace them: about 11 times slower than setting the fields once. The generated classes keep
+# each field in the slot ``_<field>`` and the field checks in ``_check_fields``; where that layout
+# holds (checked once, below) the samples are built by setting exactly those slots, from arrays
+# converted to Python numbers in one pass. Otherwise the constructors are used.
+
+
+def _plain_slots(cls) -> bool:
+    """Whether generated message class ``cls`` stores every field in slot ``_<field>`` (and its checks flag)."""
+    slots = set(getattr(cls, "__slots__", ()))
+    fields = getattr(cls, "get_fields_and_field_types", dict)()
+    return bool(fields) and "_check_fields" in slots and all(f"_{name}" in slots for name in fields)
+
+
+#: Message classes filled slot by slot in bulk (all of them, or the constructors for all).
+BULK_SLOT_FILLING = all(_plain_slots(cls) for cls in (Duration, JointTrajectoryPoint, Wrench, Vector3, Point))
+
+
+def _nanoseconds(seconds) -> tuple[list, list]:
+    """Float seconds (array) as ``(sec, nanosec)`` lists of ints, nanoseconds rounded as :func:`seconds_to_duration`."""
+    total = np.rint(np.asarray(seconds, dtype=float).reshape(-1) * 1e9).astype(np.int64)
+    sec, nanosec = np.divmod(total, 1_000_000_000)
+    return sec.tolist(), nanosec.tolist()
+
+
+def durations(seconds) -> list:
+    """A list of Durations for an array of float seconds (finite)."""
+    sec, nanosec = _nanoseconds(seconds)
+    if not BULK_SLOT_FILLING:
+        return [Duration(sec=s, nanosec=n) for s, n in zip(sec, nanosec)]
+    new = Duration.__new__
+    out = []
+    for s, n in zip(sec, nanosec):
+        duration = new(Duration)
+        duration._check_fields = False
+        duration._sec = s
+        duration._nanosec = n
+        out.append(duration)
+    return out
+
+
+def _vector3(x: float, y: float, z: float, cls=Vector3):
+    vector = cls.__new__(cls)
+    vector._check_fields = False
+    vector._x = x
+    vector._y = y
+    vector._z = z
+    return vector
+
+
+def points(positions) -> list:
+    """geometry_msgs/Point list for positions (N, 2 or 3) in metres (a missing z is 0)."""
+    if len(positions) == 0:
+        return []
+    positions = np.asarray(positions, dtype=float).reshape(len(positions), -1)
+    padded = np.zeros((len(positions), 3))
+    padded[:, : positions.shape[1]] = positions
+    if not BULK_SLOT_FILLING:
+        return [Point(x=x, y=y, z=z) for x, y, z in padded.tolist()]
+    return [_vector3(x, y, z, Point) for x, y, z in padded.tolist()]
+
 
 # ---------------------------------------------------------------------------------------- time
 
@@ -98,19 +165,30 @@ def trajectory_to_msg(joint_names, trajectory, stamp: Time, frame_id: str) -> Jo
     ``stamp`` is left as given (zero means "start on receipt", the controller convention).
     """
     msg = JointTrajectory(header=Header(stamp=stamp, frame_id=frame_id), joint_names=list(joint_names))
-    t = np.asarray(trajectory.t, dtype=float)
-    positions = np.asarray(trajectory.positions, dtype=float)
-    velocities = np.asarray(trajectory.velocities, dtype=float)
-    accelerations = np.asarray(trajectory.accelerations, dtype=float)
-    points = []
-    for k in range(len(t)):
-        point = JointTrajectoryPoint()
-        point.positions = positions[k].tolist()
-        point.velocities = velocities[k].tolist()
-        point.accelerations = accelerations[k].tolist()
-        point.time_from_start = seconds_to_duration(t[k])
-        points.append(point)
-    msg.points = points
+    times = durations(trajectory.t)
+    rows = zip(
+        np.asarray(trajectory.positions, dtype=float).tolist(),
+        np.asarray(trajectory.velocities, dtype=float).tolist(),
+        np.asarray(trajectory.accelerations, dtype=float).tolist(),
+        times,
+    )
+    if not BULK_SLOT_FILLING:
+        msg.points = [
+            JointTrajectoryPoint(positions=p, velocities=v, accelerations=a, time_from_start=d) for p, v, a, d in rows
+        ]
+        return msg
+    new = JointTrajectoryPoint.__new__
+    points_out = []
+    for p, v, a, d in rows:
+        point = new(JointTrajectoryPoint)
+        point._check_fields = False
+        point._positions = array.array("d", p)
+        point._velocities = array.array("d", v)
+        point._accelerations = array.array("d", a)
+        point._effort = array.array("d")
+        point._time_from_start = d
+        points_out.append(point)
+    msg.points = points_out
     return msg
 
 
@@ -176,11 +254,22 @@ def wrench_profile_to_msg(profile, stamp: Time, frame_id: str | None = None) -> 
     torque = np.asarray(profile.torque, dtype=float).reshape(len(t), 3)
     frame = frame_id if frame_id is not None else getattr(profile, "frame", "")
     msg = BaseWrenchProfile(header=Header(stamp=stamp, frame_id=frame))
-    msg.time_from_start = [seconds_to_duration(tk) for tk in t]
-    wrenches = []
-    for f, m in zip(force.tolist(), torque.tolist()):
-        wrenches.append(Wrench(force=Vector3(x=f[0], y=f[1], z=f[2]), torque=Vector3(x=m[0], y=m[1], z=m[2])))
-    msg.wrench = wrenches
+    msg.time_from_start = durations(t)
+    if not BULK_SLOT_FILLING:
+        msg.wrench = [
+            Wrench(force=Vector3(x=f[0], y=f[1], z=f[2]), torque=Vector3(x=m[0], y=m[1], z=m[2]))
+            for f, m in zip(force.tolist(), torque.tolist())
+        ]
+    else:
+        new = Wrench.__new__
+        wrenches = []
+        for f, m in zip(force.tolist(), torque.tolist()):
+            wrench = new(Wrench)
+            wrench._check_fields = False
+            wrench._force = _vector3(f[0], f[1], f[2])
+            wrench._torque = _vector3(m[0], m[1], m[2])
+            wrenches.append(wrench)
+        msg.wrench = wrenches
     msg.peak_force = float(np.max(np.linalg.norm(force, axis=1))) if len(t) else 0.0
     msg.peak_torque = float(np.max(np.linalg.norm(torque, axis=1))) if len(t) else 0.0
     return msg
