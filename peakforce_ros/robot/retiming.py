@@ -46,7 +46,7 @@ from peakforce_ros.robot.wrench import base_wrench
 logging.getLogger("toppra").setLevel(logging.ERROR)
 
 #: TOPP-RA stages (uniform in the path parameter) of :func:`retime_min_peak_force`.
-DEFAULT_GRIDPOINTS = 300
+DEFAULT_GRIDPOINTS = 200
 #: Edges of the force polygon for planar arms, and normals of the force polytope for spatial ones.
 POLYGON_EDGES = 64
 SPHERE_DIRECTIONS = 300
