@@ -4,11 +4,12 @@ Scenes (fixed by ``--seed``, the robot and the box count): the start uniform ins
 limits, the goal within +-1.2 rad of it per joint (clipped to the limits), ``duration`` 3 s, no
 gravity; K boxes (cubes, edge 5-15 % of the robot's size) centred on a link of the straight
 joint motion at a random 30-70 % of it; the start and the goal at least 3 cm clear of every
-box (boxes drawn again until they are).
+box (boxes drawn again until they are), and neither in self-collision (robots with an SRDF).
 
 Methods, all rest to rest in the same duration, all measured by one yardstick
 (:func:`peakforce_ros.compare.yardstick.measure`: the controller's quintic interpolation at
-1 kHz, RNEA base force, every 1 kHz configuration checked against the boxes, touching counts):
+1 kHz, RNEA base force; every 1 kHz configuration checked against the boxes and, for robots with
+an SRDF, against the robot itself, touching counts):
 
 - ``peakforce``: :func:`peakforce_ros.robot.plan_maneuver` with default options;
 - ``min-jerk``: quintic on the straight joint line;
@@ -27,6 +28,7 @@ fails the re-check is listed, not counted as planned.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import os
 import statistics
@@ -39,10 +41,11 @@ import pinocchio as pin
 
 from peakforce_ros.compare.min_jerk import min_jerk_trajectory
 from peakforce_ros.compare.trajectory import PeerTrajectory
-from peakforce_ros.compare.yardstick import measure
+from peakforce_ros.compare.yardstick import YARDSTICK_RATE_HZ, measure
 from peakforce_ros.bench.planner import machine_description
 from peakforce_ros.errors import PeakforceError
-from peakforce_ros.robot import CollisionChecker, ManeuverOptions, ObstacleBox, RobotModel, plan_maneuver
+from peakforce_ros.robot import (CollisionChecker, ManeuverOptions, ObstacleBox, RobotModel, plan_maneuver,
+                                 quintic_resample)
 from peakforce_ros.robot.obstacles import validate_boxes
 from peakforce_ros.robot.retiming import retime_min_peak_force
 from peakforce_ros.robot.sampling import sample_collision_free_path
@@ -115,6 +118,9 @@ def make_scenes(robot, count, boxes, seed) -> list[Scene]:
     while len(scenes) < count:
         q_start = rng.uniform(lower, upper)
         q_goal = np.clip(q_start + rng.uniform(-GOAL_SPREAD, GOAL_SPREAD, robot.nq), lower, upper)
+        itself = CollisionChecker(robot, (), 0.0)  # self-collision, for robots with an SRDF
+        if itself.in_collision(q_start) or itself.in_collision(q_goal):
+            continue
         k = int(rng.integers(boxes[0], boxes[1] + 1))
         placed = []
         for attempt in range(50 * max(k, 1)):
@@ -148,6 +154,21 @@ class SceneResult:
     peaks: dict = field(default_factory=dict)
     recheck: str = ""  # empty when the plan passed the re-check
     strategy: str = ""
+
+
+def measure_motion(robot, trajectory, scene):
+    """The yardstick's measurement of a motion, with ``collision_free`` from one check for every
+    method: each 1 kHz configuration of the controller's interpolation against the boxes and
+    (robots with an SRDF) the robot itself, touching counts."""
+    measurement = measure(robot, trajectory, scene.q_start, scene.q_goal, boxes=scene.boxes)
+    _, q, _, _ = quintic_resample(trajectory.t, trajectory.positions, trajectory.velocities,
+                                  trajectory.accelerations, YARDSTICK_RATE_HZ)
+    checker = CollisionChecker(robot, validate_boxes(scene.boxes, robot.base_frame), 0.0)
+    first = checker.first_collision(q)
+    if first < 0:
+        return dataclasses.replace(measurement, collision_free=True, first_collision_time=None)
+    return dataclasses.replace(measurement, collision_free=False,
+                               first_collision_time=float(first) / YARDSTICK_RATE_HZ)
 
 
 def recheck_plan(robot, scene, result, measurement) -> str:
@@ -185,7 +206,7 @@ def run_scene(robot, scene, duration=DURATION, ompl_budget_s=OMPL_BUDGET_S, opti
         outcome = SceneResult(f"crash ({type(exc).__name__})", time.perf_counter() - started, str(exc))
     else:
         planning_s = time.perf_counter() - started
-        measurement = measure(robot, _samples(result, planning_s), scene.q_start, scene.q_goal, boxes=boxes)
+        measurement = measure_motion(robot, _samples(result, planning_s), scene)
         outcome = SceneResult("SUCCESS", planning_s, strategy=getattr(result, "strategy", ""))
         outcome.recheck = recheck_plan(robot, scene, result, measurement)
         outcome.peaks[OURS] = measurement.peak_base_force if not outcome.recheck else None
@@ -206,7 +227,7 @@ def run_scene(robot, scene, duration=DURATION, ompl_budget_s=OMPL_BUDGET_S, opti
         except PeakforceError:
             outcome.peaks[peer] = None
             continue
-        peer_measurement = measure(robot, trajectory, scene.q_start, scene.q_goal, boxes=boxes)
+        peer_measurement = measure_motion(robot, trajectory, scene)
         outcome.peaks[peer] = peer_measurement.peak_base_force if peer_measurement.collision_free else None
     return outcome
 
