@@ -3,8 +3,8 @@
 ``peakforce-bench-pipeline [--repeats N] [SCENARIO.yaml ...]`` prints, per
 scenario, the median / min / max time of the whole ``plan_maneuver`` call (CM planning,
 mapping to joints, collision checks, repair iterations, RNEA), the stage medians, and the peak
-base force. Robot loading is done once, outside the timing. Targets (issue 4): the two-link
-paper scenario <= 100 ms median, a UR5/Panda scenario with one box <= 500 ms median.
+base force, with the load average. Robot loading is done once, outside the timing. Targets
+(medians): the two-link paper scenario <= 25 ms, ur5_box <= 40 ms, panda_box <= 30 ms.
 """
 
 from __future__ import annotations
@@ -15,11 +15,12 @@ import sys
 import time
 from pathlib import Path
 
+from peakforce_ros.bench.planner import load_average_text, machine_description, percentile_ms
 from peakforce_ros.scenarios.files import load_scenario_file, scenario_folder
 from peakforce_ros.scenarios.robot import RobotScenario
 
 DEFAULT_SCENARIOS = ("paper_two_link.yaml", "ur5_box.yaml", "panda_box.yaml")
-TARGETS_MS = {"paper_two_link": 100.0, "ur5_box": 500.0, "panda_box": 500.0}
+TARGETS_MS = {"paper_two_link": 25.0, "ur5_box": 40.0, "panda_box": 30.0}
 
 
 def benchmark_scenario(path, repeats: int = 15, warmup: int = 2) -> dict:
@@ -46,6 +47,7 @@ def benchmark_scenario(path, repeats: int = 15, warmup: int = 2) -> dict:
         "median_s": statistics.median(totals),
         "min_s": min(totals),
         "max_s": max(totals),
+        "p95_s": percentile_ms(totals, 95) / 1e3,
         "stage_medians_s": {key: statistics.median(values) for key, values in stages.items()},
         "peak_base_force": result.peak_base_force,
         "iterations": result.diagnostics.get("iterations"),
@@ -60,15 +62,17 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=15, help="timed runs per scenario (default 15)")
     args = parser.parse_args(argv)
     paths = args.scenarios or [str(scenario_folder() / name) for name in DEFAULT_SCENARIOS]
-    print(f"{'scenario':16s} {'median ms':>10s} {'min ms':>8s} {'max ms':>8s} {'target ms':>10s} "
+    print(f"machine: {machine_description()}; load average {load_average_text()} (1, 5, 15 min); {args.repeats} runs each")
+    print(f"{'scenario':16s} {'median ms':>10s} {'p95 ms':>8s} {'min ms':>8s} {'max ms':>8s} {'target ms':>10s} "
           f"{'peak N':>10s} {'iter':>5s} {'vias':>5s} {'null wp':>8s}  stage medians (ms)")
     for path in paths:
         row = benchmark_scenario(path, repeats=args.repeats)
         target = TARGETS_MS.get(row["name"])
         stages = ", ".join(f"{k.removesuffix('_s')} {v * 1e3:.1f}" for k, v in row["stage_medians_s"].items() if k != "total_s")
-        print(f"{row['name']:16s} {row['median_s'] * 1e3:10.1f} {row['min_s'] * 1e3:8.1f} {row['max_s'] * 1e3:8.1f} "
+        print(f"{row['name']:16s} {row['median_s'] * 1e3:10.1f} {row['p95_s'] * 1e3:8.1f} {row['min_s'] * 1e3:8.1f} {row['max_s'] * 1e3:8.1f} "
               f"{'' if target is None else f'{target:.0f}':>10s} {row['peak_base_force']:10.5f} {row['iterations']:5d} "
               f"{row['vias']:5d} {row['null_space_waypoints']:8d}  {stages}")
+    print(f"load average {load_average_text()} (1, 5, 15 min)")
     return 0
 
 

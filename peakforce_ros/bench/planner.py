@@ -1,12 +1,14 @@
-"""``peakforce-bench``: the paper's LP bisection against the exact cone program, on one machine.
+"""``peakforce-bench``: the paper's LP bisection, the same polygon as one LP, and the exact cone program.
 
 For both paper scenarios (``config/scenarios/paper_general.yaml``, ``paper_two_link_cm.yaml``)
-it runs the paper method at the paper's settings (n = 5, 18 intervals, forward Euler) and the
-exact method at its defaults, repeatedly, in one process, and prints a Markdown table: M, its
-relative distance from the converged optimum (exact method at 800 and 1600 time steps,
-Richardson-extrapolated), solver calls, median planner wall time (``CMPlan.solve_time_s``) and
-the ratio paper/exact. Then the exact method's median time against the number of time steps
-(50 to 2000) on the general problem.
+it runs the paper method at the paper's settings (n = 5, 18 intervals, forward Euler), the lp
+method on the same polygon and via grid (one LP per via time, zero-order hold) and the exact
+method at its defaults, interleaved (one run of each in turn, so a change of machine load hits
+all three alike), in one process, and prints a Markdown table: M, its relative distance from the
+converged optimum (exact method at 800 and 1600 time steps, Richardson-extrapolated), solver
+calls, median and 95th-percentile planner wall time (``CMPlan.solve_time_s``) and how many times
+the exact method is faster (median over median). Then the exact method's median time against the
+number of time steps (50 to 2000) on the general problem. The load average is printed before and after.
 """
 
 from __future__ import annotations
@@ -61,6 +63,35 @@ def converged_optimum(problem) -> float:
     return fine - (coarse - fine) / 3.0
 
 
+def load_average_text() -> str:
+    """The machine's load averages over 1, 5 and 15 minutes, e.g. ``"0.52, 0.61, 0.70"``."""
+    try:
+        return ", ".join(f"{value:.2f}" for value in os.getloadavg())
+    except OSError:
+        return "unknown"
+
+
+def percentile_ms(seconds, q: float) -> float:
+    """The ``q``-th percentile (0..100) of ``seconds``, in milliseconds."""
+    import numpy as np
+
+    return 1e3 * float(np.percentile(np.asarray(seconds, dtype=float), q))
+
+
+def _interleaved_runs(problem, methods: dict, repeats: dict, description: str) -> dict:
+    """``{name: (last plan, [solve_time_s, ...])}``: one run of every method in turn until each has its repeats."""
+    from peakforce_ros.cm_planner import plan
+
+    results = {name: (None, []) for name in methods}
+    rounds = max(repeats.values())
+    for index in _progress(range(rounds), rounds, description):
+        for name, options in methods.items():
+            if index < repeats[name]:
+                result = plan(problem, options)
+                results[name] = (result, results[name][1] + [result.solve_time_s])
+    return results
+
+
 def machine_description() -> str:
     cpu = platform.processor() or platform.machine()
     try:
@@ -75,7 +106,7 @@ def machine_description() -> str:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="peakforce-bench", description=__doc__.splitlines()[0])
-    parser.add_argument("--paper-repeats", type=int, default=5, help="runs of the paper method per scenario (default 5)")
+    parser.add_argument("--paper-repeats", type=int, default=21, help="runs of the paper and lp methods per scenario (default 21)")
     parser.add_argument("--exact-repeats", type=int, default=51, help="runs of the exact method per scenario (default 51)")
     parser.add_argument("--scaling-repeats", type=int, default=7, help="runs per point of the scaling table (default 7)")
     parser.add_argument("--scenario-dir", type=Path, default=None, help="directory holding the paper scenarios")
@@ -96,30 +127,41 @@ def main(argv=None) -> int:
         print(f"peakforce-bench: error: {exc}", file=sys.stderr)
         return 2
 
-    paper_options = PlannerOptions(method="paper", circle_segments=5, via_samples=18)
-    exact_options = PlannerOptions(method="exact")
-    print(f"machine: {machine_description()}")
-    print(f"paper: n = 5, 18 intervals, forward Euler on the via grid, bisection (rel. tol 1e-6) over HiGHS LPs")
+    methods = {
+        "paper": PlannerOptions(method="paper", circle_segments=5, via_samples=18),
+        "lp": PlannerOptions(method="lp", circle_segments=5, via_samples=18),
+        "exact": PlannerOptions(method="exact"),
+    }
+    repeats = {"paper": args.paper_repeats, "lp": args.paper_repeats, "exact": args.exact_repeats}
+    exact_options = methods["exact"]
+    print(f"machine: {machine_description()}; load average {load_average_text()} (1, 5, 15 min)")
+    print("paper: n = 5, 18 intervals, forward Euler on the via grid, bisection (rel. tol 1e-6) over HiGHS LPs"
+          " (highspy; each via time's LP loaded once, warm-started)")
+    print("lp: the same polygon and via grid, M an LP variable (one HiGHS LP per via time), zero-order hold")
     print(
         f"exact: second-order cones (Clarabel), ZOH, {exact_options.resolved_time_steps} time steps, "
         f"coarse pass {exact_options.resolved_coarse_time_steps} steps x {exact_options.resolved_via_samples} intervals, "
         "then secant search on dM/dT_obs"
     )
-    print(f"medians over {args.paper_repeats} (paper) and {args.exact_repeats} (exact) runs; time = planner wall time\n")
-    print("| scenario | method | M (m/s^2) | vs converged | T_obs (s) | solver calls | median time (ms) | paper/exact |")
-    print("|---|---|---|---|---|---|---|---|")
+    print(f"{args.paper_repeats} runs of paper and lp, {args.exact_repeats} of exact, interleaved; "
+          "time = planner wall time\n")
+    print("| scenario | method | M (m/s^2) | vs converged | T_obs (s) | solver calls | median (ms) | p95 (ms) "
+          "| exact faster by |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for scenario in scenarios:
         problem = scenario.problem
         optimum = converged_optimum(problem)
-        paper_plan, paper_time = _timed_runs(problem, paper_options, args.paper_repeats, f"{scenario.name} paper")
-        exact_plan, exact_time = _timed_runs(problem, exact_options, args.exact_repeats, f"{scenario.name} exact")
-        for result, seconds, ratio in ((paper_plan, paper_time, ""), (exact_plan, exact_time, f"{paper_time / exact_time:.0f}x")):
+        results = _interleaved_runs(problem, methods, repeats, scenario.name)
+        exact_median = statistics.median(results["exact"][1])
+        for name, (result, seconds) in results.items():
+            median = statistics.median(seconds)
+            ratio = "" if name == "exact" else f"{median / exact_median:.1f}x"
             print(
                 f"| {scenario.name} | {result.method} | {result.peak_accel:.5f} | "
                 f"{100 * (result.peak_accel / optimum - 1):+.3f} % | {result.via_times[0]:.4f} | "
-                f"{result.solver_calls} | {1e3 * seconds:.2f} | {ratio} |"
+                f"{result.solver_calls} | {1e3 * median:.2f} | {percentile_ms(seconds, 95):.2f} | {ratio} |"
             )
-        print(f"| {scenario.name} | converged (800/1600 steps, extrapolated) | {optimum:.5f} | | | | | |")
+        print(f"| {scenario.name} | converged (800/1600 steps, extrapolated) | {optimum:.5f} | | | | | | |")
     print("\nexact method, general problem: median planner time against time steps")
     print(
         "| time steps | M (m/s^2) | solver calls | median time (ms) | time / (time at 50) "
@@ -136,6 +178,7 @@ def main(argv=None) -> int:
             f"| {steps} | {result.peak_accel:.6f} | {result.solver_calls} | {1e3 * seconds:.2f} | "
             f"{seconds / base:.1f} | {1e3 * single:.2f} | {1e6 * single / steps:.1f} |"
         )
+    print(f"\nload average {load_average_text()} (1, 5, 15 min)")
     return 0
 
 
