@@ -98,11 +98,11 @@ class SmoothedCMTrajectory:
         keep = np.concatenate([[True], np.diff(knots) > 1e-9])
         knots = knots[keep]
         knots[-1] = self.duration
-        pieces = [knots[:1]]
-        for a, b in zip(knots[:-1], knots[1:]):
-            n = max(1, int(np.ceil((b - a) * rate_hz - 1e-9)))
-            pieces.append(a + (b - a) * np.arange(1, n + 1) / n)
-        times = np.concatenate(pieces)
+        a, b = knots[:-1], knots[1:]
+        counts = np.maximum(1, np.ceil((b - a) * rate_hz - 1e-9).astype(int))  # subdivisions of each gap
+        gap = np.repeat(np.arange(len(a)), counts)
+        k = np.arange(1, len(gap) + 1) - np.repeat(np.cumsum(counts) - counts, counts)  # 1..n within each gap
+        times = np.concatenate([knots[:1], a[gap] + (b - a)[gap] * k / counts[gap]])
         times[-1] = self.duration
         return times
 

@@ -28,11 +28,12 @@ class JointTrajectorySamples:
         return JointTrajectorySamples(*quintic_resample(self.t, self.positions, self.velocities, self.accelerations, rate_hz))
 
 
-def quintic_resample(t, q, qd, qdd, rate_hz):
+def quintic_resample(t, q, qd, qdd, rate_hz, derivatives: bool = True):
     """Evaluate the piecewise quintic (Hermite in q, qd, qdd) through the samples at ``rate_hz``.
 
     Returns ``(t_new, q_new, qd_new, qdd_new)`` with ``t_new`` uniform from t[0] to t[-1]
     (the last sample included, the final step may be shorter). Arrays (N, nq); t strictly increasing.
+    ``derivatives=False`` skips the velocities and accelerations (returned as None).
     """
     t = np.asarray(t, dtype=float).reshape(-1)
     q = np.asarray(q, dtype=float)
@@ -64,6 +65,8 @@ def quintic_resample(t, q, qd, qdd, rate_hz):
     c4 = -15 * (p1 - p0) + 8 * v0 + 7 * v1 + 1.5 * a0 - a1
     c5 = 6 * (p1 - p0) - 3 * v0 - 3 * v1 - 0.5 * a0 + 0.5 * a1
     pos = c0 + s * (c1 + s * (c2 + s * (c3 + s * (c4 + s * c5))))
+    if not derivatives:
+        return t_new, pos, None, None
     vel = (c1 + s * (2 * c2 + s * (3 * c3 + s * (4 * c4 + s * 5 * c5)))) / h
     acc = (2 * c2 + s * (6 * c3 + s * (12 * c4 + s * 20 * c5))) / h**2
     return t_new, pos, vel, acc

@@ -138,7 +138,7 @@ class CollisionChecker:
 
         if self.empty:
             return None
-        t_fine, q_fine, _, _ = quintic_resample(t, q, qd, qdd, rate_hz)
+        t_fine, q_fine, _, _ = quintic_resample(t, q, qd, qdd, rate_hz, derivatives=False)
         segment = np.clip(np.searchsorted(t, t_fine, side="right") - 1, 0, len(t) - 2)
         deviation = np.abs(q_fine - q[segment]) @ self.sweep_radii
         sweep = np.zeros(len(t))
