@@ -4,7 +4,8 @@
 scenario, the median / min / max time of the whole ``plan_maneuver`` call (CM planning,
 mapping to joints, collision checks, repair iterations, RNEA), the stage medians, and the peak
 base force, with the load average. Robot loading is done once, outside the timing. Targets
-(medians): the two-link paper scenario <= 25 ms, ur5_box <= 40 ms, panda_box <= 30 ms.
+(medians): the two-link paper scenario <= 25 ms, ur5_box <= 40 ms, panda_box <= 30 ms. ``CPU ms``:
+the median CPU time of the process (``time.process_time``), which a loaded machine inflates less.
 """
 
 from __future__ import annotations
@@ -36,10 +37,12 @@ def benchmark_scenario(path, repeats: int = 15, warmup: int = 2) -> dict:
         from tqdm import tqdm
 
         runs = tqdm(runs, desc=scenario.name, file=sys.stderr, leave=False)
+    cpus = []
     for _ in runs:
-        started = time.perf_counter()
+        started, cpu_started = time.perf_counter(), time.process_time()
         result = scenario.plan(options)
         totals.append(time.perf_counter() - started)
+        cpus.append(time.process_time() - cpu_started)
         for key, value in result.timings.items():
             stages.setdefault(key, []).append(value)
     return {
@@ -48,6 +51,7 @@ def benchmark_scenario(path, repeats: int = 15, warmup: int = 2) -> dict:
         "min_s": min(totals),
         "max_s": max(totals),
         "p95_s": percentile_ms(totals, 95) / 1e3,
+        "cpu_median_s": statistics.median(cpus),
         "stage_medians_s": {key: statistics.median(values) for key, values in stages.items()},
         "peak_base_force": result.peak_base_force,
         "iterations": result.diagnostics.get("iterations"),
@@ -63,13 +67,14 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     paths = args.scenarios or [str(scenario_folder() / name) for name in DEFAULT_SCENARIOS]
     print(f"machine: {machine_description()}; load average {load_average_text()} (1, 5, 15 min); {args.repeats} runs each")
-    print(f"{'scenario':16s} {'median ms':>10s} {'p95 ms':>8s} {'min ms':>8s} {'max ms':>8s} {'target ms':>10s} "
+    print(f"{'scenario':16s} {'median ms':>10s} {'p95 ms':>8s} {'min ms':>8s} {'max ms':>8s} {'CPU ms':>8s} {'target ms':>10s} "
           f"{'peak N':>10s} {'iter':>5s} {'vias':>5s} {'null wp':>8s}  stage medians (ms)")
     for path in paths:
         row = benchmark_scenario(path, repeats=args.repeats)
         target = TARGETS_MS.get(row["name"])
         stages = ", ".join(f"{k.removesuffix('_s')} {v * 1e3:.1f}" for k, v in row["stage_medians_s"].items() if k != "total_s")
         print(f"{row['name']:16s} {row['median_s'] * 1e3:10.1f} {row['p95_s'] * 1e3:8.1f} {row['min_s'] * 1e3:8.1f} {row['max_s'] * 1e3:8.1f} "
+              f"{row['cpu_median_s'] * 1e3:8.1f} "
               f"{'' if target is None else f'{target:.0f}':>10s} {row['peak_base_force']:10.5f} {row['iterations']:5d} "
               f"{row['vias']:5d} {row['null_space_waypoints']:8d}  {stages}")
     print(f"load average {load_average_text()} (1, 5, 15 min)")

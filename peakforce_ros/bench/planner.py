@@ -79,16 +79,23 @@ def percentile_ms(seconds, q: float) -> float:
 
 
 def _interleaved_runs(problem, methods: dict, repeats: dict, description: str) -> dict:
-    """``{name: (last plan, [solve_time_s, ...])}``: one run of every method in turn until each has its repeats."""
+    """``{name: (last plan, [solve_time_s, ...], [CPU s, ...])}``: one run of every method in turn until
+    each has its repeats. CPU time (``time.process_time``) is this process's alone: on a loaded
+    machine it grows far less than the wall time."""
+    import time
+
     from peakforce_ros.cm_planner import plan
 
-    results = {name: (None, []) for name in methods}
+    results = {name: (None, [], []) for name in methods}
     rounds = max(repeats.values())
     for index in _progress(range(rounds), rounds, description):
         for name, options in methods.items():
             if index < repeats[name]:
+                started = time.process_time()
                 result = plan(problem, options)
-                results[name] = (result, results[name][1] + [result.solve_time_s])
+                cpu = time.process_time() - started
+                _, walls, cpus = results[name]
+                results[name] = (result, walls + [result.solve_time_s], cpus + [cpu])
     return results
 
 
@@ -146,22 +153,25 @@ def main(argv=None) -> int:
     print(f"{args.paper_repeats} runs of paper and lp, {args.exact_repeats} of exact, interleaved; "
           "time = planner wall time\n")
     print("| scenario | method | M (m/s^2) | vs converged | T_obs (s) | solver calls | median (ms) | p95 (ms) "
-          "| exact faster by |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "| exact faster by | median CPU (ms) | exact faster by (CPU) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for scenario in scenarios:
         problem = scenario.problem
         optimum = converged_optimum(problem)
         results = _interleaved_runs(problem, methods, repeats, scenario.name)
         exact_median = statistics.median(results["exact"][1])
-        for name, (result, seconds) in results.items():
-            median = statistics.median(seconds)
+        exact_cpu = statistics.median(results["exact"][2])
+        for name, (result, seconds, cpus) in results.items():
+            median, cpu = statistics.median(seconds), statistics.median(cpus)
             ratio = "" if name == "exact" else f"{median / exact_median:.1f}x"
+            cpu_ratio = "" if name == "exact" else f"{cpu / exact_cpu:.1f}x"
             print(
                 f"| {scenario.name} | {result.method} | {result.peak_accel:.5f} | "
                 f"{100 * (result.peak_accel / optimum - 1):+.3f} % | {result.via_times[0]:.4f} | "
-                f"{result.solver_calls} | {1e3 * median:.2f} | {percentile_ms(seconds, 95):.2f} | {ratio} |"
+                f"{result.solver_calls} | {1e3 * median:.2f} | {percentile_ms(seconds, 95):.2f} | {ratio} | "
+                f"{1e3 * cpu:.2f} | {cpu_ratio} |"
             )
-        print(f"| {scenario.name} | converged (800/1600 steps, extrapolated) | {optimum:.5f} | | | | | | |")
+        print(f"| {scenario.name} | converged (800/1600 steps, extrapolated) | {optimum:.5f} | | | | | | | | |")
     print("\nexact method, general problem: median planner time against time steps")
     print(
         "| time steps | M (m/s^2) | solver calls | median time (ms) | time / (time at 50) "
