@@ -51,6 +51,7 @@ class MethodResult:
     error: str | None = None
     info: dict | None = None
     boxes: int = 0
+    trajectory: PeerTrajectory | None = None
 
 
 def _ours(maneuver: Maneuver, options: ManeuverOptions):
@@ -119,7 +120,7 @@ def run_maneuver(maneuver: Maneuver, options: ManeuverOptions | None = None, met
             else:
                 measurement = measure(robot, trajectory, q0, q1, maneuver.gravity, maneuver.boxes, 0.0, rate_hz)
             results.append(MethodResult(maneuver.name, method, measurement, trajectory.planning_time_s,
-                                        info=trajectory.info, boxes=len(maneuver.boxes)))
+                                        info=trajectory.info, boxes=len(maneuver.boxes), trajectory=trajectory))
         except Exception as exc:  # a failed method is a row of the table, not the end of the run
             results.append(MethodResult(maneuver.name, method, None, float("nan"), f"{type(exc).__name__}: {exc}",
                                         boxes=len(maneuver.boxes)))

@@ -79,7 +79,7 @@ class BaseSamples:
     base frame, moment about the base origin, as the sensor reports it (with noise and bias);
     ``true_force`` / ``true_torque`` without them. ``base_position`` (N, 3) m and ``base_rotation``
     (N, 3) rad (rotation vector): the base frame's displacement from its start pose, in the start
-    frame; ``base_quaternion`` (N, 4) (x, y, z, w) its orientation in the world.
+    frame; ``base_quaternion`` (N, 4) (x, y, z, w) the same rotation as a quaternion.
     ``base_linear_velocity`` / ``base_angular_velocity`` (N, 3) m/s, rad/s and
     ``base_linear_acceleration`` (N, 3) m/s^2 of the base origin, world axes. ``q`` / ``qd``
     (N, nq): the arm's joints, rad and rad/s.
@@ -254,7 +254,7 @@ class SimulatedArm:
             t=t, force=measured[:, :3], torque=measured[:, 3:], true_force=true_force, true_torque=true_torque,
             base_position=(base_position - self._base_position0) @ self._base_rotation0,
             base_rotation=Rotation.from_matrix(relative).as_rotvec(),
-            base_quaternion=Rotation.from_matrix(base_rotation).as_quat(),
+            base_quaternion=Rotation.from_matrix(relative).as_quat(),
             base_linear_velocity=site_velocity[:, 3:], base_angular_velocity=site_velocity[:, :3],
             base_linear_acceleration=sensordata[:, address:address + 3], q=q, qd=qd,
         )

@@ -5,7 +5,8 @@ text, or an example-robot-data robot) is read again by MuJoCo's own parser, so t
 independent reading of the description. Before MuJoCo reads it, :func:`mujoco_urdf` strips every
 ``<visual>`` and ``<collision>`` (only the inertias matter for the base force), turns the
 joints that Pinocchio locks (e.g. the Panda fingers) into fixed joints at their locked values, and
-adds a ``<mujoco><compiler .../></mujoco>`` element (``discardvisual``, ``fusestatic``,
+drops the joints' position ranges (no limits are simulated), and adds a
+``<mujoco><compiler .../></mujoco>`` element (``discardvisual``, ``fusestatic``,
 ``balanceinertia="false"``, ``angle="radian"``, ``boundinertia`` so that point masses load).
 
 Base mounts (:class:`BaseMount`):
@@ -148,6 +149,11 @@ def mujoco_urdf(urdf: str, locked_positions=None) -> str:
         name = joint.get("name")
         if name in locked:
             _lock(joint, locked.pop(name))
+        # The simulator enforces no joint limits (see build_mujoco_arm): drop the position range,
+        # which also keeps MuJoCo from warning (into MUJOCO_LOG.TXT) about equal limits.
+        for limit in joint.findall("limit"):
+            limit.attrib.pop("lower", None)
+            limit.attrib.pop("upper", None)
     if locked:
         raise InvalidRequestError(f"locked joints {sorted(locked)} are not joints of the URDF")
     extension = ElementTree.Element("mujoco")

@@ -114,8 +114,12 @@ def track_trajectory(robot, trajectory, mount: BaseMount = BaseMount(), gravity=
     t0 = float(trajectory.t[0])
     t_ref, q_ref, _, _ = quintic_resample(trajectory.t - t0, trajectory.positions, trajectory.velocities,
                                                      trajectory.accelerations, 1.0 / sim.timestep)
-    on_grid = np.abs(t_ref / sim.timestep - np.round(t_ref / sim.timestep)) < 1e-6
-    q_ref = q_ref[on_grid]
+    # A duration that is not a whole number of steps ends between two steps: its final point (at
+    # rest) is taken at the next step, so the reference never stops short of the goal.
+    steps = t_ref / sim.timestep
+    if abs(steps[-1] - round(steps[-1])) > 1e-6:
+        t_ref = np.append(t_ref[:-1], np.ceil(steps[-1]) * sim.timestep)
+    q_ref = q_ref[:len(t_ref)]
     hold = int(round(settle_time / sim.timestep))
     if hold:
         q_ref = np.vstack([q_ref, np.repeat(trajectory.positions[-1][None, :], hold, axis=0)])

@@ -1,0 +1,116 @@
+"""A force/torque sensor's base wrench against the planned profile of the same maneuver (numpy only).
+
+The sensor (MuJoCo's in ``sim_arm``, or a real one under the base) reports the force the arm exerts on
+the base at its own rate, stamped on its own clock; the plan gives the profile from the trajectory's
+start. The controller starts the trajectory a little after it was sent, so the two are aligned first:
+the measured samples are shifted in time by the offset (within ``max_shift``) that minimises the RMS
+difference from the planned force, and then compared over the planned maneuver:
+
+- ``measured_peak_force``: the largest measured |F| within the maneuver (N);
+- ``peak_error``: the largest |F_measured - F_planned| (vector difference, N) at the measured samples;
+- ``rms_error``: its root mean square (N);
+- ``coverage``: the fraction of the maneuver's duration that the measured samples span.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from peakforce_ros.errors import InvalidRequestError
+
+#: Largest start delay (s) between the plan's start time and the sensor's record of it that is searched.
+DEFAULT_MAX_SHIFT = 0.25
+#: Step (s) of the coarse search for the delay; it is then refined to 1 % of this.
+SHIFT_STEP = 0.002
+
+
+@dataclass(frozen=True)
+class SensorComparison:
+    """The measured base force against the planned one over a maneuver (N, s); see the module docstring.
+
+    ``shift``: the delay (s) by which the measurement lags the plan's start time; ``samples``: how many
+    measured samples fell within the maneuver."""
+
+    planned_peak_force: float
+    measured_peak_force: float
+    peak_error: float
+    rms_error: float
+    shift: float
+    coverage: float
+    samples: int
+
+    @property
+    def relative_peak_error(self) -> float:
+        """|measured peak - planned peak| / planned peak (0 when both vanish, inf when only the plan does)."""
+        if self.planned_peak_force > 1e-12:
+            return abs(self.measured_peak_force - self.planned_peak_force) / self.planned_peak_force
+        return 0.0 if self.measured_peak_force <= 1e-9 else math.inf
+
+    @property
+    def relative_rms_error(self) -> float:
+        """RMS error over the planned peak."""
+        return self.rms_error / self.planned_peak_force if self.planned_peak_force > 1e-12 else math.inf
+
+
+def _planned_at(planned_t, planned_force, t) -> np.ndarray:
+    return np.column_stack([np.interp(t, planned_t, planned_force[:, axis]) for axis in range(3)])
+
+
+def compare_sensor_wrench(planned_t, planned_force, measured_t, measured_force, max_shift: float = DEFAULT_MAX_SHIFT,
+                          bias=(0.0, 0.0, 0.0)) -> SensorComparison:
+    """Compare a measured force record with the planned profile.
+
+    ``planned_t`` (N,) s from the maneuver's start, ``planned_force`` (N, 3) N (base frame);
+    ``measured_t`` (M,) s on the same time axis (the sensor stamps minus the plan's start time),
+    ``measured_force`` (M, 3) N (base frame); ``max_shift`` (s): the largest start delay searched;
+    ``bias`` (3,) N: subtracted from the measurement first (a sensor's tare). Raises
+    InvalidRequestError for mismatched shapes, non-finite values or no measured sample in the maneuver.
+    """
+    planned_t = np.asarray(planned_t, dtype=float).reshape(-1)
+    planned_force = np.asarray(planned_force, dtype=float).reshape(-1, 3)
+    measured_t = np.asarray(measured_t, dtype=float).reshape(-1)
+    measured_force = np.asarray(measured_force, dtype=float).reshape(-1, 3) - np.asarray(bias, dtype=float).reshape(3)
+    if len(planned_t) < 2 or len(planned_t) != len(planned_force):
+        raise InvalidRequestError(f"the planned profile needs >= 2 samples with one force each, got {len(planned_t)} times "
+                                  f"and {len(planned_force)} forces")
+    if len(measured_t) != len(measured_force):
+        raise InvalidRequestError(f"{len(measured_t)} sensor stamps but {len(measured_force)} forces")
+    for name, values in (("planned", planned_force), ("measured", measured_force), ("sensor stamps", measured_t)):
+        if not np.all(np.isfinite(values)):
+            raise InvalidRequestError(f"the {name} values are not all finite")
+    if not (math.isfinite(max_shift) and max_shift >= 0.0):
+        raise InvalidRequestError(f"max_shift must be finite and >= 0 s, got {max_shift!r}")
+    start, end = float(planned_t[0]), float(planned_t[-1])
+    order = np.argsort(measured_t, kind="stable")
+    measured_t, measured_force = measured_t[order], measured_force[order]
+
+    def mismatch(shift):
+        t = measured_t - shift
+        inside = (t >= start) & (t <= end)
+        if not np.any(inside):
+            return math.inf, inside
+        difference = measured_force[inside] - _planned_at(planned_t, planned_force, t[inside])
+        return float(np.sqrt(np.mean(np.sum(difference**2, axis=1)))), inside
+
+    shifts = np.arange(-SHIFT_STEP * 5, max_shift + SHIFT_STEP / 2, SHIFT_STEP)
+    errors = [mismatch(s)[0] for s in shifts]
+    best = float(shifts[int(np.argmin(errors))])
+    fine = np.linspace(best - SHIFT_STEP, best + SHIFT_STEP, 201)
+    best = float(fine[int(np.argmin([mismatch(s)[0] for s in fine]))])
+    rms, inside = mismatch(best)
+    if not np.any(inside):
+        raise InvalidRequestError(f"no sensor sample falls within the maneuver ({start:.3f} s to {end:.3f} s after its start)")
+    t = measured_t[inside] - best
+    difference = measured_force[inside] - _planned_at(planned_t, planned_force, t)
+    return SensorComparison(
+        planned_peak_force=float(np.linalg.norm(planned_force, axis=1).max()),
+        measured_peak_force=float(np.linalg.norm(measured_force[inside], axis=1).max()),
+        peak_error=float(np.linalg.norm(difference, axis=1).max()),
+        rms_error=rms,
+        shift=best,
+        coverage=float((t[-1] - t[0]) / (end - start)) if end > start else 1.0,
+        samples=int(np.count_nonzero(inside)),
+    )
