@@ -16,7 +16,8 @@ import platform
 import shlex
 import sys
 
-from peakforce_ros.compare.harness import METHODS, OURS, format_table, ours_over_peer, run_maneuver, target_verdicts
+from peakforce_ros.compare.harness import (METHODS, OURS, format_table, ours_over_peer, render_table, run_maneuver,
+                                           target_verdicts)
 from peakforce_ros.compare.maneuvers import default_maneuvers
 
 
@@ -47,6 +48,14 @@ def build_parser() -> argparse.ArgumentParser:
                         help="joint sample rate (Hz) of every method, the planner's output_rate_hz (default: "
                              "the planner's default, 100 Hz); the yardstick resamples at 1 kHz")
     parser.add_argument("--markdown", action="store_true", help="print the table as Markdown")
+    parser.add_argument("--jerk-limit", type=float, default=None,
+                        help="the planner's CM jerk limit (m/s^3) on every maneuver (default: none)")
+    parser.add_argument("--no-physics", action="store_true",
+                        help="skip the physics table (every motion tracked by the MuJoCo arm on a fixed, a compliant "
+                             "and a floating base)")
+    parser.add_argument("--figures", metavar="DIR", default=None,
+                        help="write one figure per base mount (ours, min-jerk, TOPP-RA on --figure-maneuver) into DIR")
+    parser.add_argument("--figure-maneuver", default="two_link (no box)", help="maneuver of the figures (default: %(default)s)")
     parser.add_argument("--list", action="store_true", help="list the maneuvers and exit")
     return parser
 
@@ -82,6 +91,8 @@ def main(argv=None) -> int:
         options = maneuver.options
         if args.output_rate_hz is not None:
             options = dataclasses.replace(options, output_rate_hz=args.output_rate_hz)
+        if args.jerk_limit is not None:
+            options = dataclasses.replace(options, jerk_limit=args.jerk_limit)
         results += run_maneuver(maneuver, options=options, methods=methods, progress=progress)
     if bar is not None:
         bar.close()
@@ -103,6 +114,8 @@ def main(argv=None) -> int:
     print("targets (ours lowest among collision-free methods; >= 25 % below min-jerk without boxes):")
     for line in target_verdicts(results):
         print(f"  {line}")
+    if not args.no_physics:
+        print_physics(results, maneuvers, args)
     failed = [r for r in results if r.measurement is None]
     if failed:
         print()
@@ -110,6 +123,47 @@ def main(argv=None) -> int:
         for r in failed:
             print(f"  {r.maneuver} / {r.method}: {r.error}")
     return 1 if any(r.method == OURS for r in failed) else 0
+
+
+def print_physics(results, maneuvers, args) -> None:
+    """Track every method's motion in MuJoCo on the three mounts; print the table and the verdicts;
+    with ``--figures`` write one figure per mount."""
+    from peakforce_ros.compare.physics import (COMPLIANT_MOUNT, FLOATING_MOUNT, measure_physics, mount_figure_series,
+                                               physics_rows, physics_verdicts)
+
+    by_name = {m.name: m for m in maneuvers}
+    figure_methods = (OURS, "min-jerk", "toppra")
+    physics = {}
+    for r in results:
+        if r.trajectory is not None:
+            keep = args.figures is not None and r.maneuver == args.figure_maneuver and r.method in figure_methods
+            physics[(r.maneuver, r.method)] = measure_physics(by_name[r.maneuver], r.trajectory, keep_records=keep)
+    header, rows = physics_rows(results, physics, OURS)
+    print()
+    print("physics (MuJoCo, computed torque at 1 kHz): fixed mount = F/T sensor under the base; compliant mount = "
+          f"{COMPLIANT_MOUNT.mass:g} kg platform on springs {COMPLIANT_MOUNT.stiffness[0]:g} N/m, "
+          f"{COMPLIANT_MOUNT.stiffness[3]:g} N m/rad, dampers {COMPLIANT_MOUNT.damping[0]:g}; floating mount = free "
+          f"{FLOATING_MOUNT.mass:g} kg platform; residual vibration over the 2 s after the motion:")
+    print(render_table(header, rows, args.markdown))
+    print()
+    print("physics targets (fixed: ours lowest sensor peak among collision-free methods; compliant, no boxes: "
+          "ours smallest peak deflection):")
+    for line in physics_verdicts(results, physics, OURS):
+        print(f"  {line}")
+    if args.figures is not None:
+        from peakforce_ros.viz.mounts import plot_mount_series
+
+        os.makedirs(args.figures, exist_ok=True)
+        series = mount_figure_series(physics, args.figure_maneuver, figure_methods)
+        labels = {"fixed": ("|F| on the base, F/T sensor (N)", "fixed mount: base force"),
+                  "compliant": ("|deflection| of the base origin (mm)", "compliant mount: base deflection"),
+                  "floating": ("|acceleration| of the platform (m/s^2)", "floating mount: platform acceleration")}
+        end = by_name[args.figure_maneuver].duration if args.figure_maneuver in by_name else None
+        for mount, (ylabel, title) in labels.items():
+            if series[mount]:
+                path = os.path.join(args.figures, f"physics_{mount}.png")
+                plot_mount_series(series[mount], path, ylabel, f"{args.figure_maneuver}, {title}", end)
+                print(f"  figure: {path}")
 
 
 if __name__ == "__main__":

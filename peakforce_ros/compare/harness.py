@@ -208,6 +208,11 @@ def format_table(results: list[MethodResult], markdown: bool = False) -> str:
             f"{m.duration:.4f}",
             f"{r.planning_time_s:.4f}",
         ])
+    return render_table(header, rows, markdown)
+
+
+def render_table(header, rows, markdown: bool = False) -> str:
+    """Rows of cells (strings) under ``header`` as a Markdown table or as aligned text."""
     if markdown:
         def cells(row):
             return "| " + " | ".join(str(cell).replace("|", "\\|") for cell in row) + " |"

@@ -15,10 +15,11 @@ Ratios are ours over the peer's, as in the kinematic table (< 1: ours lower).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from peakforce_ros.compare.harness import TIE_TOLERANCE
 from peakforce_ros.robot.interpolation import JointTrajectorySamples
 from peakforce_ros.sim import BaseMount, track_trajectory
 from peakforce_ros.sim.tracking import RESIDUAL_WINDOW
@@ -38,11 +39,13 @@ class PhysicsMeasurement:
     peak_deflection: float
     residual_vibration: float
     peak_platform_acceleration: float
+    records: dict = field(default_factory=dict, compare=False, repr=False)
 
 
 def measure_physics(maneuver, trajectory, compliant: BaseMount = COMPLIANT_MOUNT,
-                    floating: BaseMount = FLOATING_MOUNT) -> PhysicsMeasurement:
-    """Track ``trajectory`` (a PeerTrajectory or JointTrajectorySamples of ``maneuver``) on the three mounts."""
+                    floating: BaseMount = FLOATING_MOUNT, keep_records: bool = False) -> PhysicsMeasurement:
+    """Track ``trajectory`` (a PeerTrajectory or JointTrajectorySamples of ``maneuver``) on the three
+    mounts; ``keep_records``: keep the three SimulationRecords (``records`` by mount kind)."""
     samples = JointTrajectorySamples(np.asarray(trajectory.t, dtype=float), np.asarray(trajectory.positions, dtype=float),
                                      np.asarray(trajectory.velocities, dtype=float),
                                      np.asarray(trajectory.accelerations, dtype=float))
@@ -55,7 +58,23 @@ def measure_physics(maneuver, trajectory, compliant: BaseMount = COMPLIANT_MOUNT
         peak_deflection=springy.peak_base_deflection,
         residual_vibration=springy.residual_vibration(),
         peak_platform_acceleration=free.peak_base_acceleration,
+        records={"fixed": fixed, "compliant": springy, "floating": free} if keep_records else {},
     )
+
+
+def mount_figure_series(physics: dict, maneuver: str, methods) -> dict:
+    """Per mount kind, ``{method: (t, value)}`` for the figures: |F| from the sensor (fixed, N),
+    |deflection| of the base origin (compliant, mm), |acceleration| of the platform (floating, m/s^2)."""
+    series = {"fixed": {}, "compliant": {}, "floating": {}}
+    for method in methods:
+        measured = physics.get((maneuver, method))
+        if measured is None or not measured.records:
+            continue
+        fixed, springy, free = (measured.records[k] for k in ("fixed", "compliant", "floating"))
+        series["fixed"][method] = (fixed.t, np.linalg.norm(fixed.force, axis=1))
+        series["compliant"][method] = (springy.t, 1e3 * np.linalg.norm(springy.base_position, axis=1))
+        series["floating"][method] = (free.t, np.linalg.norm(free.base_linear_acceleration, axis=1))
+    return series
 
 
 FIELDS = (
@@ -90,9 +109,10 @@ def physics_rows(results, physics: dict, ours: str) -> tuple[list, list]:
 
 
 def physics_verdicts(results, physics: dict, ours: str) -> list[str]:
-    """Per maneuver: is ours the lowest sensor peak on the fixed mount among collision-free methods,
-    and (maneuvers without boxes) the smallest peak deflection on the compliant mount? Each line
-    names the methods below ours."""
+    """Per maneuver: is ours the lowest sensor peak on the fixed mount among collision-free methods
+    (a peer within the kinematic table's tie tolerance counts as tied, named), and (maneuvers
+    without boxes) the smallest peak deflection on the compliant mount? Each line names the
+    methods below ours."""
     lines = []
     for maneuver in dict.fromkeys(r.maneuver for r in results):
         rows = [r for r in results if r.maneuver == maneuver and (maneuver, r.method) in physics]
@@ -101,9 +121,13 @@ def physics_verdicts(results, physics: dict, ours: str) -> list[str]:
             lines.append(f"{maneuver}: no physics run of {ours}")
             continue
         free = [r for r in rows if r.method != ours and r.measurement is not None and r.measurement.collision_free]
-        lower = [r for r in free if physics[(maneuver, r.method)].sensor_peak_force < mine.sensor_peak_force]
+        lower = [r for r in free
+                 if physics[(maneuver, r.method)].sensor_peak_force < mine.sensor_peak_force * (1.0 - TIE_TOLERANCE)]
+        tied = [r.method for r in free if r not in lower
+                and physics[(maneuver, r.method)].sensor_peak_force < mine.sensor_peak_force]
+        verdict = "lowest" if not tied else f"lowest (tied within {100 * TIE_TOLERANCE:g} %: {', '.join(tied)})"
         text = f"{maneuver}: fixed mount, sensor peak " + (
-            "lowest" if not lower else "NOT lowest, below ours ({:.4g} N): ".format(mine.sensor_peak_force) + ", ".join(
+            verdict if not lower else "NOT lowest, below ours ({:.4g} N): ".format(mine.sensor_peak_force) + ", ".join(
                 f"{r.method} {physics[(maneuver, r.method)].sensor_peak_force:.4g} N" for r in lower))
         boxes = next((r.boxes for r in rows if r.method == ours), 0)
         if boxes == 0:
