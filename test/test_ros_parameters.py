@@ -24,9 +24,9 @@ FILES = {"planner.yaml": ("peakforce_planner", PLANNER_PARAMETERS), "checker.yam
     "name, value, fragment",
     [
         ("method", "simplex", "simplex"),
-        ("circle_segments", 0, "[1, 64]"),
-        ("circle_segments", 10**6, "[1, 64]"),
-        ("time_steps", 2, "0 (the method's default) or in 4..5000"),
+        ("circle_segments", 0, "circle_segments must be in 1..64, got 0"),
+        ("circle_segments", 10**6, "circle_segments must be in 1..64, got 1000000"),
+        ("time_steps", 2, "time_steps must be in 4..5000 (or 0 for the method's default), got 2"),
         ("time_steps", 10**7, "5000"),
         ("via_samples", -1, "1000"),
         ("gravity", [0.0, -9.81], "3 components"),

@@ -25,6 +25,18 @@ EXACT_VIA_SAMPLES = 8
 EXACT_COARSE_TIME_STEPS = 20
 
 
+def range_violation(name: str, value, allowed: tuple, alternative: str = "") -> str | None:
+    """Why ``value`` lies outside the inclusive range ``allowed`` = (low, high), or None if inside.
+
+    The one range check of the project: planner options, request fields and node parameters.
+    ``alternative`` names a special value accepted besides the range ("-1 for the node's default").
+    """
+    low, high = allowed
+    if low <= value <= high:
+        return None
+    return f"{name} must be in {low}..{high}{f' (or {alternative})' if alternative else ''}, got {value}"
+
+
 def _check_int(value, name: str, allowed: tuple[int, int]) -> int | None:
     if value is None:
         return None
@@ -33,8 +45,9 @@ def _check_int(value, name: str, allowed: tuple[int, int]) -> int | None:
     ):
         raise InvalidRequestError(f"{name} must be an integer in {allowed[0]}..{allowed[1]}, got {value!r}")
     value = int(value)
-    if not allowed[0] <= value <= allowed[1]:
-        raise InvalidRequestError(f"{name} must be in {allowed[0]}..{allowed[1]}, got {value}")
+    reason = range_violation(name, value, allowed)
+    if reason:
+        raise InvalidRequestError(reason)
     return value
 
 

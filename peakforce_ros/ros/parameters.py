@@ -13,7 +13,7 @@ from typing import Any, Callable
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
 
-from peakforce_ros.cm_planner.options import CIRCLE_SEGMENTS_RANGE, METHODS, TIME_STEPS_RANGE, VIA_SAMPLES_RANGE
+from peakforce_ros.cm_planner.options import CIRCLE_SEGMENTS_RANGE, METHODS, TIME_STEPS_RANGE, VIA_SAMPLES_RANGE, range_violation
 from peakforce_ros.errors import InvalidRequestError
 
 @dataclass(frozen=True)
@@ -111,9 +111,9 @@ def check_value(spec: ParameterSpec, value) -> str | None:
         if isinstance(value, str) or not all(isinstance(v, str) for v in value):
             return f"{spec.name} must be a list of strings, got {value!r}"
     if spec.value_range is not None and kind in (int, float):
-        low, high = spec.value_range
-        if not low <= value <= high:
-            return f"{spec.name} must be in [{low}, {high}], got {value!r}"
+        reason = range_violation(spec.name, value, spec.value_range)
+        if reason:
+            return reason
     if spec.check is not None:
         return spec.check(value)
     return None
@@ -128,9 +128,7 @@ def _one_of(name: str, allowed) -> Callable[[Any], str | None]:
 
 def _zero_or_range(name: str, allowed: tuple[int, int]) -> Callable[[Any], str | None]:
     def check(value):
-        if value == 0 or allowed[0] <= value <= allowed[1]:
-            return None
-        return f"{name} must be 0 (the method's default) or in {allowed[0]}..{allowed[1]}, got {value}"
+        return None if value == 0 else range_violation(name, value, allowed, "0 for the method's default")
 
     return check
 

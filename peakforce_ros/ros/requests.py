@@ -14,7 +14,7 @@ import numpy as np
 from peakforce_interfaces.msg import ObstacleBox as ObstacleBoxMsg
 from sensor_msgs.msg import JointState
 
-from peakforce_ros.cm_planner.options import CIRCLE_SEGMENTS_RANGE, METHODS, TIME_STEPS_RANGE, VIA_SAMPLES_RANGE
+from peakforce_ros.cm_planner.options import CIRCLE_SEGMENTS_RANGE, METHODS, TIME_STEPS_RANGE, VIA_SAMPLES_RANGE, range_violation
 from peakforce_ros.errors import InvalidObstacleError, InvalidRequestError, InvalidStartError
 from peakforce_ros.ros.messages import duration_to_seconds, via_from_msg
 from peakforce_ros.ros.parameters import PlannerDefaults
@@ -130,8 +130,9 @@ def _resolution(value: int, parameter: int, name: str, allowed: tuple[int, int])
     value = int(value)
     if value == -1:
         return None if parameter == 0 else int(parameter)
-    if not allowed[0] <= value <= allowed[1]:
-        raise InvalidRequestError(f"{name} must be in {allowed[0]}..{allowed[1]} (or -1 for the node's default), got {value}")
+    reason = range_violation(name, value, allowed, "-1 for the node's default")
+    if reason:
+        raise InvalidRequestError(reason)
     return value
 
 
