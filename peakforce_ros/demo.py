@@ -87,15 +87,12 @@ def write_figures(response, directory=FIGURE_DIRECTORY) -> list[str]:
     """
     import numpy as np
 
-    from peakforce_ros.robot import JointTrajectorySamples, RobotModel, WrenchProfile, interpolated_base_wrench
-    from peakforce_ros.ros.messages import reorder_columns, trajectory_from_msg, via_from_msg, wrench_profile_from_msg
+    from peakforce_ros.robot import RobotModel, WrenchProfile, interpolated_base_wrench
+    from peakforce_ros.ros.messages import trajectory_from_msg, via_from_msg, wrench_profile_from_msg
     from peakforce_ros.viz.figures import ManeuverFigureData, write_maneuver_figures
 
     robot = RobotModel.paper_two_link()
-    arrays = trajectory_from_msg(response.trajectory)
-    trajectory = JointTrajectorySamples(arrays.t, *(
-        reorder_columns(values, arrays.joint_names, robot.joint_names)
-        for values in (arrays.positions, arrays.velocities, arrays.accelerations)))
+    trajectory = trajectory_from_msg(response.trajectory).in_joint_order(robot.joint_names)
     wrench = wrench_profile_from_msg(response.base_wrench)
     planned = WrenchProfile(wrench.t, wrench.force, wrench.torque, wrench.frame)
     _, checked = interpolated_base_wrench(robot, trajectory, CHECK_RATE_HZ)

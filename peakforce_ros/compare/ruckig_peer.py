@@ -30,8 +30,8 @@ DEFAULT_VELOCITY_LIMIT = 1.0
 
 
 def _base_velocity_limits(robot) -> np.ndarray:
-    v0 = np.array(robot.model.velocityLimit, dtype=np.float64)
-    return np.where(np.isfinite(v0) & (v0 > 0.0), v0, DEFAULT_VELOCITY_LIMIT)
+    v0 = robot.velocity_limits  # inf where the URDF gives none
+    return np.where(np.isfinite(v0), v0, DEFAULT_VELOCITY_LIMIT)
 
 
 def _calculate(q_start, q_goal, v, a, j, synchronization):

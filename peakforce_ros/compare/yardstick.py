@@ -1,9 +1,9 @@
 """One yardstick for every method: base force and collisions of the motion the arm executes.
 
 The arm's joint trajectory controller interpolates the published samples with quintic
-polynomials; :func:`measure` resamples each method's samples the same way (the robot layer's
-:func:`quintic_resample`, 1 kHz by default), computes the base wrench by RNEA on every sample
-(:func:`base_wrench`) and checks every sample for collision with the boxes (coal, through the
+polynomials; :func:`measure` resamples each method's samples the same way and computes the
+base wrench by RNEA on every sample (the robot layer's :func:`interpolated_base_wrench`, 1 kHz
+by default, the function the checker node and the figures use too) and checks every sample for collision with the boxes (coal, through the
 robot layer's :class:`CollisionChecker`). The same code measures the project's planner and
 every peer.
 """
@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from peakforce_ros.robot import CollisionChecker, base_wrench, quintic_resample
+from peakforce_ros.robot import CollisionChecker, base_wrench, interpolated_base_wrench
 from peakforce_ros.robot.obstacles import validate_boxes
 
 #: Rate (Hz) of the resampled motion on which force and collisions are measured.
@@ -58,10 +58,8 @@ def measure(robot, trajectory, q_start, q_goal, gravity=(0.0, 0.0, 0.0), boxes=(
     ``gravity`` (3,) m/s^2 in the base frame; ``boxes`` obstacle boxes (base frame); ``margin`` (m)
     the clearance that counts as contact (0: touching).
     """
-    t, q, qd, qdd = quintic_resample(
-        trajectory.t, trajectory.positions, trajectory.velocities, trajectory.accelerations, rate_hz
-    )
-    wrench = base_wrench(robot, t, q, qd, qdd, gravity)
+    resampled, wrench = interpolated_base_wrench(robot, trajectory, rate_hz, gravity)
+    t, q, qd = resampled.t, resampled.positions, resampled.velocities
     at_samples = base_wrench(robot, trajectory.t, trajectory.positions, trajectory.velocities,
                              trajectory.accelerations, gravity)
     norms = wrench.force_norm
@@ -72,8 +70,8 @@ def measure(robot, trajectory, q_start, q_goal, gravity=(0.0, 0.0, 0.0), boxes=(
         first = CollisionChecker(robot, boxes, margin).first_collision(q)
     q_start = np.asarray(q_start, dtype=float)
     q_goal = np.asarray(q_goal, dtype=float)
-    limits = np.array(robot.model.velocityLimit, dtype=float)
-    limited = np.isfinite(limits) & (limits > 0.0)
+    limits = robot.velocity_limits  # inf where the URDF gives none
+    limited = np.isfinite(limits)
     speed_over_limit = float(np.max(np.abs(qd[:, limited]) / limits[limited])) if limited.any() else float("nan")
     return Measurement(
         peak_base_force=float(norms[peak_index]),

@@ -113,7 +113,9 @@ class RobotModel:
         self.upper_limits = upper
         velocity = np.array(model.velocityLimit, dtype=float)
         velocity[~(velocity > 0.0)] = np.inf  # a zero or missing URDF velocity limit: unlimited
-        self.velocity_limits = velocity  # rad/s (or m/s for prismatic joints), joint_names order
+        #: URDF velocity limits (rad/s, or m/s for prismatic joints), joint_names order; inf where the
+        #: URDF gives none. The one reading of them: the planner's check, the yardstick and the peers use it.
+        self.velocity_limits = velocity
         self.total_mass = float(sum(model.inertias[j].mass for j in range(1, model.njoints)))
         if not self.total_mass > 0.0:
             raise InvalidRequestError(f"robot '{self.name}': the moving links have no mass")

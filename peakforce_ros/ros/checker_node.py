@@ -98,16 +98,10 @@ def integration_drift(trajectory: messages.TrajectoryArrays, rate_hz: float | No
 def check_planned(robot, trajectory: messages.TrajectoryArrays, planned: messages.WrenchArrays,
                   rate_hz: float, gravity) -> PlannedCheck:
     """Recompute the base wrench of ``trajectory`` at ``rate_hz`` (quintic interpolation) and compare with ``planned``."""
-    from peakforce_ros.robot import base_wrench, quintic_resample
+    from peakforce_ros.robot import interpolated_base_wrench
 
-    q = messages.reorder_columns(trajectory.positions, trajectory.joint_names, robot.joint_names)
-    qd = messages.reorder_columns(trajectory.velocities, trajectory.joint_names, robot.joint_names)
-    qdd = messages.reorder_columns(trajectory.accelerations, trajectory.joint_names, robot.joint_names)
-    if len(trajectory.t) >= 2:
-        t_fine, q_fine, qd_fine, qdd_fine = quintic_resample(trajectory.t, q, qd, qdd, rate_hz)
-    else:
-        t_fine, q_fine, qd_fine, qdd_fine = trajectory.t, q, qd, qdd
-    profile = base_wrench(robot, t_fine, q_fine, qd_fine, qdd_fine, gravity)
+    resampled, profile = interpolated_base_wrench(robot, trajectory.in_joint_order(robot.joint_names), rate_hz, gravity)
+    t_fine = resampled.t
     measured_peak = profile.peak_force
     planned_peak = float(np.max(np.linalg.norm(planned.force, axis=1))) if len(planned.t) else 0.0
     deviation = 0.0

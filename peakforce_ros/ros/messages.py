@@ -18,6 +18,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from peakforce_ros.cm_planner.problem import ViaConstraint
 from peakforce_ros.errors import InvalidRequestError
+from peakforce_ros.robot.interpolation import JointTrajectorySamples
 
 # ---------------------------------------------------------------------------------------- bulk building
 #
@@ -157,6 +158,12 @@ class TrajectoryArrays:
     @property
     def duration(self) -> float:
         return float(self.t[-1]) if len(self.t) else 0.0
+
+    def in_joint_order(self, joint_names) -> JointTrajectorySamples:
+        """The samples with their columns in ``joint_names`` order; InvalidRequestError if a joint is missing."""
+        return JointTrajectorySamples(self.t, *(
+            reorder_columns(values, self.joint_names, joint_names)
+            for values in (self.positions, self.velocities, self.accelerations)))
 
 
 def trajectory_to_msg(joint_names, trajectory, stamp: Time, frame_id: str) -> JointTrajectory:
