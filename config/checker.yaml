@@ -4,6 +4,7 @@ reaction_checker:
     robot_description: ""
     robot_name: ""
     urdf_path: ""
+    # locked_joints: [panda_finger_joint1, panda_finger_joint2]   # joints held fixed (names); unset = none
     gravity: [0.0, 0.0, 0.0]
     # Rate of the quintic interpolation and the wrench recomputation (Hz, >= 1000).
     check_rate: 1000.0

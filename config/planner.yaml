@@ -9,6 +9,7 @@ peakforce_planner:
     robot_description: ""
     robot_name: ""
     urdf_path: ""
+    # locked_joints: [panda_finger_joint1, panda_finger_joint2]   # joints held fixed (names); unset = none
     # Frame of obstacle boxes, wrench profiles and markers; empty = the robot's base frame.
     base_frame: ""
     # exact (cone program), paper (LP bisection as in the paper), lp (one LP per via time).

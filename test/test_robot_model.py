@@ -6,8 +6,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from peakforce_ros.errors import InvalidGoalError, InvalidObstacleError, InvalidStartError
+from peakforce_ros.errors import InvalidGoalError, InvalidObstacleError, InvalidRequestError, InvalidStartError
 from peakforce_ros.robot import CollisionChecker, ObstacleBox, RobotModel, base_wrench, quintic_resample
+
+#: The Panda's gripper, held fixed as in config/scenarios/panda_box.yaml.
+PANDA_FINGERS = ("panda_finger_joint1", "panda_finger_joint2")
 
 Q_START = np.array([0.2389, -2.2374])
 Q_GOAL = np.array([0.5641, -0.9799])
@@ -25,7 +28,7 @@ def ur5():
 
 @pytest.fixture(scope="module")
 def panda():
-    return RobotModel.from_example_robot_data("panda")
+    return RobotModel.from_example_robot_data("panda", locked_joints=PANDA_FINGERS)
 
 
 def test_two_link_cm_matches_the_paper(two_link):
@@ -49,6 +52,16 @@ def test_double_pendulum_is_planar_in_its_joint_plane():
     np.testing.assert_allclose(robot.cm_position(q), robot.cm_position_3d(q)[1:], atol=1e-12)
     # limits lower == upper == 0 in its URDF mean unlimited
     assert np.all(np.isinf(robot.lower_limits)) and np.all(np.isinf(robot.upper_limits))
+
+
+def test_no_joint_is_locked_unless_named():
+    """Locking is explicit: the Panda loaded without locked_joints plans all nine joints, fingers
+    included; an unknown joint name is refused with the name."""
+    free = RobotModel.from_example_robot_data("panda")
+    assert free.locked_joint_names == [] and len(free.joint_names) == 9
+    assert {"panda_finger_joint1", "panda_finger_joint2"} <= set(free.joint_names)
+    with pytest.raises(InvalidRequestError, match="cannot lock joint 'gripper'"):
+        RobotModel.from_example_robot_data("panda", locked_joints=["gripper"])
 
 
 def test_spatial_arms_and_panda_fingers_locked(ur5, panda):

@@ -11,7 +11,7 @@ import yaml
 from peakforce_ros.errors import InvalidRequestError, InvalidStartError
 from peakforce_ros.robot import CollisionChecker, quintic_resample
 from peakforce_ros.cli.plan import run_robot as run
-from peakforce_ros.scenarios.robot import RobotScenario, resolve_urdf_path
+from peakforce_ros.scenarios.robot import RobotScenario, load_robot, resolve_urdf_path
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = ROOT / "config" / "scenarios"
@@ -100,6 +100,8 @@ def test_cli_dispatches_robot_scenarios(capsys):
         ({"start": [0.1, 0.2, 0.3]}, InvalidStartError, "3 positions"),
         ({"boxes": [{"id": "b", "size": [1, 1, 1]}]}, InvalidRequestError, "center"),
         ({"maneuver": {"rate": 5}}, InvalidRequestError, "rate"),
+        ({"robot": {"urdf_path": "config/urdf/two_link.urdf", "locked_joints": "joint2"}}, InvalidRequestError, "locked_joints"),
+        ({"robot": {"urdf_path": "config/urdf/two_link.urdf", "locked_joints": ["elbow"]}}, InvalidRequestError, "'elbow'"),
     ],
 )
 def test_scenario_errors(change, error, fragment):
@@ -108,6 +110,15 @@ def test_scenario_errors(change, error, fragment):
     with pytest.raises(error) as info:
         RobotScenario(data, path)
     assert fragment in str(info.value)
+
+
+def test_panda_scenario_locks_the_fingers_it_names():
+    data, path = load("panda_box.yaml")
+    scenario = RobotScenario(data, path)
+    assert scenario.robot.locked_joint_names == ["panda_finger_joint1", "panda_finger_joint2"]
+    assert scenario.robot.joint_names == [f"panda_joint{i}" for i in range(1, 8)]
+    unlocked = load_robot({"name": "panda"})
+    assert unlocked.locked_joint_names == [] and len(unlocked.joint_names) == 9
 
 
 def test_urdf_path_resolves_from_the_package_root():

@@ -71,7 +71,11 @@ def test_parameter_files_name_only_declared_parameters_with_valid_values(filenam
     for name, value in values.items():
         assert check_value(by_name[name], value) is None, (name, value)
     if filename == "planner.yaml":
-        assert set(values) == set(by_name), "planner.yaml lists every planner parameter"
+        # every planner parameter, except those declared by type only (unset: no value to write)
+        assert set(values) == {name for name, spec in by_name.items() if spec.default is not None}, \
+            "planner.yaml lists every planner parameter"
+        text = (REPO_ROOT / "config" / filename).read_text()
+        assert all(f"# {name}:" in text for name, spec in by_name.items() if spec.default is None)
 
 
 def test_robot_selection():
@@ -80,6 +84,11 @@ def test_robot_selection():
         load_robot(robot_name="ur5", urdf_path="/tmp/x.urdf")
     with pytest.raises(errors.InvalidRequestError, match="not found"):
         load_robot(urdf_path="/nonexistent/robot.urdf")
+    panda = load_robot(robot_name="panda", locked_joints=["panda_finger_joint1", "panda_finger_joint2"])
+    assert panda.locked_joint_names == ["panda_finger_joint1", "panda_finger_joint2"] and len(panda.joint_names) == 7
+    assert len(load_robot(robot_name="panda").joint_names) == 9  # nothing locked unless named
+    with pytest.raises(errors.InvalidRequestError, match="without a robot"):
+        load_robot(locked_joints=["joint2"])
 
 
 @pytest.fixture

@@ -4,7 +4,7 @@
 # `peakforce-plan config/scenarios/panda_box.yaml`
 name: panda_box
 description: Panda past a box (one box); repaired in the null space of the CM Jacobian
-robot: {name: panda}
+robot: {name: panda, locked_joints: [panda_finger_joint1, panda_finger_joint2]}   # the gripper held fixed
 duration: 3.0                  # s
 gravity: [0.0, 0.0, 0.0]
 start: {panda_joint1: 0.0, panda_joint2: -0.5, panda_joint3: 0.0, panda_joint4: -2.0, panda_joint5: 0.0, panda_joint6: 1.6, panda_joint7: 0.8}

@@ -49,11 +49,6 @@ def default_package_dirs() -> list[str]:
     return [d for d in dict.fromkeys(dirs) if os.path.isdir(d)]
 
 
-def _default_locked(model: pin.Model) -> list[str]:
-    """Joints locked by default: the gripper fingers (names containing 'finger')."""
-    return [name for name in list(model.names)[1:] if "finger" in name.lower()]
-
-
 def _revolute_axis_local(joint) -> np.ndarray | None:
     """Unit rotation axis of a 1-DoF revolute joint in its own frame, or None if not revolute."""
     short = joint.shortname()
@@ -78,7 +73,8 @@ class RobotModel:
     unlimited and becomes -inf/+inf); ``total_mass`` (kg, of the moving links, excluding the
     base link); ``cm_dim`` (2 planar, 3 spatial); ``cm_basis`` (3 x cm_dim); ``plane_normal``
     (planar arms: the joint axis, else None); ``base_frame`` (the root link name);
-    ``locked_joint_names`` (joints fixed by ``pin.buildReducedModel``, e.g. the Panda fingers);
+    ``locked_joint_names`` (joints fixed by ``pin.buildReducedModel``, e.g. the Panda fingers; only
+    the joints named by the caller are locked, never by a rule on the names);
     ``source`` (where the description came from: ``urdf_path``, ``urdf_string`` (the URDF text) or
     ``name`` (example-robot-data), and ``locked_positions``, joint name -> the locked value, rad or m).
     """
@@ -143,7 +139,7 @@ class RobotModel:
 
     # ----------------------------------------------------------------- constructors
     @classmethod
-    def from_urdf_string(cls, xml: str, name=None, package_dirs=None, locked_joints=None):
+    def from_urdf_string(cls, xml: str, name=None, package_dirs=None, locked_joints=()):
         """From a URDF document (the ROS ``robot_description``).
 
         ``package://`` meshes resolve via ``package_dirs`` (default :func:`default_package_dirs`).
@@ -160,7 +156,7 @@ class RobotModel:
         return cls._finish(model, collision, name, locked_joints, {"urdf_string": xml})
 
     @classmethod
-    def from_urdf_file(cls, path, name=None, package_dirs=None, locked_joints=None):
+    def from_urdf_file(cls, path, name=None, package_dirs=None, locked_joints=()):
         """From a URDF file; meshes resolve relative to ``package_dirs`` (default: two folders up)."""
         path = os.fspath(path)
         if not os.path.isfile(path):
@@ -180,8 +176,9 @@ class RobotModel:
         return cls._finish(model, collision, name, locked_joints, {"urdf_path": path})
 
     @classmethod
-    def from_example_robot_data(cls, name: str, locked_joints=None):
-        """From example-robot-data (``example_robot_data.load(name)``); Panda fingers are locked."""
+    def from_example_robot_data(cls, name: str, locked_joints=()):
+        """From example-robot-data (``example_robot_data.load(name)``); ``locked_joints`` are held
+        at the robot's reference configuration ``q0`` (for the Panda arm alone: its two finger joints)."""
         import example_robot_data
 
         try:
@@ -198,9 +195,7 @@ class RobotModel:
 
     @classmethod
     def _finish(cls, model, collision, name, locked_joints, source, q_ref=None):
-        if locked_joints is None:
-            locked_joints = _default_locked(model)
-        locked_joints = list(locked_joints)
+        locked_joints = list(locked_joints or ())
         if locked_joints:
             ids = []
             for joint in locked_joints:

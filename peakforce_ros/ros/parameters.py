@@ -144,6 +144,8 @@ ROBOT_PARAMETERS = (
     ParameterSpec("robot_description", "", str, "URDF of the robot (the ROS convention); empty: robot_name, urdf_path or the paper's two-link arm", read_only=True),
     ParameterSpec("robot_name", "", str, "example-robot-data robot (e.g. ur5, panda) used when robot_description is empty", read_only=True),
     ParameterSpec("urdf_path", "", str, "URDF file used when robot_description and robot_name are empty", read_only=True),
+    ParameterSpec("locked_joints", None, "str[]", "joints held fixed at the robot's reference configuration "
+                  "(e.g. panda_finger_joint1, panda_finger_joint2 for the Panda arm); unset (default): none", read_only=True),
 )
 
 GRAVITY = ParameterSpec(
@@ -241,23 +243,27 @@ def validate_initial(node, specs) -> None:
         raise InvalidRequestError("invalid parameters: " + "; ".join(reasons))
 
 
-def load_robot(robot_description: str = "", robot_name: str = "", urdf_path: str = ""):
-    """The RobotModel the robot parameters select: at most one of them may be set; none: the paper's two-link arm."""
+def load_robot(robot_description: str = "", robot_name: str = "", urdf_path: str = "", locked_joints=None):
+    """The RobotModel the robot parameters select: at most one of the first three may be set; none:
+    the paper's two-link arm. ``locked_joints`` (names) are held fixed."""
     from peakforce_ros.robot import RobotModel
 
     given = [name for name, value in (("robot_description", robot_description), ("robot_name", robot_name),
                                        ("urdf_path", urdf_path)) if value]
     if len(given) > 1:
         raise InvalidRequestError(f"set only one of robot_description, robot_name, urdf_path; got {given}")
+    locked = tuple(locked_joints or ())
     if robot_description:
-        return RobotModel.from_urdf_string(robot_description)
+        return RobotModel.from_urdf_string(robot_description, locked_joints=locked)
     if robot_name:
-        return RobotModel.from_example_robot_data(robot_name)
+        return RobotModel.from_example_robot_data(robot_name, locked_joints=locked)
     if urdf_path:
-        return RobotModel.from_urdf_file(urdf_path)
+        return RobotModel.from_urdf_file(urdf_path, locked_joints=locked)
+    if locked:
+        raise InvalidRequestError(f"locked_joints {list(locked)} given without a robot (robot_description, robot_name or urdf_path)")
     return RobotModel.paper_two_link()
 
 
 def load_robot_from_node(node):
     """The RobotModel selected by ``node``'s robot parameters."""
-    return load_robot(*(node.get_parameter(spec.name).value for spec in ROBOT_PARAMETERS))
+    return load_robot(*(parameter_value(node, spec.name) for spec in ROBOT_PARAMETERS))

@@ -6,7 +6,8 @@ Schema (radians, metres, seconds, m/s^2, newtons; positions in the robot's base 
     description: ...                    # optional
     robot: {urdf_path: config/urdf/two_link.urdf}   # relative to the package root (the folder
                                         # holding config/), the scenario's folder or the cwd;
-                                        # or {name: ur5} (example-robot-data)
+                                        # or {name: ur5} (example-robot-data); optional
+                                        # locked_joints: [names] held fixed (the Panda's fingers)
     duration: 5.0                       # s, > 0 (the first guess when peak_force_limit is given)
     gravity: [0.0, 0.0, 0.0]            # m/s^2, base frame (default zero)
     peak_force_limit: 3.0               # N, optional: minimum-time mode
@@ -60,7 +61,7 @@ ROBOT_SCENARIO_KEYS = {
     "name", "description", "robot", "duration", "gravity", "peak_force_limit", "start", "goal",
     "boxes", "cm_vias", "maneuver", "planner",
 }
-ROBOT_KEYS = {"urdf_path", "name"}
+ROBOT_KEYS = {"urdf_path", "name", "locked_joints"}
 BOX_KEYS = {"id", "center", "quaternion", "size", "frame"}
 MANEUVER_KEYS = {"output_rate_hz", "collision_margin", "collision_check_rate_hz", "timeout_s", "max_iterations", "jerk_limit"}
 PLANNER_KEYS = {"method", "circle_segments", "time_steps", "via_samples"}
@@ -102,11 +103,13 @@ def load_robot(spec, scenario_path=None) -> RobotModel:
     check_keys(spec, ROBOT_KEYS, "'robot'")
     if ("urdf_path" in spec) == ("name" in spec):
         raise InvalidRequestError(f"'robot' needs exactly one of 'urdf_path' or 'name', got {spec!r}")
+    locked = spec.get("locked_joints") or []
+    if not isinstance(locked, list) or not all(isinstance(joint, str) for joint in locked):
+        raise InvalidRequestError(f"'robot.locked_joints' must be a list of joint names, got {locked!r}")
     if "name" in spec:
-        return RobotModel.from_example_robot_data(str(spec["name"]))
+        return RobotModel.from_example_robot_data(str(spec["name"]), locked_joints=locked)
     path = resolve_urdf_path(spec["urdf_path"], scenario_path)
-    name = path.stem
-    return RobotModel.from_urdf_file(path, name=name)
+    return RobotModel.from_urdf_file(path, name=path.stem, locked_joints=locked)
 
 
 def _joints(robot, value, role):
