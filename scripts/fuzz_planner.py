@@ -132,7 +132,7 @@ def mutate(rng: random.Random, request):
 def run(seconds: float, seed: int, valid_every: int, hang_margin: float, planner_process) -> dict:
     from peakforce_interfaces.srv import PlanManeuver
 
-    from peakforce_ros.ros import client as paper
+    from peakforce_ros.ros.client import PlannerClient, paper_request
 
     Response = PlanManeuver.Response
     names = {getattr(Response, n): n for n in dir(Response) if n.isupper() and isinstance(getattr(Response, n), int)}
@@ -141,14 +141,14 @@ def run(seconds: float, seed: int, valid_every: int, hang_margin: float, planner
     mutations = collections.Counter()
     slowest = (0.0, "")
     report = dict(requests=0, crashes=0, hangs=0, valid_failures=0, unknown_codes=0, empty_messages=0)
-    with paper.PlannerClient("peakforce_fuzz", topics=()) as client:
+    with PlannerClient("peakforce_fuzz", topics=()) as client:
         if not client.wait_for_service(60.0):
             raise RuntimeError("no /peakforce_planner/plan_maneuver service")
         deadline = time.monotonic() + seconds
         index = 0
         while time.monotonic() < deadline:
             index += 1
-            request = paper.paper_request()
+            request = paper_request()
             valid = valid_every > 0 and index % valid_every == 0
             applied = [] if valid else [mutate(rng, request) for _ in range(rng.randrange(1, 4))]
             mutations.update(applied)

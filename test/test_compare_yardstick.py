@@ -9,6 +9,7 @@ from peakforce_ros.compare.min_jerk import min_jerk_trajectory
 from peakforce_ros.compare.trajectory import PeerTrajectory
 from peakforce_ros.compare.yardstick import measure
 from peakforce_ros.robot import ObstacleBox, RobotModel
+from peakforce_ros.scenarios.paper import PAPER_DURATION, PAPER_Q_GOAL, PAPER_Q_START
 
 
 def _finite_difference_peak(robot, q_of_t, duration, gravity, dt=1e-3):
@@ -55,7 +56,7 @@ def test_peak_base_force_agrees_with_finite_differences_of_the_cm(name, gravity)
 
 def test_min_jerk_peak_on_the_two_link_arm_matches_finite_differences():
     robot = RobotModel.paper_two_link()
-    q0, q1, T = np.array([0.2389, -2.2374]), np.array([0.5641, -0.9799]), 5.0
+    q0, q1, T = np.array(PAPER_Q_START), np.array(PAPER_Q_GOAL), PAPER_DURATION
     trajectory = min_jerk_trajectory(robot, q0, q1, T)
 
     def q_of_t(t):
@@ -81,7 +82,7 @@ def test_collision_with_a_box_in_the_way_is_reported():
 
 def test_table_shows_ratios_ours_over_peer():
     robot = RobotModel.paper_two_link()
-    q0, q1 = np.array([0.2389, -2.2374]), np.array([0.5641, -0.9799])
+    q0, q1 = np.array(PAPER_Q_START), np.array(PAPER_Q_GOAL)
     m_mj = measure(robot, min_jerk_trajectory(robot, q0, q1, 5.0), q0, q1)
     m_fast = measure(robot, min_jerk_trajectory(robot, q0, q1, 2.5), q0, q1)
     results = [MethodResult("two_link", "peakforce", m_fast, 0.1), MethodResult("two_link", "min-jerk", m_mj, 0.0),

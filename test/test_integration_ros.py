@@ -16,7 +16,8 @@ from visualization_msgs.msg import Marker
 
 from peakforce_ros.cm_planner import CMProblem, PlannerOptions, ViaConstraint, plan
 from peakforce_ros.robot import RobotModel
-from peakforce_ros.ros import client as paper
+from peakforce_ros.ros.client import PlannerClient, paper_request
+from peakforce_ros.scenarios.paper import PAPER_CM_VIA, PAPER_DURATION, PAPER_Q_GOAL, PAPER_Q_START
 from peakforce_ros.ros.checker_node import EXECUTED_STATUS, PLANNED_STATUS, stamp_key
 from peakforce_ros.ros.messages import duration_to_seconds
 from ros_processes import NodeProcess
@@ -55,7 +56,7 @@ def nodes():
 
 @pytest.fixture(scope="module")
 def client(nodes):
-    planner_client = paper.PlannerClient("integration_client")
+    planner_client = PlannerClient("integration_client")
     try:
         assert planner_client.wait_for_service(30.0), "no /peakforce_planner/plan_maneuver"
         assert planner_client.wait_for("joint_states", timeout=20.0) is not None, "no /joint_states from the fake arm"
@@ -103,19 +104,19 @@ def assert_near_optimum(peak, optimum):
 def paper_plan(client):
     """The paper's maneuver from the fake arm's configured start, with the paper's CM via; planned once."""
     since = time.monotonic()
-    response = client.call(paper.paper_request(), timeout=30.0)
+    response = client.call(paper_request(), timeout=30.0)
     return since, response
 
 
 def test_paper_maneuver_is_planned_near_the_cm_optimum(paper_plan, robot):
     _, response = paper_plan
     assert response.error_code == Response.SUCCESS, response.message
-    assert_rest_to_rest(response, paper.PAPER_Q_START, paper.PAPER_Q_GOAL, paper.PAPER_DURATION)
-    optimum = cm_optimum(robot, paper.PAPER_Q_START, paper.PAPER_Q_GOAL, paper.PAPER_DURATION, paper.PAPER_CM_VIA)
+    assert_rest_to_rest(response, PAPER_Q_START, PAPER_Q_GOAL, PAPER_DURATION)
+    optimum = cm_optimum(robot, PAPER_Q_START, PAPER_Q_GOAL, PAPER_DURATION, PAPER_CM_VIA)
     assert_near_optimum(response.peak_base_force, optimum)
     assert response.base_wrench.peak_force == pytest.approx(response.peak_base_force, rel=1e-9)
-    assert len(response.via_times) == 1 and 0.0 < response.via_times[0] < paper.PAPER_DURATION
-    assert (response.cm_vias[0].position.x, response.cm_vias[0].position.y) == paper.PAPER_CM_VIA
+    assert len(response.via_times) == 1 and 0.0 < response.via_times[0] < PAPER_DURATION
+    assert (response.cm_vias[0].position.x, response.cm_vias[0].position.y) == PAPER_CM_VIA
     assert response.method == "exact" and response.planning_time > 0.0
 
 
@@ -133,7 +134,7 @@ def test_published_trajectory_and_profile_equal_the_response(client, paper_plan)
     namespaces = {m.ns for m in markers.markers[1:]}
     assert namespaces == {"cm_path", "cm_vias"}
     via = [m for m in markers.markers if m.ns == "cm_vias"][0]
-    assert (via.pose.position.x, via.pose.position.y) == pytest.approx(paper.PAPER_CM_VIA)
+    assert (via.pose.position.x, via.pose.position.y) == pytest.approx(PAPER_CM_VIA)
 
 
 def test_checker_finds_the_planned_peak(client, paper_plan):
@@ -151,13 +152,13 @@ def test_checker_finds_the_planned_peak(client, paper_plan):
 def test_fake_arm_executes_and_the_checker_verdict_is_ok(client, paper_plan):
     since, response = paper_plan
     status = client.wait_for_status(EXECUTED_STATUS, stamp_key(response.trajectory.header.stamp),
-                                    timeout=paper.PAPER_DURATION + 15.0, since=since)
+                                    timeout=PAPER_DURATION + 15.0, since=since)
     assert status is not None, "no executed-motion verdict on /diagnostics"
     assert status.level == DiagnosticStatus.OK, status.message
     values = {pair.key: pair.value for pair in status.values}
     assert float(values["measured_peak_force"]) == pytest.approx(response.peak_base_force, rel=0.05)
     latest = client.received("joint_states")[-1]
-    np.testing.assert_allclose(latest.position, paper.PAPER_Q_GOAL, atol=1e-6)
+    np.testing.assert_allclose(latest.position, PAPER_Q_GOAL, atol=1e-6)
     np.testing.assert_allclose(latest.velocity, 0.0, atol=1e-9)
 
 
@@ -165,15 +166,15 @@ def test_joint_states_stay_fresh_while_a_long_plan_runs(client):
     """A slow request (paper method, 30 via samples of 200 time steps: seconds) runs while an empty-start request arrives a
     second later; its start is /joint_states from that moment (not older than joint_state_timeout), so
     the subscription kept being served during planning. The arm rests at the goal: a zero maneuver."""
-    slow = paper.paper_request()
+    slow = paper_request()
     slow.method, slow.via_samples, slow.time_steps = "paper", 30, 200
     slow_future = client.call_async(slow)
     time.sleep(2 * JOINT_STATE_TIMEOUT)
     arm = client.received("joint_states")[-1]
-    zero = client.call(paper.paper_request(start=None, goal=tuple(arm.position), cm_via=None), timeout=30.0)
+    zero = client.call(paper_request(start=None, goal=tuple(arm.position), cm_via=None), timeout=30.0)
     assert not slow_future.done(), "the slow request should still be planning"
     assert zero.error_code == Response.SUCCESS, zero.message
-    assert_rest_to_rest(zero, arm.position, arm.position, paper.PAPER_DURATION)
+    assert_rest_to_rest(zero, arm.position, arm.position, PAPER_DURATION)
     assert zero.peak_base_force < 1e-9
     slow_response = client.wait_all([slow_future], timeout=120.0)[0]
     assert slow_response.error_code == Response.SUCCESS, slow_response.message
@@ -193,26 +194,26 @@ def wait_until_at_rest(client, timeout):
 
 def test_empty_start_is_the_fake_arm_state(client, robot):
     """Once the arm rests (at the paper's goal, after the last executed plan), plan back from there without a via."""
-    arm = wait_until_at_rest(client, paper.PAPER_DURATION + 10.0)
-    response = client.call(paper.paper_request(start=None, goal=paper.PAPER_Q_START, cm_via=None), timeout=30.0)
+    arm = wait_until_at_rest(client, PAPER_DURATION + 10.0)
+    response = client.call(paper_request(start=None, goal=PAPER_Q_START, cm_via=None), timeout=30.0)
     assert response.error_code == Response.SUCCESS, response.message
-    assert_rest_to_rest(response, arm.position, paper.PAPER_Q_START, paper.PAPER_DURATION)
-    optimum = cm_optimum(robot, arm.position, paper.PAPER_Q_START, paper.PAPER_DURATION, None)
+    assert_rest_to_rest(response, arm.position, PAPER_Q_START, PAPER_DURATION)
+    optimum = cm_optimum(robot, arm.position, PAPER_Q_START, PAPER_DURATION, None)
     # Without a via the optimum is known in closed form: 4 m |dc| / T^2.
-    dc = robot.cm_position(np.array(paper.PAPER_Q_START)) - robot.cm_position(np.array(arm.position))
-    assert optimum == pytest.approx(4 * robot.total_mass * np.linalg.norm(dc) / paper.PAPER_DURATION**2, rel=1e-4)
+    dc = robot.cm_position(np.array(PAPER_Q_START)) - robot.cm_position(np.array(arm.position))
+    assert optimum == pytest.approx(4 * robot.total_mass * np.linalg.norm(dc) / PAPER_DURATION**2, rel=1e-4)
     assert_near_optimum(response.peak_base_force, optimum)
 
 
 def test_ten_concurrent_requests_each_get_their_own_answer(client, robot):
     durations = [3.0 + 0.5 * k for k in range(10)]
-    futures = [client.call_async(paper.paper_request(duration=d)) for d in durations]
+    futures = [client.call_async(paper_request(duration=d)) for d in durations]
     responses = client.wait_all(futures, timeout=60.0)
     for duration, response in zip(durations, responses):
         assert response.error_code == Response.SUCCESS, (duration, response.message)
         assert duration_to_seconds(response.planned_duration) == pytest.approx(duration)
-        assert_rest_to_rest(response, paper.PAPER_Q_START, paper.PAPER_Q_GOAL, duration)
-        optimum = cm_optimum(robot, paper.PAPER_Q_START, paper.PAPER_Q_GOAL, duration, paper.PAPER_CM_VIA)
+        assert_rest_to_rest(response, PAPER_Q_START, PAPER_Q_GOAL, duration)
+        optimum = cm_optimum(robot, PAPER_Q_START, PAPER_Q_GOAL, duration, PAPER_CM_VIA)
         assert_near_optimum(response.peak_base_force, optimum)
 
 
@@ -224,7 +225,7 @@ def test_obstacle_box_gives_a_collision_free_plan_near_the_optimum_of_its_vias(c
     from peakforce_ros.robot import CollisionChecker, ObstacleBox, quintic_resample
     from peakforce_ros.ros.messages import via_from_msg
 
-    request = paper.paper_request(cm_via=None)
+    request = paper_request(cm_via=None)
     table = ObstacleBoxMsg(id="table", size=Vector3(x=2.8, y=2.0, z=1.0))
     table.pose.position = Point(x=7.6, y=-1.0, z=0.0)
     table.pose.orientation = Quaternion(w=1.0)
@@ -232,18 +233,18 @@ def test_obstacle_box_gives_a_collision_free_plan_near_the_optimum_of_its_vias(c
     since = time.monotonic()
     response = client.call(request, timeout=30.0)
     assert response.error_code == Response.SUCCESS, response.message
-    assert_rest_to_rest(response, paper.PAPER_Q_START, paper.PAPER_Q_GOAL, paper.PAPER_DURATION)
+    assert_rest_to_rest(response, PAPER_Q_START, PAPER_Q_GOAL, PAPER_DURATION)
     assert len(response.cm_vias) >= 1  # derived from the box
     vias = tuple(via_from_msg(v, robot) for v in response.cm_vias)
-    problem = CMProblem(start=robot.cm_position(np.array(paper.PAPER_Q_START)), goal=robot.cm_position(np.array(paper.PAPER_Q_GOAL)),
-                        duration=paper.PAPER_DURATION, vias=vias, mass=robot.total_mass)
+    problem = CMProblem(start=robot.cm_position(np.array(PAPER_Q_START)), goal=robot.cm_position(np.array(PAPER_Q_GOAL)),
+                        duration=PAPER_DURATION, vias=vias, mass=robot.total_mass)
     assert_near_optimum(response.peak_base_force, plan(problem, PlannerOptions(method="exact")).peak_force)
     # Without the box the straight CM motion sweeps link 2 through the table; with it, no sample at 1 kHz touches it.
     box = ObstacleBox("table", (7.6, -1.0, 0.0), (0.0, 0.0, 0.0, 1.0), (2.8, 2.0, 1.0)).validated(robot.base_frame)
     checker = CollisionChecker(robot, [box], 0.0)
     _, q_fine, _, _ = quintic_resample(*arrays(response.trajectory), 1000.0)
     assert not any(checker.in_collision(q) for q in q_fine)
-    unaware = client.call(paper.paper_request(cm_via=None), timeout=30.0)
+    unaware = client.call(paper_request(cm_via=None), timeout=30.0)
     assert unaware.error_code == Response.SUCCESS, unaware.message
     _, q_unaware, _, _ = quintic_resample(*arrays(unaware.trajectory), 1000.0)
     assert any(checker.in_collision(q) for q in q_unaware)

@@ -18,7 +18,8 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
 from peakforce_interfaces.srv import PlanManeuver
 
-from peakforce_ros.ros import client as paper
+from peakforce_ros.ros.client import PlannerClient, paper_request
+from peakforce_ros.scenarios.paper import PAPER_Q_GOAL, PAPER_Q_START
 from peakforce_ros.ros.checker_node import PLANNED_STATUS, stamp_key
 from ros_processes import NodeProcess
 
@@ -66,7 +67,7 @@ def nodes():
 
 @pytest.fixture(scope="module")
 def client(nodes):
-    planner_client = paper.PlannerClient("faults_client", topics=("diagnostics", "joint_states"))
+    planner_client = PlannerClient("faults_client", topics=("diagnostics", "joint_states"))
     try:
         assert planner_client.wait_for_service(30.0), "no /peakforce_planner/plan_maneuver"
         assert planner_client.wait_for("joint_states", timeout=20.0) is not None, "no /joint_states from the fake arm"
@@ -83,8 +84,8 @@ def answer(client, request) -> PlanManeuver.Response:
     return client.call(request, timeout=PLANNING_TIMEOUT + TRANSPORT_MARGIN)
 
 
-def short_request(start=paper.PAPER_Q_START, goal=paper.PAPER_Q_GOAL):
-    return paper.paper_request(start=start, goal=goal, duration=SHORT_DURATION, cm_via=None)
+def short_request(start=PAPER_Q_START, goal=PAPER_Q_GOAL):
+    return paper_request(start=start, goal=goal, duration=SHORT_DURATION, cm_via=None)
 
 
 def checked_plan(client, attempts=4):
@@ -105,7 +106,7 @@ def first_answer(client, timeout, attempt_timeout=2.0):
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         try:
-            return client.call(short_request(goal=paper.PAPER_Q_START), timeout=attempt_timeout)
+            return client.call(short_request(goal=PAPER_Q_START), timeout=attempt_timeout)
         except TimeoutError:
             continue
     return None
@@ -142,13 +143,14 @@ def plans_logged(process) -> int:
 
 VANISHING_CLIENT = """
 import sys
-from peakforce_ros.ros import client as paper
-client = paper.PlannerClient("vanishing_client", topics=())
+from peakforce_ros.ros.client import PlannerClient, paper_request
+from peakforce_ros.scenarios.paper import PAPER_Q_GOAL, PAPER_Q_START
+client = PlannerClient("vanishing_client", topics=())
 assert client.wait_for_service(30.0)
 # One answered call first: wait_for_service sees the server in the graph, not that this client's
 # request writer has been matched to it yet (a request sent before that is lost).
-assert client.call(paper.paper_request(goal=paper.PAPER_Q_START, cm_via=None), timeout=30.0).error_code == 1
-request = paper.paper_request()
+assert client.call(paper_request(goal=PAPER_Q_START, cm_via=None), timeout=30.0).error_code == 1
+request = paper_request()
 # LP bisection on 30 via samples of 150 steps each: about 700 warm-started LPs, over a second of planning
 request.method, request.via_samples, request.time_steps = "paper", 30, 150
 client.call_async(request)
@@ -173,7 +175,7 @@ def test_a_client_killed_in_the_middle_of_a_call_does_not_hurt_the_planner(nodes
         os.killpg(vanishing.pid, signal.SIGKILL)
         vanishing.wait(10)
     assert wait_until(lambda: plans_logged(planner) > before, PLANNING_TIMEOUT), "the orphaned request was never planned"
-    response = answer(client, paper.paper_request())
+    response = answer(client, paper_request())
     assert response.error_code == Response.SUCCESS, response.message
     assert planner.running()
 
@@ -181,16 +183,16 @@ def test_a_client_killed_in_the_middle_of_a_call_does_not_hurt_the_planner(nodes
 def test_a_client_closed_with_calls_in_flight_does_not_hurt_the_planner(nodes, client):
     """The same from a client node destroyed in-process with ten requests outstanding."""
     planner = nodes["planner_node"]
-    leaving = paper.PlannerClient("leaving_client", topics=())
+    leaving = PlannerClient("leaving_client", topics=())
     assert leaving.wait_for_service(20.0)
-    assert leaving.call(paper.paper_request(), timeout=20.0).error_code == Response.SUCCESS  # connected (see VANISHING_CLIENT)
+    assert leaving.call(paper_request(), timeout=20.0).error_code == Response.SUCCESS  # connected (see VANISHING_CLIENT)
     before = plans_logged(planner)
     for index in range(10):
-        leaving.call_async(paper.paper_request(duration=3.0 + 0.1 * index))
+        leaving.call_async(paper_request(duration=3.0 + 0.1 * index))
     time.sleep(0.05)
     leaving.close()
     assert wait_until(lambda: plans_logged(planner) >= before + 10, PLANNING_TIMEOUT), planner.output()[-2000:]
-    response = answer(client, paper.paper_request())
+    response = answer(client, paper_request())
     assert response.error_code == Response.SUCCESS, response.message
 
 
@@ -222,7 +224,7 @@ def test_fake_arm_killed_and_restarted_while_the_planner_runs(nodes, client):
     assert client.wait_for("joint_states", timeout=20.0, since=since) is not None
     # The arm is back at its initial positions (the paper start): a zero maneuver from there plans as soon
     # as the planner has rediscovered the arm (the client may have seen it first).
-    zero = lambda: answer(client, short_request(start=None, goal=paper.PAPER_Q_START))  # noqa: E731
+    zero = lambda: answer(client, short_request(start=None, goal=PAPER_Q_START))  # noqa: E731
     assert wait_until(lambda: zero().error_code == Response.SUCCESS, 10.0), "the planner never heard the restarted arm"
     response = zero()
     assert response.error_code == Response.SUCCESS, response.message
@@ -243,12 +245,12 @@ def test_planner_killed_and_restarted_while_the_others_run(nodes, client):
     assert status is not None, "the checker never judged a plan of the restarted planner"
     assert status.level == DiagnosticStatus.OK, status.message
     # the surviving fake arm executes a plan of the restarted planner (it may miss one while rediscovering it)
-    arm = executed(client, short_request(start=paper.PAPER_Q_GOAL, goal=paper.PAPER_Q_START), paper.PAPER_Q_START)
+    arm = executed(client, short_request(start=PAPER_Q_GOAL, goal=PAPER_Q_START), PAPER_Q_START)
     assert arm is not None, "the fake arm did not execute the restarted planner's plan"
     # ... and the restarted planner takes an empty start from the surviving arm, resting where it stopped
     # (after 10 more /joint_states: the planner's latest sample may lag the client's by one)
     time.sleep(0.1)
-    response = answer(client, short_request(start=None, goal=paper.PAPER_Q_GOAL))
+    response = answer(client, short_request(start=None, goal=PAPER_Q_GOAL))
     assert response.error_code == Response.SUCCESS, response.message
-    np.testing.assert_allclose(response.trajectory.points[0].positions, paper.PAPER_Q_START, atol=1e-6)
+    np.testing.assert_allclose(response.trajectory.points[0].positions, PAPER_Q_START, atol=1e-6)
     assert nodes["checker_node"].running() and nodes["fake_arm"].running()

@@ -23,7 +23,8 @@ from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
 from sensor_msgs.msg import JointState
 
-from peakforce_ros.ros import client as paper
+from peakforce_ros.ros.client import PlannerClient, joint_state, paper_request
+from peakforce_ros.scenarios.paper import PAPER_Q_GOAL, PAPER_Q_START
 from ros_processes import NodeProcess
 
 REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -54,7 +55,7 @@ def planner():
 
 @pytest.fixture(scope="module")
 def client(planner):
-    planner_client = paper.PlannerClient("robustness_client", topics=())
+    planner_client = PlannerClient("robustness_client", topics=())
     try:
         assert planner_client.wait_for_service(30.0), "no /peakforce_planner/plan_maneuver"
         yield planner_client
@@ -108,11 +109,11 @@ def link2_middle(q) -> tuple:
 
 def test_empty_start_when_no_joint_states_ever_arrived(client):
     """Runs first: no node in this domain has published /joint_states yet."""
-    assert_refused(answer(client, paper.paper_request(start=None)), Response.INVALID_START, "no /joint_states")
+    assert_refused(answer(client, paper_request(start=None)), Response.INVALID_START, "no /joint_states")
 
 
 def _state_case(role, names=None, positions=None, velocities=None):
-    request = paper.paper_request()
+    request = paper_request()
     state = request.start if role == "start" else request.goal
     if names is not None:
         state.name = names
@@ -154,7 +155,7 @@ def test_empty_start_uses_fresh_joint_states_and_refuses_stale_ones(client):
 
     def publish():
         while not stop.is_set():
-            publisher.publish(paper.joint_state(["joint2", "joint1"], [paper.PAPER_Q_START[1], paper.PAPER_Q_START[0]]))
+            publisher.publish(joint_state(["joint2", "joint1"], [PAPER_Q_START[1], PAPER_Q_START[0]]))
             time.sleep(0.02)
 
     thread = threading.Thread(target=publish, daemon=True)
@@ -162,17 +163,17 @@ def test_empty_start_uses_fresh_joint_states_and_refuses_stale_ones(client):
     try:
         deadline = time.monotonic() + 10.0
         while True:  # until discovery has connected the publisher to the planner
-            response = answer(client, paper.paper_request(start=None))
+            response = answer(client, paper_request(start=None))
             if response.error_code == Response.SUCCESS or time.monotonic() > deadline:
                 break
             time.sleep(0.1)
         assert response.error_code == Response.SUCCESS, response.message
-        np.testing.assert_allclose(response.trajectory.points[0].positions, paper.PAPER_Q_START, atol=1e-9)
+        np.testing.assert_allclose(response.trajectory.points[0].positions, PAPER_Q_START, atol=1e-9)
     finally:
         stop.set()
         thread.join()
     time.sleep(2 * JOINT_STATE_TIMEOUT)
-    response = answer(client, paper.paper_request(start=None))
+    response = answer(client, paper_request(start=None))
     assert_refused(response, Response.INVALID_START, "stale", f"joint_state_timeout {JOINT_STATE_TIMEOUT:g} s")
     client.node.destroy_publisher(publisher)
 
@@ -181,29 +182,29 @@ def test_empty_start_uses_fresh_joint_states_and_refuses_stale_ones(client):
 
 
 def test_goal_on_the_other_elbow_branch_is_unreachable(client):
-    goal = (paper.PAPER_Q_GOAL[0], -paper.PAPER_Q_GOAL[1])
-    response = answer(client, paper.paper_request(goal=goal, cm_via=None))
+    goal = (PAPER_Q_GOAL[0], -PAPER_Q_GOAL[1])
+    response = answer(client, paper_request(goal=goal, cm_via=None))
     assert_refused(response, Response.GOAL_UNREACHABLE, "elbow branches", str(round(goal[1], 6)))
 
 
 def test_cm_via_outside_the_reach_is_unreachable(client):
-    response = answer(client, paper.paper_request(cm_via=(3.9, 1.3)))
+    response = answer(client, paper_request(cm_via=(3.9, 1.3)))
     assert_refused(response, Response.GOAL_UNREACHABLE, "reachable annulus", "|c| =")
 
 
 def test_goal_equal_to_the_start_is_a_zero_maneuver_with_zero_force(client):
-    response = answer(client, paper.paper_request(goal=paper.PAPER_Q_START, cm_via=None))
+    response = answer(client, paper_request(goal=PAPER_Q_START, cm_via=None))
     assert response.error_code == Response.SUCCESS, response.message
     positions = np.array([p.positions for p in response.trajectory.points])
-    np.testing.assert_allclose(positions, np.tile(paper.PAPER_Q_START, (len(positions), 1)), atol=1e-12)
+    np.testing.assert_allclose(positions, np.tile(PAPER_Q_START, (len(positions), 1)), atol=1e-12)
     assert response.peak_base_force == 0.0 and response.base_wrench.peak_force == 0.0
     assert len(positions) >= 2
 
 
 def test_goal_in_collision_is_refused_naming_the_box(client):
-    middle = link2_middle(paper.PAPER_Q_GOAL)
-    assert math.dist(middle[:2], link2_middle(paper.PAPER_Q_START)[:2]) > 2.0  # the start is clear of it
-    request = paper.paper_request(cm_via=None)
+    middle = link2_middle(PAPER_Q_GOAL)
+    assert math.dist(middle[:2], link2_middle(PAPER_Q_START)[:2]) > 2.0  # the start is clear of it
+    request = paper_request(cm_via=None)
     request.obstacles = [box("shelf", (0.3, 0.3, 0.3), middle)]
     assert_refused(answer(client, request), Response.GOAL_IN_COLLISION, "goal configuration", "'shelf'", "0.5641")
 
@@ -224,30 +225,30 @@ OBSTACLE_CASES = [
 
 @pytest.mark.parametrize("case_id, fields, fragments", OBSTACLE_CASES, ids=[c[0] for c in OBSTACLE_CASES])
 def test_invalid_obstacle_boxes_are_refused(client, case_id, fields, fragments):
-    request = paper.paper_request(cm_via=None)
+    request = paper_request(cm_via=None)
     request.obstacles = [box("good", center=(-20.0, 0.0, 0.0)), box("bad", **fields)]
     assert_refused(answer(client, request), Response.INVALID_OBSTACLE, "'bad'", *fragments)
 
 
 def test_duplicate_obstacle_ids_are_refused(client):
-    request = paper.paper_request(cm_via=None)
+    request = paper_request(cm_via=None)
     request.obstacles = [box("crate", center=(-20.0, 0.0, 0.0)), box("crate", center=(20.0, 0.0, 0.0))]
     assert_refused(answer(client, request), Response.INVALID_OBSTACLE, "'crate'", "more than once")
 
 
 def test_hundreds_of_boxes_are_answered_within_the_timeout(client):
     """300 small boxes on a grid far outside the arm's 8 m reach: the plan is the box-free one."""
-    request = paper.paper_request(cm_via=None)
+    request = paper_request(cm_via=None)
     request.obstacles = [box(f"b{k}", (0.2, 0.2, 0.2), (12.0 + k % 20, -10.0 + k // 20, 0.0)) for k in range(300)]
     response = answer(client, request)
     assert response.error_code == Response.SUCCESS, response.message
     assert response.planning_time < PLANNING_TIMEOUT
-    free = answer(client, paper.paper_request(cm_via=None))
+    free = answer(client, paper_request(cm_via=None))
     assert response.peak_base_force == pytest.approx(free.peak_base_force, rel=1e-9)
 
 
 def test_a_box_containing_the_base_puts_the_start_in_collision(client):
-    request = paper.paper_request(cm_via=None)
+    request = paper_request(cm_via=None)
     request.obstacles = [box("pedestal", (1.0, 1.0, 1.0), (0.0, 0.0, 0.0))]
     assert_refused(answer(client, request), Response.START_IN_COLLISION, "start configuration", "'pedestal'", "0.2389")
 
@@ -264,14 +265,14 @@ DURATION_CASES = [
 
 @pytest.mark.parametrize("case_id, duration, fragments", DURATION_CASES, ids=[c[0] for c in DURATION_CASES])
 def test_absurd_durations_are_refused(client, case_id, duration, fragments):
-    request = paper.paper_request()
+    request = paper_request()
     request.duration = duration
     assert_refused(answer(client, request), Response.INVALID_REQUEST, *fragments)
 
 
 @pytest.mark.parametrize("limit, text", [(0.0, "0.0"), (-1.0, "-1.0"), (float("nan"), "nan"), (float("inf"), "inf")])
 def test_minimum_time_needs_a_positive_force_limit(client, limit, text):
-    request = paper.paper_request()
+    request = paper_request()
     request.minimum_time, request.peak_force_limit = True, limit
     assert_refused(answer(client, request), Response.INVALID_REQUEST, "peak_force_limit", text)
 
@@ -293,10 +294,10 @@ def test_out_of_range_options_are_refused_at_once_without_allocating(client, pla
     the transcription would need gigabytes: the planner's peak resident memory (VmHWM) must not grow
     by more than 20 MiB over all of them (it is about 170 MiB; one real 10^7-step transcription
     is over 1 GiB), and each refusal comes back in well under the planning timeout."""
-    answer(client, paper.paper_request())  # planner warmed up: modules imported, solver set up
+    answer(client, paper_request())  # planner warmed up: modules imported, solver set up
     peak_before = vm_kib(planner.process.pid, "VmHWM")
     for field, value, fragments in OPTION_CASES:
-        request = paper.paper_request()
+        request = paper_request()
         setattr(request, field, value)
         started = time.monotonic()
         response = answer(client, request)
@@ -308,7 +309,7 @@ def test_out_of_range_options_are_refused_at_once_without_allocating(client, pla
 def test_options_at_their_limits_are_accepted(client):
     """The ranges are not narrower than they say: 1 and 64 segments, 4 time steps and 1 via sample plan."""
     for field, value, method in (("circle_segments", 1, "lp"), ("circle_segments", 64, "lp"), ("time_steps", 4, "exact"), ("via_samples", 1, "exact")):
-        request = paper.paper_request()
+        request = paper_request()
         request.method = method
         setattr(request, field, value)
         response = answer(client, request)
@@ -399,11 +400,11 @@ def test_a_valid_parameter_change_takes_effect_and_the_planner_still_plans(clien
     try:
         assert get_parameter(parameter_clients, "method") == "lp"
         assert not set_parameter(parameter_clients, "method", "magic").successful
-        response = answer(client, paper.paper_request())
+        response = answer(client, paper_request())
         assert response.error_code == Response.SUCCESS and response.method == "lp"
     finally:
         assert set_parameter(parameter_clients, "method", "exact").successful
-    response = answer(client, paper.paper_request())
+    response = answer(client, paper_request())
     assert response.error_code == Response.SUCCESS and response.method == "exact"
 
 
@@ -414,11 +415,11 @@ def test_requests_that_overrun_the_timeout_do_not_block_the_ones_after_them(clie
     instead of waiting for the abandoned solves (and being TIMED_OUT in turn)."""
     assert set_parameter(parameter_clients, "planning_timeout", 2.0).successful
     try:
-        heavy = paper.paper_request()
+        heavy = paper_request()
         heavy.method, heavy.time_steps, heavy.circle_segments, heavy.via_samples = "lp", 500, 64, 1
         futures = [client.call_async(heavy) for _ in range(2)]
         time.sleep(0.2)
-        futures.append(client.call_async(paper.paper_request()))
+        futures.append(client.call_async(paper_request()))
         responses = client.wait_all(futures, timeout=3 * (2.0 + TRANSPORT_MARGIN))
         for response in responses[:2]:
             assert_refused(response, Response.TIMED_OUT, "planning_timeout 2 s")
@@ -434,19 +435,19 @@ def test_fifty_requests_from_five_clients_at_once_each_get_their_own_answer(plan
     """Five client processes' worth of nodes (own contexts), 10 requests each, all sent before any answer.
     Every request has its own goal (joint1 in 0.30..0.79 rad) and duration: each response must end at
     its own request's goal and last its own duration."""
-    clients = [paper.PlannerClient(f"load_client_{k}", topics=()) for k in range(5)]
+    clients = [PlannerClient(f"load_client_{k}", topics=()) for k in range(5)]
     try:
         for load_client in clients:
             assert load_client.wait_for_service(20.0)
             # One answered call each first: wait_for_service sees the server in the graph, not that this
             # client's request writer is matched to it yet (a request sent before that would be lost).
-            assert load_client.call(paper.paper_request(), timeout=20.0).error_code == Response.SUCCESS
+            assert load_client.call(paper_request(), timeout=20.0).error_code == Response.SUCCESS
         sent = []
         for index in range(50):
             load_client = clients[index % 5]
             goal = (0.30 + 0.01 * index, -0.9799)
             duration = 2.0 + 0.02 * index
-            sent.append((goal, duration, load_client.call_async(paper.paper_request(goal=goal, duration=duration, cm_via=None))))
+            sent.append((goal, duration, load_client.call_async(paper_request(goal=goal, duration=duration, cm_via=None))))
         deadline = time.monotonic() + 60.0
         for goal, duration, future in sent:
             while not future.done():
@@ -456,7 +457,7 @@ def test_fifty_requests_from_five_clients_at_once_each_get_their_own_answer(plan
             response = future.result()
             assert response.error_code == Response.SUCCESS, (goal, response.message)
             points = response.trajectory.points
-            np.testing.assert_allclose(points[0].positions, paper.PAPER_Q_START, atol=1e-9)
+            np.testing.assert_allclose(points[0].positions, PAPER_Q_START, atol=1e-9)
             np.testing.assert_allclose(points[-1].positions, goal, atol=1e-9)
             assert points[-1].time_from_start.sec + 1e-9 * points[-1].time_from_start.nanosec == pytest.approx(duration)
     finally:
@@ -470,8 +471,8 @@ def test_resident_memory_stays_flat_over_a_thousand_requests(planner, client):
     200 warm-up requests; VmRSS of the planner may grow by at most 5 MiB. Measured on this machine: about
     +1.3 MiB over the first 1000 after warm-up (allocator pools settling), +0.2 MiB over each further 1000.
     A leak of one refused request's message (~1 KiB) or of the valid responses (~100 KiB each) would exceed it."""
-    valid = paper.paper_request(cm_via=None, duration=2.0)
-    refused = paper.paper_request()
+    valid = paper_request(cm_via=None, duration=2.0)
+    refused = paper_request()
     refused.method = "simplex"
 
     def run(count):

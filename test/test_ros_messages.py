@@ -20,6 +20,7 @@ from peakforce_ros.robot import RobotModel, base_wrench, quintic_resample
 from peakforce_ros.ros import diagnostics, error_codes, messages, parameters, requests, responses
 from peakforce_ros.ros.markers import plan_markers
 from peakforce_ros.ros.client import paper_request
+from peakforce_ros.scenarios.paper import PAPER_Q_GOAL, PAPER_Q_START
 
 Response = PlanManeuver.Response
 
@@ -230,7 +231,7 @@ def rest_to_rest_samples(robot, duration=2.0, rate=50.0):
     shape = 10 * s**3 - 15 * s**4 + 6 * s**5
     shape_d = (30 * s**2 - 60 * s**3 + 30 * s**4) / duration
     shape_dd = (60 * s - 180 * s**2 + 120 * s**3) / duration**2
-    q0, q1 = np.array([0.2389, -2.2374]), np.array([0.5641, -0.9799])
+    q0, q1 = np.array(PAPER_Q_START), np.array(PAPER_Q_GOAL)
     q = q0 + np.outer(shape, q1 - q0)
     qd = np.outer(shape_d, q1 - q0)
     qdd = np.outer(shape_dd, q1 - q0)

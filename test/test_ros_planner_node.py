@@ -8,7 +8,8 @@ import rclpy
 from peakforce_interfaces.srv import PlanManeuver
 from rclpy.parameter import Parameter
 
-from peakforce_ros.ros import client as paper
+from peakforce_ros.ros.client import joint_state, paper_request
+from peakforce_ros.scenarios.paper import PAPER_Q_GOAL, PAPER_Q_START
 from peakforce_ros.ros.planner_node import BoundedCallbackGroup, PlannerNode
 
 Response = PlanManeuver.Response
@@ -29,31 +30,31 @@ def call(node, request):
 
 
 def test_paper_maneuver_from_an_explicit_start(node):
-    response = call(node, paper.paper_request())
+    response = call(node, paper_request())
     assert response.error_code == Response.SUCCESS, response.message
     first, last = response.trajectory.points[0], response.trajectory.points[-1]
-    np.testing.assert_allclose(first.positions, paper.PAPER_Q_START, atol=1e-9)
-    np.testing.assert_allclose(last.positions, paper.PAPER_Q_GOAL, atol=1e-9)
+    np.testing.assert_allclose(first.positions, PAPER_Q_START, atol=1e-9)
+    np.testing.assert_allclose(last.positions, PAPER_Q_GOAL, atol=1e-9)
     assert len(response.base_wrench.wrench) == len(response.trajectory.points)
     assert response.peak_base_force == pytest.approx(response.base_wrench.peak_force, rel=1e-9)
 
 
 def test_empty_start_without_joint_states_is_invalid_start(node):
-    response = call(node, paper.paper_request(start=None))
+    response = call(node, paper_request(start=None))
     assert response.error_code == Response.INVALID_START
     assert "no /joint_states" in response.message
 
 
 def test_empty_start_uses_the_latest_joint_states_unless_stale(node):
-    state = paper.joint_state(["joint2", "joint1", "gripper"], [paper.PAPER_Q_START[1], paper.PAPER_Q_START[0], 0.0])
+    state = joint_state(["joint2", "joint1", "gripper"], [PAPER_Q_START[1], PAPER_Q_START[0], 0.0])
     node._on_joint_state(state)
-    response = call(node, paper.paper_request(start=None))
+    response = call(node, paper_request(start=None))
     assert response.error_code == Response.SUCCESS, response.message
-    np.testing.assert_allclose(response.trajectory.points[0].positions, paper.PAPER_Q_START, atol=1e-9)
+    np.testing.assert_allclose(response.trajectory.points[0].positions, PAPER_Q_START, atol=1e-9)
     assert node.set_parameters([Parameter("joint_state_timeout", value=0.01)])[0].successful
     try:
         time.sleep(0.05)
-        response = call(node, paper.paper_request(start=None))
+        response = call(node, paper_request(start=None))
         assert response.error_code == Response.INVALID_START
         assert "stale" in response.message and "joint_state_timeout 0.01 s" in response.message
     finally:
@@ -61,18 +62,18 @@ def test_empty_start_uses_the_latest_joint_states_unless_stale(node):
 
 
 def test_request_errors_map_to_their_codes(node):
-    request = paper.paper_request()
+    request = paper_request()
     request.method = "simplex"
     assert call(node, request).error_code == Response.INVALID_REQUEST
-    request = paper.paper_request(goal=(0.5641, 9.0))
+    request = paper_request(goal=(0.5641, 9.0))
     response = call(node, request)
     assert response.error_code == Response.INVALID_GOAL and "joint2" in response.message
-    response = call(node, paper.paper_request(duration=0.0))
+    response = call(node, paper_request(duration=0.0))
     assert response.error_code == Response.INVALID_REQUEST and "duration" in response.message
 
 
 def test_a_minimum_time_plan_too_long_to_send_is_refused(node):
-    request = paper.paper_request()
+    request = paper_request()
     request.minimum_time, request.peak_force_limit = True, 1e-4
     response = call(node, request)
     assert response.error_code == Response.INVALID_REQUEST
@@ -86,7 +87,7 @@ def test_an_unexpected_exception_is_answered_internal_error(node, monkeypatch):
         raise RuntimeError("solver exploded")
 
     monkeypatch.setattr(peakforce_ros.robot, "plan_maneuver", broken)
-    response = call(node, paper.paper_request())
+    response = call(node, paper_request())
     assert response.error_code == Response.INTERNAL_ERROR
     assert "RuntimeError" in response.message and "solver exploded" in response.message
 
@@ -101,7 +102,7 @@ def test_a_plan_that_overruns_the_timeout_is_answered_timed_out(node, monkeypatc
     monkeypatch.setattr(peakforce_ros.robot, "plan_maneuver", slow)
     assert node.set_parameters([Parameter("planning_timeout", value=0.2)])[0].successful
     try:
-        response = call(node, paper.paper_request())
+        response = call(node, paper_request())
     finally:
         node.set_parameters([Parameter("planning_timeout", value=10.0)])
     assert response.error_code == Response.TIMED_OUT
