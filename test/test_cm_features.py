@@ -5,7 +5,7 @@ import pytest
 from scipy.optimize import brentq
 
 from peakforce_ros.cm_planner import CMProblem, PlannerOptions, ViaConstraint, minimum_time, plan
-from peakforce_ros.cm_planner.methods import ExactMethod, SolverCalls
+from peakforce_ros.cm_planner.methods import ExactMethod, SolverCallBudget
 from peakforce_ros.cm_planner.transcription import Transcription
 
 G = 9.81
@@ -27,7 +27,7 @@ def test_two_vias_met_in_order_and_no_better_pair_on_a_grid():
         assert alone.peak_accel <= result.peak_accel * (1 + 1e-7)
     # brute force over a grid of via-time pairs at the same resolution finds nothing better
     transcription = Transcription(problem, 60, "zoh")
-    method, calls = ExactMethod(), SolverCalls(None)
+    method, calls = ExactMethod(), SolverCallBudget(None)
     grid = np.linspace(0.05, 0.95, 19)
     best = min(
         method.solve(transcription, (a, b), calls).peak_accel for a in grid for b in grid if a < b
@@ -179,7 +179,7 @@ def test_continuous_via_search_finds_the_best_via_time(seed):
     )
     result = plan(problem, PlannerOptions(time_steps=40))
     transcription = Transcription(problem, 40, "zoh")
-    method, calls = ExactMethod(), SolverCalls(None)
+    method, calls = ExactMethod(), SolverCallBudget(None)
     grid = np.linspace(0.0, T, 121)[1:-1]
     best = min(method.solve(transcription, (t,), calls).peak_accel for t in grid)
     assert result.peak_accel <= best * (1 + 1e-6)

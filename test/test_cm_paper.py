@@ -127,10 +127,10 @@ def test_converged_exact_below_every_table_row(paper_rows):
 def test_lp_method_gives_the_same_value_with_another_backend():
     # swapping the solver does not touch the method: Clarabel solves the same polygon LP as HiGHS
     from peakforce_ros.cm_planner.backends import ClarabelBackend
-    from peakforce_ros.cm_planner.methods import LinearProgramMethod, SolverCalls
+    from peakforce_ros.cm_planner.methods import LinearProgramMethod, SolverCallBudget
     from peakforce_ros.cm_planner.transcription import Transcription
 
     transcription = Transcription(GENERAL, 18, "euler")
-    highs = LinearProgramMethod(5).solve(transcription, (0.5,), SolverCalls(None))
-    clarabel = LinearProgramMethod(5, backend=ClarabelBackend()).solve(transcription, (0.5,), SolverCalls(None))
+    highs = LinearProgramMethod(5).solve(transcription, (0.5,), SolverCallBudget(None))
+    clarabel = LinearProgramMethod(5, backend=ClarabelBackend()).solve(transcription, (0.5,), SolverCallBudget(None))
     assert clarabel.peak_accel == pytest.approx(highs.peak_accel, rel=1e-6)

@@ -43,13 +43,13 @@ def _single_solve_time(problem, steps, via_times, repeats) -> float:
     """Median wall time (s) of one exact solve at fixed via times: transcription, setup, solve."""
     import time
 
-    from peakforce_ros.cm_planner.methods import ExactMethod, SolverCalls
+    from peakforce_ros.cm_planner.methods import ExactMethod, SolverCallBudget
     from peakforce_ros.cm_planner.transcription import Transcription
 
     times = []
     for _ in range(repeats):
         started = time.perf_counter()
-        ExactMethod().solve(Transcription(problem, steps, "zoh"), via_times, SolverCalls(None))
+        ExactMethod().solve(Transcription(problem, steps, "zoh"), via_times, SolverCallBudget(None))
         times.append(time.perf_counter() - started)
     return statistics.median(times)
 

@@ -27,8 +27,10 @@ BISECTION_RELATIVE_TOLERANCE = 1e-6
 BISECTION_MAX_DOUBLINGS = 60
 
 
-class SolverCalls:
-    """Counts solver calls and enforces the deadline (``time.monotonic()``) before each one."""
+class SolverCallBudget:
+    """The solver calls of one planning run against its deadline (``time.monotonic()``, or None):
+    counts the calls, refuses one that would start past the deadline, hands the solver the time
+    left, and turns a solve that ends past the deadline into a PlanningTimeoutError."""
 
     def __init__(self, deadline: float | None):
         self.deadline = deadline
@@ -80,7 +82,7 @@ class ExactMethod:
         self.bound = ConeBound()
         self.backend = backend or ClarabelBackend()
 
-    def solve(self, transcription, via_times, calls: SolverCalls) -> FixedViaSolution:
+    def solve(self, transcription, via_times, calls: SolverCallBudget) -> FixedViaSolution:
         program = transcription.build(via_times, self.bound)
         solution = calls.solve(self.backend, program)
         if not solution.optimal:
@@ -98,7 +100,7 @@ class LinearProgramMethod:
         self.bound = PolygonBound(circle_segments)
         self.backend = backend or HighsBackend()
 
-    def solve(self, transcription, via_times, calls: SolverCalls) -> FixedViaSolution:
+    def solve(self, transcription, via_times, calls: SolverCallBudget) -> FixedViaSolution:
         program = transcription.build(via_times, self.bound)
         solution = calls.solve(self.backend, program)
         if not solution.optimal:
@@ -120,7 +122,7 @@ class PaperMethod:
         self.backend = backend or HighsBackend()
         self.relative_tolerance = relative_tolerance
 
-    def solve(self, transcription, via_times, calls: SolverCalls) -> FixedViaSolution:
+    def solve(self, transcription, via_times, calls: SolverCallBudget) -> FixedViaSolution:
         program = transcription.build(via_times, self.bound)
         program.c = np.zeros_like(program.c)
         index = transcription.peak_index

@@ -9,7 +9,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from peakforce_ros.cm_planner.cm_plan import CMPlan
-from peakforce_ros.cm_planner.methods import SolverCalls, make_backend, make_method
+from peakforce_ros.cm_planner.methods import SolverCallBudget, make_backend, make_method
 from peakforce_ros.cm_planner.options import PlannerOptions
 from peakforce_ros.cm_planner.problem import CMProblem, as_positive_float
 from peakforce_ros.cm_planner.transcription import Transcription
@@ -59,7 +59,7 @@ def _check_inputs(problem, options):
     return options
 
 
-def _plan(problem: CMProblem, options: PlannerOptions, calls: SolverCalls, backend=None) -> CMPlan:
+def _plan(problem: CMProblem, options: PlannerOptions, calls: SolverCallBudget, backend=None) -> CMPlan:
     started = time.perf_counter()
     transcription = Transcription(problem, options.resolved_time_steps, options.resolved_discretisation)
     method = make_method(options, backend)
@@ -130,7 +130,7 @@ def plan(problem: CMProblem, options: PlannerOptions | None = None, backend=None
     share between plans, e.g. the re-plans of one maneuver (not between threads); default a new one.
     """
     options = _check_inputs(problem, options)
-    return _plan(problem, options, SolverCalls(options.deadline), backend)
+    return _plan(problem, options, SolverCallBudget(options.deadline), backend)
 
 
 def via_time_curve(problem: CMProblem, options: PlannerOptions | None, times, other_via_times=()) -> np.ndarray:
@@ -148,7 +148,7 @@ def via_time_curve(problem: CMProblem, options: PlannerOptions | None, times, ot
         raise InvalidRequestError(f"need {len(problem.vias) - 1} other via times, got {len(other)}")
     transcription = Transcription(problem, options.resolved_time_steps, options.resolved_discretisation)
     method = make_method(options)
-    calls = SolverCalls(options.deadline)
+    calls = SolverCallBudget(options.deadline)
     return np.array([method.solve(transcription, (float(t),) + other, calls).peak_accel for t in np.atleast_1d(times)])
 
 
@@ -184,7 +184,7 @@ def minimum_time(
     options = _check_inputs(problem, options)
     limit = as_positive_float(peak_force_limit, "peak force limit (N)")
     started = time.perf_counter()
-    calls = SolverCalls(options.deadline)
+    calls = SolverCallBudget(options.deadline)
     backend = make_backend(options) if backend is None else backend
     target = limit / problem.mass
     plans = {}
