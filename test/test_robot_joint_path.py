@@ -10,6 +10,7 @@ from peakforce_ros.robot.joint_path import (
     optimise_joint_path,
     straight_joint_line,
 )
+from shipped_robots import shipped_panda
 
 PANDA_START = np.array([0.0, -0.5, 0.0, -2.0, 0.0, 1.6, 0.8])
 PANDA_GOAL = np.array([1.2, 0.3, 0.0, -1.6, 0.0, 1.9, 0.8])
@@ -17,7 +18,7 @@ PANDA_GOAL = np.array([1.2, 0.3, 0.0, -1.6, 0.0, 1.9, 0.8])
 
 @pytest.fixture(scope="module")
 def panda():
-    return RobotModel.from_example_robot_data("panda")
+    return shipped_panda()
 
 
 def bang_bang_cm_path(robot, q_start, q_goal, times):

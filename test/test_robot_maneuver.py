@@ -29,8 +29,7 @@ from peakforce_ros.robot import (
 )
 from peakforce_ros.robot.cm_mapping import TwoJointPlanarMapping
 
-#: The Panda's gripper, held fixed as in config/scenarios/panda_box.yaml.
-PANDA_FINGERS = ("panda_finger_joint1", "panda_finger_joint2")
+from shipped_robots import shipped_panda
 
 Q_START = np.array([0.2389, -2.2374])
 Q_GOAL = np.array([0.5641, -0.9799])
@@ -50,7 +49,7 @@ def two_link():
 
 @pytest.fixture(scope="module")
 def panda():
-    return RobotModel.from_example_robot_data("panda", locked_joints=PANDA_FINGERS)
+    return shipped_panda()
 
 
 @pytest.fixture(scope="module")

@@ -9,8 +9,7 @@ import pytest
 from peakforce_ros.errors import InvalidGoalError, InvalidObstacleError, InvalidRequestError, InvalidStartError
 from peakforce_ros.robot import CollisionChecker, ObstacleBox, RobotModel, base_wrench, quintic_resample
 
-#: The Panda's gripper, held fixed as in config/scenarios/panda_box.yaml.
-PANDA_FINGERS = ("panda_finger_joint1", "panda_finger_joint2")
+from shipped_robots import shipped_panda
 
 Q_START = np.array([0.2389, -2.2374])
 Q_GOAL = np.array([0.5641, -0.9799])
@@ -28,7 +27,7 @@ def ur5():
 
 @pytest.fixture(scope="module")
 def panda():
-    return RobotModel.from_example_robot_data("panda", locked_joints=PANDA_FINGERS)
+    return shipped_panda()
 
 
 def test_two_link_cm_matches_the_paper(two_link):

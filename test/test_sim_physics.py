@@ -13,12 +13,13 @@ from peakforce_ros.errors import InvalidRequestError
 from peakforce_ros.robot import RobotModel, base_wrench, plan_maneuver
 from peakforce_ros.sim import BaseMount, EffortController, ForceTorqueSensor, SimulatedArm, moving_mass, track_trajectory
 from peakforce_ros.sim.tracking import step_reference
+from shipped_robots import shipped_panda
 
 ROBOTS = {
     "two_link": RobotModel.paper_two_link,
     "double_pendulum": lambda: RobotModel.from_example_robot_data("double_pendulum"),
     "ur5": lambda: RobotModel.from_example_robot_data("ur5"),
-    "panda": lambda: RobotModel.from_example_robot_data("panda"),
+    "panda": shipped_panda,
 }
 GRAVITY = {"no gravity": (0.0, 0.0, 0.0), "gravity": (0.0, 0.0, -9.81)}
 
