@@ -6,6 +6,7 @@ import pytest
 from peakforce_ros.errors import InvalidRequestError
 from peakforce_ros.robot import RobotModel
 from peakforce_ros.robot.joint_limits import JointLimits
+from shipped_robots import shipped_panda
 
 UR5_LIMITS = """
 default_velocity_scaling_factor: 0.1
@@ -56,7 +57,7 @@ def test_moveit_file_overrides_the_named_joints(ur5, tmp_path):
 
 
 def test_panda_fingers_in_the_file_are_ignored():
-    panda = RobotModel.from_example_robot_data("panda")
+    panda = shipped_panda()  # fingers locked: not planning joints
     document = {"joint_limits": {"panda_finger_joint1": {"has_velocity_limits": True, "max_velocity": 0.3},
                                  "panda_joint1": {"has_acceleration_limits": True, "max_acceleration": 15.0}}}
     limits = JointLimits.from_mapping(panda, document)

@@ -123,3 +123,13 @@ def test_panda_scenario_locks_the_fingers_it_names():
 
 def test_urdf_path_resolves_from_the_package_root():
     assert resolve_urdf_path("config/urdf/two_link.urdf", SCENARIOS / "paper_two_link.yaml") == ROOT / "config/urdf/two_link.urdf"
+
+
+@pytest.mark.parametrize("name, joints", [("two_link", 2), ("ur5", 6), ("panda", 7)])
+def test_shipped_robots_are_configured_as_in_their_scenarios(name, joints):
+    from peakforce_ros.scenarios.robot import shipped_robot
+
+    robot = shipped_robot(name)
+    assert robot.name == name and len(robot.joint_names) == joints
+    with pytest.raises(InvalidRequestError, match="'kuka'"):
+        shipped_robot("kuka")

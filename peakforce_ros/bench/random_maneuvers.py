@@ -49,6 +49,7 @@ from peakforce_ros.robot import (CollisionChecker, ManeuverOptions, ObstacleBox,
 from peakforce_ros.robot.obstacles import validate_boxes
 from peakforce_ros.robot.retiming import retime_min_peak_force
 from peakforce_ros.robot.sampling import sample_collision_free_path
+from peakforce_ros.scenarios.robot import shipped_robot
 
 ROBOTS = ("ur5", "panda", "two_link")
 OURS = "peakforce"
@@ -65,11 +66,10 @@ PEAK_RECHECK_TOLERANCE = 1e-6
 
 
 def load_robot(name: str) -> RobotModel:
-    if name == "two_link":
-        return RobotModel.paper_two_link()
+    """The robot as its shipped scenario configures it (the Panda with its fingers locked)."""
     if name not in ROBOTS:
         raise SystemExit(f"unknown robot {name!r}; choose from {', '.join(ROBOTS)}")
-    return RobotModel.from_example_robot_data(name)
+    return shipped_robot(name)
 
 
 def parse_box_counts(text: str) -> tuple[int, int]:

@@ -52,8 +52,10 @@ from peakforce_ros.robot.obstacles import ObstacleBox
 from peakforce_ros.scenarios.files import (
     check_keys,
     check_planner_block,
+    load_scenario_file,
     package_roots,
     planner_settings,
+    scenario_folder,
     via_constraints,
 )
 
@@ -110,6 +112,19 @@ def load_robot(spec, scenario_path=None) -> RobotModel:
         return RobotModel.from_example_robot_data(str(spec["name"]), locked_joints=locked)
     path = resolve_urdf_path(spec["urdf_path"], scenario_path)
     return RobotModel.from_urdf_file(path, name=path.stem, locked_joints=locked)
+
+
+#: The shipped scenario (config/scenarios) whose ``robot`` mapping configures each robot by name.
+SHIPPED_ROBOT_SCENARIOS = {"two_link": "paper_two_link.yaml", "ur5": "ur5_box.yaml", "panda": "panda_box.yaml"}
+
+
+def shipped_robot(name: str) -> RobotModel:
+    """The robot ``name`` (``two_link``, ``ur5``, ``panda``) as its shipped scenario configures it:
+    the same URDF or example-robot-data model and the same locked joints (the Panda's fingers)."""
+    if name not in SHIPPED_ROBOT_SCENARIOS:
+        raise InvalidRequestError(f"no shipped scenario configures robot {name!r}; known: {sorted(SHIPPED_ROBOT_SCENARIOS)}")
+    path = scenario_folder() / SHIPPED_ROBOT_SCENARIOS[name]
+    return load_robot(load_scenario_file(path)["robot"], path)
 
 
 def _joints(robot, value, role):
