@@ -233,6 +233,21 @@ def _cm_null_space_projector(robot, q):
     return np.eye(robot.nq) - np.linalg.pinv(jac) @ jac
 
 
+def _projected_step(mapping, cm_target, q, direction, step, shortest):
+    """``q`` moved along ``direction`` by ``step`` (rad, largest joint change), clipped to the joint
+    limits and projected back onto the CM ``cm_target``; None when ``direction`` is shorter than
+    ``shortest`` or the projection misses the CM (by 1e-8 m) or leaves the limits."""
+    robot = mapping.robot
+    size = float(np.abs(direction).max())
+    if size < shortest:
+        return None
+    seed_q = np.clip(q + direction * (step / size), robot.lower_limits, robot.upper_limits)
+    projected, error = mapping.project(cm_target, seed_q, seed_q)
+    if error > 1e-8 or not robot.within_limits(projected):
+        return None
+    return projected
+
+
 def null_space_configuration(mapping, checker, cm_target, q_collide, budget, seed, walk_steps=None, random_search=True):
     """A configuration with CM cm_target, within limits, clear of the boxes (checker's margin); or None.
 
@@ -248,12 +263,8 @@ def null_space_configuration(mapping, checker, cm_target, q_collide, budget, see
         if not contacts:
             return q
         step = _cm_null_space_projector(robot, q) @ _push_direction(robot, contacts, q)
-        size = float(np.abs(step).max())
-        if size < 1e-9:
-            break
-        seed_q = np.clip(q + step * (NULL_SPACE_WALK_STEP / size), robot.lower_limits, robot.upper_limits)
-        q, error = mapping.project(cm_target, seed_q, seed_q)
-        if error > 1e-8 or not robot.within_limits(q):
+        q = _projected_step(mapping, cm_target, q, step, NULL_SPACE_WALK_STEP, 1e-9)
+        if q is None:
             break
     if not random_search:
         return None
@@ -262,15 +273,8 @@ def null_space_configuration(mapping, checker, cm_target, q_collide, budget, see
     for scale in NULL_SPACE_SCALES:
         budget.check("searching a collision-free configuration in the null space")
         for _ in range(NULL_SPACE_SAMPLES):
-            delta = null @ rng.normal(size=robot.nq)
-            size = float(np.abs(delta).max())
-            if size < 1e-12:
-                continue
-            seed_q = np.clip(q_collide + delta * (scale / size), robot.lower_limits, robot.upper_limits)
-            q, error = mapping.project(cm_target, seed_q, seed_q)
-            if error > 1e-8 or not robot.within_limits(q):
-                continue
-            if not checker.in_collision(q):
+            q = _projected_step(mapping, cm_target, q_collide, null @ rng.normal(size=robot.nq), scale, 1e-12)
+            if q is not None and not checker.in_collision(q):
                 return q
     return None
 

@@ -115,6 +115,21 @@ def check_planned(robot, trajectory: messages.TrajectoryArrays, planned: message
     )
 
 
+def peak_force_report(level, subject: str, check, key: str, detail: str, extra: dict) -> tuple[str, dict]:
+    """The /diagnostics message and values of a peak-force check (planned or executed): the
+    ``subject`` ("measured", "executed") peak against the planned one (N), the relative error,
+    then ``detail``; values: the trajectory stamp, the peaks and the error, then ``extra``."""
+    message = (
+        f"{diagnostics.LEVEL_NAMES[level]}: {subject} peak base force {check.measured_peak_force:.4f} N vs planned "
+        f"{check.planned_peak_force:.4f} N (relative error {100 * check.relative_error:.3f} %), {detail}"
+    )
+    values = {
+        "trajectory_stamp": key, "planned_peak_force": check.planned_peak_force,
+        "measured_peak_force": check.measured_peak_force, "relative_error": check.relative_error, **extra,
+    }
+    return message, values
+
+
 @dataclass(frozen=True)
 class ExecutedCheck:
     """Result of checking an executed motion (N, rad or m, s)."""
@@ -221,18 +236,10 @@ class ReactionChecker(Node):
             planned = messages.wrench_profile_from_msg(profile_msg)
             check = check_planned(self.robot, trajectory, planned, self.value("check_rate"), self.value("gravity"))
             level = planned_level(check, self.value("warn_tolerance"), self.value("error_tolerance"), self.value("drift_tolerance"))
-            word = diagnostics.LEVEL_NAMES[level]
-            message = (
-                f"{word}: measured peak base force {check.measured_peak_force:.4f} N vs planned "
-                f"{check.planned_peak_force:.4f} N (relative error {100 * check.relative_error:.3f} %), "
-                f"drift {check.drift:.2e} rad"
-            )
-            values = {
-                "trajectory_stamp": key, "planned_peak_force": check.planned_peak_force,
-                "measured_peak_force": check.measured_peak_force, "relative_error": check.relative_error,
+            message, values = peak_force_report(level, "measured", check, key, f"drift {check.drift:.2e} rad", {
                 "drift": check.drift, "profile_max_deviation": check.profile_max_deviation,
                 "samples": check.samples, "check_rate": float(self.value("check_rate")),
-            }
+            })
             self.measured_publisher.publish(messages.wrench_profile_to_msg(check.profile, trajectory_msg.header.stamp, self.robot.base_frame))
             self._publish_status(PLANNED_STATUS, level, message, values)
             if self.value("check_executed"):
@@ -279,17 +286,9 @@ class ReactionChecker(Node):
             check = check_executed(self.robot, t, rows, self.robot.joint_names, planned_peak, goal, self.value("gravity"))
             tolerance = 10.0 * float(self.value("drift_tolerance"))
             level = executed_level(check, self.value("executed_warn_tolerance"), self.value("executed_error_tolerance"), tolerance)
-            word = diagnostics.LEVEL_NAMES[level]
-            message = (
-                f"{word}: executed peak base force {check.measured_peak_force:.4f} N vs planned "
-                f"{check.planned_peak_force:.4f} N (relative error {100 * check.relative_error:.3f} %), "
-                f"final position error {check.final_position_error:.2e} rad"
-            )
-            values = {
-                "trajectory_stamp": key, "planned_peak_force": check.planned_peak_force,
-                "measured_peak_force": check.measured_peak_force, "relative_error": check.relative_error,
-                "final_position_error": check.final_position_error, "samples": check.samples,
-            }
+            message, values = peak_force_report(
+                level, "executed", check, key, f"final position error {check.final_position_error:.2e} rad",
+                {"final_position_error": check.final_position_error, "samples": check.samples})
             stamp = Time(nanoseconds=times[0]).to_msg()
             self.executed_publisher.publish(messages.wrench_profile_to_msg(check.profile, stamp, self.robot.base_frame))
             self._publish_status(EXECUTED_STATUS, level, message, values)
