@@ -19,15 +19,13 @@ import threading
 import numpy as np
 import pinocchio as pin
 
+from peakforce_ros.data_files import data_file
 from peakforce_ros.errors import InvalidGoalError, InvalidRequestError, InvalidStartError
 
 #: Velocities with a magnitude above this (rad/s or m/s) are "not at rest".
 REST_VELOCITY_TOLERANCE = 1e-6
 #: Positions may exceed a joint limit by this much (rad or m) and still count as inside.
 LIMIT_TOLERANCE = 1e-9
-
-_REPO_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-
 
 def default_package_dirs() -> list[str]:
     """Folders searched for ``package://`` mesh URIs: ROS_PACKAGE_PATH, the ``share`` folders of
@@ -190,8 +188,8 @@ class RobotModel:
 
     @classmethod
     def paper_two_link(cls):
-        """The paper's planar two-link arm (``config/urdf/two_link.urdf``)."""
-        return cls.from_urdf_file(os.path.join(_REPO_ROOT, "config", "urdf", "two_link.urdf"), name="two_link")
+        """The paper's planar two-link arm (``config/urdf/two_link.urdf``, found by :func:`data_file`)."""
+        return cls.from_urdf_file(data_file("config", "urdf", "two_link.urdf"), name="two_link")
 
     @classmethod
     def _finish(cls, model, collision, name, locked_joints, source, q_ref=None):

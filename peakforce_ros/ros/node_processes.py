@@ -15,7 +15,9 @@ import subprocess
 import tempfile
 import time
 
-from ament_index_python.packages import get_package_prefix, get_package_share_directory
+from ament_index_python.packages import get_package_prefix
+
+from peakforce_ros.data_files import data_file
 
 PACKAGE = "peakforce_ros"
 DOMAIN_LOCK_DIR = pathlib.Path(tempfile.gettempdir()) / "peakforce_ros_domains"
@@ -49,8 +51,8 @@ def executable_path(executable: str) -> pathlib.Path:
 
 
 def config_path(name: str) -> pathlib.Path:
-    """An installed parameter file, e.g. ``config_path("planner.yaml")``."""
-    return pathlib.Path(get_package_share_directory(PACKAGE)) / "config" / name
+    """A node parameter file, e.g. ``config_path("planner.yaml")`` (see :func:`peakforce_ros.data_files.share_directory`)."""
+    return data_file("config", name)
 
 
 def params_file_arguments(*names: str) -> list[str]:

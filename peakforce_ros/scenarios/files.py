@@ -13,14 +13,13 @@ from pathlib import Path
 import yaml
 
 from peakforce_ros.cm_planner import ViaConstraint
+from peakforce_ros.data_files import data_file, share_directory
 from peakforce_ros.errors import InvalidRequestError
 
 #: Methods whose name may also key a per-method settings block under ``planner``.
 METHOD_NAMES = ("exact", "paper", "lp")
 #: Keys of one CM via (``vias`` of a CM scenario, ``cm_vias`` of a robot scenario).
 VIA_KEYS = {"position", "kind", "direction", "earliest", "latest"}
-#: The source checkout: the folder holding ``config/`` when run from the repository.
-SOURCE_ROOT = Path(__file__).resolve().parents[2]
 
 
 def load_scenario_file(path) -> dict:
@@ -93,22 +92,10 @@ def via_constraints(raw_vias, key: str, label: str, need_position: bool = False)
 
 
 def package_roots() -> list[Path]:
-    """Folders holding the package's ``config/``: the source checkout, then the installed
-    share directory (``share/peakforce_ros``) when the package is installed with ament."""
-    roots = [SOURCE_ROOT]
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        roots.append(Path(get_package_share_directory("peakforce_ros")))
-    except Exception:  # not installed as a ROS package: the checkout alone
-        pass
-    return roots
+    """The folder holding the package's ``config/`` (:func:`peakforce_ros.data_files.share_directory`)."""
+    return [share_directory()]
 
 
 def scenario_folder() -> Path:
     """``config/scenarios`` of the source checkout, else of the installed share directory."""
-    for root in package_roots():
-        folder = root / "config" / "scenarios"
-        if folder.is_dir():
-            return folder
-    raise InvalidRequestError(f"no config/scenarios folder in {[str(root) for root in package_roots()]}")
+    return data_file("config", "scenarios")
