@@ -7,6 +7,11 @@
   <maintainer email="peakforce@example.org">peakforce_ros developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- rosdep keys. ROS packages by name; system Python packages by their python3-* keys (rosdistro's
+       rosdep/python.yaml); packages with no system package by pip keys: python3-mujoco-pip and
+       python3-toppra-pip are rosdistro's, the others are defined in rosdep/peakforce_ros.yaml of this
+       repository (add it to rosdep's sources, see README). test/test_package_manifest.py keeps this list
+       and the imports of peakforce_ros/ and launch/ in step. -->
   <depend>rclpy</depend>
   <depend>peakforce_interfaces</depend>
   <depend>builtin_interfaces</depend>
@@ -24,7 +29,17 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>pinocchio</exec_depend>
-  <exec_depend>example-robot-data</exec_depend>
+  <exec_depend>coal</exec_depend>
+  <exec_depend>python3-example-robot-data-pip</exec_depend>
+  <exec_depend>python3-clarabel-pip</exec_depend>
+  <exec_depend>python3-highspy-pip</exec_depend>
+  <exec_depend>python3-mujoco-pip</exec_depend>
+  <exec_depend>python3-ompl-pip</exec_depend>
+  <exec_depend>python3-ruckig-pip</exec_depend>
+  <exec_depend>python3-toppra-pip</exec_depend>
+  <!-- launch/peakforce.launch.py -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
