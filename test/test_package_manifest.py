@@ -100,7 +100,8 @@ def test_every_package_import_is_declared_for_running():
 
 def test_every_test_import_is_declared():
     imports = third_party_imports(REPO_ROOT / "test")
-    imports.pop("ros_processes", None)  # the tests' own helper module
+    for helper in (REPO_ROOT / "test").glob("*.py"):  # the tests' own helper modules (ros_processes ...)
+        imports.pop(helper.stem, None)
     assert missing(imports, manifest_keys(*TEST_TAGS)) == []
 
 
