@@ -266,9 +266,9 @@ def min_force_timing(robot, path, duration, gravity=(0.0, 0.0, 0.0), limits=None
     model, data = robot.model, robot.model.createData()
     c_start = np.array(pin.centerOfMass(model, data, path(s0), False))
     c_goal = np.array(pin.centerOfMass(model, data, path(s1), False))
-    # bang-bang on the CM chord (a lower bound of the peak), doubled: usually fast enough at once
+    # bang-bang on the CM chord (a lower bound of the peak), four times: usually fast enough at once
     chord_bound = problem.mass * max(4.0 * float(np.linalg.norm(c_goal - c_start)) / duration**2, 1e-9)
-    guess = weight + 2.0 * chord_bound
+    guess = weight + 4.0 * chord_bound
     slow = None  # (F, T) with T > duration (or infeasible: T = inf)
     fast = None  # (F, T, grid, speeds) with T <= duration
     bound = guess
