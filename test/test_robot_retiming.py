@@ -78,7 +78,8 @@ def test_too_short_a_duration_is_infeasible_with_the_shortest_that_fits():
     limits = dataclasses.replace(urdf, acceleration=np.array([0.8]))
     shortest = shortest_duration(robot, [[0.0], [1.0]], limits, output_rate_hz=RATE)
     assert shortest == pytest.approx(2.0 * math.sqrt(1.0 / (0.8 * LIMIT_SAFETY)) * 1.001 + WINDOW, rel=1e-4)
-    with pytest.raises(InfeasibleError, match=f"shortest that fits is {shortest:.4g} s"):
+    # the message rounds up to the millisecond: asking for that duration then fits
+    with pytest.raises(InfeasibleError, match=f"shortest that fits is {math.ceil(shortest * 1000) / 1000:.3f} s"):
         retime_min_peak_force(robot, [[0.0], [1.0]], 2.0, limits=limits, output_rate_hz=RATE)
     for gravity in ((0.0, 0.0, 0.0), (-9.81, 0.0, 0.0), (0.0, 0.0, -9.81)):
         result = retime_min_peak_force(robot, [[0.0], [1.0]], shortest, gravity=gravity, limits=limits,

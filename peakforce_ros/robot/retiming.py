@@ -480,7 +480,7 @@ def retime_min_peak_force(robot, path, duration, gravity=(0.0, 0.0, 0.0), limits
     if duration < shortest:
         raise InfeasibleError(
             f"duration {duration:.6g} s is too short for the joint limits along this path; "
-            f"the shortest that fits is {shortest:.4g} s"
+            f"the shortest that fits is {math.ceil(shortest * 1000.0) / 1000.0:.3f} s"
         )
     velocity_scale = acceleration_scale = LIMIT_SAFETY
     runs = 0
