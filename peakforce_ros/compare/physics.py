@@ -15,13 +15,14 @@ Ratios are ours over the peer's, as in the kinematic table (< 1: ours lower).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from peakforce_ros.compare.harness import TIE_TOLERANCE
 from peakforce_ros.robot.interpolation import JointTrajectorySamples
-from peakforce_ros.sim import BaseMount, track_trajectory
+from peakforce_ros.sim import BaseMount, SimulatedArm, track_trajectory
 from peakforce_ros.sim.tracking import RESIDUAL_WINDOW
 
 #: A light stand: 10 kg platform on springs of 2e4 N/m and 2e4 N m/rad, lightly damped (the
@@ -50,9 +51,10 @@ def measure_physics(maneuver, trajectory, compliant: BaseMount = COMPLIANT_MOUNT
                                      np.asarray(trajectory.velocities, dtype=float),
                                      np.asarray(trajectory.accelerations, dtype=float))
     robot, gravity = maneuver.robot, maneuver.gravity
-    fixed = track_trajectory(robot, samples, gravity=gravity)
-    springy = track_trajectory(robot, samples, mount=compliant, gravity=gravity, settle_time=RESIDUAL_WINDOW)
-    free = track_trajectory(robot, samples, mount=floating, gravity=gravity)
+    arms = _arms(robot, tuple(float(g) for g in gravity), compliant, floating)
+    fixed = track_trajectory(robot, samples, arm=arms[0])
+    springy = track_trajectory(robot, samples, settle_time=RESIDUAL_WINDOW, arm=arms[1])
+    free = track_trajectory(robot, samples, arm=arms[2])
     return PhysicsMeasurement(
         sensor_peak_force=fixed.peak_force,
         peak_deflection=springy.peak_base_deflection,
@@ -75,6 +77,14 @@ def mount_figure_series(physics: dict, maneuver: str, methods) -> dict:
         series["compliant"][method] = (springy.t, 1e3 * np.linalg.norm(springy.base_position, axis=1))
         series["floating"][method] = (free.t, np.linalg.norm(free.base_linear_acceleration, axis=1))
     return series
+
+
+@functools.lru_cache(maxsize=8)
+def _arms(robot, gravity, compliant, floating) -> tuple:
+    """The robot's three simulated arms (fixed, compliant, floating), built once per robot and
+    reused by every method's run (each run resets its arm)."""
+    return (SimulatedArm(robot, gravity=gravity), SimulatedArm(robot, mount=compliant, gravity=gravity),
+            SimulatedArm(robot, mount=floating, gravity=gravity))
 
 
 FIELDS = (

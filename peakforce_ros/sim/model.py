@@ -25,6 +25,7 @@ into the wrench the arm exerts on the base, in the base frame, moment about the 
 from __future__ import annotations
 
 import math
+import os
 import xml.etree.ElementTree as ElementTree
 from dataclasses import dataclass
 
@@ -87,11 +88,14 @@ def _urdf_text(robot) -> str:
         with open(source["urdf_path"], encoding="utf-8") as handle:
             return handle.read()
     if source.get("name"):
-        from example_robot_data.robots_loader import ROBOTS
+        from example_robot_data.robots_loader import ROBOTS, getModelPath
 
         loader = ROBOTS.get(source["name"])
-        if loader is not None:
-            with open(loader().df_path, encoding="utf-8") as handle:
+        if loader is not None and loader.urdf_filename:
+            # The file the loader reads, found without building the robot again (that takes a second).
+            relative = os.path.join(loader.path, loader.urdf_subpath, loader.urdf_filename)
+            folder = loader.model_path if loader.model_path is not None else getModelPath(relative)
+            with open(os.path.join(folder, relative), encoding="utf-8") as handle:
                 return handle.read()
     raise InvalidRequestError(f"robot '{robot.name}': its URDF is unknown (source {source}); the simulator needs it")
 

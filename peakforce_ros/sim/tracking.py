@@ -103,14 +103,21 @@ def step_reference(positions, timestep: float) -> tuple[np.ndarray, np.ndarray]:
 def track_trajectory(robot, trajectory, mount: BaseMount = BaseMount(), gravity=(0.0, 0.0, 0.0), joint_damping=0.0,
                      joint_friction=0.0, controller: EffortController = EffortController(),
                      sensor: ForceTorqueSensor = ForceTorqueSensor(), settle_time: float = 0.0,
-                     timestep: float = DEFAULT_TIMESTEP) -> SimulationRecord:
+                     timestep: float = DEFAULT_TIMESTEP, arm: SimulatedArm | None = None) -> SimulationRecord:
     """Track ``trajectory`` (:class:`~peakforce_ros.robot.interpolation.JointTrajectorySamples`,
     ``robot.joint_names`` order) from rest at its first sample, then hold its last position for
-    ``settle_time`` s; record every step (see :class:`SimulationRecord`)."""
+    ``settle_time`` s; record every step (see :class:`SimulationRecord`).
+
+    ``arm``: a :class:`SimulatedArm` of ``robot`` to reuse (reset to the trajectory's start; the
+    model settings above are then its own and ignored), else one is built from them."""
     if not settle_time >= 0.0:
         raise InvalidRequestError(f"settle_time must be >= 0 s, got {settle_time!r}")
-    sim = SimulatedArm(robot, mount, gravity, joint_damping, joint_friction, controller, sensor, timestep,
-                       q_start=trajectory.positions[0])
+    if arm is None:
+        sim = SimulatedArm(robot, mount, gravity, joint_damping, joint_friction, controller, sensor, timestep,
+                           q_start=trajectory.positions[0])
+    else:
+        sim = arm
+        sim.reset(trajectory.positions[0])
     t0 = float(trajectory.t[0])
     t_ref, q_ref, _, _ = quintic_resample(trajectory.t - t0, trajectory.positions, trajectory.velocities,
                                                      trajectory.accelerations, 1.0 / sim.timestep)
@@ -127,5 +134,5 @@ def track_trajectory(robot, trajectory, mount: BaseMount = BaseMount(), gravity=
     step = sim.step
     rows = [step(q_ref[k], qd_ref[k], qdd_ref[k]) for k in range(len(q_ref))]
     return SimulationRecord(
-        samples=sim.samples(rows), q_reference=q_ref, motion_end=float(trajectory.t[-1] - t0), mount=mount.kind, frame=robot.base_frame,
+        samples=sim.samples(rows), q_reference=q_ref, motion_end=float(t_ref[-1]), mount=sim.arm.mount.kind, frame=robot.base_frame,
     )
