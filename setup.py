@@ -37,6 +37,7 @@ setup(
             "peakforce-compare = peakforce_ros.cli.compare:main",
             "peakforce-bench-pipeline = peakforce_ros.bench.pipeline:main",
             "peakforce-bench-service = peakforce_ros.bench.service:main",
+            "peakforce-bench-physics = peakforce_ros.bench.physics:main",
             "peakforce-bench-random = peakforce_ros.bench.random_maneuvers:main",
         ],
     },
