@@ -5,6 +5,8 @@ reaction_checker:
     robot_name: ""
     urdf_path: ""
     # locked_joints: [panda_finger_joint1, panda_finger_joint2]   # joints held fixed (names); unset = none
+    robot_description_from_topic: false   # true: the robot from /robot_description (see planner.yaml)
+    robot_description_timeout: 30.0
     gravity: [0.0, 0.0, 0.0]
     # Rate of the quintic interpolation and the wrench recomputation (Hz, >= 1000).
     check_rate: 1000.0

@@ -5,6 +5,10 @@ fake_arm:
     robot_name: ""
     urdf_path: ""
     # locked_joints: [panda_finger_joint1, panda_finger_joint2]   # joints held fixed (names); unset = none
+    robot_description_from_topic: false   # true: the robot from /robot_description (see planner.yaml)
+    robot_description_timeout: 30.0
+    # Publish this arm's URDF on /robot_description, as robot_state_publisher does.
+    publish_robot_description: false
     # Joints come from the robot model; initial positions (rad) in that order.
     initial_positions: [0.2389, -2.2374]
     # Rate of /joint_states (Hz).

@@ -10,6 +10,10 @@ peakforce_planner:
     robot_name: ""
     urdf_path: ""
     # locked_joints: [panda_finger_joint1, panda_finger_joint2]   # joints held fixed (names); unset = none
+    # Take the robot from /robot_description (std_msgs/String, transient local, as robot_state_publisher
+    # publishes it) instead of the three above; wait at most robot_description_timeout (s) for it.
+    robot_description_from_topic: false
+    robot_description_timeout: 30.0
     # Frame of obstacle boxes, wrench profiles and markers; empty = the robot's base frame.
     base_frame: ""
     # exact (cone program), paper (LP bisection as in the paper), lp (one LP per via time).

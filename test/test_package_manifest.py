@@ -50,6 +50,8 @@ IMPORT_KEYS = {
     "ruckig": "python3-ruckig-pip",
     "example_robot_data": "python3-example-robot-data-pip",
 }
+#: ROS packages whose nodes launch/ starts (``Node(package=...)``), declared to run, never imported.
+LAUNCHED_PACKAGES = {"robot_state_publisher"}
 #: pip keys that rosdistro's rosdep/python.yaml defines (checked there, 2026); others must be in rosdep/peakforce_ros.yaml.
 ROSDISTRO_PIP_KEYS = {"python3-mujoco-pip", "python3-toppra-pip"}
 RUN_TAGS = ("depend", "exec_depend")
@@ -98,6 +100,17 @@ def test_every_package_import_is_declared_for_running():
     assert missing(imports, manifest_keys(*RUN_TAGS)) == []
 
 
+def test_every_launched_package_is_declared():
+    launched = set()
+    for path in (REPO_ROOT / "launch").glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Call):
+                launched.update(k.value.value for k in node.keywords if k.arg == "package" and isinstance(k.value, ast.Constant))
+    launched.discard("peakforce_ros")
+    assert launched <= LAUNCHED_PACKAGES, sorted(launched - LAUNCHED_PACKAGES)
+    assert launched <= manifest_keys(*RUN_TAGS), sorted(launched - manifest_keys(*RUN_TAGS))
+
+
 def test_every_test_import_is_declared():
     imports = third_party_imports(REPO_ROOT / "test")
     for helper in (REPO_ROOT / "test").glob("*.py"):  # the tests' own helper modules (ros_processes ...)
@@ -107,7 +120,8 @@ def test_every_test_import_is_declared():
 
 def test_every_declared_key_is_known_and_pip_keys_resolve():
     declared = manifest_keys(*TEST_TAGS)
-    assert declared <= set(IMPORT_KEYS.values()), sorted(declared - set(IMPORT_KEYS.values()))
+    known = set(IMPORT_KEYS.values()) | LAUNCHED_PACKAGES
+    assert declared <= known, sorted(declared - known)
     ours = yaml.safe_load((REPO_ROOT / "rosdep" / "peakforce_ros.yaml").read_text())
     for key in sorted(k for k in declared if k.endswith("-pip")):
         assert key in ROSDISTRO_PIP_KEYS or key in ours, f"pip key {key} is defined neither by rosdistro nor rosdep/peakforce_ros.yaml"

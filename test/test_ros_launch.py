@@ -1,5 +1,6 @@
-"""launch/peakforce.launch.py (launch packages are not installed here): it compiles, and every executable,
-node name, parameter file, parameter name and remapped topic it refers to exists."""
+"""launch/peakforce.launch.py (launch packages are not installed here): it compiles, every executable,
+node name, parameter file, parameter name and remapped topic it refers to exists, no remapping is a
+no-op, and one robot description (robot_state_publisher's /robot_description) serves the three nodes."""
 
 import ast
 import os
@@ -24,10 +25,21 @@ SUBSCRIBED_TOPICS = {
 }
 
 
-def node_calls():
+def node_calls(package="peakforce_ros"):
+    """The keyword arguments of every ``Node(...)`` of ``package`` in the launch file."""
     tree = ast.parse(LAUNCH_FILE.read_text(), filename=str(LAUNCH_FILE))
     calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call) and getattr(n.func, "id", None) == "Node"]
-    return [{k.arg: k.value for k in call.keywords} for call in calls]
+    keywords = [{k.arg: k.value for k in call.keywords} for call in calls]
+    return [k for k in keywords if ast.literal_eval(k["package"]) == package]
+
+
+def parameter_dicts(call) -> dict:
+    """The literal ``{name: value}`` parameters of one Node call, merged."""
+    merged = {}
+    for mapping in [n for n in ast.walk(call["parameters"]) if isinstance(n, ast.Dict)]:
+        for key, value in zip(mapping.keys, mapping.values):
+            merged[ast.literal_eval(key)] = value
+    return merged
 
 
 def strings(node):
@@ -59,10 +71,28 @@ def test_every_node_executable_parameter_file_and_name_exists():
         content = yaml.safe_load((REPO_ROOT / "config" / expected_file).read_text())
         declared = spec_by_name(specs)
         assert set(content[node_name]["ros__parameters"]) <= set(declared)
-        for mapping in [n for n in ast.walk(call["parameters"]) if isinstance(n, ast.Dict)]:
-            assert {ast.literal_eval(k) for k in mapping.keys} <= set(declared)
+        assert set(parameter_dicts(call)) <= set(declared)
         if "remappings" in call:
-            for source, _target in ast.literal_eval(call["remappings"]):
+            for source, target in ast.literal_eval(call["remappings"]):
+                assert source != target, f"{executable}: remapping {source} to itself does nothing"
                 assert source in SUBSCRIBED_TOPICS[executable], (executable, source)
                 module = REPO_ROOT / "peakforce_ros" / "ros" / f"{executable}.py"
                 assert f'"{source}"' in module.read_text(), (module, source)
+
+
+def test_one_robot_description_serves_the_three_nodes():
+    publishers = node_calls("robot_state_publisher")
+    assert len(publishers) == 1
+    assert ast.literal_eval(publishers[0]["executable"]) == "robot_state_publisher"
+    assert "robot_description" in parameter_dicts(publishers[0])
+    urdf_default = [s for s in strings(ast.parse(LAUNCH_FILE.read_text())) if s.endswith(".urdf")]
+    assert urdf_default == ["two_link.urdf"] and (REPO_ROOT / "config" / "urdf" / "two_link.urdf").is_file()
+    for call in node_calls():
+        executable = ast.literal_eval(call["executable"])
+        node_name, _specs, parameter_file = EXPECTED[executable]
+        values = parameter_dicts(call)
+        assert ast.literal_eval(values["robot_description_from_topic"]) is True, executable
+        # nothing else chooses a robot: not in the launch file, not in the node's parameter file
+        assert not {"robot_description", "robot_name", "urdf_path"} & set(values), executable
+        content = yaml.safe_load((REPO_ROOT / "config" / parameter_file).read_text())[node_name]["ros__parameters"]
+        assert not any(content.get(name) for name in ("robot_description", "robot_name", "urdf_path")), parameter_file

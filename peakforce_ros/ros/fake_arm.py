@@ -24,6 +24,7 @@ from trajectory_msgs.msg import JointTrajectory
 from peakforce_ros.errors import InvalidRequestError
 from peakforce_ros.ros import messages
 from peakforce_ros.ros.spinning import run_node
+from peakforce_ros.ros.robot_description import publish_own_robot_description
 from peakforce_ros.ros.parameters import FAKE_ARM_PARAMETERS, declare_parameters, load_robot_from_node, parameter_value, validate_initial
 
 
@@ -88,6 +89,7 @@ class FakeArm(Node):
         self.velocities = np.zeros_like(initial)
         self.execution: TrajectoryExecution | None = None
         self.publisher = self.create_publisher(JointState, "/joint_states", QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        self.description_publisher = publish_own_robot_description(self)
         self.create_subscription(
             JointTrajectory, "/peakforce_planner/trajectory", self._on_trajectory,
             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE),

@@ -146,6 +146,12 @@ ROBOT_PARAMETERS = (
     ParameterSpec("urdf_path", "", str, "URDF file used when robot_description and robot_name are empty", read_only=True),
     ParameterSpec("locked_joints", None, "str[]", "joints held fixed at the robot's reference configuration "
                   "(e.g. panda_finger_joint1, panda_finger_joint2 for the Panda arm); unset (default): none", read_only=True),
+    ParameterSpec("robot_description_from_topic", False, bool,
+                  "take the robot's URDF from /robot_description (std_msgs/String, transient local, as robot_state_publisher "
+                  "publishes it) instead of robot_description, robot_name or urdf_path", read_only=True),
+    ParameterSpec("robot_description_timeout", 30.0, float,
+                  "how long a node with robot_description_from_topic waits for /robot_description at start-up (s)",
+                  value_range=(0.1, 3600.0), read_only=True),
 )
 
 GRAVITY = ParameterSpec(
@@ -190,6 +196,8 @@ FAKE_ARM_PARAMETERS = ROBOT_PARAMETERS + (
     ParameterSpec("initial_positions", None, "float[]", "initial joint positions (rad or m), one per joint; unset (default): zero clipped to the limits",
                   read_only=True),
     ParameterSpec("publish_rate", 100.0, float, "rate of /joint_states (Hz)", value_range=(1.0, 1000.0), read_only=True),
+    ParameterSpec("publish_robot_description", False, bool,
+                  "publish the arm's URDF on /robot_description (transient local), as robot_state_publisher does", read_only=True),
 )
 
 
@@ -264,6 +272,26 @@ def load_robot(robot_description: str = "", robot_name: str = "", urdf_path: str
     return RobotModel.paper_two_link()
 
 
+#: The parameters that choose a robot by value (at most one of them may be set).
+ROBOT_CHOICE = ("robot_description", "robot_name", "urdf_path")
+
+
+def robot_choice(node) -> dict:
+    """``node``'s values of the ROBOT_CHOICE parameters."""
+    return {name: parameter_value(node, name) for name in ROBOT_CHOICE}
+
+
 def load_robot_from_node(node):
-    """The RobotModel selected by ``node``'s robot parameters."""
-    return load_robot(*(parameter_value(node, spec.name) for spec in ROBOT_PARAMETERS))
+    """The RobotModel selected by ``node``'s robot parameters; with ``robot_description_from_topic``
+    the URDF on /robot_description (then none of ROBOT_CHOICE may be set)."""
+    choice = robot_choice(node)
+    locked_joints = parameter_value(node, "locked_joints")
+    if parameter_value(node, "robot_description_from_topic"):
+        given = [name for name, value in choice.items() if value]
+        if given:
+            raise InvalidRequestError(f"robot_description_from_topic takes the robot from the topic; do not also set {given}")
+        from peakforce_ros.ros.robot_description import wait_for_robot_description
+
+        urdf = wait_for_robot_description(node, float(parameter_value(node, "robot_description_timeout")))
+        return load_robot(robot_description=urdf, locked_joints=locked_joints)
+    return load_robot(**choice, locked_joints=locked_joints)
