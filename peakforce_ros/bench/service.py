@@ -6,7 +6,8 @@ table of the round trip measured by the client (p50, p95, p99, max) and the plan
 planning_time (p50), with the machine's load average. Cases: the paper maneuver with its CM via
 (d_obs, h_obs) = (2.82, 1.3), and over the paper's table as a box (the via derived by the planner);
 each by a client that only calls the service and by one that also subscribes to the plan topics
-(trajectory, wrench profile, markers: it receives, and pays for, every plan twice).
+(trajectory, wrench profile, markers: it receives, and pays for, every plan twice). The four take
+turns call by call.
 Targets (2-core machine): with the CM via p50 <= 25 ms and p99 <= 75 ms, with the table box
 p50 <= 40 ms (the service-only client). With ``--check`` the exit code is 1 when a target is
 missed. Needs ROS_DOMAIN_ID (source scripts/env.sh).
@@ -44,51 +45,57 @@ def table_request() -> PlanManeuver.Request:
 CASES = {"paper CM via": paper_request, "table box": table_request}
 
 
-def _timed_calls(client, request, calls: int, warmup: int, label: str) -> tuple[np.ndarray, np.ndarray]:
-    round_trips, planning_times = [], []
-    indices = range(warmup + calls)
-    if sys.stderr.isatty():  # progress on a terminal only, quiet in pipes and CI
-        from tqdm import tqdm
-
-        indices = tqdm(indices, desc=label, file=sys.stderr, leave=False)
-    for index in indices:
-        started = time.perf_counter()
-        response = client.call(request, timeout=30.0)
-        elapsed = time.perf_counter() - started
-        if response.error_code != PlanManeuver.Response.SUCCESS:
-            raise RuntimeError(f"{label}: call {index} failed ({response.error_code}): {response.message}")
-        if index >= warmup:
-            round_trips.append(elapsed)
-            planning_times.append(response.planning_time)
-    return np.array(round_trips), np.array(planning_times)
-
-
 def measure(calls: int, warmup: int) -> list[dict]:
-    """One row per (case, client): round-trip and planning_time seconds of ``calls`` counted calls."""
+    """One row per (case, client): round-trip and planning_time seconds of ``calls`` counted calls.
+
+    The four (case, client) pairs take turns call by call, so a change of machine load hits all alike.
+    """
     processes = start_nodes(checker=False, fake_arm=False)
-    rows = []
+    clients = []
     try:
         if not processes["planner_node"].wait_for_output("ready", timeout=60.0):
             raise RuntimeError(f"planner_node did not start:\n{processes['planner_node'].output()}")
         for subscribed in (False, True):
             topics = ("trajectory", "base_wrench_profile", "markers") if subscribed else ()
-            with PlannerClient("peakforce_latency", topics=topics) as client:
-                if not client.wait_for_service(60.0):
-                    raise RuntimeError("no /peakforce_planner/plan_maneuver service")
-                for case, make_request in CASES.items():
-                    label = f"{case}{', subscribed' if subscribed else ''}"
-                    round_trips, planning_times = _timed_calls(client, make_request(), calls, warmup, label)
-                    rows.append({"case": case, "subscribed": subscribed, "round_trips": round_trips,
-                                 "planning_times": planning_times, "load": os.getloadavg()})
+            clients.append((subscribed, PlannerClient(f"peakforce_latency{'_subscribed' if subscribed else ''}", topics=topics)))
+        for _, client in clients:
+            if not client.wait_for_service(60.0):
+                raise RuntimeError("no /peakforce_planner/plan_maneuver service")
+        rows = [{"case": case, "subscribed": subscribed, "client": client, "request": make_request(),
+                 "round_trips": [], "planning_times": []}
+                for subscribed, client in clients for case, make_request in CASES.items()]
+        indices = range(warmup + calls)
+        if sys.stderr.isatty():  # progress on a terminal only, quiet in pipes and CI
+            from tqdm import tqdm
+
+            indices = tqdm(indices, desc="plan_maneuver calls", file=sys.stderr, leave=False)
+        for index in indices:
+            for row in rows:
+                started = time.perf_counter()
+                response = row["client"].call(row["request"], timeout=30.0)
+                elapsed = time.perf_counter() - started
+                if response.error_code != PlanManeuver.Response.SUCCESS:
+                    raise RuntimeError(f"{row['case']}: call {index} failed ({response.error_code}): {response.message}")
+                if index >= warmup:
+                    row["round_trips"].append(elapsed)
+                    row["planning_times"].append(response.planning_time)
+        load = os.getloadavg()
+        for row in rows:
+            row["round_trips"], row["planning_times"] = np.array(row["round_trips"]), np.array(row["planning_times"])
+            row["load"] = load
+            del row["client"], row["request"]
         return rows
     finally:
+        for _, client in clients:
+            client.close()
         stop_nodes(processes)
 
 
 def table(rows, calls: int, warmup: int) -> tuple[list[str], bool]:
     """Markdown lines of the results and whether every target is met."""
     lines = [
-        f"`peakforce-bench-service`: {calls} sequential calls per row after {warmup} warm-up calls; times in ms",
+        f"`peakforce-bench-service`: {calls} sequential calls per row after {warmup} warm-up calls, the rows taking "
+        "turns call by call; times in ms",
         "",
         "| case | client | round trip p50 | p95 | p99 | max | planning_time p50 | target | load average (1 min) |",
         "|---|---|---|---|---|---|---|---|---|",
