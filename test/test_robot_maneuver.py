@@ -301,6 +301,23 @@ def test_lower_bound_is_the_closed_form_optimum_the_plan_reaches(two_link):
     assert result.peak_force_lower_bound <= result.peak_base_force <= result.peak_force_lower_bound * (5 / (5 - window)) ** 2 * (1 + 1e-6)
 
 
+@pytest.mark.parametrize("vias", [
+    (ViaConstraint((2.82, 1.3)),),
+    (ViaConstraint((2.82, 1.3)), ViaConstraint((3.2, 1.35))),
+    (ViaConstraint((2.9, 1.2), kind="at_least", direction=(0.3, 1.0)),),
+])
+def test_lower_bound_with_given_vias_is_the_cm_optimum_over_the_whole_duration(two_link, vias):
+    # the CM-space optimum over T with the caller's vias, planned on its own, is the reported bound
+    from peakforce_ros.cm_planner import CMProblem, PlannerOptions, plan
+
+    result = plan_maneuver(two_link, Q_START, Q_GOAL, 5.0, options=ManeuverOptions(cm_vias=vias))
+    problem = CMProblem(two_link.cm_position(Q_START), two_link.cm_position(Q_GOAL), 5.0, vias=vias,
+                        mass=two_link.total_mass)
+    optimum = plan(problem, PlannerOptions(discretisation="zoh")).peak_force
+    assert result.peak_force_lower_bound == pytest.approx(optimum, rel=1e-6)
+    assert result.peak_force_lower_bound <= result.peak_base_force
+
+
 def test_start_at_the_elbow_singularity_is_refused(two_link):
     with pytest.raises(InvalidStartError, match="singularity"):
         plan_maneuver(two_link, [0.3, 0.0], Q_GOAL, 5.0)

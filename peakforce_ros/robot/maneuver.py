@@ -360,4 +360,11 @@ def _lower_bound(request, cm_plan) -> float:
     if request.gravity_cm is None and request.user_vias is None and request.options.jerk_limit is None:
         chord = float(np.linalg.norm(request.c_goal - request.c_start))
         return request.robot.total_mass * 4.0 * chord / request.duration**2
+    if request.gravity_cm is None and request.options.jerk_limit is None and not any(
+        via.earliest is not None or via.latest is not None for via in request.user_vias or ()
+    ):
+        # Rest to rest without gravity or jerk limit, with the caller's vias only (as this plan has),
+        # the problem scales with time: the optimum over T is this plan's (over T - w, the same steps)
+        # times ((T - w) / T)^2, to the via-time search's tolerance; no second plan needed.
+        return float(cm_plan.peak_force) * (float(cm_plan.duration) / request.duration) ** 2
     return float(_unconstrained_cm_plan(request).peak_force)
