@@ -59,24 +59,32 @@ def base_wrench(robot, t, q, qd, qdd, gravity=(0.0, 0.0, 0.0)) -> WrenchProfile:
     gravity = np.asarray(gravity, dtype=float).reshape(3)
     with_gravity = bool(np.any(gravity != 0.0))
     n = len(t)
-    force = np.empty((n, 3))
-    torque = np.empty((n, 3))
     mass = robot.total_mass
-    roots = robot.root_joints
+    roots = list(robot.root_joints)
+    # per sample only RNEA and a copy of each root joint's spatial force (local frame) and placement;
+    # the change to the base frame and the sum over roots are done on all samples at once
+    local = np.empty((len(roots), n, 6))
+    rotation = np.empty((len(roots), n, 3, 3))
+    translation = np.empty((len(roots), n, 3))
+    com = np.empty((n, 3)) if with_gravity else None
+    rnea = pin.rnea
     for k in range(n):
-        pin.rnea(model, data, q[k], qd[k], qdd[k])
-        total = pin.Force.Zero()
-        for j in roots:
-            total += data.liMi[j].act(data.f[j])
-        f = -np.array(total.linear)
-        tau = -np.array(total.angular)
+        rnea(model, data, q[k], qd[k], qdd[k])
+        for r, j in enumerate(roots):
+            local[r, k] = data.f[j].vector
+            placement = data.liMi[j]
+            rotation[r, k] = placement.rotation
+            translation[r, k] = placement.translation
         if with_gravity:
-            # The model's gravity is zero; a uniform field adds m g at the CM.
-            com = np.array(pin.centerOfMass(model, data, q[k], False))
-            f += mass * gravity
-            tau += np.cross(com, mass * gravity)
-        force[k] = f
-        torque[k] = tau
+            com[k] = pin.centerOfMass(model, data, q[k], False)
+    linear = np.einsum("rkij,rkj->rki", rotation, local[..., :3])
+    angular = np.einsum("rkij,rkj->rki", rotation, local[..., 3:]) + np.cross(translation, linear)
+    force = -linear.sum(axis=0)
+    torque = -angular.sum(axis=0)
+    if with_gravity:
+        # The model's gravity is zero; a uniform field adds m g at the CM.
+        force += mass * gravity
+        torque += np.cross(com, mass * gravity)
     return WrenchProfile(t, force, torque, robot.base_frame)
 
 
