@@ -18,7 +18,6 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from peakforce_ros.cm_planner.problem import ViaConstraint
 from peakforce_ros.errors import InvalidRequestError
-from peakforce_ros.robot.interpolation import JointTrajectorySamples
 
 # ---------------------------------------------------------------------------------------- bulk building
 #
@@ -159,8 +158,11 @@ class TrajectoryArrays:
     def duration(self) -> float:
         return float(self.t[-1]) if len(self.t) else 0.0
 
-    def in_joint_order(self, joint_names) -> JointTrajectorySamples:
-        """The samples with their columns in ``joint_names`` order; InvalidRequestError if a joint is missing."""
+    def in_joint_order(self, joint_names):
+        """The samples (a JointTrajectorySamples) with their columns in ``joint_names`` order;
+        InvalidRequestError if a joint is missing."""
+        from peakforce_ros.robot.interpolation import JointTrajectorySamples  # the robot layer loads Pinocchio
+
         return JointTrajectorySamples(self.t, *(
             reorder_columns(values, self.joint_names, joint_names)
             for values in (self.positions, self.velocities, self.accelerations)))
