@@ -118,6 +118,9 @@ def test_paper_maneuver_is_planned_near_the_cm_optimum(paper_plan, robot):
     assert len(response.via_times) == 1 and 0.0 < response.via_times[0] < PAPER_DURATION
     assert (response.cm_vias[0].position.x, response.cm_vias[0].position.y) == PAPER_CM_VIA
     assert response.method == "exact" and response.planning_time > 0.0
+    # the paper's via is the caller's: the lower bound is the CM optimum through it for the whole duration
+    assert response.strategy == "cm_optimal" and "(cm_optimal)" in response.message
+    assert 0.0 < response.peak_force_lower_bound <= response.peak_base_force <= 1.01 * response.peak_force_lower_bound
 
 
 def test_published_trajectory_and_profile_equal_the_response(client, paper_plan):

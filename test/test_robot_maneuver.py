@@ -224,6 +224,29 @@ def test_start_and_goal_in_collision(two_link):
         plan_maneuver(two_link, Q_START, Q_GOAL, 5.0, [box_at_goal])
 
 
+def test_start_or_goal_in_self_collision_is_refused_naming_the_links(ur5):
+    folded = [0.131234, -2.30196, 2.698879, 0.399815, -2.76411, 1.526836]  # upper arm meets wrist 2
+    with pytest.raises(StartInCollisionError, match=r"self-collision .* 'upper_arm_link_0' meets 'wrist_2_link_0'"):
+        plan_maneuver(ur5, folded, UR5_GOAL, 3.0)
+    with pytest.raises(GoalInCollisionError, match=r"self-collision .*ur5\.srdf"):
+        plan_maneuver(ur5, UR5_START, folded, 3.0)
+
+
+def test_self_collision_pairs_follow_the_srdf_and_a_motion_through_one_is_caught(ur5):
+    checker = CollisionChecker(ur5, [], 0.01)
+    assert checker.self_pair_count == 17  # 27 pairs of links on different joints, 10 exempt in ur5.srdf
+    assert CollisionChecker(ur5, [], 0.01, self_collision=False).empty
+    clear = np.array(UR5_START)
+    folded = np.array([0.131234, -2.30196, 2.698879, 0.399815, -2.76411, 1.526836])
+    assert not checker.in_collision(clear) and checker.in_collision(folded)
+    t = np.linspace(0.0, 1.0, 101)
+    q = clear + t[:, None] * (folded - clear)
+    run = checker.motion_collision_run(t, q, np.tile(folded - clear, (101, 1)), np.zeros_like(q), 1000.0)
+    assert run is not None
+    t_fine, q_fine, first, _ = run
+    assert checker.in_collision(q_fine[first]) and not checker.in_collision(q_fine[max(first - 1, 0)])
+
+
 def test_cm_path_through_the_unreachable_disc(two_link):
     # the straight CM line between these passes within 2 m of the shoulder: outside the annulus 2 <= |c| <= 4
     q_start, q_goal = np.array([0.0, -1.5]), np.array([2.6, -1.5])

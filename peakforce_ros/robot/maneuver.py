@@ -16,10 +16,12 @@
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
+import pinocchio as pin
 
 from peakforce_ros.cm_planner import CMProblem, PlannerOptions, ViaConstraint, plan
 from peakforce_ros.cm_planner.methods import make_backend
@@ -153,7 +155,11 @@ class ManeuverResult:
 
     @property
     def peak_cm_acceleration(self) -> float:
-        return float(self.cm_plan.peak_accel)
+        """Peak CM acceleration (m/s^2) of the joint motion: the CM plan's for ``cm_optimal``,
+        else the largest |a_cm| over the output samples."""
+        if self.strategy == "cm_optimal":
+            return float(self.cm_plan.peak_accel)
+        return float(self.diagnostics["peak_cm_acceleration"])
 
     @property
     def discretisation(self) -> str:
@@ -202,6 +208,13 @@ def _request(robot, q_start, q_goal, duration, boxes, options) -> ManeuverReques
     checker = CollisionChecker(robot, boxes, options.collision_margin)
     strict_checker = CollisionChecker(robot, boxes, options.collision_margin + DERIVED_CLEARANCE * robot.reach_scale)
     for q, role, error in ((q_start, "start", StartInCollisionError), (q_goal, "goal", GoalInCollisionError)):
+        pairs = checker.self_colliding_pairs(q)
+        if pairs:
+            details = ", ".join(f"'{first}' meets '{second}'" for first, second in pairs[:4])
+            raise error(
+                f"{role} configuration {np.round(q, 6).tolist()} rad is in self-collision (link pairs the "
+                f"SRDF {os.path.basename(robot.srdf_path)} does not exempt): {details}"
+            )
         pairs = checker.colliding_pairs(q)
         if pairs:
             details = ", ".join(f"'{geom}' meets box '{box}'" for geom, box in pairs[:4])
@@ -281,6 +294,7 @@ def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOp
     if cm_plan is None:  # a re-timed path: report the CM-space optimum it was measured against
         cm_plan = _unconstrained_cm_plan(request)
         lower_bound = float(cm_plan.peak_force)
+        diagnostics["peak_cm_acceleration"] = _peak_cm_acceleration(robot, q, qd, qdd)
     else:
         lower_bound = _lower_bound(request, cm_plan)
     diagnostics["cm_solver_calls"] = int(cm_plan.solver_calls)
@@ -334,6 +348,16 @@ def _check_joint_limits(robot, limits, qd, qdd, duration: float) -> None:
                 f"{bound[worst]:.4g} {unit}; slowed down uniformly to a duration of at least "
                 f"{duration * ratios[worst] ** power:.3g} s (instead of {duration:.3g} s) this motion keeps within it"
             )
+
+
+def _peak_cm_acceleration(robot, q, qd, qdd) -> float:
+    """Largest |a_cm| (m/s^2, CM coordinates) over the joint samples."""
+    model, data, basis_t = robot.model, robot.data, robot.cm_basis.T
+    peak = 0.0
+    for k in range(len(q)):
+        pin.centerOfMass(model, data, q[k], qd[k], qdd[k], False)
+        peak = max(peak, float(np.linalg.norm(basis_t @ data.acom[0])))
+    return peak
 
 
 def _unconstrained_cm_plan(request):

@@ -74,10 +74,13 @@ class RobotModel:
     ``locked_joint_names`` (joints fixed by ``pin.buildReducedModel``, e.g. the Panda fingers; only
     the joints named by the caller are locked, never by a rule on the names);
     ``source`` (where the description came from: ``urdf_path``, ``urdf_string`` (the URDF text) or
-    ``name`` (example-robot-data), and ``locked_positions``, joint name -> the locked value, rad or m).
+    ``name`` (example-robot-data), and ``locked_positions``, joint name -> the locked value, rad or m);
+    ``srdf_path`` (the SRDF whose ``disable_collisions`` pairs are exempt from the self-collision
+    check, or None: no self-collision check).
     """
 
-    def __init__(self, model, collision_model, name=None, base_frame=None, locked_joint_names=(), source=None):
+    def __init__(self, model, collision_model, name=None, base_frame=None, locked_joint_names=(), source=None,
+                 srdf_path=None):
         if model.nq != model.nv:
             raise InvalidRequestError(
                 f"robot '{name or model.name}': only revolute and prismatic joints are supported "
@@ -92,6 +95,9 @@ class RobotModel:
                     "degrees of freedom; only 1-DoF joints are supported"
                 )
         model.gravity = pin.Motion.Zero()
+        if srdf_path is not None and not os.path.isfile(os.fspath(srdf_path)):
+            raise InvalidRequestError(f"SRDF file not found: {srdf_path}")
+        self.srdf_path = None if srdf_path is None else os.fspath(srdf_path)
         self.model = model
         self.collision_model = collision_model
         self.name = name or model.name
@@ -154,8 +160,9 @@ class RobotModel:
         return cls._finish(model, collision, name, locked_joints, {"urdf_string": xml})
 
     @classmethod
-    def from_urdf_file(cls, path, name=None, package_dirs=None, locked_joints=()):
-        """From a URDF file; meshes resolve relative to ``package_dirs`` (default: two folders up)."""
+    def from_urdf_file(cls, path, name=None, package_dirs=None, locked_joints=(), srdf_path=None):
+        """From a URDF file; meshes resolve relative to ``package_dirs`` (default: two folders up);
+        ``srdf_path``: optional SRDF for the self-collision check."""
         path = os.fspath(path)
         if not os.path.isfile(path):
             raise InvalidRequestError(f"URDF file not found: {path}")
@@ -171,20 +178,23 @@ class RobotModel:
             raise InvalidRequestError(
                 f"cannot load the collision geometry of {path}: {exc} (searched {list(package_dirs)})"
             ) from exc
-        return cls._finish(model, collision, name, locked_joints, {"urdf_path": path})
+        return cls._finish(model, collision, name, locked_joints, {"urdf_path": path}, srdf_path=srdf_path)
 
     @classmethod
     def from_example_robot_data(cls, name: str, locked_joints=()):
-        """From example-robot-data (``example_robot_data.load(name)``); ``locked_joints`` are held
+        """From example-robot-data (``example_robot_data.robots_loader.load_full(name)``), with its
+        SRDF for the self-collision check when it ships one (ur5, panda); ``locked_joints`` are held
         at the robot's reference configuration ``q0`` (for the Panda arm alone: its two finger joints)."""
-        import example_robot_data
+        from example_robot_data.robots_loader import load_full
 
         try:
-            wrapper = example_robot_data.load(name)
+            wrapper, _, _, srdf_path = load_full(name)
         except Exception as exc:
             raise InvalidRequestError(f"unknown example-robot-data robot {name!r}: {exc}") from exc
         q_ref = np.array(getattr(wrapper, "q0", pin.neutral(wrapper.model)), dtype=float)
-        return cls._finish(wrapper.model, wrapper.collision_model, name, locked_joints, {"name": name}, q_ref)
+        srdf_path = srdf_path if srdf_path and os.path.isfile(srdf_path) else None
+        return cls._finish(wrapper.model, wrapper.collision_model, name, locked_joints, {"name": name}, q_ref,
+                           srdf_path=srdf_path)
 
     @classmethod
     def paper_two_link(cls):
@@ -192,7 +202,7 @@ class RobotModel:
         return cls.from_urdf_file(data_file("config", "urdf", "two_link.urdf"), name="two_link")
 
     @classmethod
-    def _finish(cls, model, collision, name, locked_joints, source, q_ref=None):
+    def _finish(cls, model, collision, name, locked_joints, source, q_ref=None, srdf_path=None):
         locked_joints = list(locked_joints or ())
         if locked_joints:
             ids = []
@@ -206,7 +216,8 @@ class RobotModel:
             source = dict(source, locked_positions={
                 joint: float(q_ref[model.joints[model.getJointId(joint)].idx_q]) for joint in locked_joints})
             model, collision = pin.buildReducedModel(model, collision, ids, q_ref)
-        return cls(model, collision, name=name or model.name, locked_joint_names=locked_joints, source=source)
+        return cls(model, collision, name=name or model.name, locked_joint_names=locked_joints, source=source,
+                   srdf_path=srdf_path)
 
     # ----------------------------------------------------------------- scratch space
     @property

@@ -1,7 +1,10 @@
-"""Obstacle boxes and collision checking of the robot's collision geometry against them (coal).
+"""Obstacle boxes and collision checking of the robot's collision geometry (coal): against the
+boxes and, for robots with an SRDF, against itself.
 
-Only robot-versus-box pairs are checked (no self-collision). A configuration is "in collision"
-when some robot geometry comes closer than ``margin`` (m) to some box (coal's security margin).
+A configuration is "in collision" when some robot geometry comes closer than ``margin`` (m) to
+some box (coal's security margin), or, for a robot with ``srdf_path``, when two of its link
+geometries that the SRDF does not exempt (``disable_collisions``: adjacent or never-touching
+links) come closer than ``self_margin`` (default 0: they touch).
 """
 
 from __future__ import annotations
@@ -77,18 +80,33 @@ def validate_boxes(boxes, base_frame: str) -> tuple:
     return tuple(validated)
 
 
-class CollisionChecker:
-    """Robot collision geometry against a set of boxes, with a safety margin (m).
+def self_collision_pairs(robot) -> list[tuple[int, int]]:
+    """Pairs of indices into ``robot.collision_model`` checked for self-collision: all pairs of
+    geometries on different joints except the SRDF's disabled ones; none without ``srdf_path``."""
+    srdf_path = getattr(robot, "srdf_path", None)
+    if not srdf_path:
+        return []
+    geometry = robot.collision_model.copy()
+    geometry.removeAllCollisionPairs()
+    geometry.addAllCollisionPairs()
+    pin.removeCollisionPairs(robot.model, geometry, srdf_path)
+    return [(pair.first, pair.second) for pair in geometry.collisionPairs]
 
-    ``in_collision(q)`` is one coal collision query per robot-geometry/box pair (stops at the
-    first hit). ``colliding_pairs(q)`` names the pairs in contact. Not thread safe: one
-    checker per thread.
+
+class CollisionChecker:
+    """Robot collision geometry against a set of boxes, with a safety margin (m), and against
+    itself (robots with an SRDF; ``self_collision`` False leaves that out).
+
+    ``in_collision(q)`` is one coal collision query per pair (stops at the first hit).
+    ``colliding_pairs(q)`` names the robot/box pairs in contact, ``self_colliding_pairs(q)`` the
+    robot/robot ones. Not thread safe: one checker per thread.
     """
 
-    def __init__(self, robot, boxes, margin: float):
+    def __init__(self, robot, boxes, margin: float, self_collision: bool = True, self_margin: float = 0.0):
         self.robot = robot
         self.boxes = tuple(boxes)
         self.margin = float(margin)
+        self.self_margin = float(self_margin)
         geometry = pin.GeometryModel()
         robot_ids = []
         for geom in robot.collision_model.geometryObjects:
@@ -101,26 +119,43 @@ class CollisionChecker:
         for r in robot_ids:
             for b in box_ids:
                 geometry.addCollisionPair(pin.CollisionPair(r, b))
+        box_pair_count = len(geometry.collisionPairs)
+        if self_collision:
+            for first, second in self_collision_pairs(robot):
+                geometry.addCollisionPair(pin.CollisionPair(robot_ids[first], robot_ids[second]))
         self.geometry = geometry
         self.geometry_data = geometry.createData()
-        for request in self.geometry_data.collisionRequests:
-            request.security_margin = self.margin
+        count = len(geometry.collisionPairs)
+        self._is_box_pair = np.arange(count) < box_pair_count
+        # margin of each pair, and how many times the swept distance bound it adds in the
+        # certified interval check (a link moves by at most the bound relative to the base and
+        # to a box, two links by at most twice the bound relative to each other)
+        self._base_margins = np.where(self._is_box_pair, self.margin, self.self_margin)
+        self._sweep_factors = np.where(self._is_box_pair, 1.0, 2.0)
+        for request, base in zip(self.geometry_data.collisionRequests, self._base_margins):
+            request.security_margin = float(base)
             request.break_distance = 0.0
             request.enable_contact = True
         self.model_data = robot.model.createData()
         self.checks = 0
         self.sweep_radii = sweep_radii(robot)
         self._requests = list(self.geometry_data.collisionRequests)
-        self._current_margin = self.margin
+        self._current_sweep = 0.0
+
+    @property
+    def self_pair_count(self) -> int:
+        return int(np.count_nonzero(~self._is_box_pair))
 
     def _set_margin(self, margin):
+        """Set every pair's margin to its own plus the swept distance ``margin - self.margin`` (m)."""
+        sweep = margin - self.margin
         # rounded up to 1 mm steps, so that successive samples mostly reuse the setting
-        margin = float(np.ceil(margin * 1000.0) / 1000.0) if margin != self.margin else margin
-        if margin == self._current_margin:
+        sweep = float(np.ceil(sweep * 1000.0) / 1000.0) if sweep > 0.0 else 0.0
+        if sweep == self._current_sweep:
             return
-        for request in self._requests:
-            request.security_margin = margin
-        self._current_margin = margin
+        for request, base, factor in zip(self._requests, self._base_margins, self._sweep_factors):
+            request.security_margin = float(base + factor * sweep)
+        self._current_sweep = sweep
 
     def motion_collision_run(self, t, q, qd, qdd, rate_hz):
         """First run of colliding instants of the interpolated motion, or None.
@@ -177,10 +212,11 @@ class CollisionChecker:
 
     @property
     def empty(self) -> bool:
-        return not self.boxes or len(self.geometry.collisionPairs) == 0
+        return len(self.geometry.collisionPairs) == 0
 
     def in_collision(self, q) -> bool:
-        """True if any robot geometry is closer than ``margin`` to any box at configuration q."""
+        """True if any robot geometry is closer than ``margin`` to any box, or two robot geometries
+        closer than ``self_margin`` to each other, at configuration q."""
         if self.empty:
             return False
         self.checks += 1
@@ -198,21 +234,28 @@ class CollisionChecker:
         return -1
 
     def colliding_pairs(self, q) -> list[tuple[str, str]]:
-        """(robot geometry name, box id) of every pair closer than the margin at q."""
+        """(robot geometry name, box id) of every robot/box pair closer than the margin at q."""
+        return self._pairs_in_contact(q, boxes=True)
+
+    def self_colliding_pairs(self, q) -> list[tuple[str, str]]:
+        """(robot geometry name, robot geometry name) of every self-collision pair in contact at q."""
+        return self._pairs_in_contact(q, boxes=False)
+
+    def _pairs_in_contact(self, q, boxes):
         if self.empty:
             return []
         self.checks += 1
         pin.computeCollisions(self.robot.model, self.model_data, self.geometry, self.geometry_data, q, False)
         pairs = []
         for index, pair in enumerate(self.geometry.collisionPairs):
-            if self.geometry_data.collisionResults[index].isCollision():
+            if self._is_box_pair[index] == boxes and self.geometry_data.collisionResults[index].isCollision():
                 first = self.geometry.geometryObjects[pair.first].name
                 second = self.geometry.geometryObjects[pair.second].name
                 pairs.append((first, second.removeprefix("box:")))
         return pairs
 
     def contacts(self, q) -> list[tuple[int, str, np.ndarray, np.ndarray]]:
-        """Contacts closer than the margin at q: (robot joint id, box id, point (3,), normal (3,)).
+        """Robot/box contacts closer than the margin at q: (robot joint id, box id, point (3,), normal (3,)).
 
         The point lies on the robot geometry's side, the unit normal points from the robot
         towards the box (base frame).
@@ -224,7 +267,7 @@ class CollisionChecker:
         found = []
         for index, pair in enumerate(self.geometry.collisionPairs):
             result = self.geometry_data.collisionResults[index]
-            if result.isCollision() and result.numContacts() > 0:
+            if self._is_box_pair[index] and result.isCollision() and result.numContacts() > 0:
                 contact = result.getContact(0)
                 joint = self.geometry.geometryObjects[pair.first].parentJoint
                 box = self.geometry.geometryObjects[pair.second].name.removeprefix("box:")

@@ -261,6 +261,8 @@ def null_space_configuration(mapping, checker, cm_target, q_collide, budget, see
         budget.check("moving the links clear of the boxes in the null space")
         contacts = checker.contacts(q)
         if not contacts:
+            if checker.in_collision(q):
+                break  # with itself: the random search below
             return q
         step = _cm_null_space_projector(robot, q) @ _push_direction(robot, contacts, q)
         q = _projected_step(mapping, cm_target, q, step, NULL_SPACE_WALK_STEP, 1e-9)

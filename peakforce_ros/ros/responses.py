@@ -47,7 +47,7 @@ def success_response(result, robot, method: str, stamp: Time, frame_id: str, pla
     response.base_wrench = profile
     response.peak_base_force = float(result.peak_base_force)
     cm_plan = getattr(result, "cm_plan", None)
-    response.peak_cm_acceleration = float(getattr(cm_plan, "peak_accel", float("nan")))
+    response.peak_cm_acceleration = float(getattr(result, "peak_cm_acceleration", float("nan")))
     response.planned_duration = seconds_to_duration(result.duration)
     response.via_times = _floats(result.via_times)
     response.via_time_samples = _floats(getattr(result, "via_curve_times", None))
@@ -55,10 +55,13 @@ def success_response(result, robot, method: str, stamp: Time, frame_id: str, pla
     response.cm_vias = [via_to_msg(via, robot) for via in (result.cm_vias if result.cm_vias is not None else ())]
     response.method = method
     response.discretisation = str(getattr(cm_plan, "discretisation", ""))
+    response.strategy = str(getattr(result, "strategy", ""))
+    response.peak_force_lower_bound = float(getattr(result, "peak_force_lower_bound", float("nan")))
     response.planning_time = float(planning_time)
     via_text = ", ".join(f"{v:.3f}" for v in response.via_times) or "none"
     response.message = (
-        f"planned {result.duration:.3f} s, peak base force {response.peak_base_force:.4f} N, "
+        f"planned {result.duration:.3f} s ({response.strategy}), peak base force {response.peak_base_force:.4f} N "
+        f"(lower bound {response.peak_force_lower_bound:.4f} N), "
         f"via times [{via_text}] s, {planning_time * 1000:.1f} ms ({method} method, "
         f"{DISCRETISATION_NAMES.get(response.discretisation, response.discretisation or 'unknown')})"
     )
