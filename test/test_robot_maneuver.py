@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+import re
 
 import numpy as np
 import pytest
@@ -247,15 +248,46 @@ def test_self_collision_pairs_follow_the_srdf_and_a_motion_through_one_is_caught
     assert checker.in_collision(q_fine[first]) and not checker.in_collision(q_fine[max(first - 1, 0)])
 
 
-def test_cm_path_through_the_unreachable_disc(two_link):
-    # the straight CM line between these passes within 2 m of the shoulder: outside the annulus 2 <= |c| <= 4
+def min_jerk_peak(robot, q_start, q_goal, duration, samples=2001):
+    """Peak base force (N) of the min-jerk motion along the straight joint line."""
+    t = np.linspace(0.0, duration, samples)
+    tau = t / duration
+    s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+    sd = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / duration
+    sdd = (60 * tau - 180 * tau**2 + 120 * tau**3) / duration**2
+    dq = np.asarray(q_goal) - np.asarray(q_start)
+    return base_wrench(robot, t, q_start + s[:, None] * dq, sd[:, None] * dq, sdd[:, None] * dq).peak_force
+
+
+def test_cm_path_through_the_unreachable_disc_plans_by_re_timing_the_joint_path(two_link):
+    # the straight CM line between these passes within 2 m of the shoulder, outside the annulus
+    # 2 <= |c| <= 4: the CM-optimal plan cannot be followed, the goal is reachable all the same
     q_start, q_goal = np.array([0.0, -1.5]), np.array([2.6, -1.5])
-    with pytest.raises(GoalUnreachableError, match="annulus"):
-        plan_maneuver(two_link, q_start, q_goal, 5.0)
+    result = plan_maneuver(two_link, q_start, q_goal, 5.0)
+    assert result.strategy == "retimed_path"
+    assert "annulus" in result.diagnostics["failed_strategies"]["cm_optimal"]
+    assert_rest_to_rest(result, q_start, q_goal)
+    trajectory = result.trajectory
+    recomputed = base_wrench(two_link, trajectory.t, trajectory.positions, trajectory.velocities,
+                             trajectory.accelerations).peak_force
+    assert recomputed == pytest.approx(result.peak_base_force, rel=1e-6)
+    assert result.peak_force_lower_bound < result.peak_base_force <= min_jerk_peak(two_link, q_start, q_goal, 5.0)
 
 
-def test_no_collision_free_plan_within_the_budget(two_link):
-    with pytest.raises(NoCollisionFreePlanError, match="table"):
+def test_without_repair_iterations_a_re_timed_joint_path_clears_the_table(two_link):
+    result = plan_maneuver(two_link, Q_START, Q_GOAL, 5.0, [TABLE], ManeuverOptions(max_iterations=0))
+    assert result.strategy in ("retimed_path", "sampled_path")
+    assert "repair iterations" in result.diagnostics["failed_strategies"]["cm_optimal"]
+    assert_rest_to_rest(result, Q_START, Q_GOAL)
+    assert brute_force_collisions(two_link, result, [TABLE]) == 0
+    assert result.peak_base_force > result.peak_force_lower_bound
+
+
+def test_no_collision_free_plan_within_the_sampling_budget_names_the_box(two_link, monkeypatch):
+    import peakforce_ros.robot.strategies as strategies
+
+    monkeypatch.setattr(strategies, "SAMPLING_BUDGET_S", 0.0)
+    with pytest.raises(NoCollisionFreePlanError, match="'table'"):
         plan_maneuver(two_link, Q_START, Q_GOAL, 5.0, [TABLE], ManeuverOptions(max_iterations=0))
 
 
@@ -368,14 +400,44 @@ def test_planar_vias_accept_base_frame_points(two_link):
     assert a.peak_base_force == pytest.approx(b.peak_base_force, rel=1e-9)
 
 
-def test_joint_faster_than_its_velocity_limit_is_refused_with_a_duration_that_fits(ur5):
-    """UR5 joints are limited to 3.15 rad/s: 1.5 rad of pan in 0.4 s is refused, naming the joint,
-    and the duration the message suggests does plan, within the limits."""
+def test_too_short_for_the_velocity_limits_is_refused_with_the_shortest_duration(ur5):
+    """UR5 joints are limited to 3.15 rad/s: 1.5 rad of pan in 0.4 s is refused with the shortest
+    duration the planner computed, and that duration plans, within the limits."""
     q_start = np.array([0.0, -1.2, 1.4, -1.7, -1.57, 0.0])
     q_goal = np.array([1.5, -1.0, 1.0, -1.5, -1.57, 0.0])
-    with pytest.raises(InfeasibleError, match=r"joint '\w+' would move at .* above its velocity limit 3\.15") as error:
+    with pytest.raises(InfeasibleError, match=r"shortest .* is [0-9.]+ s") as error:
         plan_maneuver(ur5, q_start, q_goal, 0.4)
-    suggested = float(str(error.value).split("at least ")[1].split(" s")[0])
-    assert suggested > 0.4
-    result = plan_maneuver(ur5, q_start, q_goal, 1.05 * suggested)
+    shortest = float(re.search(r"shortest .* is ([0-9.]+) s", str(error.value)).group(1))
+    assert 0.4 < shortest < 2.0
+    result = plan_maneuver(ur5, q_start, q_goal, 1.001 * shortest)
     assert np.all(np.abs(result.trajectory.velocities).max(axis=0) <= ur5.velocity_limits)
+
+
+def test_a_plan_too_fast_for_the_velocity_limits_is_re_timed_within_them(ur5):
+    """The CM-optimal motion of 1.5 rad of pan in 0.7 s breaks UR5's 3.15 rad/s: the re-timed
+    joint path meets the limit, its peak above the lower bound and below min-jerk's."""
+    q_start = np.array([0.0, -1.2, 1.4, -1.7, -1.57, 0.0])
+    q_goal = np.array([1.5, -1.0, 1.0, -1.5, -1.57, 0.0])
+    result = plan_maneuver(ur5, q_start, q_goal, 0.7)
+    assert result.strategy == "retimed_path"
+    assert "velocity" in result.diagnostics["failed_strategies"]["cm_optimal"]
+    assert np.all(np.abs(result.trajectory.velocities).max(axis=0) <= ur5.velocity_limits)
+    assert_rest_to_rest(result, q_start, q_goal)
+    assert result.peak_force_lower_bound < result.peak_base_force <= min_jerk_peak(ur5, q_start, q_goal, 0.7)
+
+
+def test_acceleration_limits_from_the_joint_limits_are_met(ur5):
+    """A MoveIt-style acceleration limit of 2 rad/s^2 on every joint: the CM-optimal motion of
+    this maneuver accelerates harder, so the plan is the re-timed joint path, within the limit."""
+    from peakforce_ros.robot.joint_limits import JointLimits
+
+    limits = dataclasses.replace(JointLimits.from_robot(ur5), acceleration=np.full(6, 2.0))
+    free = plan_maneuver(ur5, UR5_START, UR5_GOAL, 2.0)
+    assert np.abs(free.trajectory.accelerations).max() > 2.0
+    result = plan_maneuver(ur5, UR5_START, UR5_GOAL, 2.0, options=ManeuverOptions(joint_limits=limits))
+    assert result.strategy == "retimed_path"
+    assert "acceleration limit" in result.diagnostics["failed_strategies"]["cm_optimal"]
+    assert np.abs(result.trajectory.accelerations).max() <= 2.0
+    assert np.all(np.abs(result.trajectory.velocities).max(axis=0) <= ur5.velocity_limits)
+    assert_rest_to_rest(result, UR5_START, UR5_GOAL)
+    assert free.peak_base_force < result.peak_base_force

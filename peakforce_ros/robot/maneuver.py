@@ -38,6 +38,7 @@ from peakforce_ros.errors import (
 )
 from peakforce_ros.robot.cm_mapping import TwoJointPlanarMapping, make_cm_mapping
 from peakforce_ros.robot.interpolation import JointTrajectorySamples
+from peakforce_ros.robot.joint_limits import JointLimits
 from peakforce_ros.robot.obstacles import CollisionChecker, validate_boxes
 from peakforce_ros.robot.repair import DERIVED_CLEARANCE
 from peakforce_ros.robot.strategies import (
@@ -45,11 +46,14 @@ from peakforce_ros.robot.strategies import (
     CMOptimal,
     ManeuverRequest,
     NotApplicable,
+    RetimedPath,
+    SampledPathRetimed,
+    joint_limits_of,
 )
 from peakforce_ros.robot.wrench import WrenchProfile, base_wrench
 
 #: The strategies, tried in order; the first that returns a plan within the limits wins.
-STRATEGIES = (CMOptimal(),)
+STRATEGIES = (CMOptimal(), RetimedPath(), SampledPathRetimed())
 #: A strategy failing with one of these lets the next one try; when all fail, the first
 #: strategy's error is raised. Input errors and timeouts end the call at once.
 FALLBACK_ERRORS = (GoalUnreachableError, InfeasibleError, NoCollisionFreePlanError)
@@ -67,7 +71,9 @@ class ManeuverOptions:
     whole call. ``max_iterations``: collision-repair iterations. ``cm_vias``: expert CM vias
     (``ViaConstraint``, base frame; planar arms accept CM coordinates or 3-D points) instead of
     derived ones. ``minimum_time`` with ``peak_force_limit`` (N): shortest maneuver within the
-    limit (``duration`` is then a first guess).
+    limit (``duration`` is then a first guess). ``joint_limits``: a ``JointLimits`` (see
+    :mod:`.joint_limits`; e.g. from a MoveIt joint_limits.yaml) with the velocity and
+    acceleration limits the plan must meet; default the URDF's (no acceleration limits).
     """
 
     method: str = "exact"
@@ -80,6 +86,7 @@ class ManeuverOptions:
     timeout_s: float = 10.0
     max_iterations: int = 8
     cm_vias: tuple | None = None
+    joint_limits: JointLimits | None = None
     minimum_time: bool = False
     peak_force_limit: float | None = None
     jerk_limit: float | None = None
@@ -113,6 +120,8 @@ class ManeuverOptions:
             for index, via in enumerate(self.cm_vias):
                 if not isinstance(via, ViaConstraint):
                     raise InvalidRequestError(f"cm_vias[{index}] must be a ViaConstraint, got {type(via).__name__}")
+        if self.joint_limits is not None and not isinstance(self.joint_limits, JointLimits):
+            raise InvalidRequestError(f"joint_limits must be JointLimits, got {type(self.joint_limits).__name__}")
         # the planner validates the rest
         PlannerOptions(method=self.method, circle_segments=self.circle_segments, time_steps=self.time_steps,
                        via_samples=self.via_samples)
@@ -262,7 +271,7 @@ def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOp
     started = time.perf_counter()
     request = _request(robot, q_start, q_goal, duration, boxes, options)
     timings, diagnostics = request.timings, request.diagnostics
-    limits = _URDFLimits(robot.velocity_limits, np.full(robot.nq, np.inf))
+    limits = joint_limits_of(request)
     failures = []
     for strategy in STRATEGIES:
         try:
@@ -318,12 +327,6 @@ def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOp
         timings=timings,
         diagnostics=diagnostics,
     )
-
-
-@dataclass(frozen=True)
-class _URDFLimits:
-    velocity: np.ndarray
-    acceleration: np.ndarray
 
 
 def _check_joint_limits(robot, limits, qd, qdd, duration: float) -> None:

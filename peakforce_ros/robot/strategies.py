@@ -10,8 +10,15 @@ strategy that won.
   joints (:mod:`.cm_mapping`) along a global null-space reference (the SCP joint path of
   :mod:`.joint_path`), collision-checked (certified between samples) and repaired with
   null-space way-points and CM vias (:mod:`.repair`).
+- :class:`RetimedPath` (``"retimed_path"``): a fixed joint path, the one whose CM stays as close
+  to the CM-optimal path as the joint limits allow (SCP), or the straight joint line, whichever
+  re-timed gives the lower peak, timed to minimise the peak base force under the velocity and
+  acceleration limits (:func:`.retiming.retime_min_peak_force`).
+- :class:`SampledPathRetimed` (``"sampled_path"``, only with boxes): a collision-free joint path
+  from OMPL's RRTConnect (:func:`.sampling.sample_collision_free_path`), timed the same way.
 
-A strategy that does not apply to a request raises :class:`NotApplicable`.
+A strategy that does not apply to a request (the re-timing ones with caller-given CM vias, a CM
+jerk limit or ``minimum_time``) raises :class:`NotApplicable`.
 """
 
 from __future__ import annotations
@@ -23,7 +30,13 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from peakforce_ros.cm_planner import CMProblem, minimum_time, plan
-from peakforce_ros.errors import GoalUnreachableError, InfeasibleError, NoCollisionFreePlanError, PlanningTimeoutError
+from peakforce_ros.errors import (
+    GoalUnreachableError,
+    InfeasibleError,
+    InvalidRequestError,
+    NoCollisionFreePlanError,
+    PlanningTimeoutError,
+)
 from peakforce_ros.robot.cm_mapping import TwoJointPlanarMapping
 from peakforce_ros.robot.cm_trajectory import SmoothedCMTrajectory
 from peakforce_ros.robot.joint_path import (
@@ -33,7 +46,14 @@ from peakforce_ros.robot.joint_path import (
     optimise_joint_path,
     straight_joint_line,
 )
+from peakforce_ros.robot.joint_limits import JointLimits
 from peakforce_ros.robot.repair import Collision, CollisionRepair, via_key
+from peakforce_ros.robot.retiming import retime_min_peak_force
+from peakforce_ros.robot.sampling import sample_collision_free_path
+from peakforce_ros.robot.wrench import base_wrench
+
+#: Wall time (s) the sampling planner may take to find a collision-free joint path.
+SAMPLING_BUDGET_S = 5.0
 
 
 class NotApplicable(Exception):
@@ -255,3 +275,118 @@ class CMOptimal:
             f" ({', '.join(named)})" if named else "")
         return Collision(float(t_out[k_mid]), k_mid, c[k_mid], cd[k_mid], q[k_mid], tuple({b for _, b in pairs}),
                          description)
+
+
+def joint_limits_of(request):
+    """The request's joint limits (``options.joint_limits``, default the URDF's, no acceleration limits)."""
+    limits = request.options.joint_limits
+    return JointLimits.from_robot(request.robot) if limits is None else limits
+
+
+def _retimed_plan(request, waypoints, label):
+    """``waypoints`` (K, nq) re-timed force-minimally and checked against the boxes: a JointPlan,
+    or NoCollisionFreePlanError naming the collision (InfeasibleError from the re-timing)."""
+    options = request.options
+    path = waypoints if hasattr(waypoints, "path_interval") else np.asarray(waypoints, dtype=float)
+    retimed = retime_min_peak_force(request.robot, path, request.duration,
+                                    request.gravity, joint_limits_of(request), options.output_rate_hz)
+    samples = retimed.trajectory
+    run = request.checker.motion_collision_run(samples.t, samples.positions, samples.velocities,
+                                               samples.accelerations, options.collision_check_rate_hz)
+    if run is not None:
+        t_run, q_run, first, last = run
+        pairs = request.checker.colliding_pairs(q_run[(first + last) // 2])
+        raise NoCollisionFreePlanError(
+            f"the re-timed {label} meets a box from t = {t_run[first]:.4g} s to {t_run[last]:.4g} s"
+            + (f" ({', '.join(f'{g} with box {b}' for g, b in pairs[:3])})" if pairs else "")
+        )
+    empty = np.zeros(0)
+    return JointPlan(samples.t, samples.positions, samples.velocities, samples.accelerations, None, (), (), empty,
+                     empty)
+
+
+def _check_retiming_applies(request, name):
+    options = request.options
+    if options.minimum_time:
+        raise NotApplicable(f"{name}: minimum_time maneuvers are CM-optimal only")
+    if request.user_vias is not None:
+        raise NotApplicable(f"{name}: the caller's CM vias constrain the CM plan only")
+    if options.jerk_limit is not None:
+        raise NotApplicable(f"{name}: the CM jerk limit constrains the CM plan only")
+
+
+class RetimedPath:
+    """A fixed joint path near the CM-optimal one, re-timed to minimise the peak base force."""
+
+    name = "retimed_path"
+
+    def __call__(self, request: ManeuverRequest) -> JointPlan:
+        _check_retiming_applies(request, self.name)
+        request.budget.check("before re-timing a joint path")
+        tick = time.perf_counter()
+        candidates = []
+        if not isinstance(request.mapping, TwoJointPlanarMapping):
+            if request.near_optimal_path is None:
+                request.near_optimal_path = self._near_optimal_path(request)
+            candidates.append((request.near_optimal_path, "joint path nearest the CM-optimal one"))
+        candidates.append((np.vstack([request.q_start, request.q_goal]), "straight joint line"))
+        best, failures = None, []
+        for waypoints, label in candidates:
+            request.budget.check("re-timing a joint path")
+            try:
+                joint_plan = _retimed_plan(request, waypoints, label)
+            except (NoCollisionFreePlanError, InfeasibleError) as exc:
+                failures.append(exc)
+                continue
+            except InvalidRequestError as exc:  # the path's spline leaves the position limits
+                failures.append(NoCollisionFreePlanError(f"the {label} leaves the joint limits: {exc}"))
+                continue
+            peak = base_wrench(request.robot, joint_plan.t, joint_plan.q, joint_plan.qd, joint_plan.qdd,
+                               request.gravity).peak_force
+            if best is None or peak < best[0]:
+                best = (peak, joint_plan, label)
+        request.timings["retiming_s"] = request.timings.get("retiming_s", 0.0) + time.perf_counter() - tick
+        if best is None:
+            infeasible = [exc for exc in failures if isinstance(exc, InfeasibleError)]
+            raise (infeasible or failures)[0]
+        request.diagnostics["retimed_path"] = best[2]
+        return best[1]
+
+    @staticmethod
+    def _near_optimal_path(request):
+        """SCP way-points whose CM follows the via-free CM-optimal path as closely as the limits allow."""
+        grid = np.linspace(0.0, request.duration, DEFAULT_INTERVALS + 1)
+        fraction = grid / request.duration
+        # rest-to-rest bang-bang progress along the straight CM line (the via-free optimum without gravity)
+        progress = np.where(fraction < 0.5, 2.0 * fraction**2, 1.0 - 2.0 * (1.0 - fraction) ** 2)
+        targets = request.c_start[None, :] + progress[:, None] * (request.c_goal - request.c_start)[None, :]
+        path = optimise_joint_path(request.robot, grid, targets, straight_joint_line(grid, request.q_start, request.q_goal),
+                                   [0, DEFAULT_INTERVALS], deadline=request.budget.deadline)
+        request.diagnostics["retimed_path_cm_error"] = float(path.cm_error.max())
+        return path.q
+
+
+class SampledPathRetimed:
+    """A collision-free joint path from a sampling planner (OMPL RRTConnect), re-timed the same way."""
+
+    name = "sampled_path"
+
+    def __call__(self, request: ManeuverRequest) -> JointPlan:
+        _check_retiming_applies(request, self.name)
+        if not request.boxes:
+            raise NotApplicable(f"{self.name}: no boxes")
+        budget = request.budget
+        budget.check("before sampling a collision-free joint path")
+        tick = time.perf_counter()
+        try:
+            sampled = sample_collision_free_path(request.robot, request.checker, request.q_start, request.q_goal,
+                                                 min(SAMPLING_BUDGET_S, budget.remaining()), seed=0,
+                                                 limits=joint_limits_of(request))
+        finally:
+            request.timings["sampling_s"] = time.perf_counter() - tick
+        request.diagnostics["sampled_waypoints"] = len(sampled.waypoints)
+        tick = time.perf_counter()
+        try:
+            return _retimed_plan(request, sampled.path, "sampled joint path")
+        finally:
+            request.timings["retiming_s"] = request.timings.get("retiming_s", 0.0) + time.perf_counter() - tick
