@@ -76,8 +76,9 @@ def test_text_output_and_method_override(capsys):
 
 
 def test_no_plan_is_exit_code_1(capsys):
+    # the caller's CM via (so CM-optimal plans only) does not clear the table, and no repair is allowed
     data, path = load("paper_two_link.yaml")
-    data = dict(data, maneuver={"max_iterations": 0})
+    data = dict(data, maneuver={"max_iterations": 0}, cm_vias=[{"position": [2.9, 0.4]}])
     assert run(data, args_for(path)) == 1
     summary = json.loads(capsys.readouterr().out)
     assert summary["feasible"] is False and summary["error_code"] == "NO_COLLISION_FREE_PLAN"

@@ -47,7 +47,8 @@ def success_response(result, robot, method: str, stamp: Time, frame_id: str, pla
     response.base_wrench = profile
     response.peak_base_force = float(result.peak_base_force)
     cm_plan = getattr(result, "cm_plan", None)
-    response.peak_cm_acceleration = float(getattr(result, "peak_cm_acceleration", float("nan")))
+    peak_accel = getattr(result, "peak_cm_acceleration", None)
+    response.peak_cm_acceleration = float(getattr(cm_plan, "peak_accel", float("nan")) if peak_accel is None else peak_accel)
     response.planned_duration = seconds_to_duration(result.duration)
     response.via_times = _floats(result.via_times)
     response.via_time_samples = _floats(getattr(result, "via_curve_times", None))
