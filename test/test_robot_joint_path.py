@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
+from shipped_robots import shipped_panda
 
-from peakforce_ros.robot import RobotModel
 from peakforce_ros.robot.joint_path import (
     CM_PATH_TOLERANCE,
     LIMIT_MARGIN,
