@@ -305,7 +305,7 @@ def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOp
         lower_bound = float(cm_plan.peak_force)
         diagnostics["peak_cm_acceleration"] = _peak_cm_acceleration(robot, q, qd, qdd)
     else:
-        lower_bound = _lower_bound(request, cm_plan)
+        lower_bound = _lower_bound(request, joint_plan)
     diagnostics["cm_solver_calls"] = int(cm_plan.solver_calls)
     if request.branch is not None:
         diagnostics["elbow_branch"] = request.branch
@@ -378,11 +378,13 @@ def _unconstrained_cm_plan(request):
     return lower
 
 
-def _lower_bound(request, cm_plan) -> float:
-    """``peak_force`` (N) of :func:`_unconstrained_cm_plan`; in closed form without gravity, vias
-    or jerk limit (bang-bang along the straight line: ``m 4 |c_goal - c_start| / T^2``); the
-    plan's own peak for minimum-time plans (the duration is free, the force limit is the bound)."""
-    if request.options.minimum_time:
+def _lower_bound(request, joint_plan) -> float:
+    """``peak_force`` (N) of :func:`_unconstrained_cm_plan`, for a CM-optimal ``joint_plan``: in
+    closed form without gravity, vias or jerk limit (bang-bang along the straight line:
+    ``m 4 |c_goal - c_start| / T^2``); rescaled from the plan with the caller's vias (see below);
+    the plan's own peak for minimum-time plans (the duration is free, the force limit is the bound)."""
+    options, cm_plan = request.options, joint_plan.cm_plan
+    if options.minimum_time:
         return float(cm_plan.peak_force)
     if request.gravity_cm is None and request.user_vias is None and request.options.jerk_limit is None:
         chord = float(np.linalg.norm(request.c_goal - request.c_start))
