@@ -127,46 +127,48 @@ class CollisionChecker:
         self.geometry_data = geometry.createData()
         count = len(geometry.collisionPairs)
         self._is_box_pair = np.arange(count) < box_pair_count
-        # margin of each pair, and how many times the swept distance bound it adds in the
-        # certified interval check (a link moves by at most the bound relative to the base and
-        # to a box, two links by at most twice the bound relative to each other)
         self._base_margins = np.where(self._is_box_pair, self.margin, self.self_margin)
-        self._sweep_factors = np.where(self._is_box_pair, 1.0, 2.0)
+        self.sweep_radii = sweep_radii(robot)
+        # per pair, the radii (m/rad) of the joints whose motion can change its distance: all
+        # joints for a robot/box pair; for two links, only the joints between them (a motion of
+        # their common ancestors moves both rigidly)
+        self._pair_radii = np.tile(self.sweep_radii, (count, 1))
+        for index, pair in enumerate(geometry.collisionPairs):
+            if not self._is_box_pair[index]:
+                between = _joints_between(robot.model, geometry.geometryObjects[pair.first].parentJoint,
+                                          geometry.geometryObjects[pair.second].parentJoint)
+                self._pair_radii[index, ~between] = 0.0
         for request, base in zip(self.geometry_data.collisionRequests, self._base_margins):
             request.security_margin = float(base)
             request.break_distance = 0.0
             request.enable_contact = True
         self.model_data = robot.model.createData()
         self.checks = 0
-        self.sweep_radii = sweep_radii(robot)
         self._requests = list(self.geometry_data.collisionRequests)
-        self._current_sweep = 0.0
+        self._current_sweeps = np.zeros(count)
 
     @property
     def self_pair_count(self) -> int:
         return int(np.count_nonzero(~self._is_box_pair))
 
-    def _set_margin(self, margin):
-        """Set every pair's margin to its own plus the swept distance ``margin - self.margin`` (m)."""
-        sweep = margin - self.margin
-        # rounded up to 1 mm steps, so that successive samples mostly reuse the setting
-        sweep = float(np.ceil(sweep * 1000.0) / 1000.0) if sweep > 0.0 else 0.0
-        if sweep == self._current_sweep:
-            return
-        for request, base, factor in zip(self._requests, self._base_margins, self._sweep_factors):
-            request.security_margin = float(base + factor * sweep)
-        self._current_sweep = sweep
+    def _set_sweeps(self, sweeps):
+        """Set every pair's margin to its own plus its swept distance bound (m, one per pair; 0: plain margins)."""
+        # rounded up to 1 mm steps, so that successive samples mostly reuse the settings
+        sweeps = np.ceil(np.asarray(sweeps, dtype=float) * 1000.0) / 1000.0
+        for index in np.flatnonzero(sweeps != self._current_sweeps):
+            self._requests[index].security_margin = float(self._base_margins[index] + sweeps[index])
+        self._current_sweeps = sweeps
 
     def motion_collision_run(self, t, q, qd, qdd, rate_hz):
         """First run of colliding instants of the interpolated motion, or None.
 
         The motion is the controller's quintic interpolation of the samples (t, q, qd, qdd),
         evaluated at ``rate_hz`` (fine samples). A sample interval [t_k, t_k+1] is certified
-        collision-free when the configuration at t_k is clear by ``margin + sweep_k``, where
+        collision-free when at t_k every pair is clear by its margin plus its sweep, where
         ``sweep_k = 1.1 * sum_j R_j * max |q_j(t) - q_j(t_k)|`` (max over the fine samples of the
         interval) bounds how far any point of the robot moves in the interval (``R_j``: see
-        :func:`sweep_radii`); otherwise every fine sample of the interval is checked with the
-        plain margin. Returns ``(t_fine, q_fine, first, last)`` (indices into the fine samples)
+        :func:`sweep_radii`); for two links of the robot the sum runs over the joints between
+        them only. Otherwise every fine sample of the interval is checked with the plain margins. Returns ``(t_fine, q_fine, first, last)`` (indices into the fine samples)
         of the first colliding run, or None.
         """
         from peakforce_ros.robot.interpolation import quintic_resample
@@ -175,29 +177,29 @@ class CollisionChecker:
             return None
         t_fine, q_fine, _, _ = quintic_resample(t, q, qd, qdd, rate_hz, derivatives=False)
         segment = np.clip(np.searchsorted(t, t_fine, side="right") - 1, 0, len(t) - 2)
-        deviation = np.abs(q_fine - q[segment]) @ self.sweep_radii
-        sweep = np.zeros(len(t))
-        np.maximum.at(sweep, segment, deviation)
+        deviation = np.zeros_like(q)  # largest |q_j(t) - q_j(t_k)| within each interval, per joint
+        np.maximum.at(deviation, segment, np.abs(q_fine - q[segment]))
         # the interval also reaches the next sample itself
-        sweep[:-1] = np.maximum(sweep[:-1], np.abs(q[1:] - q[:-1]) @ self.sweep_radii)
-        sweep *= 1.1
+        deviation[:-1] = np.maximum(deviation[:-1], np.abs(q[1:] - q[:-1]))
+        sweep = 1.1 * deviation @ self._pair_radii.T  # (samples, pairs)
+        plain = np.zeros(len(self._requests))
         starts = np.searchsorted(segment, np.arange(len(t)), side="left")
         ends = np.searchsorted(segment, np.arange(len(t)), side="right")
         first = -1
         try:
             for k in range(len(t) - 1):
-                self._set_margin(self.margin + sweep[k])
+                self._set_sweeps(sweep[k])
                 self.checks += 1
                 if not pin.computeCollisions(self.robot.model, self.model_data, self.geometry, self.geometry_data, q[k], True):
                     continue
-                self._set_margin(self.margin)
+                self._set_sweeps(plain)
                 for i in range(starts[k], ends[k]):
                     if self.in_collision(q_fine[i]):
                         first = i
                         break
                 if first >= 0:
                     break
-            self._set_margin(self.margin)
+            self._set_sweeps(plain)
             if first < 0:
                 if self.in_collision(q_fine[-1]):
                     first = len(t_fine) - 1
@@ -208,7 +210,7 @@ class CollisionChecker:
                 last += 1
             return t_fine, q_fine, first, last
         finally:
-            self._set_margin(self.margin)
+            self._set_sweeps(plain)
 
     @property
     def empty(self) -> bool:
@@ -273,6 +275,22 @@ class CollisionChecker:
                 box = self.geometry.geometryObjects[pair.second].name.removeprefix("box:")
                 found.append((joint, box, np.array(contact.pos), np.array(contact.normal)))
         return found
+
+
+def _joints_between(model, joint_a, joint_b) -> np.ndarray:
+    """Mask (nq,) of the joints on the chain between joints a and b, below their common ancestors."""
+    def chain(joint):
+        joints = []
+        while joint > 0:
+            joints.append(joint)
+            joint = model.parents[joint]
+        return joints
+
+    up_a, up_b = chain(joint_a), chain(joint_b)
+    mask = np.zeros(model.nq, dtype=bool)
+    for joint in set(up_a) ^ set(up_b):
+        mask[model.joints[joint].idx_q] = True
+    return mask
 
 
 def sweep_radii(robot) -> np.ndarray:

@@ -54,6 +54,8 @@ from peakforce_ros.robot.wrench import base_wrench
 
 #: Wall time (s) the sampling planner may take to find a collision-free joint path.
 SAMPLING_BUDGET_S = 5.0
+#: Pieces per segment of the optimised joint path handed to the re-timing (see :func:`_densified`).
+DENSIFY_PIECES = 4
 
 
 class NotApplicable(Exception):
@@ -305,6 +307,16 @@ def _retimed_plan(request, waypoints, label):
                      empty)
 
 
+def _densified(waypoints, pieces=DENSIFY_PIECES):
+    """The polyline through ``waypoints`` (K, nq) with every segment cut into ``pieces`` equal
+    pieces: the re-timing's spline through it hugs the polyline, so it keeps inside the limit
+    margin that the way-points keep."""
+    waypoints = np.asarray(waypoints, dtype=float)
+    index = np.arange(len(waypoints))
+    fine = np.linspace(0.0, len(waypoints) - 1.0, pieces * (len(waypoints) - 1) + 1)
+    return np.column_stack([np.interp(fine, index, waypoints[:, j]) for j in range(waypoints.shape[1])])
+
+
 def _check_retiming_applies(request, name):
     options = request.options
     if options.minimum_time:
@@ -328,7 +340,7 @@ class RetimedPath:
         if not isinstance(request.mapping, TwoJointPlanarMapping):
             if request.near_optimal_path is None:
                 request.near_optimal_path = self._near_optimal_path(request)
-            candidates.append((request.near_optimal_path, "joint path nearest the CM-optimal one"))
+            candidates.append((_densified(request.near_optimal_path), "joint path nearest the CM-optimal one"))
         candidates.append((np.vstack([request.q_start, request.q_goal]), "straight joint line"))
         best, failures = None, []
         for waypoints, label in candidates:
