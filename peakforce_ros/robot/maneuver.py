@@ -195,6 +195,18 @@ def _via_in_cm(robot, via):
     return ViaConstraint(position, via.kind, direction, via.earliest, via.latest)
 
 
+def _refuse_in_collision(robot, checker, q, role, error):
+    """Raise ``error`` naming the links (self-collision) or the boxes that ``q`` meets."""
+    for pairs, pattern, what in (
+        (checker.self_colliding_pairs(q), "'{}' meets '{}'", "in self-collision (link pairs the SRDF {} does not exempt)"),
+        (checker.colliding_pairs(q), "'{}' meets box '{}'", "within the margin {} m of an obstacle"),
+    ):
+        if pairs:
+            subject = os.path.basename(robot.srdf_path or "") if "SRDF" in what else checker.margin
+            details = ", ".join(pattern.format(first, second) for first, second in pairs[:4])
+            raise error(f"{role} configuration {np.round(q, 6).tolist()} rad is {what.format(subject)}: {details}")
+
+
 def _request(robot, q_start, q_goal, duration, boxes, options) -> ManeuverRequest:
     """The validated request (raises the input errors of :func:`plan_maneuver`)."""
     if not isinstance(options, ManeuverOptions):
@@ -217,20 +229,7 @@ def _request(robot, q_start, q_goal, duration, boxes, options) -> ManeuverReques
     checker = CollisionChecker(robot, boxes, options.collision_margin)
     strict_checker = CollisionChecker(robot, boxes, options.collision_margin + DERIVED_CLEARANCE * robot.reach_scale)
     for q, role, error in ((q_start, "start", StartInCollisionError), (q_goal, "goal", GoalInCollisionError)):
-        pairs = checker.self_colliding_pairs(q)
-        if pairs:
-            details = ", ".join(f"'{first}' meets '{second}'" for first, second in pairs[:4])
-            raise error(
-                f"{role} configuration {np.round(q, 6).tolist()} rad is in self-collision (link pairs the "
-                f"SRDF {os.path.basename(robot.srdf_path)} does not exempt): {details}"
-            )
-        pairs = checker.colliding_pairs(q)
-        if pairs:
-            details = ", ".join(f"'{geom}' meets box '{box}'" for geom, box in pairs[:4])
-            raise error(
-                f"{role} configuration {np.round(q, 6).tolist()} rad is within the margin "
-                f"{options.collision_margin} m of an obstacle: {details}"
-            )
+        _refuse_in_collision(robot, checker, q, role, error)
     mapping = make_cm_mapping(robot)
     branch = mapping.check_branches(q_start, q_goal) if isinstance(mapping, TwoJointPlanarMapping) else None
     gravity = np.array(options.gravity, dtype=float)
