@@ -54,8 +54,8 @@ from peakforce_ros.robot.wrench import WrenchProfile, base_wrench
 
 #: The strategies, tried in order; the first that returns a plan within the limits wins.
 STRATEGIES = (CMOptimal(), RetimedPath(), SampledPathRetimed())
-#: A strategy failing with one of these lets the next one try; when all fail, the first
-#: strategy's error is raised. Input errors and timeouts end the call at once.
+#: A strategy failing with one of these lets the next one try; when all fail, the error of the
+#: last one tried (the most general) is raised. Input errors and timeouts end the call at once.
 FALLBACK_ERRORS = (GoalUnreachableError, InfeasibleError, NoCollisionFreePlanError)
 
 
