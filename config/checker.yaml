@@ -7,6 +7,9 @@ reaction_checker:
     # locked_joints: [panda_finger_joint1, panda_finger_joint2]   # joints held fixed (names); unset = none
     robot_description_from_topic: false   # true: the robot from /robot_description (see planner.yaml)
     robot_description_timeout: 30.0
+    # Frame of the recomputed wrench profiles, a link fixed to the robot's root (empty: the root link);
+    # a planned profile is checked in the frame it names.
+    base_frame: ""
     gravity: [0.0, 0.0, 0.0]
     # Rate of the quintic interpolation and the wrench recomputation (Hz, >= 1000).
     check_rate: 1000.0

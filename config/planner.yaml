@@ -14,7 +14,8 @@ peakforce_planner:
     # publishes it) instead of the three above; wait at most robot_description_timeout (s) for it.
     robot_description_from_topic: false
     robot_description_timeout: 30.0
-    # Frame of obstacle boxes, wrench profiles and markers; empty = the robot's base frame.
+    # Frame (a link fixed to the robot's root: world, base_link, a fixed table link) of boxes without a
+    # frame_id, of wrench profiles and markers; values are transformed into it. Empty = the root link.
     base_frame: ""
     # exact (cone program), paper (LP bisection as in the paper), lp (one LP per via time).
     method: exact

@@ -26,12 +26,12 @@ def test_scenes_follow_the_generator_rules(two_link):
         assert two_link.within_limits(scene.q_start) and two_link.within_limits(scene.q_goal)
         assert np.all(np.abs(scene.q_goal - scene.q_start) <= 1.2 + 1e-12)
         assert 1 <= len(scene.boxes) <= 3
-        clear = CollisionChecker(two_link, validate_boxes(scene.boxes, two_link.base_frame), START_GOAL_CLEARANCE)
+        clear = CollisionChecker(two_link, validate_boxes(scene.boxes, two_link), START_GOAL_CLEARANCE)
         assert not clear.in_collision(scene.q_start) and not clear.in_collision(scene.q_goal)
         # every box sits on the straight motion somewhere between 30 % and 70 % of it
         line = scene.q_start + np.linspace(0.3, 0.7, 81)[:, None] * (scene.q_goal - scene.q_start)
         for box in scene.boxes:
-            assert CollisionChecker(two_link, validate_boxes([box], two_link.base_frame), 0.0).first_collision(line) >= 0
+            assert CollisionChecker(two_link, validate_boxes([box], two_link), 0.0).first_collision(line) >= 0
 
 
 def test_a_quick_run_prints_both_tables(capsys):

@@ -243,7 +243,7 @@ def test_obstacle_box_gives_a_collision_free_plan_near_the_optimum_of_its_vias(c
                         duration=PAPER_DURATION, vias=vias, mass=robot.total_mass)
     assert_near_optimum(response.peak_base_force, plan(problem, PlannerOptions(method="exact")).peak_force)
     # Without the box the straight CM motion sweeps link 2 through the table; with it, no sample at 1 kHz touches it.
-    box = ObstacleBox("table", (7.6, -1.0, 0.0), (0.0, 0.0, 0.0, 1.0), (2.8, 2.0, 1.0)).validated(robot.base_frame)
+    box = ObstacleBox("table", (7.6, -1.0, 0.0), (0.0, 0.0, 0.0, 1.0), (2.8, 2.0, 1.0)).validated(robot)
     checker = CollisionChecker(robot, [box], 0.0)
     _, q_fine, _, _ = quintic_resample(*arrays(response.trajectory), 1000.0)
     assert not any(checker.in_collision(q) for q in q_fine)

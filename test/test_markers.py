@@ -12,6 +12,7 @@ from geometry_msgs.msg import Point, Quaternion, Vector3
 from peakforce_interfaces.msg import ObstacleBox as ObstacleBoxMsg
 from visualization_msgs.msg import Marker
 
+from peakforce_ros.robot import RobotModel
 from peakforce_ros.scenarios.robot import RobotScenario
 from peakforce_ros.ros import requests
 from peakforce_ros.ros.markers import plan_markers
@@ -98,7 +99,7 @@ def test_box_orientation_and_frame_from_the_request():
     half = math.sqrt(0.5)
     msg.pose.orientation = Quaternion(x=0.0, y=0.0, z=half, w=half)  # 90 degrees about z
     msg.size = Vector3(x=0.3, y=0.2, z=0.1)
-    box = requests.obstacle_from_msg(msg, 0, "world")
+    box = requests.obstacle_from_msg(msg, 0, "base_link", RobotModel.paper_two_link())
     path = np.array([[0.0, 0.0, 0.3], [0.1, 0.2, 0.4]])
     markers = plan_markers([box], path, [np.array([0.05, 0.1, 0.35])], "world", Time(sec=1)).markers
     cube = markers[1]

@@ -90,7 +90,7 @@ def assert_rnea_agrees(robot, result, gravity=(0.0, 0.0, 0.0)):
 
 def brute_force_collisions(robot, result, boxes, margin=0.01):
     _, q, _, _ = executed(result)
-    checker = CollisionChecker(robot, [b.validated(robot.base_frame) for b in boxes], margin)
+    checker = CollisionChecker(robot, [b.validated(robot) for b in boxes], margin)
     return sum(checker.in_collision(x) for x in q)
 
 

@@ -119,22 +119,22 @@ def test_panda_accepts_locked_finger_names(panda):
         (ObstacleBox("a", (1, 0, 0), quaternion=(0, 0, 0, 0)), "unit length"),
         (ObstacleBox("a", (1, 0, 0), quaternion=(0, 0, 0.1, 1)), "unit length"),
         (ObstacleBox("a", (1, 0, np.nan)), "center"),
-        (ObstacleBox("a", (1, 0, 0), frame="map"), "base frame"),
+        (ObstacleBox("a", (1, 0, 0), frame="map"), "unknown frame 'map'"),
     ],
 )
 def test_obstacle_box_validation(two_link, box, fragment):
     with pytest.raises(InvalidObstacleError) as info:
-        box.validated(two_link.base_frame)
+        box.validated(two_link)
     assert fragment in str(info.value)
 
 
 def test_collision_margin_is_a_distance(two_link):
     # link1 lies along +x (radius 0.05 m); the box top is 0.1 m below the axis: clearance 0.05 m
-    box = ObstacleBox("b", (2.0, -0.6, 0.0), size=(1.0, 1.0, 1.0)).validated(two_link.base_frame)
+    box = ObstacleBox("b", (2.0, -0.6, 0.0), size=(1.0, 1.0, 1.0)).validated(two_link)
     assert not CollisionChecker(two_link, [box], 0.045).in_collision(np.zeros(2))
     assert CollisionChecker(two_link, [box], 0.055).in_collision(np.zeros(2))
     rotated = ObstacleBox("r", (2.0, -0.6, 0.0), quaternion=(0, 0, np.sin(np.pi / 8), np.cos(np.pi / 8)),
-                          size=(1.0, 1.0, 1.0)).validated(two_link.base_frame)
+                          size=(1.0, 1.0, 1.0)).validated(two_link)
     # rotated by 45 deg the corner rises to -0.6 + 0.707 = 0.107 > 0: it meets the link
     assert CollisionChecker(two_link, [rotated], 0.0).in_collision(np.zeros(2))
 
@@ -216,7 +216,7 @@ def test_certified_motion_check_agrees_with_a_brute_force_1khz_check(two_link):
                                             trajectory.accelerations, 1000.0)
     verdicts = []
     for height in np.linspace(-1.2, 0.2, 15):  # table tops from well below the sweep to into it
-        box = ObstacleBox("t", (7.6, height - 1.0, 0.0), size=(2.8, 2.0, 1.0)).validated(two_link.base_frame)
+        box = ObstacleBox("t", (7.6, height - 1.0, 0.0), size=(2.8, 2.0, 1.0)).validated(two_link)
         checker = CollisionChecker(two_link, [box], 0.01)
         run = checker.motion_collision_run(trajectory.t, trajectory.positions, trajectory.velocities,
                                            trajectory.accelerations, 1000.0)

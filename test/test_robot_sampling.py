@@ -23,7 +23,7 @@ def two_link():
 
 
 def _checker(robot, boxes):
-    return CollisionChecker(robot, validate_boxes(boxes, robot.base_frame), MARGIN)
+    return CollisionChecker(robot, validate_boxes(boxes, robot), MARGIN)
 
 
 def _dense_clear(robot, boxes, positions):

@@ -64,7 +64,7 @@ def test_run_json_output(name, capsys):
     # the printed trajectory is collision-free under the controller's interpolation
     t, q, _, _ = quintic_resample(np.array(trajectory["t"]), np.array(trajectory["positions"]),
                                   np.array(trajectory["velocities"]), np.array(trajectory["accelerations"]), 1000.0)
-    checker = CollisionChecker(scenario.robot, [b.validated(scenario.robot.base_frame) for b in scenario.boxes], 0.01)
+    checker = CollisionChecker(scenario.robot, [b.validated(scenario.robot) for b in scenario.boxes], 0.01)
     assert checker.first_collision(q) == -1
 
 

@@ -128,12 +128,12 @@ def test_minimum_time_needs_a_positive_force_limit(limit):
 
 
 def test_obstacle_box_from_message(robot):
-    box = requests.obstacle_from_msg(box_msg(frame="base_link"), 0, robot.base_frame)
+    box = requests.obstacle_from_msg(box_msg(frame="base_link"), 0, robot.base_frame, robot)
     assert box.id == "table"
     np.testing.assert_allclose(box.center, [3.0, 1.0, 0.0])
     np.testing.assert_allclose(box.size, [1.0, 0.5, 0.4])
     np.testing.assert_allclose(box.quaternion, [0.0, 0.0, 0.0, 1.0])
-    assert requests.obstacle_from_msg(box_msg(box_id=""), 3, robot.base_frame).id == "box_3"
+    assert requests.obstacle_from_msg(box_msg(box_id=""), 3, robot.base_frame, robot).id == "box_3"
 
 
 @pytest.mark.parametrize(
@@ -149,7 +149,7 @@ def test_obstacle_box_from_message(robot):
 )
 def test_invalid_obstacle_boxes_are_refused(robot, kwargs, fragment):
     with pytest.raises(errors.InvalidObstacleError) as excinfo:
-        requests.obstacle_from_msg(box_msg(**kwargs), 0, robot.base_frame)
+        requests.obstacle_from_msg(box_msg(**kwargs), 0, robot.base_frame, robot)
     assert code_of(excinfo) == Response.INVALID_OBSTACLE
     assert fragment in str(excinfo.value)
 
@@ -158,7 +158,7 @@ def test_obstacle_ids_must_be_unique(robot):
     request = paper_request()
     request.obstacles = [box_msg(), box_msg(center=(0.0, 5.0, 0.0))]
     with pytest.raises(errors.InvalidObstacleError, match="'table'"):
-        requests.obstacle_boxes_from_request(request, robot.base_frame)
+        requests.obstacle_boxes_from_request(request, robot.base_frame, robot)
 
 
 # ------------------------------------------------------------------------------------------ vias and options
@@ -334,7 +334,7 @@ def test_success_response_carries_the_result(robot):
 
 
 def test_markers_replace_the_previous_plan(robot):
-    box = requests.obstacle_from_msg(box_msg(), 0, robot.base_frame)
+    box = requests.obstacle_from_msg(box_msg(), 0, robot.base_frame, robot)
     path = np.array([[2.5, -0.2, 0.0], [3.0, 0.5, 0.0], [3.45, 1.2, 0.0]])
     markers = plan_markers([box], path, [np.array([2.82, 1.3, 0.0])], "base_link", Time(sec=2)).markers
     assert markers[0].action == Marker.DELETEALL

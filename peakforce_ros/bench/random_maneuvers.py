@@ -132,7 +132,7 @@ def make_scenes(robot, count, boxes, seed) -> list[Scene]:
             centre = a + rng.uniform() * (b - a)
             edge = rng.uniform(*BOX_EDGE) * robot.reach_scale
             box = ObstacleBox(f"box{len(placed)}", tuple(float(x) for x in centre), size=(edge, edge, edge))
-            clear = CollisionChecker(robot, validate_boxes([box], robot.base_frame), START_GOAL_CLEARANCE)
+            clear = CollisionChecker(robot, validate_boxes([box], robot), START_GOAL_CLEARANCE)
             if clear.in_collision(q_start) or clear.in_collision(q_goal):
                 continue
             placed.append(box)
@@ -163,7 +163,7 @@ def measure_motion(robot, trajectory, scene):
     measurement = measure(robot, trajectory, scene.q_start, scene.q_goal, boxes=scene.boxes)
     _, q, _, _ = quintic_resample(trajectory.t, trajectory.positions, trajectory.velocities,
                                   trajectory.accelerations, YARDSTICK_RATE_HZ)
-    checker = CollisionChecker(robot, validate_boxes(scene.boxes, robot.base_frame), 0.0)
+    checker = CollisionChecker(robot, validate_boxes(scene.boxes, robot), 0.0)
     first = checker.first_collision(q)
     if first < 0:
         return dataclasses.replace(measurement, collision_free=True, first_collision_time=None)
@@ -219,7 +219,7 @@ def run_scene(robot, scene, duration=DURATION, ompl_budget_s=OMPL_BUDGET_S, opti
                 if peer == "toppra":
                     path = [scene.q_start, scene.q_goal]
                 else:
-                    checker = CollisionChecker(robot, validate_boxes(boxes, robot.base_frame), options.collision_margin)
+                    checker = CollisionChecker(robot, validate_boxes(boxes, robot), options.collision_margin)
                     path = sample_collision_free_path(robot, checker, scene.q_start, scene.q_goal,
                                                       budget_s=ompl_budget_s, seed=scene.seed).path
                 retimed = retime_min_peak_force(robot, path, duration, output_rate_hz=rate)

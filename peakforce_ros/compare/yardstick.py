@@ -65,7 +65,7 @@ def measure(robot, trajectory, q_start, q_goal, gravity=(0.0, 0.0, 0.0), boxes=(
     norms = wrench.force_norm
     peak_index = int(np.argmax(norms))
     first = -1
-    boxes = validate_boxes(boxes, robot.base_frame)
+    boxes = validate_boxes(boxes, robot)
     if boxes:
         first = CollisionChecker(robot, boxes, margin).first_collision(q)
     q_start = np.asarray(q_start, dtype=float)

@@ -225,7 +225,7 @@ def _request(robot, q_start, q_goal, duration, boxes, options) -> ManeuverReques
         raise InvalidRequestError(
             f"duration {duration} s is too short for the output rate {options.output_rate_hz} Hz (needs > {2 * window} s)"
         )
-    boxes = validate_boxes(boxes, robot.base_frame)
+    boxes = validate_boxes(boxes, robot)
     checker = CollisionChecker(robot, boxes, options.collision_margin)
     strict_checker = CollisionChecker(robot, boxes, options.collision_margin + DERIVED_CLEARANCE * robot.reach_scale)
     for q, role, error in ((q_start, "start", StartInCollisionError), (q_goal, "goal", GoalInCollisionError)):

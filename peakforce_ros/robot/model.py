@@ -76,7 +76,8 @@ class RobotModel:
     ``source`` (where the description came from: ``urdf_path``, ``urdf_string`` (the URDF text) or
     ``name`` (example-robot-data), and ``locked_positions``, joint name -> the locked value, rad or m);
     ``srdf_path`` (the SRDF whose ``disable_collisions`` pairs are exempt from the self-collision
-    check, or None: no self-collision check).
+    check, or None: no self-collision check);
+    ``fixed_frames`` (links fixed to the root, see :meth:`frame_placement`).
     """
 
     def __init__(self, model, collision_model, name=None, base_frame=None, locked_joint_names=(), source=None,
@@ -126,6 +127,11 @@ class RobotModel:
                     base_frame = frame.name
                     break
         self.base_frame = base_frame
+        # Links fixed to the root (parent joint: the universe), placements composed up to the root by Pinocchio.
+        self._fixed_frames = {
+            frame.name: pin.SE3(frame.placement) for frame in model.frames
+            if frame.parentJoint == 0 and frame.type == pin.FrameType.BODY
+        }
         self.root_joints = [j for j in range(1, model.njoints) if model.parents[j] == 0]
         self._local = threading.local()
         self.plane_normal = self._planar_axis()
@@ -218,6 +224,33 @@ class RobotModel:
             model, collision = pin.buildReducedModel(model, collision, ids, q_ref)
         return cls(model, collision, name=name or model.name, locked_joint_names=locked_joints, source=source,
                    srdf_path=srdf_path)
+
+    # ----------------------------------------------------------------- fixed frames
+    @property
+    def fixed_frames(self) -> list[str]:
+        """Names of the frames fixed relative to the root: the URDF links attached to the root link
+        through fixed joints only (a ``world`` link, ``base_link``, a fixed ``table`` link ...)."""
+        return list(self._fixed_frames)
+
+    def frame_placement(self, frame: str, error=InvalidRequestError) -> pin.SE3:
+        """Placement of ``frame`` in the root frame (``base_frame``; m): the model's fixed frame
+        placement, the fixed joints' origins composed up to the root. "" is the root frame itself.
+
+        A frame that is not a link of the robot, or a link that moves with a joint, raises ``error``
+        naming the frame and the known ones.
+        """
+        if frame == "":
+            return pin.SE3.Identity()
+        placement = self._fixed_frames.get(frame)
+        if placement is None:
+            reason = "a link that moves with the robot's joints" if self.model.existFrame(frame) else f"not a frame of robot '{self.name}'"
+            raise error(f"unknown frame {frame!r} ({reason}); frames fixed to the root: {self.fixed_frames}")
+        return pin.SE3(placement)
+
+    def points_in_frame(self, points, frame: str) -> np.ndarray:
+        """Root-frame points ((N, 3) or (3,), m) expressed in the fixed ``frame``."""
+        placement = self.frame_placement(frame)
+        return (np.asarray(points, dtype=float) - placement.translation) @ placement.rotation
 
     # ----------------------------------------------------------------- scratch space
     @property

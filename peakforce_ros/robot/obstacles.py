@@ -23,7 +23,7 @@ class ObstacleBox:
     """A box no part of the robot may touch.
 
     ``center`` (m) and ``quaternion`` (x, y, z, w; unit) give its pose in ``frame`` ("" means
-    the robot's base frame); ``size`` (m) are the full edge lengths along its own axes.
+    the robot's root frame, ``RobotModel.base_frame``; else a link fixed to the root); ``size`` (m) are the full edge lengths along its own axes.
     Validation (:meth:`validated`) happens where the box is used, against a robot.
     """
 
@@ -33,8 +33,10 @@ class ObstacleBox:
     size: tuple = (1.0, 1.0, 1.0)
     frame: str = ""
 
-    def validated(self, base_frame: str) -> "ObstacleBox":
-        """This box with numpy fields, or InvalidObstacleError naming the bad value."""
+    def validated(self, robot) -> "ObstacleBox":
+        """This box with numpy fields, in the robot's root frame (``frame`` ""), or InvalidObstacleError
+        naming the bad value. A box in another frame fixed to the root (a ``world`` or ``table`` link,
+        ``base_link``: see ``RobotModel.frame_placement``) is transformed; any other frame is refused."""
         label = f"obstacle box {self.id!r}"
         try:
             center = np.array(self.center, dtype=float).reshape(-1)
@@ -53,21 +55,27 @@ class ObstacleBox:
             raise InvalidObstacleError(
                 f"{label}: quaternion (x, y, z, w) must have unit length (within 1e-3), got norm {norm:.6g}"
             )
-        if self.frame not in ("", base_frame):
-            raise InvalidObstacleError(
-                f"{label}: frame {self.frame!r} is not the robot's base frame {base_frame!r} (or empty)"
-            )
-        return ObstacleBox(str(self.id), center, quat / norm, size, self.frame)
+        box = ObstacleBox(str(self.id), center, quat / norm, size, "")
+        if self.frame == "":
+            return box
+        placement = robot.frame_placement(str(self.frame), lambda reason: InvalidObstacleError(f"{label}: {reason}"))
+        return box.moved(placement, "")
+
+    def moved(self, placement: pin.SE3, frame: str) -> "ObstacleBox":
+        """This box with its pose premultiplied by ``placement`` (the pose of its frame in ``frame``)."""
+        pose = placement * self.placement()
+        x, y, z, w = pin.Quaternion(pose.rotation).coeffs()
+        return ObstacleBox(self.id, np.array(pose.translation), np.array([x, y, z, w]), np.array(self.size, dtype=float), frame)
 
     def placement(self) -> pin.SE3:
-        """Pose of the box in the base frame."""
+        """Pose of the box in its frame (validated boxes: the root frame)."""
         x, y, z, w = (float(v) for v in self.quaternion)
         rotation = pin.Quaternion(w, x, y, z).toRotationMatrix()
         return pin.SE3(rotation, np.array(self.center, dtype=float))
 
 
-def validate_boxes(boxes, base_frame: str) -> tuple:
-    """Validate every box; ids must be unique. Returns the validated boxes."""
+def validate_boxes(boxes, robot) -> tuple:
+    """Validate every box against ``robot`` (in its root frame); ids must be unique. Returns the validated boxes."""
     validated = []
     seen = set()
     for box in boxes:
@@ -76,7 +84,7 @@ def validate_boxes(boxes, base_frame: str) -> tuple:
         if box.id in seen:
             raise InvalidObstacleError(f"obstacle box id {box.id!r} is used more than once")
         seen.add(box.id)
-        validated.append(box.validated(base_frame))
+        validated.append(box.validated(robot))
     return tuple(validated)
 
 

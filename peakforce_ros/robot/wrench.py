@@ -43,6 +43,15 @@ class WrenchProfile:
         """Largest torque magnitude over the samples (N m)."""
         return float(self.torque_norm.max()) if len(self.t) else 0.0
 
+    def expressed_in(self, placement, frame: str) -> "WrenchProfile":
+        """This profile (root frame, torque about the root origin) in ``frame``, whose pose in the root
+        frame is ``placement`` (pin.SE3): force rotated into it, torque taken about its origin."""
+        rotation = np.asarray(placement.rotation)
+        origin = np.asarray(placement.translation)
+        force = self.force @ rotation
+        torque = (self.torque - np.cross(origin, self.force)) @ rotation
+        return WrenchProfile(self.t, force, torque, frame)
+
 
 def base_wrench(robot, t, q, qd, qdd, gravity=(0.0, 0.0, 0.0)) -> WrenchProfile:
     """Wrench the arm exerts on its base at each sample (RNEA on q, qd, qdd: rad, rad/s, rad/s^2).

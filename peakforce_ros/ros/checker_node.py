@@ -96,12 +96,15 @@ def integration_drift(trajectory: messages.TrajectoryArrays, rate_hz: float | No
 
 
 def check_planned(robot, trajectory: messages.TrajectoryArrays, planned: messages.WrenchArrays,
-                  rate_hz: float, gravity) -> PlannedCheck:
-    """Recompute the base wrench of ``trajectory`` at ``rate_hz`` (quintic interpolation) and compare with ``planned``."""
+                  rate_hz: float, gravity, frame: str = "") -> PlannedCheck:
+    """Recompute the base wrench of ``trajectory`` at ``rate_hz`` (quintic interpolation), expressed in
+    ``frame`` (a frame fixed to the robot's root; empty: the root), and compare with ``planned``."""
     from peakforce_ros.robot import interpolated_base_wrench
 
     resampled, profile = interpolated_base_wrench(robot, trajectory.in_joint_order(robot.joint_names), rate_hz, gravity)
     t_fine = resampled.t
+    if frame:
+        profile = profile.expressed_in(robot.frame_placement(frame), frame)
     measured_peak = profile.peak_force
     planned_peak = float(np.max(np.linalg.norm(planned.force, axis=1))) if len(planned.t) else 0.0
     deviation = 0.0
@@ -188,6 +191,8 @@ class ReactionChecker(Node):
         declare_parameters(self, CHECKER_PARAMETERS)
         validate_initial(self, CHECKER_PARAMETERS)
         self.robot = load_robot_from_node(self)
+        self.base_frame = self.get_parameter("base_frame").value or self.robot.base_frame
+        self.base_placement = self.robot.frame_placement(self.base_frame)  # base_frame in the root frame
         self._trajectories = collections.OrderedDict()
         self._profiles = collections.OrderedDict()
         self._joint_states = collections.deque(maxlen=JOINT_STATE_HISTORY)
@@ -234,13 +239,15 @@ class ReactionChecker(Node):
         try:
             trajectory = messages.trajectory_from_msg(trajectory_msg)
             planned = messages.wrench_profile_from_msg(profile_msg)
-            check = check_planned(self.robot, trajectory, planned, self.value("check_rate"), self.value("gravity"))
+            # recomputed in the frame the planner labelled its profile with (empty: base_frame)
+            check = check_planned(self.robot, trajectory, planned, self.value("check_rate"), self.value("gravity"),
+                                  frame=planned.frame or self.base_frame)
             level = planned_level(check, self.value("warn_tolerance"), self.value("error_tolerance"), self.value("drift_tolerance"))
             message, values = peak_force_report(level, "measured", check, key, f"drift {check.drift:.2e} rad", {
                 "drift": check.drift, "profile_max_deviation": check.profile_max_deviation,
                 "samples": check.samples, "check_rate": float(self.value("check_rate")),
             })
-            self.measured_publisher.publish(messages.wrench_profile_to_msg(check.profile, trajectory_msg.header.stamp, self.robot.base_frame))
+            self.measured_publisher.publish(messages.wrench_profile_to_msg(check.profile, trajectory_msg.header.stamp, check.profile.frame))
             self._publish_status(PLANNED_STATUS, level, message, values)
             if self.value("check_executed"):
                 self._schedule_executed(key, trajectory, received_ns, check.planned_peak_force)
@@ -290,7 +297,8 @@ class ReactionChecker(Node):
                 level, "executed", check, key, f"final position error {check.final_position_error:.2e} rad",
                 {"final_position_error": check.final_position_error, "samples": check.samples})
             stamp = Time(nanoseconds=times[0]).to_msg()
-            self.executed_publisher.publish(messages.wrench_profile_to_msg(check.profile, stamp, self.robot.base_frame))
+            executed = check.profile.expressed_in(self.base_placement, self.base_frame)
+            self.executed_publisher.publish(messages.wrench_profile_to_msg(executed, stamp, self.base_frame))
             self._publish_status(EXECUTED_STATUS, level, message, values)
         except Exception as exc:
             self._publish_status(EXECUTED_STATUS, DiagnosticStatus.ERROR, f"ERROR: cannot check the executed motion: {exc}",

@@ -159,8 +159,14 @@ GRAVITY = ParameterSpec(
     constraints="3 finite components", check=_length("gravity", 3),
 )
 
+BASE_FRAME = ParameterSpec(
+    "base_frame", "", str,
+    "frame of boxes without a frame_id, of wrench profiles and markers: a link fixed to the robot's root (e.g. world, "
+    "base_link, a fixed table link); values are transformed into it; empty: the root link", read_only=True,
+)
+
 PLANNER_PARAMETERS = ROBOT_PARAMETERS + (
-    ParameterSpec("base_frame", "", str, "frame of obstacle boxes, wrench profiles and markers; empty: the robot model's base frame", read_only=True),
+    BASE_FRAME,
     ParameterSpec("method", "exact", str, "planning method: exact (cone program), paper (LP bisection), lp (one LP per via time)",
                   constraints="one of " + ", ".join(METHODS), check=_one_of("method", METHODS)),
     ParameterSpec("circle_segments", 5, int, "polygon segments per quadrant for the paper and lp methods", value_range=CIRCLE_SEGMENTS_RANGE),
@@ -180,6 +186,7 @@ PLANNER_PARAMETERS = ROBOT_PARAMETERS + (
 )
 
 CHECKER_PARAMETERS = ROBOT_PARAMETERS + (
+    BASE_FRAME,
     GRAVITY,
     ParameterSpec("check_rate", 1000.0, float, "rate at which the trajectory is interpolated and the wrench recomputed (Hz)", value_range=(1000.0, 100000.0)),
     ParameterSpec("warn_tolerance", 0.01, float, "relative peak-force error above which the verdict is WARN", value_range=(0.0, 1.0)),

@@ -17,6 +17,7 @@ project errors map to their code, anything else to INTERNAL_ERROR.
 from __future__ import annotations
 
 import concurrent.futures
+import dataclasses
 import sys
 import threading
 import time
@@ -87,6 +88,7 @@ class PlannerNode(Node):
         validate_initial(self, PLANNER_PARAMETERS)
         self.robot = load_robot_from_node(self)
         self.base_frame = self.get_parameter("base_frame").value or self.robot.base_frame
+        self.base_placement = self.robot.frame_placement(self.base_frame)  # base_frame in the root frame
         self.max_concurrent_plans = int(self.get_parameter("max_concurrent_plans").value)
 
         self._joint_state_lock = threading.Lock()
@@ -169,7 +171,7 @@ class PlannerNode(Node):
         start = self.latest_start() if _is_empty(request.start) else request.start
         q_start = requests.joint_state_vector(self.robot, start, "start")
         q_goal = requests.joint_state_vector(self.robot, request.goal, "goal")
-        boxes = requests.obstacle_boxes_from_request(request, self.base_frame)
+        boxes = requests.obstacle_boxes_from_request(request, self.base_frame, self.robot)
         options = requests.maneuver_options(request, defaults, self.robot)
 
         def job():
@@ -193,10 +195,13 @@ class PlannerNode(Node):
         planning_time = time.monotonic() - received
         stamp = self.get_clock().now().to_msg()
         response, trajectory, profile = responses.success_response(
-            result, self.robot, options.method, stamp, self.base_frame, planning_time
+            self.in_base_frame(result), self.robot, options.method, stamp, self.base_frame, planning_time
         )
+        to_base = self.base_placement.inverse()
         markers = plan_markers(
-            boxes, self.cm_path(result), [self.robot.to_base_frame(v.position) for v in (result.cm_vias or ())],
+            [box.moved(to_base, self.base_frame) for box in boxes],
+            self.robot.points_in_frame(self.cm_path(result), self.base_frame),
+            [self.robot.points_in_frame(self.robot.to_base_frame(v.position), self.base_frame) for v in (result.cm_vias or ())],
             self.base_frame, stamp,
         )
         with self._publish_lock:
@@ -205,6 +210,10 @@ class PlannerNode(Node):
             self.marker_publisher.publish(markers)
         self.get_logger().info(f"plan_maneuver: {response.message}")
         return response
+
+    def in_base_frame(self, result):
+        """``result`` (robot layer: root frame) with its base wrench expressed in ``base_frame``."""
+        return dataclasses.replace(result, base_wrench=result.base_wrench.expressed_in(self.base_placement, self.base_frame))
 
     def cm_path(self, result) -> np.ndarray:
         """The CM path of the planned joint trajectory (m, base frame), at most MARKER_PATH_POINTS points."""

@@ -93,30 +93,26 @@ def check_result_size(result, request, output_rate_hz: float) -> None:
         )
 
 
-def obstacle_from_msg(msg: ObstacleBoxMsg, index: int, base_frame: str):
-    """A domain ObstacleBox from its message; ``header.frame_id`` must be empty or ``base_frame``.
+def obstacle_from_msg(msg: ObstacleBoxMsg, index: int, base_frame: str, robot):
+    """A domain ObstacleBox in ``robot``'s root frame from its message.
 
-    Raises InvalidObstacleError for an unknown frame (there is no TF here) and, through the
-    domain constructor, for bad sizes or quaternions.
+    ``header.frame_id`` names a frame fixed to the robot's root (empty: ``base_frame``); the box is
+    transformed from it with the model's fixed frame placements. Raises InvalidObstacleError for any
+    other frame (naming the known ones; there is no TF here: transform to base_frame with tf2 first)
+    and, through the domain validation, for bad sizes or quaternions.
     """
     from peakforce_ros.robot import ObstacleBox
 
     box_id = msg.id or f"box_{index}"
-    frame = msg.header.frame_id
-    if frame not in ("", base_frame):
-        raise InvalidObstacleError(
-            f"obstacle {box_id!r} is in frame {frame!r}, which is unknown: give boxes in the base frame "
-            f"{base_frame!r} (or leave frame_id empty)"
-        )
     p, o, s = msg.pose.position, msg.pose.orientation, msg.size
-    # Past the frame check the box is in the robot's base frame: the domain object's frame is "".
-    box = ObstacleBox(box_id, center=(p.x, p.y, p.z), quaternion=(o.x, o.y, o.z, o.w), size=(s.x, s.y, s.z), frame="")
-    return box.validated(base_frame)
+    box = ObstacleBox(box_id, center=(p.x, p.y, p.z), quaternion=(o.x, o.y, o.z, o.w), size=(s.x, s.y, s.z),
+                      frame=msg.header.frame_id or base_frame)
+    return box.validated(robot)
 
 
-def obstacle_boxes_from_request(request, base_frame: str) -> list:
-    """All obstacle boxes of a request as domain objects; ids must be unique within the request."""
-    boxes = [obstacle_from_msg(msg, index, base_frame) for index, msg in enumerate(request.obstacles)]
+def obstacle_boxes_from_request(request, base_frame: str, robot) -> list:
+    """All obstacle boxes of a request as domain objects (root frame); ids must be unique within the request."""
+    boxes = [obstacle_from_msg(msg, index, base_frame, robot) for index, msg in enumerate(request.obstacles)]
     seen = set()
     for box in boxes:
         if box.id in seen:
