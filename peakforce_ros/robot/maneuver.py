@@ -15,6 +15,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import time
@@ -372,7 +373,8 @@ def _unconstrained_cm_plan(request):
         mass=request.robot.total_mass, gravity=request.gravity_cm, jerk_limit=options.jerk_limit,
     )
     tick = time.perf_counter()
-    lower = plan(problem, request.planner_options, request.cm_backend)
+    # no deadline: the plan is made by then, and the bound is reported with it
+    lower = plan(problem, dataclasses.replace(request.planner_options, deadline=None), request.cm_backend)
     request.timings["lower_bound_s"] = time.perf_counter() - tick
     return lower
 
