@@ -14,7 +14,7 @@ strategy that won.
   to the CM-optimal path as the joint limits allow (SCP), or the straight joint line, whichever
   re-timed gives the lower peak, timed to minimise the peak base force under the velocity and
   acceleration limits (:func:`.retiming.retime_min_peak_force`).
-- :class:`SampledPathRetimed` (``"sampled_path"``, only with boxes): a collision-free joint path
+- :class:`SampledPathRetimed` (``"sampled_path"``; with boxes or self-collision pairs): a collision-free joint path
   from OMPL's RRTConnect (:func:`.sampling.sample_collision_free_path`), timed the same way.
 
 A strategy that does not apply to a request (the re-timing ones with caller-given CM vias, a CM
@@ -385,8 +385,8 @@ class SampledPathRetimed:
 
     def __call__(self, request: ManeuverRequest) -> JointPlan:
         _check_retiming_applies(request, self.name)
-        if not request.boxes:
-            raise NotApplicable(f"{self.name}: no boxes")
+        if request.checker.empty:
+            raise NotApplicable(f"{self.name}: nothing to collide with (no boxes, no self-collision pairs)")
         budget = request.budget
         budget.check("before sampling a collision-free joint path")
         tick = time.perf_counter()
