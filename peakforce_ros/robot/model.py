@@ -225,6 +225,27 @@ class RobotModel:
         return cls(model, collision, name=name or model.name, locked_joint_names=locked_joints, source=source,
                    srdf_path=srdf_path)
 
+    def urdf_text(self) -> str:
+        """The URDF document that built this model (from ``source``); InvalidRequestError if unknown.
+
+        An example-robot-data robot's file is found without building the robot again (that takes a second)."""
+        source = self.source
+        if isinstance(source.get("urdf_string"), str):
+            return source["urdf_string"]
+        if source.get("urdf_path"):
+            with open(source["urdf_path"], encoding="utf-8") as handle:
+                return handle.read()
+        if source.get("name"):
+            from example_robot_data.robots_loader import ROBOTS, getModelPath
+
+            loader = ROBOTS.get(source["name"])
+            if loader is not None and loader.urdf_filename:
+                relative = os.path.join(loader.path, loader.urdf_subpath, loader.urdf_filename)
+                folder = loader.model_path if loader.model_path is not None else getModelPath(relative)
+                with open(os.path.join(folder, relative), encoding="utf-8") as handle:
+                    return handle.read()
+        raise InvalidRequestError(f"robot '{self.name}': its URDF is unknown (source {source})")
+
     # ----------------------------------------------------------------- fixed frames
     @property
     def fixed_frames(self) -> list[str]:

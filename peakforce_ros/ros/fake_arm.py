@@ -70,7 +70,7 @@ class FakeArm(Node):
         validate_initial(self, FAKE_ARM_PARAMETERS)
         joint_names = parameter_value(self, "joint_names")
         initial = parameter_value(self, "initial_positions")
-        lower = upper = None
+        lower = upper = robot = None
         if not joint_names:
             robot = load_robot_from_node(self)
             joint_names = robot.joint_names
@@ -89,7 +89,7 @@ class FakeArm(Node):
         self.velocities = np.zeros_like(initial)
         self.execution: TrajectoryExecution | None = None
         self.publisher = self.create_publisher(JointState, "/joint_states", QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
-        self.description_publisher = publish_own_robot_description(self)
+        self.description_publisher = publish_own_robot_description(self, robot)
         self.create_subscription(
             JointTrajectory, "/peakforce_planner/trajectory", self._on_trajectory,
             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE),

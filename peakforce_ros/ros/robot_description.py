@@ -5,7 +5,7 @@ reliable and transient local (depth 1), so a node that starts later still receiv
 parameter ``robot_description_from_topic`` the planner, the checker and the fake arm take their
 robot from there (:func:`wait_for_robot_description`, at start-up, within
 ``robot_description_timeout``); with ``publish_robot_description`` the fake arm publishes the
-URDF of its own robot there the same way (:func:`robot_description_text`), so one description
+URDF of its own robot there the same way (``RobotModel.urdf_text``), so one description
 serves every node. The topic is remappable (``-r /robot_description:=/my_robot/robot_description``).
 """
 
@@ -17,7 +17,6 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
-from peakforce_ros.data_files import data_file
 from peakforce_ros.errors import InvalidRequestError
 
 ROBOT_DESCRIPTION_TOPIC = "/robot_description"
@@ -55,25 +54,6 @@ def wait_for_robot_description(node, timeout_s: float) -> str:
     return received[0]
 
 
-def robot_description_text(robot_description: str = "", robot_name: str = "", urdf_path: str = "") -> str:
-    """The URDF text of the robot the robot parameters select (the same choice as ``load_robot``)."""
-    if robot_description:
-        return robot_description
-    if robot_name:
-        from example_robot_data.robots_loader import ROBOTS
-
-        if robot_name not in ROBOTS:
-            raise InvalidRequestError(f"unknown example-robot-data robot {robot_name!r}")
-        path = ROBOTS[robot_name]().df_path
-    else:
-        path = urdf_path or data_file("config", "urdf", "two_link.urdf")
-    try:
-        with open(path) as urdf:
-            return urdf.read()
-    except OSError as exc:
-        raise InvalidRequestError(f"cannot read the URDF file {path}: {exc}") from exc
-
-
 def publish_robot_description(node, text: str):
     """Publish ``text`` once on ``/robot_description`` (transient local: it stays for late subscribers)."""
     publisher = node.create_publisher(String, ROBOT_DESCRIPTION_TOPIC, ROBOT_DESCRIPTION_QOS)
@@ -81,13 +61,16 @@ def publish_robot_description(node, text: str):
     return publisher
 
 
-def publish_own_robot_description(node):
-    """With the fake arm's ``publish_robot_description``: publish the URDF its robot parameters choose
-    (returns the publisher to keep), else None. Refused together with ``robot_description_from_topic``."""
-    from peakforce_ros.ros.parameters import robot_choice
-
+def publish_own_robot_description(node, robot=None):
+    """With the fake arm's ``publish_robot_description``: publish the URDF of its robot (``robot``, else
+    the one its robot parameters choose) and return the publisher to keep; else None. Refused
+    together with ``robot_description_from_topic``."""
     if not node.get_parameter("publish_robot_description").value:
         return None
     if node.get_parameter("robot_description_from_topic").value:
         raise InvalidRequestError("publish_robot_description and robot_description_from_topic exclude each other")
-    return publish_robot_description(node, robot_description_text(**robot_choice(node)))
+    if robot is None:
+        from peakforce_ros.ros.parameters import load_robot_from_node
+
+        robot = load_robot_from_node(node)
+    return publish_robot_description(node, robot.urdf_text())

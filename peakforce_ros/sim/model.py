@@ -25,7 +25,6 @@ into the wrench the arm exerts on the base, in the base frame, moment about the 
 from __future__ import annotations
 
 import math
-import os
 import xml.etree.ElementTree as ElementTree
 from dataclasses import dataclass
 
@@ -77,27 +76,6 @@ class BaseMount:
         if not (math.isfinite(float(self.mass)) and float(self.mass) > 0.0):
             raise InvalidRequestError(f"base mount mass must be > 0 kg, got {self.mass!r}")
         return self
-
-
-def _urdf_text(robot) -> str:
-    """The URDF document that built ``robot`` (from ``robot.source``)."""
-    source = robot.source
-    if isinstance(source.get("urdf_string"), str):
-        return source["urdf_string"]
-    if source.get("urdf_path"):
-        with open(source["urdf_path"], encoding="utf-8") as handle:
-            return handle.read()
-    if source.get("name"):
-        from example_robot_data.robots_loader import ROBOTS, getModelPath
-
-        loader = ROBOTS.get(source["name"])
-        if loader is not None and loader.urdf_filename:
-            # The file the loader reads, found without building the robot again (that takes a second).
-            relative = os.path.join(loader.path, loader.urdf_subpath, loader.urdf_filename)
-            folder = loader.model_path if loader.model_path is not None else getModelPath(relative)
-            with open(os.path.join(folder, relative), encoding="utf-8") as handle:
-                return handle.read()
-    raise InvalidRequestError(f"robot '{robot.name}': its URDF is unknown (source {source}); the simulator needs it")
 
 
 def _origin(joint) -> tuple[np.ndarray, Rotation]:
@@ -223,7 +201,7 @@ def build_mujoco_arm(robot, mount: BaseMount = BaseMount(), gravity=(0.0, 0.0, 0
         raise InvalidRequestError(f"joint damping and friction must be finite and >= 0, got {joint_damping!r}, {joint_friction!r}")
     if not (math.isfinite(timestep) and 0.0 < timestep <= 0.01):
         raise InvalidRequestError(f"simulation timestep must be in (0, 0.01] s, got {timestep!r}")
-    xml = mujoco_urdf(_urdf_text(robot), robot.source.get("locked_positions"))
+    xml = mujoco_urdf(robot.urdf_text(), robot.source.get("locked_positions"))
     try:
         spec = mujoco.MjSpec.from_string(xml)
     except Exception as exc:  # mujoco raises ValueError with the parser's message
