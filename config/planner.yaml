@@ -35,6 +35,9 @@ peakforce_planner:
     planning_timeout: 10.0
     # Collision-repair iterations of the robot layer.
     max_iterations: 8
+    # MoveIt-style joint_limits.yaml (per joint: has_velocity_limits, max_velocity,
+    # has_acceleration_limits, max_acceleration); empty: the URDF's limits, no acceleration limits.
+    joint_limits_file: ""
     # An empty request start uses /joint_states only if younger than this (s).
     joint_state_timeout: 1.0
     # Requests planned at the same time; more wait in the queue.

@@ -1,5 +1,7 @@
 """MoveIt-style joint_limits.yaml: URDF limits overridden per joint, clear errors for bad files."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -7,6 +9,8 @@ from peakforce_ros.errors import InvalidRequestError
 from peakforce_ros.robot import RobotModel
 from peakforce_ros.robot.joint_limits import JointLimits
 from shipped_robots import shipped_panda
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
 
 UR5_LIMITS = """
 default_velocity_scaling_factor: 0.1
@@ -88,3 +92,40 @@ def test_unreadable_file_is_named(ur5, tmp_path):
     bad.write_text("joint_limits: [unclosed")
     with pytest.raises(InvalidRequestError, match="not valid YAML"):
         JointLimits.from_yaml_file(ur5, bad)
+
+
+def test_the_shipped_ur5_file_loads(ur5):
+    limits = JointLimits.from_yaml_file(ur5, REPO_ROOT / "config" / "joint_limits" / "ur5.yaml")
+    np.testing.assert_array_equal(limits.acceleration, [5.0, 5.0, 5.0, 8.0, 8.0, 8.0])
+    np.testing.assert_array_equal(limits.velocity, ur5.velocity_limits)
+
+
+def test_a_scenario_gives_joint_limits_by_file_or_inline(tmp_path):
+    from peakforce_ros.scenarios.files import load_scenario_file
+    from peakforce_ros.scenarios.robot import RobotScenario
+
+    path = REPO_ROOT / "config" / "scenarios" / "ur5_box.yaml"
+    data = load_scenario_file(path)
+    data["joint_limits"] = "config/joint_limits/ur5.yaml"
+    options = RobotScenario(data, path).options()
+    assert options.joint_limits.acceleration[0] == 5.0
+    data["joint_limits"] = {"elbow_joint": {"has_acceleration_limits": True, "max_acceleration": 2.5}}
+    options = RobotScenario(data, path).options()
+    assert options.joint_limits.acceleration[2] == 2.5 and np.isinf(options.joint_limits.acceleration[0])
+    data["joint_limits"] = "no/such/limits.yaml"
+    with pytest.raises(InvalidRequestError, match="joint_limits file 'no/such/limits.yaml' not found"):
+        RobotScenario(data, path)
+    data["joint_limits"] = {"elbow_joint": {"has_acceleration_limits": True, "max_acceleration": 0}}
+    with pytest.raises(InvalidRequestError, match="scenario's joint_limits: joint 'elbow_joint' max_acceleration"):
+        RobotScenario(data, path)
+
+
+def test_the_planner_parameter_reads_the_file(ur5):
+    from peakforce_ros.ros.parameters import PLANNER_PARAMETERS, load_joint_limits
+
+    assert "joint_limits_file" in {spec.name for spec in PLANNER_PARAMETERS}
+    assert load_joint_limits(ur5, "") is None
+    limits = load_joint_limits(ur5, str(REPO_ROOT / "config" / "joint_limits" / "ur5.yaml"))
+    assert limits.acceleration[3] == 8.0
+    with pytest.raises(InvalidRequestError, match="cannot read the joint limits file"):
+        load_joint_limits(ur5, "/nonexistent/joint_limits.yaml")

@@ -21,7 +21,8 @@ class PlannerDefaults:
     """The planner node's parameters that a request may override (see config/planner.yaml).
 
     ``time_steps`` / ``via_samples`` 0 mean "the method's default"; ``gravity`` in m/s^2, base frame;
-    ``output_rate_hz`` in Hz; ``collision_margin`` in metres; ``planning_timeout`` in seconds.
+    ``output_rate_hz`` in Hz; ``collision_margin`` in metres; ``planning_timeout`` in seconds;
+    ``joint_limits``: the ``JointLimits`` read from ``joint_limits_file`` at start-up, or None.
     """
 
     method: str = "exact"
@@ -33,6 +34,7 @@ class PlannerDefaults:
     collision_margin: float = 0.01
     planning_timeout: float = 10.0
     max_iterations: int = 8
+    joint_limits: Any = None  # JointLimits from joint_limits_file, or None (the URDF's limits)
 
 
 
@@ -181,6 +183,8 @@ PLANNER_PARAMETERS = ROBOT_PARAMETERS + (
     ParameterSpec("collision_margin", 0.01, float, "clearance kept from every obstacle box (m)", value_range=(0.0, 1.0)),
     ParameterSpec("planning_timeout", 10.0, float, "a request not planned within this wall time is answered TIMED_OUT (s)", value_range=(0.01, 300.0)),
     ParameterSpec("max_iterations", 8, int, "collision-repair iterations of the robot layer", value_range=(1, 100)),
+    ParameterSpec("joint_limits_file", "", str, "MoveIt-style joint_limits.yaml (velocity and acceleration limits per joint); "
+                  "empty: the URDF's limits, no acceleration limits", read_only=True),
     ParameterSpec("joint_state_timeout", 1.0, float, "an empty start uses /joint_states only if it is younger than this (s)", value_range=(0.001, 3600.0)),
     ParameterSpec("max_concurrent_plans", 2, int, "requests planned at the same time; more wait their turn", value_range=(1, 16), read_only=True),
 )
@@ -286,6 +290,15 @@ ROBOT_CHOICE = ("robot_description", "robot_name", "urdf_path")
 def robot_choice(node) -> dict:
     """``node``'s values of the ROBOT_CHOICE parameters."""
     return {name: parameter_value(node, name) for name in ROBOT_CHOICE}
+
+
+def load_joint_limits(robot, joint_limits_file: str = ""):
+    """The JointLimits of ``joint_limits_file`` for ``robot``, or None when the file parameter is empty."""
+    if not joint_limits_file:
+        return None
+    from peakforce_ros.robot.joint_limits import JointLimits
+
+    return JointLimits.from_yaml_file(robot, joint_limits_file)
 
 
 def load_robot_from_node(node):

@@ -38,7 +38,8 @@ from peakforce_ros.ros import requests, responses
 from peakforce_ros.ros.error_codes import code_name
 from peakforce_ros.ros.markers import plan_markers
 from peakforce_ros.ros.spinning import run_node
-from peakforce_ros.ros.parameters import PLANNER_PARAMETERS, PlannerDefaults, declare_parameters, load_robot_from_node, validate_initial
+from peakforce_ros.ros.parameters import (PLANNER_PARAMETERS, PlannerDefaults, declare_parameters, load_joint_limits,
+                                         load_robot_from_node, validate_initial)
 
 #: Extra wall time (s) granted to a worker that honours the timeout itself before the node answers TIMED_OUT.
 TIMEOUT_GRACE_S = 0.05
@@ -87,6 +88,7 @@ class PlannerNode(Node):
         declare_parameters(self, PLANNER_PARAMETERS)
         validate_initial(self, PLANNER_PARAMETERS)
         self.robot = load_robot_from_node(self)
+        self.joint_limits = load_joint_limits(self.robot, self.get_parameter("joint_limits_file").value)
         self.base_frame = self.get_parameter("base_frame").value or self.robot.base_frame
         self.base_placement = self.robot.frame_placement(self.base_frame)  # base_frame in the root frame
         self.max_concurrent_plans = int(self.get_parameter("max_concurrent_plans").value)
@@ -145,7 +147,7 @@ class PlannerNode(Node):
             method=value("method"), circle_segments=value("circle_segments"), time_steps=value("time_steps"),
             via_samples=value("via_samples"), gravity=tuple(value("gravity")), output_rate_hz=value("output_rate"),
             collision_margin=value("collision_margin"), planning_timeout=value("planning_timeout"),
-            max_iterations=value("max_iterations"),
+            max_iterations=value("max_iterations"), joint_limits=self.joint_limits,
         )
 
     # ------------------------------------------------------------------------------ service

@@ -161,6 +161,7 @@ def maneuver_options(request, defaults: PlannerDefaults, robot, timeout_s: float
         cm_vias=cm_vias,
         minimum_time=minimum_time,
         peak_force_limit=float(request.peak_force_limit) if minimum_time else None,
+        joint_limits=defaults.joint_limits,
     )
 
 

@@ -16,6 +16,10 @@ Schema (radians, metres, seconds, m/s^2, newtons; positions in the robot's base 
     boxes:                              # optional obstacle boxes
       - {id: table, center: [7.6, -1.0, 0.0], size: [2.8, 2.0, 1.0],
          quaternion: [0, 0, 0, 1], frame: ""}  # quaternion (x, y, z, w), frame optional
+    joint_limits: config/ur5_joint_limits.yaml  # optional: MoveIt's joint_limits.yaml (found like
+                                        # urdf_path), or its per-joint mapping inline:
+                                        # {shoulder_pan_joint: {has_acceleration_limits: true,
+                                        #  max_acceleration: 5.0}, ...}
     cm_vias:                            # optional expert CM vias (the paper's d_obs/h_obs)
       - {position: [2.82, 1.3], kind: equality}
     maneuver:                           # optional ManeuverOptions fields
@@ -46,6 +50,7 @@ from peakforce_ros.errors import (
     NoCollisionFreePlanError,
     PlanningTimeoutError,
 )
+from peakforce_ros.robot.joint_limits import JointLimits
 from peakforce_ros.robot.maneuver import ManeuverOptions, plan_maneuver
 from peakforce_ros.robot.model import RobotModel
 from peakforce_ros.robot.obstacles import ObstacleBox
@@ -61,7 +66,7 @@ from peakforce_ros.scenarios.files import (
 
 ROBOT_SCENARIO_KEYS = {
     "name", "description", "robot", "duration", "gravity", "peak_force_limit", "start", "goal",
-    "boxes", "cm_vias", "maneuver", "planner",
+    "boxes", "cm_vias", "maneuver", "planner", "joint_limits",
 }
 ROBOT_KEYS = {"urdf_path", "name", "locked_joints"}
 BOX_KEYS = {"id", "center", "quaternion", "size", "frame"}
@@ -87,17 +92,29 @@ def _search_roots(scenario_path):
     return roots + package_roots()
 
 
-def resolve_urdf_path(urdf_path, scenario_path=None) -> Path:
-    """The URDF file named by a scenario (absolute, or relative to the package root, the
-    scenario's folder, the cwd, the installed share directory); InvalidRequestError if absent."""
+def resolve_urdf_path(urdf_path, scenario_path=None, key="robot urdf_path") -> Path:
+    """The file (a URDF, or another file named by ``key``) named by a scenario: absolute, or
+    relative to the package root, the scenario's folder, the cwd, the installed share directory;
+    InvalidRequestError if absent."""
     path = Path(os.path.expanduser(str(urdf_path)))
     candidates = [path] if path.is_absolute() else [root / path for root in _search_roots(scenario_path)]
     for candidate in candidates:
         if candidate.is_file():
             return candidate
     raise InvalidRequestError(
-        f"robot urdf_path {str(urdf_path)!r} not found (looked in {[str(c.parent) for c in candidates]})"
+        f"{key} {str(urdf_path)!r} not found (looked in {[str(c.parent) for c in candidates]})"
     )
+
+
+def load_joint_limits(robot, value, scenario_path=None) -> JointLimits | None:
+    """The scenario's ``joint_limits``: a MoveIt joint_limits.yaml path, or its per-joint mapping."""
+    if value is None:
+        return None
+    if isinstance(value, str):
+        return JointLimits.from_yaml_file(robot, resolve_urdf_path(value, scenario_path, "joint_limits file"))
+    if isinstance(value, dict):
+        return JointLimits.from_mapping(robot, {"joint_limits": value}, source="the scenario's joint_limits")
+    raise InvalidRequestError(f"'joint_limits' must be a joint_limits.yaml path or a mapping of joints, got {value!r}")
 
 
 def load_robot(spec, scenario_path=None) -> RobotModel:
@@ -150,6 +167,7 @@ class RobotScenario:
             raise InvalidRequestError("a robot scenario needs 'start' and 'goal' joint positions")
         self.q_start = _joints(self.robot, data["start"], "start")
         self.q_goal = _joints(self.robot, data["goal"], "goal")
+        self.joint_limits = load_joint_limits(self.robot, data.get("joint_limits"), scenario_path)
         self.peak_force_limit = data.get("peak_force_limit")
         if "duration" not in data and self.peak_force_limit is None:
             raise InvalidRequestError("scenario needs 'duration' (s, > 0)")
@@ -183,6 +201,8 @@ class RobotScenario:
         settings.update(self.maneuver)
         settings["gravity"] = self.gravity
         settings["cm_vias"] = self.cm_vias
+        if self.joint_limits is not None:
+            settings["joint_limits"] = self.joint_limits
         if self.peak_force_limit is not None:
             settings["minimum_time"] = True
             settings["peak_force_limit"] = self.peak_force_limit
