@@ -89,7 +89,7 @@ def write_figures(response, directory=FIGURE_DIRECTORY) -> list[str]:
 
     from peakforce_ros.robot import RobotModel, WrenchProfile, interpolated_base_wrench
     from peakforce_ros.ros.messages import trajectory_from_msg, via_from_msg, wrench_profile_from_msg
-    from peakforce_ros.viz.figures import ManeuverFigureData, write_maneuver_figures
+    from peakforce_ros.viz.robot_figures import ManeuverFigureData, write_maneuver_figures
 
     robot = RobotModel.paper_two_link()
     trajectory = trajectory_from_msg(response.trajectory).in_joint_order(robot.joint_names)

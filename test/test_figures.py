@@ -9,7 +9,7 @@ import pytest
 
 from peakforce_ros.robot import interpolated_base_wrench
 from peakforce_ros.robot.via_curve import VIA_CURVE_SAMPLES, maneuver_via_curve
-from peakforce_ros.viz import figures
+from peakforce_ros.viz import cm_figures, robot_figures
 from peakforce_ros.cli.plan import main as plan_main
 from peakforce_ros.cm_planner import PlannerOptions, plan
 from peakforce_ros.scenarios.cm import cm_scenario_from_dict
@@ -49,7 +49,7 @@ def two_link():
 def test_cm_scenarios_write_valid_pngs(tmp_path, name):
     scenario = cm_scenario_from_dict(load_scenario_file(SCENARIOS / f"{name}.yaml"))
     cm_plan = plan(scenario.problem, scenario.options())
-    written = figures.write_cm_figures(cm_plan, scenario.problem, tmp_path, prefix=name)
+    written = cm_figures.write_cm_figures(cm_plan, scenario.problem, tmp_path, prefix=name)
     assert [p.name for p in written] == [f"{name}_via_curve.png", f"{name}_control_input.png", f"{name}_path.png"]
     for path in written:
         assert_valid_png(path)
@@ -59,7 +59,7 @@ def test_cm_problem_without_vias_writes_no_via_curve(tmp_path):
     data = load_scenario_file(SCENARIOS / "paper_general.yaml")
     data.pop("vias")
     scenario = cm_scenario_from_dict(data)
-    written = figures.write_cm_figures(plan(scenario.problem, PlannerOptions()), scenario.problem, tmp_path)
+    written = cm_figures.write_cm_figures(plan(scenario.problem, PlannerOptions()), scenario.problem, tmp_path)
     assert [p.name for p in written] == ["cm_control_input.png", "cm_path.png"]
 
 
@@ -107,13 +107,13 @@ def test_via_curve_has_its_minimum_at_the_chosen_via_time(two_link):
 def test_arm_geometry_is_the_paper_two_link_arm(two_link):
     scenario, _, _ = two_link
     robot = scenario.robot
-    segments, joints = figures._chain_segments(robot, np.array([0.0, np.pi / 2]))
+    segments, joints = robot_figures._chain_segments(robot, np.array([0.0, np.pi / 2]))
     points = [(np.round(a, 9).tolist(), np.round(b, 9).tolist()) for a, b in segments]
     # link 1 along x (4 m), link 2 turned by 90 degrees up to the tip frame
     assert points == [([0.0, 0.0, 0.0], [4.0, 0.0, 0.0]), ([4.0, 0.0, 0.0], [4.0, 4.0, 0.0])]
-    projection, labels, note = figures._projection(robot, np.vstack(joints))
+    projection, labels, note = robot_figures._projection(robot, np.vstack(joints))
     assert labels == ["x (m)", "y (m)"] and "plane" in note
-    outline = figures._box_outline(scenario.boxes[0], projection)
+    outline = robot_figures._box_outline(scenario.boxes[0], projection)
     np.testing.assert_allclose(outline.min(axis=0), [6.2, -2.0])
     np.testing.assert_allclose(outline.max(axis=0), [9.0, 0.0])
     assert len(outline) == 4
@@ -123,7 +123,7 @@ def test_spatial_projection_uses_the_axes_of_largest_extent(two_link):
     scenario, _, _ = two_link
     spatial = type("Spatial", (), {"cm_dim": 3})()
     points = np.array([[0.0, 0.0, 0.0], [0.1, 2.0, -1.0], [0.05, -1.0, 0.5]])
-    projection, labels, note = figures._projection(spatial, points)
+    projection, labels, note = robot_figures._projection(spatial, points)
     assert labels == ["y (m)", "z (m)"] and note == "y-z projection"
     np.testing.assert_array_equal(points @ projection, points[:, 1:])
 

@@ -126,8 +126,8 @@ def test_no_module_imports_a_higher_layer():
     ("peakforce_ros.robot.model", "def f():\n    from peakforce_ros.scenarios import files\n", "imports peakforce_ros.scenarios"),
     ("peakforce_ros.cm_planner.planner", "import peakforce_ros.robot.model\n", "imports peakforce_ros.robot"),
     ("peakforce_ros.robot.wrench", "from ..ros import client\n", "imports peakforce_ros.ros"),
-    ("peakforce_ros.compare.harness", "from peakforce_ros.viz.figures import write_cm_figures\n", "imports peakforce_ros.viz"),
-    ("peakforce_ros.viz.figures", "from peakforce_ros.robot import plan_maneuver\n", "plot what they are given"),
+    ("peakforce_ros.compare.harness", "from peakforce_ros.viz.cm_figures import write_cm_figures\n", "imports peakforce_ros.viz"),
+    ("peakforce_ros.viz.robot_figures", "from peakforce_ros.robot import plan_maneuver\n", "plot what they are given"),
     ("peakforce_ros.scenarios.robot", "import rclpy\n", "imports ROS (rclpy)"),
 ])
 def test_the_check_catches_an_upward_import(module, source, expected):

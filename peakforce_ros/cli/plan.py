@@ -112,7 +112,7 @@ def run_cm(data: dict, args) -> int:
     else:
         _print_text(summary)
     if args.plot and cm_plan.feasible:
-        from peakforce_ros.viz.figures import write_cm_figures
+        from peakforce_ros.viz.cm_figures import write_cm_figures
 
         problem = scenario.problem
         if scenario.peak_force_limit is not None:
@@ -196,7 +196,7 @@ def write_robot_figures(result, scenario, options, directory) -> list:
     resampling) and the via curve on a fine grid are computed here, then drawn."""
     from peakforce_ros.robot import interpolated_base_wrench
     from peakforce_ros.robot.via_curve import maneuver_via_curve
-    from peakforce_ros.viz.figures import ManeuverFigureData, write_maneuver_figures
+    from peakforce_ros.viz.robot_figures import ManeuverFigureData, write_maneuver_figures
 
     _, checked = interpolated_base_wrench(scenario.robot, result.trajectory, CHECK_RATE_HZ, options.gravity)
     data = ManeuverFigureData.from_result(result, scenario.robot, checked, scenario.boxes, options.gravity,

@@ -1,6 +1,7 @@
 """Figures (matplotlib, PNG files): they plot the data they are given and plan nothing.
 
-:mod:`peakforce_ros.viz.figures` draws the paper's figures of a CM plan or of a robot maneuver;
-the data come from a planning result (``peakforce-plan --plot``) or from a service response
-(``make demo``).
+:mod:`.cm_figures` draws the paper's figures of a CM plan, :mod:`.robot_figures` those of a robot
+maneuver, :mod:`.mounts` the physics comparison per base mount; :mod:`.canvas` holds the shared
+figure mechanics. The data come from a planning result (``peakforce-plan --plot``), a service
+response (``make demo``) or a simulation (``peakforce-compare --figures``).
 """

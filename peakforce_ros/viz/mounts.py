@@ -10,12 +10,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from peakforce_ros.viz.figures import _figure, _legend_outside, _save
+from peakforce_ros.viz.canvas import figure, legend_outside, save
 
 
 def plot_mount_series(series: dict, path, ylabel: str, title: str, motion_end: float | None = None) -> Path:
     """``series``: method name -> (t (N,) s, value (N,)); ``motion_end`` (s): a dashed line there."""
-    fig, ax = _figure(7.0, 3.6, legend_width=1.6)
+    fig, ax = figure(7.0, 3.6, legend_width=1.6)
     for method, (t, values) in series.items():
         ax.plot(t, values, linewidth=1.0, label=method)
     if motion_end is not None:
@@ -24,5 +24,5 @@ def plot_mount_series(series: dict, path, ylabel: str, title: str, motion_end: f
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=9)
     ax.grid(True, linewidth=0.3)
-    _legend_outside(ax)
-    return _save(fig, path)
+    legend_outside(ax)
+    return save(fig, path)

@@ -1,14 +1,5 @@
-"""Figures of plans (matplotlib, Agg backend, PNG files only; never needs a display).
-
-CM-space figures, as in the paper:
-
-- :func:`plot_via_curve`: minimal peak base force over the sampled via times, the chosen
-  minimum marked (Figs 6, 7);
-- :func:`plot_control_input`: CM acceleration components and magnitude with the bound M (Figs 5, 8);
-- :func:`plot_cm_path`: the CM path with start, goal and vias (Fig 8).
-
-Robot figures (a :class:`ManeuverFigureData`: the joint trajectory, the planned and the checked
-base wrench, vias, boxes, and the CM plan when known):
+"""Robot figures of a maneuver (matplotlib PNG files), from a :class:`ManeuverFigureData`: the
+joint trajectory, the planned and the checked base wrench, vias, boxes, and the CM plan when known.
 
 - :func:`plot_arm_motion`: links drawn at several instants with the obstacle boxes (Fig 9), in
   the arm's plane for planar arms, else projected onto the two base axes of largest extent;
@@ -17,10 +8,9 @@ base wrench, vias, boxes, and the CM plan when known):
   samples) against checked (RNEA on the 1 kHz quintic resampling of the samples, what a joint
   trajectory controller executes; ``robot.interpolated_base_wrench`` computes it).
 
-:func:`write_cm_figures` writes the CM figures of a CM-space plan, :func:`write_maneuver_figures`
-all figures of a robot maneuver; both return the paths written. The figures plan nothing and
-recompute no wrench: they draw what they are given (from a planning result or a service
-response). Nothing here runs inside a planner's timing: call these after planning.
+:func:`write_maneuver_figures` writes these and the CM figures of the maneuver and returns the
+paths written. The figures plan nothing and recompute no wrench: they draw what they are given
+(from a planning result or a service response). Call them after planning, outside its timing.
 """
 
 from __future__ import annotations
@@ -30,198 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
-#: Resolution of the PNG files (dots per inch); 6 x 4 inch figures -> 600 x 400 pixels.
-DPI = 100
+from peakforce_ros.viz.canvas import AXIS_NAMES, figure, legend_outside, pyplot, save
+from peakforce_ros.viz.cm_figures import cm_path_figure, control_input_figure, plot_control_input, via_curve_figure
+
 #: Number of instants at which the arm is drawn in :func:`plot_arm_motion`.
 ARM_INSTANTS = 8
-_AXIS_NAMES = "xyz"
-
-
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _figure(width, height, rows=1, legend_width=0.0, sharex=False):
-    """A figure with fixed margins (inches): room for axis labels, a title and, with
-    ``legend_width`` > 0, a legend right of the axes. (No layout engine: it would draw twice.)"""
-    plt = _pyplot()
-    fig, axes = plt.subplots(rows, 1, figsize=(width, height), sharex=sharex)
-    fig.subplots_adjust(left=0.85 / width, right=1.0 - (0.2 + legend_width) / width,
-                        bottom=0.6 / height, top=1.0 - 0.45 / height, hspace=0.1 if sharex else 0.35)
-    return fig, axes
-
-
-def _legend_outside(ax, fontsize=7):
-    """Legend to the right of the axes, so it never hides a curve."""
-    ax.legend(fontsize=fontsize, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
-
-
-def _save(fig, path) -> Path:
-    plt = _pyplot()
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
-    return Path(path)
-
-
-# ----------------------------------------------------------------------------------- CM figures
-
-
-def _via_curve_figure(times, forces, chosen_time, chosen_force, path, title) -> Path:
-    """Minimal peak force (N) over via time (s), chosen point marked."""
-    plt = _pyplot()
-    times = np.asarray(times, dtype=float)
-    forces = np.asarray(forces, dtype=float)
-    finite = np.isfinite(forces)
-    fig, ax = _figure(6.0, 4.0)
-    ax.plot(times[finite], forces[finite], "o-", ms=3, label="minimal peak force at this via time")
-    if np.any(~finite):
-        ax.plot(times[~finite], np.full(np.count_nonzero(~finite), np.nan), "x")
-    if chosen_time is not None:
-        ax.plot([chosen_time], [chosen_force], "r*", ms=12,
-                label=f"chosen: T_via = {chosen_time:.4f} s, F = {chosen_force:.4f} N")
-    ax.set_xlabel("via time T_obs (s)")
-    ax.set_ylabel("minimal peak base force (N)")
-    shown = forces[finite]
-    if shown.size and shown.max() > 20 * shown.min() > 0:
-        ax.set_yscale("log")
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    return _save(fig, path)
-
-
-def plot_via_curve(cm_plan, path, curve_times=None, curve_peak_accel=None, title=None) -> Path:
-    """Minimal peak force (N) over the first via's time (s), minimum marked. Returns ``path``.
-
-    ``curve_times``/``curve_peak_accel`` (s, m/s^2) default to the plan's own sampled curve.
-    """
-    times = cm_plan.via_curve_times if curve_times is None else curve_times
-    accel = cm_plan.via_curve_peak_accel if curve_peak_accel is None else curve_peak_accel
-    chosen = cm_plan.feasible and bool(cm_plan.via_times)
-    return _via_curve_figure(
-        times, cm_plan.mass * np.asarray(accel, dtype=float),
-        cm_plan.via_times[0] if chosen else None, cm_plan.peak_force if chosen else None,
-        path, title or f"Peak base force over the via time ({cm_plan.method})",
-    )
-
-
-def plot_control_input(cm_plan, path, gravity=None, title=None, executed=None) -> Path:
-    """CM acceleration components and ``|a - g|`` (m/s^2) over time (s), with the bound M.
-
-    ``gravity`` (m/s^2, CM coordinates) or None. ``executed``: optional ``(t, a_minus_g)``
-    (s, (N, dim) m/s^2) of the executed motion, drawn as its magnitude.
-    """
-    return _control_input_figure(
-        cm_plan.times, cm_plan.accelerations, True, cm_plan.peak_accel, cm_plan.via_times, gravity, executed, path,
-        title or f"Control input ({cm_plan.method}), peak force {cm_plan.peak_force:.4f} N",
-    )
-
-
-def _control_input_figure(times, u, piecewise_constant, bound, via_times, gravity, executed, path, title) -> Path:
-    """``u`` (N, dim) m/s^2 over ``times`` (s; N + 1 interval ends when ``piecewise_constant``, else
-    N sample times), ``|u - g|``, the bound M (m/s^2) and, optionally, the executed ``|a - g|``."""
-    plt = _pyplot()
-    u = np.asarray(u, dtype=float)
-    g = np.zeros(u.shape[1]) if gravity is None else np.asarray(gravity, dtype=float)
-
-    def draw(ax, values, *args, **kwargs):
-        if piecewise_constant:
-            ax.step(times, np.append(values, values[-1]), *args, where="post", **kwargs)
-        else:
-            ax.plot(times, values, *args, **kwargs)
-
-    fig, ax = _figure(8.0, 4.0, legend_width=2.2)
-    for j in range(u.shape[1]):
-        draw(ax, u[:, j], label=f"planned a_{_AXIS_NAMES[j]}")
-    magnitude = np.linalg.norm(u - g[None, :], axis=1)
-    draw(ax, magnitude, color="k", lw=2.0, zorder=3, label="planned |a - g|" if gravity is not None else "planned |a|")
-    if executed is not None:
-        t_exec, a_exec = executed
-        ax.plot(t_exec, np.linalg.norm(np.asarray(a_exec), axis=1), color="tab:cyan", ls="--", lw=1.2, zorder=4,
-                label=f"executed {'|a - g|' if gravity is not None else '|a|'} (RNEA, 1 kHz)")
-    ax.axhline(bound, color="r", ls="--", lw=1.0, zorder=5, label=f"M = {bound:.4f} m/s^2")
-    if not np.any(g != 0.0):  # without gravity the components lie within +-M as well
-        ax.axhline(-bound, color="r", ls="--", lw=1.0, zorder=5)
-    for t in via_times:
-        ax.axvline(t, color="grey", ls=":", lw=1)
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("CM acceleration (m/s^2)")
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    _legend_outside(ax)
-    return _save(fig, path)
-
-
-def _draw_vias(ax, vias, scale):
-    """Vias (ViaConstraint, CM coordinates, first two components): equality as x, at_least as x plus
-    an arrow along its direction (the CM must cross that ray)."""
-    for index, via in enumerate(vias):
-        p = np.asarray(via.position, dtype=float)[:2]
-        ax.plot(*p, "rx", ms=10, mew=2, label="via (obstacle top)" if index == 0 else None)
-        if via.kind == "at_least" and via.direction is not None:
-            d = np.asarray(via.direction, dtype=float)[:2]
-            ax.annotate("", xy=p + 0.15 * scale * d, xytext=p,
-                        arrowprops=dict(arrowstyle="->", color="r", lw=1.2))
-
-
-def _cm_path_figure(samples, start, goal, vias, reached, path, title, executed=None) -> Path:
-    plt = _pyplot()
-    samples = np.asarray(samples, dtype=float)
-    fig, ax = _figure(6.0, 4.5)
-    ax.plot(samples[:, 0], samples[:, 1], "-", label="planned CM path")
-    if executed is not None:
-        executed = np.asarray(executed, dtype=float)
-        ax.plot(executed[:, 0], executed[:, 1], "--", color="tab:orange", lw=1.0, label="CM of the joint trajectory")
-    ax.plot(*np.asarray(start)[:2], "gs", label="start")
-    ax.plot(*np.asarray(goal)[:2], "bs", label="goal")
-    if vias:
-        scale = float(np.ptp(samples[:, :2], axis=0).max()) or 1.0
-        _draw_vias(ax, vias, scale)
-        reached = np.asarray(reached, dtype=float)
-        ax.plot(reached[:, 0], reached[:, 1], "ko", mfc="none", label="CM at the via times")
-    ax.set_xlabel("CM x (m)")
-    ax.set_ylabel("CM y (m)")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    return _save(fig, path)
-
-
-def plot_cm_path(cm_plan, problem, path, title=None) -> Path:
-    """CM path (m, base frame; x-y plane for 3-D problems) with start, goal and vias."""
-    samples, _, _ = cm_plan.sample(np.linspace(0.0, cm_plan.duration, 400))
-    reached = cm_plan.sample(np.array(cm_plan.via_times))[0] if problem.vias else None
-    return _cm_path_figure(
-        samples, problem.start, problem.goal, problem.vias, reached, path,
-        title or f"CM path ({cm_plan.method}){' (x-y projection)' if problem.dim == 3 else ''}",
-    )
-
-
-def write_cm_figures(cm_plan, problem, directory, prefix="cm", via_curve=None) -> list:
-    """Write the CM figures into ``directory`` (created if needed); returns the paths written.
-
-    ``via_curve``: optional ``(times, peak_accel)`` to draw instead of the plan's own curve.
-    """
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
-    written = []
-    if not cm_plan.feasible:
-        return written
-    if problem.vias:
-        times, accel = via_curve if via_curve is not None else (None, None)
-        written.append(plot_via_curve(cm_plan, directory / f"{prefix}_via_curve.png", times, accel))
-    written.append(plot_control_input(cm_plan, directory / f"{prefix}_control_input.png", problem.gravity))
-    written.append(plot_cm_path(cm_plan, problem, directory / f"{prefix}_path.png"))
-    return written
-
-
-# -------------------------------------------------------------------------------- robot figures
 
 
 def _chain_segments(robot, q, data=None):
@@ -263,12 +66,12 @@ def _projection(robot, points):
             axis = int(np.argmax(np.abs(basis[:, k])))
             unit = abs(abs(basis[axis, k]) - 1.0) < 1e-9
             sign = "-" if basis[axis, k] < 0 else ""
-            labels.append(f"{sign}{_AXIS_NAMES[axis]} (m)" if unit else f"plane axis e{k + 1} (m)")
+            labels.append(f"{sign}{AXIS_NAMES[axis]} (m)" if unit else f"plane axis e{k + 1} (m)")
         return basis, labels, "in the arm's plane"
     extent = np.ptp(np.asarray(points, dtype=float), axis=0)
     axes = sorted(np.argsort(extent)[-2:])
     projection = np.eye(3)[:, axes]
-    return projection, [f"{_AXIS_NAMES[a]} (m)" for a in axes], f"{_AXIS_NAMES[axes[0]]}-{_AXIS_NAMES[axes[1]]} projection"
+    return projection, [f"{AXIS_NAMES[a]} (m)" for a in axes], f"{AXIS_NAMES[axes[0]]}-{AXIS_NAMES[axes[1]]} projection"
 
 
 def _box_outline(box, projection):
@@ -292,7 +95,7 @@ def plot_arm_motion(robot, trajectory, boxes, path, instants=ARM_INSTANTS, cm_vi
     """The arm's links (m, base frame) at ``instants`` evenly spaced times, coloured by time, with
     the obstacle boxes, the CM path and the tip path (Fig 9). Planar arms are drawn in their plane,
     spatial arms projected onto the two base axes of largest extent."""
-    plt = _pyplot()
+    plt = pyplot()
     from matplotlib.patches import Polygon
 
     positions = np.asarray(trajectory.positions, dtype=float)
@@ -306,7 +109,7 @@ def plot_arm_motion(robot, trajectory, boxes, path, instants=ARM_INSTANTS, cm_vi
     everything = np.vstack([np.vstack([np.vstack(s) for s in segs]) for segs, _ in drawn.values()] + [tips])
     projection, labels, note = _projection(robot, everything)
 
-    fig, ax = _figure(6.5, 5.0)
+    fig, ax = figure(6.5, 5.0)
     for index, box in enumerate(boxes):
         outline = _box_outline(box, projection)
         ax.add_patch(Polygon(outline, closed=True, facecolor="tab:red", edgecolor="darkred", alpha=0.35,
@@ -340,13 +143,13 @@ def plot_arm_motion(robot, trajectory, boxes, path, instants=ARM_INSTANTS, cm_vi
     ax.set_title(title or f"Arm motion of '{robot.name}' ({note}), {len(rows)} instants")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, loc="best")
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def plot_joint_angles(trajectory, joint_names, path, via_times=(), title=None) -> Path:
     """Joint positions (rad) over time (s), via times marked (Fig 10)."""
-    plt = _pyplot()
-    fig, ax = _figure(7.5, 4.0, legend_width=1.9)
+    plt = pyplot()
+    fig, ax = figure(7.5, 4.0, legend_width=1.9)
     positions = np.asarray(trajectory.positions, dtype=float)
     for j, name in enumerate(joint_names):
         ax.plot(trajectory.t, positions[:, j], label=name)
@@ -356,16 +159,16 @@ def plot_joint_angles(trajectory, joint_names, path, via_times=(), title=None) -
     ax.set_ylabel("joint position (rad)")
     ax.set_title(title or "Joint angles")
     ax.grid(True, alpha=0.3)
-    _legend_outside(ax, fontsize=8)
-    return _save(fig, path)
+    legend_outside(ax, fontsize=8)
+    return save(fig, path)
 
 
 def plot_base_wrench(planned, checked, path, force_bound=None, title=None) -> Path:
     """Base force (N) and moment (N m) over time (s): planned (RNEA at the output samples) as
     solid lines, checked (RNEA at 1 kHz on the quintic resampling) dashed; ``force_bound`` (N,
     the CM plan's m M) as a red line. Components that stay zero are left out."""
-    plt = _pyplot()
-    fig, (ax_f, ax_m) = _figure(8.5, 6.0, rows=2, legend_width=2.5, sharex=True)
+    plt = pyplot()
+    fig, (ax_f, ax_m) = figure(8.5, 6.0, rows=2, legend_width=2.5, sharex=True)
     colours = ("tab:blue", "tab:green", "tab:purple")
     for ax, planned_values, checked_values, name, unit in (
         (ax_f, planned.force, checked.force, "F", "N"),
@@ -375,9 +178,9 @@ def plot_base_wrench(planned, checked, path, force_bound=None, title=None) -> Pa
         for j in range(3):
             if np.abs(checked_values[:, j]).max(initial=0.0) <= 1e-9 * max(scale, 1.0):
                 continue
-            ax.plot(planned.t, planned_values[:, j], "-", color=colours[j], lw=1.2, label=f"{name}_{_AXIS_NAMES[j]} planned")
+            ax.plot(planned.t, planned_values[:, j], "-", color=colours[j], lw=1.2, label=f"{name}_{AXIS_NAMES[j]} planned")
             ax.plot(checked.t, checked_values[:, j], "--", color=colours[j], lw=0.9, alpha=0.8,
-                    label=f"{name}_{_AXIS_NAMES[j]} checked")
+                    label=f"{name}_{AXIS_NAMES[j]} checked")
         planned_norm = np.linalg.norm(planned_values, axis=1)
         checked_norm = np.linalg.norm(checked_values, axis=1)
         ax.plot(planned.t, planned_norm, "-", color="k", lw=2.0,
@@ -388,10 +191,10 @@ def plot_base_wrench(planned, checked, path, force_bound=None, title=None) -> Pa
         ax.grid(True, alpha=0.3)
         if name == "F" and force_bound is not None:
             ax.axhline(force_bound, color="r", ls=":", lw=1.0, label=f"CM plan m M = {force_bound:.4f} N")
-        _legend_outside(ax)
+        legend_outside(ax)
     ax_m.set_xlabel("time (s)")
     ax_f.set_title(title or f"Wrench on the base (frame '{planned.frame}'), planned vs checked")
-    return _save(fig, path)
+    return save(fig, path)
 
 
 @dataclass(frozen=True)
@@ -449,7 +252,7 @@ def write_maneuver_figures(figure_data: ManeuverFigureData, directory=".", prefi
     written = []
     if data.via_curve is not None:
         times, forces, index = data.via_curve
-        written.append(_via_curve_figure(
+        written.append(via_curve_figure(
             times, forces, float(data.via_times[index]), data.peak_force, directory / f"{prefix}_via_curve.png",
             f"Peak base force over the time of via {index + 1} of {len(data.cm_vias)} ({data.method})",
         ))
@@ -470,7 +273,7 @@ def write_maneuver_figures(figure_data: ManeuverFigureData, directory=".", prefi
         shown_executed = cm_executed
     else:
         planned = data.planned_wrench
-        written.append(_control_input_figure(
+        written.append(control_input_figure(
             planned.t, -(planned.force @ basis) / robot.total_mass, False, data.peak_force / robot.total_mass,
             data.via_times, gravity_cm, executed, directory / f"{prefix}_control_input.png",
             f"Control input ({data.method}, from the planned base wrench), peak force {data.peak_force:.4f} N",
@@ -480,7 +283,7 @@ def write_maneuver_figures(figure_data: ManeuverFigureData, directory=".", prefi
         reached = (np.column_stack([np.interp(data.via_times, t, cm_executed[:, j]) for j in range(cm_executed.shape[1])])
                    if data.cm_vias else None)
         shown_executed = None
-    written.append(_cm_path_figure(
+    written.append(cm_path_figure(
         samples, start, goal, data.cm_vias, reached, directory / f"{prefix}_cm_path.png",
         f"CM path of '{robot.name}' ({data.method}){' (x-y projection)' if robot.cm_dim == 3 else ''}",
         executed=shown_executed,
