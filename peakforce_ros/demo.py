@@ -46,6 +46,9 @@ def run(processes) -> int:
             raise DemoFailure("the service /peakforce_planner/plan_maneuver did not appear")
         if client.wait_for("joint_states", timeout=STARTUP_TIMEOUT_S) is None:
             raise DemoFailure("the fake arm publishes no /joint_states")
+        missing = wait_for_graph(client.node, STARTUP_TIMEOUT_S)
+        if missing:
+            raise DemoFailure(f"the nodes did not connect: {missing}")
         request = paper_request(start=None)
         response = client.call(request, timeout=60.0)
         if response.error_code != PlanManeuver.Response.SUCCESS:
@@ -76,6 +79,34 @@ def run(processes) -> int:
         print(f"checker verdict (executed motion): {executed.message}")
         passed = LEVEL_NAMES.get(planned.level) == "OK" and LEVEL_NAMES.get(executed.level) == "OK"
         return 0 if passed else 1
+
+
+#: (topic, node, "subscription" or "publisher"): the connections the demo needs before it plans,
+#: so that the plan it publishes reaches the checker and the fake arm and the verdicts reach us.
+CONNECTIONS = (
+    ("/peakforce_planner/trajectory", "reaction_checker", "subscription"),
+    ("/peakforce_planner/base_wrench_profile", "reaction_checker", "subscription"),
+    ("/peakforce_planner/trajectory", "fake_arm", "subscription"),
+    ("/diagnostics", "reaction_checker", "publisher"),
+)
+
+
+def wait_for_graph(node, timeout: float) -> list:
+    """Wait until ``node`` sees every one of CONNECTIONS in the ROS graph; returns those still
+    missing after ``timeout`` seconds (empty when all are there)."""
+    import time
+
+    deadline = time.monotonic() + timeout
+    while True:
+        missing = []
+        for topic, name, kind in CONNECTIONS:
+            endpoints = (node.get_subscriptions_info_by_topic(topic) if kind == "subscription"
+                         else node.get_publishers_info_by_topic(topic))
+            if not any(endpoint.node_name == name for endpoint in endpoints):
+                missing.append(f"{name} {kind} on {topic}")
+        if not missing or time.monotonic() > deadline:
+            return missing
+        time.sleep(0.05)
 
 
 def write_figures(response, directory=FIGURE_DIRECTORY) -> list[str]:
