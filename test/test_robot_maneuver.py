@@ -407,9 +407,9 @@ def test_too_short_for_the_velocity_limits_is_refused_with_the_shortest_duration
     q_goal = np.array([1.5, -1.0, 1.0, -1.5, -1.57, 0.0])
     with pytest.raises(InfeasibleError, match=r"shortest .* is [0-9.]+ s") as error:
         plan_maneuver(ur5, q_start, q_goal, 0.4)
-    shortest = float(re.search(r"shortest .* is ([0-9.]+) s", str(error.value)).group(1))
+    shortest = float(re.search(r"shortest that fits is ([0-9.]+) s", str(error.value)).group(1))
     assert 0.4 < shortest < 2.0
-    result = plan_maneuver(ur5, q_start, q_goal, 1.001 * shortest)
+    result = plan_maneuver(ur5, q_start, q_goal, shortest)
     assert np.all(np.abs(result.trajectory.velocities).max(axis=0) <= ur5.velocity_limits)
 
 

@@ -23,6 +23,7 @@ jerk limit or ``minimum_time``) raises :class:`NotApplicable`.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -48,12 +49,14 @@ from peakforce_ros.robot.joint_path import (
 )
 from peakforce_ros.robot.joint_limits import JointLimits
 from peakforce_ros.robot.repair import Collision, CollisionRepair, via_key
-from peakforce_ros.robot.retiming import retime_min_peak_force
+from peakforce_ros.robot.retiming import retime_min_peak_force, shortest_duration
 from peakforce_ros.robot.sampling import sample_collision_free_path
 from peakforce_ros.robot.wrench import base_wrench
 
 #: Wall time (s) the sampling planner may take to find a collision-free joint path.
 SAMPLING_BUDGET_S = 5.0
+#: The shortest duration a refusal offers lies this fraction above the time-optimal one.
+SHORTEST_DURATION_MARGIN = 0.01
 #: Pieces per segment of the optimised joint path handed to the re-timing (see :func:`_densified`).
 DENSIFY_PIECES = 4
 
@@ -112,6 +115,7 @@ class ManeuverRequest:
     cm_backend: object
     budget: Budget
     near_optimal_path: np.ndarray | None = None
+    too_short: bool = False
     timings: dict = field(default_factory=dict)
     diagnostics: dict = field(default_factory=dict)
 
@@ -359,8 +363,19 @@ class RetimedPath:
                 best = (peak, joint_plan, label)
         request.timings["retiming_s"] = request.timings.get("retiming_s", 0.0) + time.perf_counter() - tick
         if best is None:
-            infeasible = [exc for exc in failures if isinstance(exc, InfeasibleError)]
-            raise (infeasible or failures)[0]
+            if all(isinstance(exc, InfeasibleError) for exc in failures):
+                options = request.options
+                fastest = min(shortest_duration(request.robot, waypoints, joint_limits_of(request), options.output_rate_hz)
+                              for waypoints, _ in candidates)
+                request.too_short = True  # a longer sampled path would not fit either
+                # at the time-optimal duration itself the force bound grows without limit: ask for a little more
+                fastest = math.ceil(fastest * (1.0 + SHORTEST_DURATION_MARGIN) * 1000.0) / 1000.0
+                raise InfeasibleError(
+                    f"duration {request.duration:.6g} s is too short for the joint limits along the joint paths "
+                    f"tried; the shortest that fits is {fastest:.3f} s ({100 * SHORTEST_DURATION_MARGIN:.0f} % above "
+                    f"the time-optimal motion under the joint limits)"
+                )
+            raise next(exc for exc in failures if not isinstance(exc, InfeasibleError))
         request.diagnostics["retimed_path"] = best[2]
         return best[1]
 
@@ -387,6 +402,8 @@ class SampledPathRetimed:
         _check_retiming_applies(request, self.name)
         if request.checker.empty:
             raise NotApplicable(f"{self.name}: nothing to collide with (no boxes, no self-collision pairs)")
+        if request.too_short:
+            raise NotApplicable(f"{self.name}: the duration is too short for collision-free joint paths already tried")
         budget = request.budget
         budget.check("before sampling a collision-free joint path")
         tick = time.perf_counter()
