@@ -40,6 +40,7 @@ setup(
             "peakforce-bench-service = peakforce_ros.bench.service:main",
             "peakforce-bench-physics = peakforce_ros.bench.physics:main",
             "peakforce-bench-random = peakforce_ros.bench.random_maneuvers:main",
+            "peakforce-bench-idle = peakforce_ros.bench.idle:main",
         ],
     },
 )

@@ -13,3 +13,7 @@ fake_arm:
     initial_positions: [0.2389, -2.2374]
     # Rate of /joint_states (Hz).
     publish_rate: 100.0
+    # Command topic it listens on, as ros2_control's JointTrajectoryController does.
+    controller_topic: /joint_trajectory_controller/joint_trajectory
+    # A trajectory whose first point is farther than this from the arm's state is refused (rad).
+    start_tolerance: 0.01

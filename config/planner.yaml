@@ -42,3 +42,13 @@ peakforce_planner:
     joint_state_timeout: 1.0
     # Requests planned at the same time; more wait in the queue.
     max_concurrent_plans: 2
+    # Command topic of the joint trajectory controller that executes plans (requests with execute: true).
+    controller_topic: /joint_trajectory_controller/joint_trajectory
+    # Execution needs the arm (/joint_states) within this distance of the plan's start (rad or m).
+    start_tolerance: 0.01
+    # A start whose joints are all slower than this counts as at rest (rad/s); a real driver at rest is noisy.
+    start_velocity_tolerance: 0.01
+    # A start or goal this far outside a joint limit counts as on the limit (rad).
+    joint_limit_tolerance: 0.001
+    # Deceleration of the stop sent when a plan_and_execute goal is cancelled while the arm moves (rad/s^2).
+    stop_deceleration: 2.0

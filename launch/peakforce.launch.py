@@ -5,7 +5,8 @@ For a machine with a full ROS 2 Jazzy install (launch, launch_ros, robot_state_p
 robot_state_publisher publishes the URDF (default: the paper's two-link arm) on /robot_description
 (transient local); the three nodes take their robot from there (robot_description_from_topic).
 Parameter files: share/peakforce_ros/config/{planner,checker,fake_arm}.yaml. The checker and the
-fake arm subscribe the planner's topics under their default names, so nothing is remapped.
+fake arm subscribe the topics under their default names (the planner executes on, and the fake arm
+listens to, the topic of the parameter controller_topic), so nothing is remapped.
 """
 
 from launch import LaunchDescription

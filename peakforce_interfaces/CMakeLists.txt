@@ -8,13 +8,16 @@ find_package(std_msgs REQUIRED)
 find_package(geometry_msgs REQUIRED)
 find_package(sensor_msgs REQUIRED)
 find_package(trajectory_msgs REQUIRED)
+find_package(action_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ObstacleBox.msg"
   "msg/BaseWrenchProfile.msg"
   "msg/CMViaConstraint.msg"
+  "msg/PlanExecution.msg"
   "srv/PlanManeuver.srv"
-  DEPENDENCIES builtin_interfaces std_msgs geometry_msgs sensor_msgs trajectory_msgs
+  "action/PlanAndExecute.action"
+  DEPENDENCIES action_msgs builtin_interfaces std_msgs geometry_msgs sensor_msgs trajectory_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

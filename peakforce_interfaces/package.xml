@@ -3,7 +3,7 @@
 <package format="3">
   <name>peakforce_interfaces</name>
   <version>0.1.0</version>
-  <description>Messages and services of peakforce_ros: obstacle boxes, base wrench profiles, the PlanManeuver service.</description>
+  <description>Messages and services of peakforce_ros: obstacle boxes, base wrench profiles, the PlanManeuver service, the PlanAndExecute action.</description>
   <maintainer email="peakforce@example.org">peakforce_ros developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -15,6 +15,7 @@
   <depend>geometry_msgs</depend>
   <depend>sensor_msgs</depend>
   <depend>trajectory_msgs</depend>
+  <depend>action_msgs</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>
   <member_of_group>rosidl_interface_packages</member_of_group>

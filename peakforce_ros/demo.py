@@ -1,8 +1,8 @@
 """`make demo`: the paper's two-link maneuver through the ROS service, executed by the fake arm, checked by the checker.
 
 Starts planner_node, checker_node and fake_arm as processes (with the installed parameter files),
-plans the maneuver from the fake arm's current state (an empty start) with the paper's CM via,
-lets the fake arm execute it, prints a summary and ends with the checker's verdict on the
+plans the maneuver from the fake arm's current state (an empty start) with the paper's CM via and
+``execute`` true, so the planner sends it to the fake arm's controller topic and the arm executes it, prints a summary and ends with the checker's verdict on the
 executed motion. Every number printed comes from a response or a /diagnostics message.
 Exit code 0 only when the plan succeeded and both checker verdicts are OK; every process started
 here is stopped on success, failure, Ctrl-C or SIGTERM.
@@ -49,13 +49,13 @@ def run(processes) -> int:
         missing = wait_for_graph(client.node, STARTUP_TIMEOUT_S)
         if missing:
             raise DemoFailure(f"the nodes did not connect: {missing}")
-        request = paper_request(start=None)
+        request = paper_request(start=None, execute=True)
         response = client.call(request, timeout=60.0)
         if response.error_code != PlanManeuver.Response.SUCCESS:
             raise DemoFailure(f"planning failed (error code {response.error_code}): {response.message}")
         key = stamp_key(response.trajectory.header.stamp)
         duration = duration_to_seconds(response.planned_duration)
-        planned = client.wait_for_status(PLANNED_STATUS, key, timeout=30.0)
+        planned = client.wait_for_status(PLANNED_STATUS, key, timeout=30.0, plan_id=response.plan_id)
         start = response.trajectory.points[0].positions
         goal = response.trajectory.points[-1].positions
         robot = planned.hardware_id if planned is not None else "(unknown: no checker verdict)"
@@ -66,12 +66,12 @@ def run(processes) -> int:
         print(f"  duration:         {duration:.3f} s, method {response.method}, {len(response.trajectory.points)} points")
         print(f"  peak base force:  {response.peak_base_force:.4f} N (peak CM acceleration {response.peak_cm_acceleration:.4f} m/s^2)")
         print(f"  via time:         {', '.join(f'{t:.3f}' for t in response.via_times)} s")
-        print(f"  planning time:    {1000.0 * response.planning_time:.1f} ms")
+        print(f"  planning time:    {1000.0 * response.planning_time:.1f} ms, plan id {response.plan_id}")
         if planned is None:
             raise DemoFailure("the checker gave no verdict on the planned trajectory")
         print(f"  planned check:    {planned.message}")
         print(f"  executing on the fake arm ({duration:.1f} s) ...", flush=True)
-        executed = client.wait_for_status(EXECUTED_STATUS, key, timeout=duration + 30.0)
+        executed = client.wait_for_status(EXECUTED_STATUS, timeout=duration + 30.0, plan_id=response.plan_id)
         if executed is None:
             raise DemoFailure("the checker gave no verdict on the executed motion")
         for line in write_figures(response):

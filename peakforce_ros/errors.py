@@ -47,3 +47,11 @@ class NoCollisionFreePlanError(PeakforceError):
 
 class PlanningTimeoutError(PeakforceError):
     """Planning did not finish within the planning timeout."""
+
+
+class StartNotCurrentError(PeakforceError):
+    """A trajectory to execute does not start at the arm's current state (execution refused, nothing moves)."""
+
+
+class PlanningInterruptedError(PeakforceError):
+    """The planner was stopped (SIGINT, shutdown) before the plan finished."""

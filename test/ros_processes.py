@@ -6,3 +6,18 @@ Every process the tests start (``NodeProcess``, the package's own, as used by ``
 """
 
 from peakforce_ros.ros.node_processes import NodeProcess, executable_path, reserve_domain_id  # noqa: F401
+
+
+def started_nodes(arguments: dict):
+    """Start ``executable -> argument list`` as NodeProcesses, wait until each is ready, yield them
+    (name -> NodeProcess) and stop them all afterwards, also when a start or a test fails. For fixtures."""
+    processes = {}
+    try:
+        for name, args in arguments.items():
+            processes[name] = NodeProcess(name, args)
+        for name, process in processes.items():
+            assert process.wait_for_output("ready", timeout=60), f"{name} did not start:\n{process.output()}"
+        yield processes
+    finally:
+        for process in processes.values():
+            process.stop()

@@ -1,8 +1,9 @@
 """The three nodes as separate processes (resolved as `ros2 run` does), driven by a client over the ROS graph.
 
 The nodes start once for the module, with the installed parameter files, and are stopped at the
-end even when a test fails. The tests run in file order: the fake arm first executes the paper
-maneuver, then the empty-start request begins where it stopped.
+end even when a test fails. The tests run in file order. Nothing moves the arm unless a request
+asks for ``execute``: the paper maneuver is planned (the arm stays), then executed from the arm's
+state (the arm ends at the goal), and the empty-start request begins where it stopped.
 """
 
 import pathlib
@@ -16,11 +17,11 @@ from visualization_msgs.msg import Marker
 
 from peakforce_ros.cm_planner import CMProblem, PlannerOptions, ViaConstraint, plan
 from peakforce_ros.robot import RobotModel
-from peakforce_ros.ros.client import PlannerClient, paper_request
+from peakforce_ros.ros.client import TOPICS, PlannerClient, paper_request
 from peakforce_ros.scenarios.paper import PAPER_CM_VIA, PAPER_DURATION, PAPER_Q_GOAL, PAPER_Q_START
 from peakforce_ros.ros.checker_node import EXECUTED_STATUS, PLANNED_STATUS, stamp_key
 from peakforce_ros.ros.messages import duration_to_seconds
-from ros_processes import NodeProcess
+from ros_processes import started_nodes
 
 REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]
 Response = PlanManeuver.Response
@@ -36,22 +37,14 @@ def params(name):
 
 @pytest.fixture(scope="module")
 def nodes():
-    processes = {}
-    try:
-        # A short joint_state_timeout: an empty start fails unless /joint_states keeps flowing while planning.
-        # A generous planning_timeout: the deliberately slow request must finish even on a loaded machine.
-        processes["planner_node"] = NodeProcess(
-            "planner_node", params("planner.yaml") + ["-p", f"joint_state_timeout:={JOINT_STATE_TIMEOUT}",
-                                                      "-p", "planning_timeout:=120.0"]
-        )
-        processes["checker_node"] = NodeProcess("checker_node", params("checker.yaml"))
-        processes["fake_arm"] = NodeProcess("fake_arm", params("fake_arm.yaml"))
-        for name, process in processes.items():
-            assert process.wait_for_output("ready", timeout=60), f"{name} did not start:\n{process.output()}"
-        yield processes
-    finally:
-        for process in processes.values():
-            process.stop()
+    # A short joint_state_timeout: an empty start fails unless /joint_states keeps flowing while planning.
+    # A generous planning_timeout: the deliberately slow request must finish even on a loaded machine.
+    yield from started_nodes({
+        "planner_node": params("planner.yaml") + ["-p", f"joint_state_timeout:={JOINT_STATE_TIMEOUT}",
+                                                  "-p", "planning_timeout:=120.0"],
+        "checker_node": params("checker.yaml"),
+        "fake_arm": params("fake_arm.yaml"),
+    })
 
 
 @pytest.fixture(scope="module")
@@ -60,6 +53,10 @@ def client(nodes):
     try:
         assert planner_client.wait_for_service(30.0), "no /peakforce_planner/plan_maneuver"
         assert planner_client.wait_for("joint_states", timeout=20.0) is not None, "no /joint_states from the fake arm"
+        # The checker and the fake arm listen before the first plan is published (volatile topics drop
+        # messages sent before a subscriber is discovered): this client and the checker, the fake arm.
+        for key in ("trajectory", "base_wrench_profile", "execution", "controller"):
+            assert planner_client.wait_for_subscribers(key, 2), f"nobody but this client subscribes {key}"
         yield planner_client
     finally:
         planner_client.close()
@@ -142,7 +139,8 @@ def test_published_trajectory_and_profile_equal_the_response(client, paper_plan)
 
 def test_checker_finds_the_planned_peak(client, paper_plan):
     since, response = paper_plan
-    status = client.wait_for_status(PLANNED_STATUS, stamp_key(response.trajectory.header.stamp), timeout=20.0, since=since)
+    status = client.wait_for_status(PLANNED_STATUS, stamp_key(response.trajectory.header.stamp), timeout=20.0, since=since,
+                                    plan_id=response.plan_id)
     assert status is not None, "no planned-trajectory verdict on /diagnostics"
     assert status.level == DiagnosticStatus.OK, status.message
     assert status.message.startswith("OK")
@@ -152,10 +150,66 @@ def test_checker_finds_the_planned_peak(client, paper_plan):
     assert int(values["samples"]) >= 5000  # 1 kHz over 5 s
 
 
-def test_fake_arm_executes_and_the_checker_verdict_is_ok(client, paper_plan):
+def test_a_plan_without_execute_moves_nothing(client, paper_plan):
     since, response = paper_plan
-    status = client.wait_for_status(EXECUTED_STATUS, stamp_key(response.trajectory.header.stamp),
-                                    timeout=PAPER_DURATION + 15.0, since=since)
+    assert response.error_code == Response.SUCCESS and not response.executed
+    time.sleep(0.5)
+    assert client.received("controller", since) == [] and client.received("execution", since) == []
+    latest = client.received("joint_states")[-1]
+    np.testing.assert_allclose(latest.position, PAPER_Q_START, atol=1e-12)
+    assert not any(latest.velocity)
+
+
+def test_an_execute_from_another_start_is_refused_and_nothing_moves(client):
+    since = time.monotonic()
+    response = client.call(paper_request(start=PAPER_Q_GOAL, goal=PAPER_Q_START, execute=True), timeout=30.0)
+    assert response.error_code == Response.START_NOT_CURRENT, response.message
+    assert not response.executed
+    assert "execution refused" in response.message and "start_tolerance 0.01" in response.message and "'joint2'" in response.message
+    time.sleep(0.5)
+    assert client.received("controller", since) == []
+    np.testing.assert_allclose(client.received("joint_states")[-1].position, PAPER_Q_START, atol=1e-12)
+
+
+def test_the_fake_arm_refuses_a_trajectory_far_from_its_state_and_does_not_jump(client, paper_plan):
+    """Sent straight to the controller topic (as any other node could): the arm logs, reports and stays."""
+    from trajectory_msgs.msg import JointTrajectory
+
+    from peakforce_ros.ros.fake_arm import REFUSED_STATUS
+
+    _, response = paper_plan
+    since = time.monotonic()
+    elsewhere = JointTrajectory(joint_names=list(response.trajectory.joint_names), points=list(response.trajectory.points))
+    for point in elsewhere.points:
+        point.positions = [p + 0.5 for p in point.positions]
+    publisher = client.node.create_publisher(JointTrajectory, TOPICS["controller"][0], 10)
+    try:
+        deadline = time.monotonic() + 10.0
+        while publisher.get_subscription_count() < 1 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        publisher.publish(elsewhere)
+        status = client.wait_for_status(REFUSED_STATUS, timeout=10.0, since=since)
+    finally:
+        client.node.destroy_publisher(publisher)
+    assert status is not None and status.level == DiagnosticStatus.ERROR
+    assert "0.5 away" in status.message and "start_tolerance 0.01" in status.message
+    states = client.received("joint_states", since)
+    assert states and all(np.allclose(s.position, PAPER_Q_START, atol=1e-12) for s in states)
+
+
+def test_execute_from_the_arm_state_moves_it_and_the_checker_verdict_is_ok(client):
+    since = time.monotonic()
+    response = client.call(paper_request(start=None, execute=True), timeout=30.0)
+    assert response.error_code == Response.SUCCESS and response.executed, response.message
+    assert response.plan_id and response.base_wrench.plan_id == response.plan_id
+    command = client.wait_for("controller", timeout=10.0, since=since)
+    assert command is not None and (command.header.stamp.sec, command.header.stamp.nanosec) == (0, 0)
+    assert command.points == response.trajectory.points
+    execution = client.wait_for("execution", lambda m: m.plan_id == response.plan_id, timeout=10.0, since=since)
+    assert execution is not None and execution.controller_topic == "/joint_trajectory_controller/joint_trajectory"
+    planned = client.wait_for_status(PLANNED_STATUS, plan_id=response.plan_id, timeout=20.0, since=since)
+    assert planned is not None and planned.level == DiagnosticStatus.OK, planned and planned.message
+    status = client.wait_for_status(EXECUTED_STATUS, plan_id=response.plan_id, timeout=PAPER_DURATION + 15.0, since=since)
     assert status is not None, "no executed-motion verdict on /diagnostics"
     assert status.level == DiagnosticStatus.OK, status.message
     values = {pair.key: pair.value for pair in status.values}
@@ -175,7 +229,7 @@ def test_joint_states_stay_fresh_while_a_long_plan_runs(client):
     time.sleep(2 * JOINT_STATE_TIMEOUT)
     arm = client.received("joint_states")[-1]
     zero = client.call(paper_request(start=None, goal=tuple(arm.position), cm_via=None), timeout=30.0)
-    assert not slow_future.done(), "the slow request should still be planning"
+    assert not slow_future.done(), f"the slow request should still be planning: {slow_future.result()}"
     assert zero.error_code == Response.SUCCESS, zero.message
     assert_rest_to_rest(zero, arm.position, arm.position, PAPER_DURATION)
     assert zero.peak_base_force < 1e-9
@@ -184,20 +238,11 @@ def test_joint_states_stay_fresh_while_a_long_plan_runs(client):
     assert slow_response.method == "paper" and slow_response.discretisation == "zoh"
 
 
-def wait_until_at_rest(client, timeout):
-    """The latest /joint_states once the fake arm has stopped (it may still execute an earlier plan)."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        arm = client.received("joint_states")[-1]
-        if not any(arm.velocity):
-            return arm
-        time.sleep(0.1)
-    raise AssertionError(f"the fake arm did not come to rest within {timeout} s")
-
-
 def test_empty_start_is_the_fake_arm_state(client, robot):
-    """Once the arm rests (at the paper's goal, after the last executed plan), plan back from there without a via."""
-    arm = wait_until_at_rest(client, PAPER_DURATION + 10.0)
+    """The arm rests at the paper's goal (only the executed plan moved it): plan back from there without a via."""
+    arm = client.received("joint_states")[-1]
+    assert not any(arm.velocity)
+    np.testing.assert_allclose(arm.position, PAPER_Q_GOAL, atol=1e-6)
     response = client.call(paper_request(start=None, goal=PAPER_Q_START, cm_via=None), timeout=30.0)
     assert response.error_code == Response.SUCCESS, response.message
     assert_rest_to_rest(response, arm.position, PAPER_Q_START, PAPER_DURATION)

@@ -3,7 +3,7 @@
 Layers, lowest first (a module may import its own package and lower layers only; packages on the
 same layer do not import each other):
 
-    errors < cm_planner, data_files < robot < sim < scenarios < compare, viz < ros < bench, cli < demo
+    errors < cm_planner, control, data_files < robot < sim < scenarios < compare, viz < ros < bench, cli < demo
 
 Only ``ros``, the service benchmark and the demo talk ROS. The figures (``viz``) import nothing of
 the project: they plot the data they are given. The imports are read with ``ast`` from the source,
@@ -27,6 +27,7 @@ PACKAGE_DIR = Path(peakforce_ros.__file__).resolve().parent
 LAYERS = {
     "errors": 0,
     "cm_planner": 1,
+    "control": 1,  # a joint trajectory controller's semantics, without ROS
     "data_files": 1,  # where config/ is: the checkout, else share/peakforce_ros (ament index)
     "robot": 2,
     "sim": 3,

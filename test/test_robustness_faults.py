@@ -8,6 +8,7 @@ at the end. Tests run in file order.
 
 import os
 import pathlib
+import re
 import signal
 import subprocess
 import sys
@@ -113,8 +114,9 @@ def first_answer(client, timeout, attempt_timeout=2.0):
 
 
 def executed(client, request, goal, attempts=3):
-    """Plan ``request`` until the fake arm is seen moving along it and then resting at ``goal``; that
-    /joint_states message, or None."""
+    """Plan and execute ``request`` until the fake arm is seen moving along it and then resting at ``goal``;
+    that /joint_states message, or None."""
+    request.execute = True
     at_rest = lambda msg: np.allclose(msg.position, goal, atol=1e-6) and np.allclose(msg.velocity, 0.0)  # noqa: E731
     for _ in range(attempts):
         since = time.monotonic()
@@ -138,7 +140,7 @@ def wait_until(predicate, timeout):
 def plans_logged(process) -> int:
     """Requests the planner has finished (planned, or refused such as TIMED_OUT on a loaded machine)."""
     output = process.output()
-    return output.count("plan_maneuver: planned") + output.count("plan_maneuver refused")
+    return len(re.findall(r"plan_maneuver \w+(: planned| refused)", output))
 
 
 VANISHING_CLIENT = """
@@ -163,12 +165,11 @@ def test_a_client_killed_in_the_middle_of_a_call_does_not_hurt_the_planner(nodes
     """A client process sends a slow request (paper method on a fine grid: over a second) and is SIGKILLed
     while it is planned. The planner finishes it, cannot deliver the answer, and keeps serving."""
     planner = nodes["planner_node"]
-    before = plans_logged(planner)
     vanishing = subprocess.Popen([sys.executable, "-c", VANISHING_CLIENT], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                  env=dict(os.environ), start_new_session=True)
     try:
         assert vanishing.stdout.readline().strip() == b"sent"
-        before += 1  # its connecting call
+        before = plans_logged(planner)  # its probes and connecting call are answered, the slow one is not
         time.sleep(0.3)
         assert plans_logged(planner) == before, "the slow request should still be planning"
     finally:
@@ -244,13 +245,16 @@ def test_planner_killed_and_restarted_while_the_others_run(nodes, client):
     response, status = checked_plan(client)
     assert status is not None, "the checker never judged a plan of the restarted planner"
     assert status.level == DiagnosticStatus.OK, status.message
-    # the surviving fake arm executes a plan of the restarted planner (it may miss one while rediscovering it)
-    arm = executed(client, short_request(start=PAPER_Q_GOAL, goal=PAPER_Q_START), PAPER_Q_START)
+    # the restarted planner hears the surviving arm (an empty start plans) ...
+    zero = lambda: answer(client, short_request(start=None, goal=PAPER_Q_START))  # noqa: E731
+    assert wait_until(lambda: zero().error_code == Response.SUCCESS, 10.0), "the restarted planner never heard the arm"
+    # ... and the surviving fake arm executes a plan of the restarted planner (it may miss one while rediscovering it)
+    arm = executed(client, short_request(start=None, goal=PAPER_Q_GOAL), PAPER_Q_GOAL)
     assert arm is not None, "the fake arm did not execute the restarted planner's plan"
     # ... and the restarted planner takes an empty start from the surviving arm, resting where it stopped
     # (after 10 more /joint_states: the planner's latest sample may lag the client's by one)
     time.sleep(0.1)
-    response = answer(client, short_request(start=None, goal=PAPER_Q_GOAL))
+    response = answer(client, short_request(start=None, goal=PAPER_Q_START))
     assert response.error_code == Response.SUCCESS, response.message
-    np.testing.assert_allclose(response.trajectory.points[0].positions, PAPER_Q_START, atol=1e-6)
+    np.testing.assert_allclose(response.trajectory.points[0].positions, PAPER_Q_GOAL, atol=1e-6)
     assert nodes["checker_node"].running() and nodes["fake_arm"].running()

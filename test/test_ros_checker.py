@@ -87,3 +87,23 @@ def test_verdict_levels():
     executed = ExecutedCheck(1.0, 1.1, 0.1, 0.0, 100, None)
     assert executed_level(executed, 0.05, 0.15, 1e-2) == DiagnosticStatus.WARN
     assert relative_error(0.0, 0.0) == 0.0 and relative_error(1.0, 0.0) == float("inf")
+
+
+def test_every_warn_or_error_verdict_names_the_figure_over_its_limit():
+    from peakforce_ros.ros.checker_node import executed_verdict, planned_verdict, verdict_message
+
+    # A paper-method plan: peak within 0.005 %, but the profile deviates by 2.6 % of the peak somewhere.
+    deviating = PlannedCheck(1.0, 1.00005, 5e-5, 1e-5, 0.026, 10, None)
+    level, reasons = planned_verdict(deviating, 0.01, 0.05, 1e-3)
+    assert level == DiagnosticStatus.WARN and reasons == ["profile deviation 2.6 % > warn limit 1 %"]
+    message = verdict_message(level, reasons, "measured ...")
+    assert message.startswith("WARN: profile deviation 2.6 % > warn limit 1 %; ")
+    level, reasons = planned_verdict(PlannedCheck(1.0, 1.08, 0.08, 2e-2, 0.0, 10, None), 0.01, 0.05, 1e-3)
+    assert level == DiagnosticStatus.ERROR
+    assert reasons == ["peak force error 8 % > error limit 5 %", "profile deviation 8 % > error limit 5 %"] or \
+        reasons[0] == "peak force error 8 % > error limit 5 %"
+    assert any(r.startswith("drift 0.02 rad > error limit 0.01 rad") for r in reasons)
+    ok_level, ok_reasons = planned_verdict(PlannedCheck(1.0, 1.0, 0.0, 0.0, 0.0, 10, None), 0.01, 0.05, 1e-3)
+    assert ok_level == DiagnosticStatus.OK and ok_reasons == []
+    level, reasons = executed_verdict(ExecutedCheck(1.0, 1.0, 0.0, 0.03, 100, None), 0.05, 0.15, 1e-2)
+    assert level == DiagnosticStatus.WARN and reasons == ["final position error 0.03 rad > warn limit 0.01 rad"]

@@ -20,8 +20,8 @@ EXPECTED = {
     "fake_arm": ("fake_arm", FAKE_ARM_PARAMETERS, "fake_arm.yaml"),
 }
 SUBSCRIBED_TOPICS = {
-    "checker_node": {"/peakforce_planner/trajectory", "/peakforce_planner/base_wrench_profile", "/joint_states"},
-    "fake_arm": {"/peakforce_planner/trajectory"},
+    "checker_node": {"/peakforce_planner/trajectory", "/peakforce_planner/base_wrench_profile",
+                     "/peakforce_planner/execution", "/joint_states"},
 }
 
 

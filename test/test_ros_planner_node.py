@@ -1,5 +1,6 @@
 """The planner node's service callback, called in-process (no other processes): answers and error codes."""
 
+import threading
 import time
 
 import numpy as np
@@ -8,9 +9,10 @@ import rclpy
 from peakforce_interfaces.srv import PlanManeuver
 from rclpy.parameter import Parameter
 
+from peakforce_ros.ros import requests
 from peakforce_ros.ros.client import joint_state, paper_request
-from peakforce_ros.scenarios.paper import PAPER_Q_GOAL, PAPER_Q_START
-from peakforce_ros.ros.planner_node import BoundedCallbackGroup, PlannerNode
+from peakforce_ros.ros.planner_node import PlannerNode
+from peakforce_ros.scenarios.paper import PAPER_JOINT_NAMES, PAPER_Q_GOAL, PAPER_Q_START
 
 Response = PlanManeuver.Response
 
@@ -26,7 +28,7 @@ def node():
 
 
 def call(node, request):
-    return node._on_plan_maneuver(request, Response())
+    return node.respond(request)
 
 
 def test_paper_maneuver_from_an_explicit_start(node):
@@ -109,9 +111,61 @@ def test_a_plan_that_overruns_the_timeout_is_answered_timed_out(node, monkeypatc
     assert "planning_timeout 0.2 s" in response.message
 
 
-def test_bounded_callback_group_admits_at_most_its_limit():
-    group = BoundedCallbackGroup(2)
-    assert group.beginning_execution(None) and group.beginning_execution(None)
-    assert not group.can_execute(None) and not group.beginning_execution(None)
-    group.ending_execution(None)
-    assert group.can_execute(None) and group.beginning_execution(None)
+def test_a_real_driver_at_rest_counts_as_rest_and_a_moving_start_is_refused(node):
+    """Real /joint_states at rest carry noise: below start_velocity_tolerance (0.01 rad/s) it is rest;
+    a position within joint_limit_tolerance (1e-3 rad) past a limit counts as on the limit."""
+    request = paper_request()
+    request.start.velocity = [0.004, -0.009]
+    response = call(node, request)
+    assert response.error_code == Response.SUCCESS, response.message
+    np.testing.assert_allclose(response.trajectory.points[0].velocities, 0.0, atol=1e-12)
+    request.start.velocity = [0.0, 0.02]
+    response = call(node, request)
+    assert response.error_code == Response.INVALID_START
+    assert "'joint2'" in response.message and "within 0.01" in response.message and "0.02" in response.message
+    on_limit = requests.joint_state_vector(node.robot, joint_state(PAPER_JOINT_NAMES, (3.14159 + 5e-4, -2.2)),
+                                           "start", node.tolerances())
+    assert on_limit.tolist() == [3.14159, -2.2]
+    response = call(node, paper_request(start=(3.14159 + 5e-3, -2.2)))
+    assert response.error_code == Response.INVALID_START and "outside its limit" in response.message
+
+
+def test_an_execute_without_an_arm_is_refused_start_not_current(node):
+    """With execute and no fresh /joint_states the planner cannot know where the arm is: nothing is sent."""
+    assert node.set_parameters([Parameter("joint_state_timeout", value=0.01)])[0].successful
+    try:
+        time.sleep(0.05)
+        response = call(node, paper_request(execute=True))
+    finally:
+        node.set_parameters([Parameter("joint_state_timeout", value=1.0)])
+    assert response.error_code == Response.START_NOT_CURRENT and not response.executed
+    assert "execution refused" in response.message and "stale" in response.message
+
+
+def test_requests_in_flight_when_the_node_stops_are_answered_interrupted(monkeypatch):
+    import peakforce_ros.robot
+
+    release = threading.Event()
+
+    def slow(*args, **kwargs):
+        release.wait(5.0)
+        raise AssertionError("this result must be discarded")
+
+    monkeypatch.setattr(peakforce_ros.robot, "plan_maneuver", slow)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    planner = PlannerNode(context=context)
+    try:
+        pending = [planner.submit(paper_request()) for _ in range(3)]  # two planning, one waiting its turn
+        time.sleep(0.2)
+        assert not any(p.done for p in pending)
+        assert planner.interrupt_pending() == 3
+        for item in pending:
+            assert item.done and item.response.error_code == Response.INTERRUPTED
+            assert "stopped" in item.response.message and item.response.plan_id == item.plan_id
+        late = planner.submit(paper_request())
+        assert late.done and late.response.error_code == Response.INTERRUPTED
+    finally:
+        release.set()
+        planner.destroy_node()
+        rclpy.try_shutdown(context=context)

@@ -75,6 +75,9 @@ class ManeuverOptions:
     limit (``duration`` is then a first guess). ``joint_limits``: a ``JointLimits`` (see
     :mod:`.joint_limits`; e.g. from a MoveIt joint_limits.yaml) with the velocity and
     acceleration limits the plan must meet; default the URDF's (no acceleration limits).
+    ``progress``: called as ``progress(iteration,
+    peak_force)`` (repair iteration from 1, the peak base force of that iteration's CM plan in N)
+    from the planning thread after each CM plan, e.g. to report progress; it must be quick.
     """
 
     method: str = "exact"
@@ -92,6 +95,7 @@ class ManeuverOptions:
     peak_force_limit: float | None = None
     jerk_limit: float | None = None
     collision_check_rate_hz: float = 1000.0
+    progress: object = field(default=None, compare=False, repr=False)
 
     def validated(self) -> "ManeuverOptions":
         def positive(name, value, minimum=0.0, strict=True):

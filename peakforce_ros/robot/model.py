@@ -318,12 +318,14 @@ class RobotModel:
         return np.column_stack([e1, e2])
 
     # ----------------------------------------------------------------- joint vectors
-    def joint_vector(self, names, positions, velocities=(), role="start") -> np.ndarray:
+    def joint_vector(self, names, positions, velocities=(), role="start", velocity_tolerance=REST_VELOCITY_TOLERANCE,
+                     limit_tolerance=LIMIT_TOLERANCE) -> np.ndarray:
         """Positions as a vector in ``joint_names`` order, validated (rad or m).
 
         ``names`` and ``positions`` are parallel sequences (as in ``sensor_msgs/JointState``);
         names of locked joints are accepted and ignored. ``velocities`` (empty or parallel) must
-        be zero within 1e-6. Raises InvalidStartError (role "start") or InvalidGoalError (role
+        be zero within ``velocity_tolerance`` (rad/s or m/s; such a state counts as rest). A position
+        up to ``limit_tolerance`` (rad or m) outside its limit counts as on the limit and is clipped to it. Raises InvalidStartError (role "start") or InvalidGoalError (role
         "goal") for unknown, missing or duplicated names, a length mismatch, non-finite values,
         a position outside the joint limits, or a nonzero velocity.
         """
@@ -357,14 +359,15 @@ class RobotModel:
             if not math.isfinite(value):
                 raise error(f"{role} joint {name!r} position is not finite: {value}")
             lo, hi = self.lower_limits[k], self.upper_limits[k]
-            if value < lo - LIMIT_TOLERANCE or value > hi + LIMIT_TOLERANCE:
+            if value < lo - limit_tolerance or value > hi + limit_tolerance:
                 raise error(f"{role} joint {name!r} is outside its limit [{lo:.6g}, {hi:.6g}]: {value:.6g}")
-            q[k] = value
+            q[k] = min(max(value, lo), hi)
             if len(velocities):
                 speed = velocities[index[name]]
-                if not math.isfinite(speed) or abs(speed) > REST_VELOCITY_TOLERANCE:
+                if not math.isfinite(speed) or abs(speed) > velocity_tolerance:
                     raise error(
-                        f"{role} joint {name!r} velocity must be zero (rest-to-rest maneuvers), got {speed:.6g}"
+                        f"{role} joint {name!r} velocity must be zero within {velocity_tolerance:g} "
+                        f"(rest-to-rest maneuvers), got {speed:.6g}"
                     )
         return q
 

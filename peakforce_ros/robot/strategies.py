@@ -170,6 +170,8 @@ class CMOptimal:
                         )
                     raise InfeasibleError(f"the CM-space problem has no solution: {cm_plan.reason}")
                 planned_vias = via_key(vias)
+                if options.progress is not None:
+                    options.progress(iteration + 1, float(cm_plan.peak_force))
                 trajectory = SmoothedCMTrajectory(cm_plan, request.c_start, request.c_goal, request.window)
                 t_out = trajectory.output_times(options.output_rate_hz)
                 c, cd, cdd = trajectory.sample(t_out)

@@ -2,28 +2,36 @@
 
 Subscribes ``/peakforce_planner/trajectory`` (trajectory_msgs/JointTrajectory) and
 ``/peakforce_planner/base_wrench_profile`` (peakforce_interfaces/msg/BaseWrenchProfile), both
-remappable, and pairs them by ``header.stamp``. For each pair it
+remappable, and pairs them by ``header.stamp``; the profile's ``plan_id`` names the plan in every
+verdict. For each plan it
 
 - interpolates the trajectory as a joint trajectory controller executes it (quintic in positions,
   velocities, accelerations) at ``check_rate`` (>= 1 kHz) and recomputes the base wrench with
   Pinocchio (RNEA): measured peak vs the profile's planned peak, and the largest deviation from
-  the planned profile at its own sample times;
+  the planned profile at its own sample times (relative to the planned peak);
 - integrates the commanded velocities and accelerations from the first point's position
   (Hermite end-point rule): the drift is the largest distance from the commanded positions (rad or m);
 - publishes a diagnostic_msgs/DiagnosticArray on ``/diagnostics`` (status "reaction_checker:
-  planned trajectory", level OK/WARN/ERROR) and the recomputed profile on
-  ``~/measured_base_wrench_profile``.
+  planned trajectory", level OK/WARN/ERROR, values ``plan_id``, ``trajectory_stamp``, the figures and
+  ``out_of_tolerance``) and the recomputed profile on ``~/measured_base_wrench_profile``. A WARN or
+  ERROR message starts with every figure that crossed its limit, e.g. "WARN: profile deviation
+  2.6 % > warn limit 1 %; ...".
 
-With ``check_executed`` it also records ``/joint_states`` and, ``settle_time`` after the trajectory
-should have ended, differentiates the executed positions twice (second-order differences on the
-message stamps), recomputes the wrench and publishes status "reaction_checker: executed motion"
-and ``~/executed_base_wrench_profile``. A newer trajectory supersedes the pending executed check
-of an older one (the arm switches to the newer trajectory).
+With ``check_executed``, for each plan announced on ``/peakforce_planner/execution``
+(peakforce_interfaces/msg/PlanExecution) it takes the ``/joint_states`` recorded from the moment the
+plan was sent until ``settle_time`` after it should have ended, differentiates the positions twice
+(second-order differences on the message stamps), recomputes the wrench and publishes status
+"reaction_checker: executed motion" (with ``plan_id``) and ``~/executed_base_wrench_profile``. A
+newer execution supersedes the pending check of an older one (the controller replaced it).
+
+``/joint_states`` is subscribed reliably with a queue of a whole maneuver at 100 Hz; reception only
+stores samples, and the checks (tens of milliseconds each) run in a worker thread, so reception never waits.
 """
 
 from __future__ import annotations
 
 import collections
+import concurrent.futures
 import math
 import sys
 import threading
@@ -31,22 +39,27 @@ from dataclasses import dataclass
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from peakforce_interfaces.msg import BaseWrenchProfile
+from peakforce_interfaces.msg import BaseWrenchProfile, PlanExecution
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from peakforce_ros.errors import InvalidRequestError
-from peakforce_ros.ros import diagnostics, messages
+from peakforce_ros.ros import messages
+from peakforce_ros.ros.diagnostics import LEVEL_NAMES, diagnostic_status
 from peakforce_ros.ros.spinning import run_node
+from peakforce_ros.ros.requests import MAX_TRAJECTORY_POINTS
 from peakforce_ros.ros.parameters import CHECKER_PARAMETERS, declare_parameters, load_robot_from_node, validate_initial
 
 PLANNED_STATUS = "reaction_checker: planned trajectory"
 EXECUTED_STATUS = "reaction_checker: executed motion"
 #: How many /joint_states samples are kept (at 100 Hz: 10 minutes).
 JOINT_STATE_HISTORY = 60_000
+#: /joint_states reliably, with a queue that holds a whole maneuver at 100 Hz (the longest one the
+#: planner sends, MAX_TRAJECTORY_POINTS samples), so no sample is lost while the node is busy.
+JOINT_STATES_QOS = QoSProfile(depth=MAX_TRAJECTORY_POINTS, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 #: How many unpaired trajectories or profiles are kept while waiting for their partner.
 PENDING_PAIRS = 32
 
@@ -118,17 +131,19 @@ def check_planned(robot, trajectory: messages.TrajectoryArrays, planned: message
     )
 
 
-def peak_force_report(level, subject: str, check, key: str, detail: str, extra: dict) -> tuple[str, dict]:
-    """The /diagnostics message and values of a peak-force check (planned or executed): the
-    ``subject`` ("measured", "executed") peak against the planned one (N), the relative error,
-    then ``detail``; values: the trajectory stamp, the peaks and the error, then ``extra``."""
-    message = (
-        f"{diagnostics.LEVEL_NAMES[level]}: {subject} peak base force {check.measured_peak_force:.4f} N vs planned "
+def peak_force_report(level, reasons: list, subject: str, check, ids: dict, detail: str, extra: dict) -> tuple[str, dict]:
+    """The /diagnostics message and values of a peak-force check (planned or executed): the figures that
+    crossed their limits (``reasons``, for WARN and ERROR), the ``subject`` ("measured", "executed") peak
+    against the planned one (N), the relative error, then ``detail``; values: ``ids`` (plan id, stamp),
+    the peaks and the error, ``extra`` and ``out_of_tolerance``."""
+    message = verdict_message(level, reasons, (
+        f"{subject} peak base force {check.measured_peak_force:.4f} N vs planned "
         f"{check.planned_peak_force:.4f} N (relative error {100 * check.relative_error:.3f} %), {detail}"
-    )
+    ))
     values = {
-        "trajectory_stamp": key, "planned_peak_force": check.planned_peak_force,
+        **ids, "planned_peak_force": check.planned_peak_force,
         "measured_peak_force": check.measured_peak_force, "relative_error": check.relative_error, **extra,
+        "out_of_tolerance": ", ".join(reasons) or "none",
     }
     return message, values
 
@@ -165,24 +180,73 @@ def check_executed(robot, t, positions, joint_names, planned_peak: float, goal_p
     )
 
 
+def _figure_verdict(figures, warn_limits, error_limits):
+    """The level and, for every figure above its WARN limit, a sentence naming it, its value and the limit crossed.
+
+    ``figures`` name -> (value, unit scale, unit text); ``warn_limits`` / ``error_limits`` name -> limit.
+    """
+    level = DiagnosticStatus.OK
+    reasons = []
+    for name, (value, scale, unit) in figures.items():
+        if value > error_limits[name]:
+            level = DiagnosticStatus.ERROR
+            crossed = f"error limit {scale * error_limits[name]:.4g}{unit}"
+        elif value > warn_limits[name]:
+            level = max(level, DiagnosticStatus.WARN)
+            crossed = f"warn limit {scale * warn_limits[name]:.4g}{unit}"
+        else:
+            continue
+        reasons.append(f"{name} {scale * value:.4g}{unit} > {crossed}")
+    return level, reasons
+
+
+def planned_deviation(check: PlannedCheck) -> float:
+    """The largest deviation from the planned profile relative to the planned peak (0 when both vanish)."""
+    return relative_error(check.planned_peak_force + check.profile_max_deviation, check.planned_peak_force)
+
+
+def planned_verdict(check: PlannedCheck, warn: float, error: float, drift_tolerance: float) -> tuple[bytes, list]:
+    """(level, reasons): OK while the relative peak error and the relative profile deviation are within
+    ``warn`` and the drift within ``drift_tolerance``; WARN within ``error`` and 10x the drift tolerance;
+    else ERROR. Each reason names the figure that crossed its limit."""
+    figures = {
+        "peak force error": (check.relative_error, 100.0, " %"),
+        "profile deviation": (planned_deviation(check), 100.0, " %"),
+        "drift": (check.drift, 1.0, " rad"),
+    }
+    return _figure_verdict(
+        figures, {"peak force error": warn, "profile deviation": warn, "drift": drift_tolerance},
+        {"peak force error": error, "profile deviation": error, "drift": 10.0 * drift_tolerance},
+    )
+
+
 def planned_level(check: PlannedCheck, warn: float, error: float, drift_tolerance: float) -> bytes:
-    """OK within ``warn`` (relative peak error and profile deviation) and the drift tolerance, WARN within ``error`` and 10x the drift tolerance, else ERROR."""
-    deviation = relative_error(check.planned_peak_force + check.profile_max_deviation, check.planned_peak_force)
-    worst = max(check.relative_error, deviation)
-    if worst <= warn and check.drift <= drift_tolerance:
-        return DiagnosticStatus.OK
-    if worst <= error and check.drift <= 10.0 * drift_tolerance:
-        return DiagnosticStatus.WARN
-    return DiagnosticStatus.ERROR
+    """The level of :func:`planned_verdict`."""
+    return planned_verdict(check, warn, error, drift_tolerance)[0]
+
+
+def executed_verdict(check: ExecutedCheck, warn: float, error: float, position_tolerance: float) -> tuple[bytes, list]:
+    """(level, reasons): OK within ``warn`` and the final position within ``position_tolerance``, WARN within
+    ``error`` and 10x the position tolerance, else ERROR; each reason names the figure that crossed its limit."""
+    figures = {
+        "peak force error": (check.relative_error, 100.0, " %"),
+        "final position error": (check.final_position_error, 1.0, " rad"),
+    }
+    return _figure_verdict(
+        figures, {"peak force error": warn, "final position error": position_tolerance},
+        {"peak force error": error, "final position error": 10.0 * position_tolerance},
+    )
 
 
 def executed_level(check: ExecutedCheck, warn: float, error: float, position_tolerance: float) -> bytes:
-    """OK within ``warn`` and the final position within ``position_tolerance``, WARN within ``error``, else ERROR."""
-    if check.relative_error <= warn and check.final_position_error <= position_tolerance:
-        return DiagnosticStatus.OK
-    if check.relative_error <= error and check.final_position_error <= 10.0 * position_tolerance:
-        return DiagnosticStatus.WARN
-    return DiagnosticStatus.ERROR
+    """The level of :func:`executed_verdict`."""
+    return executed_verdict(check, warn, error, position_tolerance)[0]
+
+
+def verdict_message(level: bytes, reasons: list, summary: str) -> str:
+    """"OK: <summary>" or "WARN: <reasons>; <summary>"."""
+    word = LEVEL_NAMES[level]
+    return f"{word}: {'; '.join(reasons)}; {summary}" if reasons else f"{word}: {summary}"
 
 
 class ReactionChecker(Node):
@@ -193,15 +257,19 @@ class ReactionChecker(Node):
         self.robot = load_robot_from_node(self)
         self.base_frame = self.get_parameter("base_frame").value or self.robot.base_frame
         self.base_placement = self.robot.frame_placement(self.base_frame)  # base_frame in the root frame
-        self._trajectories = collections.OrderedDict()
-        self._profiles = collections.OrderedDict()
+        self._trajectories = collections.OrderedDict()  # stamp key -> (JointTrajectory, received ns)
+        self._profiles = collections.OrderedDict()  # stamp key -> BaseWrenchProfile
+        self._plans = collections.OrderedDict()  # plan id -> (TrajectoryArrays, planned peak force N)
         self._joint_states = collections.deque(maxlen=JOINT_STATE_HISTORY)
         self._lock = threading.Lock()
-        self._pending_executed = None  # (timer, key)
+        self._pending_executed = None  # (threading.Timer, plan id)
+        # Checks take tens of milliseconds: one worker thread runs them in order, reception never waits.
+        self._checks = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="checks")
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.create_subscription(JointTrajectory, "/peakforce_planner/trajectory", self._on_trajectory, reliable)
         self.create_subscription(BaseWrenchProfile, "/peakforce_planner/base_wrench_profile", self._on_profile, reliable)
-        self.create_subscription(JointState, "/joint_states", self._on_joint_state, qos_profile_sensor_data)
+        self.create_subscription(PlanExecution, "/peakforce_planner/execution", self._on_execution, reliable)
+        self.create_subscription(JointState, "/joint_states", self._on_joint_state, JOINT_STATES_QOS)
         self.diagnostics_publisher = self.create_publisher(DiagnosticArray, "/diagnostics", reliable)
         self.measured_publisher = self.create_publisher(BaseWrenchProfile, "~/measured_base_wrench_profile", reliable)
         self.executed_publisher = self.create_publisher(BaseWrenchProfile, "~/executed_base_wrench_profile", reliable)
@@ -212,18 +280,25 @@ class ReactionChecker(Node):
 
     # ------------------------------------------------------------------------------ inputs
     def _on_joint_state(self, msg: JointState) -> None:
-        self._joint_states.append((Time.from_msg(msg.header.stamp).nanoseconds, list(msg.name), list(msg.position)))
+        with self._lock:
+            self._joint_states.append((Time.from_msg(msg.header.stamp).nanoseconds, list(msg.name), list(msg.position)))
 
     def _on_trajectory(self, msg: JointTrajectory) -> None:
         key = stamp_key(msg.header.stamp)
         received_ns = self.get_clock().now().nanoseconds
-        self._remember(self._trajectories, key, (msg, received_ns))
+        with self._lock:
+            self._remember(self._trajectories, key, (msg, received_ns))
         self._try_pair(key)
 
     def _on_profile(self, msg: BaseWrenchProfile) -> None:
         key = stamp_key(msg.header.stamp)
-        self._remember(self._profiles, key, msg)
+        with self._lock:
+            self._remember(self._profiles, key, msg)
         self._try_pair(key)
+
+    def _on_execution(self, msg: PlanExecution) -> None:
+        if self.value("check_executed"):
+            self._checks.submit(self._schedule_executed, msg)
 
     @staticmethod
     def _remember(store, key, item) -> None:
@@ -232,51 +307,70 @@ class ReactionChecker(Node):
             store.popitem(last=False)
 
     def _try_pair(self, key: str) -> None:
-        if key not in self._trajectories or key not in self._profiles:
-            return
-        trajectory_msg, received_ns = self._trajectories.pop(key)
-        profile_msg = self._profiles.pop(key)
+        with self._lock:
+            if key not in self._trajectories or key not in self._profiles:
+                return
+            trajectory_msg, _ = self._trajectories.pop(key)
+            profile_msg = self._profiles.pop(key)
+        self._checks.submit(self._check_planned, key, trajectory_msg, profile_msg)
+
+    # ------------------------------------------------------------------------------ planned trajectory
+    def _check_planned(self, key: str, trajectory_msg: JointTrajectory, profile_msg: BaseWrenchProfile) -> None:
+        plan_id = profile_msg.plan_id
+        ids = {"plan_id": plan_id, "trajectory_stamp": key}
         try:
             trajectory = messages.trajectory_from_msg(trajectory_msg)
             planned = messages.wrench_profile_from_msg(profile_msg)
+            with self._lock:
+                self._remember(self._plans, plan_id or key, (trajectory, None))
             # recomputed in the frame the planner labelled its profile with (empty: base_frame)
             check = check_planned(self.robot, trajectory, planned, self.value("check_rate"), self.value("gravity"),
                                   frame=planned.frame or self.base_frame)
-            level = planned_level(check, self.value("warn_tolerance"), self.value("error_tolerance"), self.value("drift_tolerance"))
-            message, values = peak_force_report(level, "measured", check, key, f"drift {check.drift:.2e} rad", {
-                "drift": check.drift, "profile_max_deviation": check.profile_max_deviation,
-                "samples": check.samples, "check_rate": float(self.value("check_rate")),
-            })
-            self.measured_publisher.publish(messages.wrench_profile_to_msg(check.profile, trajectory_msg.header.stamp, check.profile.frame))
+            with self._lock:
+                self._remember(self._plans, plan_id or key, (trajectory, check.planned_peak_force))
+            level, reasons = planned_verdict(check, self.value("warn_tolerance"), self.value("error_tolerance"), self.value("drift_tolerance"))
+            message, values = peak_force_report(
+                level, reasons, "measured", check, ids,
+                f"profile deviation {100 * planned_deviation(check):.3f} %, drift {check.drift:.2e} rad", {
+                    "drift": check.drift, "profile_max_deviation": check.profile_max_deviation,
+                    "profile_deviation": planned_deviation(check), "samples": check.samples,
+                    "check_rate": float(self.value("check_rate")),
+                })
+            self.measured_publisher.publish(messages.wrench_profile_to_msg(
+                check.profile, trajectory_msg.header.stamp, check.profile.frame, plan_id))
             self._publish_status(PLANNED_STATUS, level, message, values)
-            if self.value("check_executed"):
-                self._schedule_executed(key, trajectory, received_ns, check.planned_peak_force)
         except Exception as exc:  # a bad message must not stop the checker
-            self._publish_status(PLANNED_STATUS, DiagnosticStatus.ERROR, f"ERROR: cannot check the trajectory: {exc}",
-                                 {"trajectory_stamp": key})
+            self._publish_status(PLANNED_STATUS, DiagnosticStatus.ERROR, f"ERROR: cannot check the trajectory: {exc}", ids)
 
     # ------------------------------------------------------------------------------ executed motion
-    def _schedule_executed(self, key, trajectory, received_ns: int, planned_peak: float) -> None:
-        if self._pending_executed is not None:
-            self._pending_executed[0].cancel()
-            self.destroy_timer(self._pending_executed[0])
-        delay = trajectory.duration + float(self.value("settle_time"))
-        window = (received_ns - 200_000_000, received_ns + int((trajectory.duration + self.value("settle_time")) * 1e9))
+    def _schedule_executed(self, execution: PlanExecution) -> None:
+        """Check the motion of an executed plan once it should have ended (a newer execution supersedes it:
+        the controller replaced the trajectory)."""
+        plan_id = execution.plan_id
+        sent_ns = Time.from_msg(execution.header.stamp).nanoseconds
+        duration = messages.duration_to_seconds(execution.duration)
+        settle = float(self.value("settle_time"))
+        window = (sent_ns - 200_000_000, sent_ns + int((duration + settle) * 1e9))
+        with self._lock:
+            if self._pending_executed is not None:
+                self._pending_executed[0].cancel()
+            delay = max((window[1] - self.get_clock().now().nanoseconds) * 1e-9, 0.01)
+            timer = threading.Timer(delay, lambda: self._checks.submit(self._check_executed, plan_id, window))
+            timer.daemon = True
+            self._pending_executed = (timer, plan_id)
+        timer.start()
 
-        def fire():
-            timer, _ = self._pending_executed
-            timer.cancel()
-            self.destroy_timer(timer)
-            self._pending_executed = None
-            self._check_executed(key, trajectory, window, planned_peak)
-
-        timer = self.create_timer(max(delay, 0.01), fire)
-        self._pending_executed = (timer, key)
-
-    def _check_executed(self, key, trajectory, window, planned_peak: float) -> None:
+    def _check_executed(self, plan_id: str, window) -> None:
+        ids = {"plan_id": plan_id}
         try:
-            samples = [s for s in list(self._joint_states) if window[0] <= s[0] <= window[1]]
-            names = list(trajectory.joint_names)
+            with self._lock:
+                if self._pending_executed is not None and self._pending_executed[1] == plan_id:
+                    self._pending_executed = None
+                plan = self._plans.get(plan_id)
+                samples = [s for s in self._joint_states if window[0] <= s[0] <= window[1]]
+            if plan is None or plan[1] is None:
+                raise InvalidRequestError(f"plan {plan_id!r} was executed but its trajectory and profile were not received")
+            trajectory, planned_peak = plan
             times, rows = [], []
             for stamp_ns, joint_names, positions in samples:
                 if not set(self.robot.joint_names) <= set(joint_names) or len(positions) != len(joint_names):
@@ -289,23 +383,22 @@ class ReactionChecker(Node):
             if not rows:
                 raise InvalidRequestError("no /joint_states of the robot's joints arrived during the motion")
             t = (np.array(times, dtype=np.int64) - times[0]) * 1e-9
-            goal = messages.reorder_columns(trajectory.positions[-1:], names, self.robot.joint_names)[0]
+            goal = messages.reorder_columns(trajectory.positions[-1:], trajectory.joint_names, self.robot.joint_names)[0]
             check = check_executed(self.robot, t, rows, self.robot.joint_names, planned_peak, goal, self.value("gravity"))
             tolerance = 10.0 * float(self.value("drift_tolerance"))
-            level = executed_level(check, self.value("executed_warn_tolerance"), self.value("executed_error_tolerance"), tolerance)
+            level, reasons = executed_verdict(check, self.value("executed_warn_tolerance"), self.value("executed_error_tolerance"), tolerance)
             message, values = peak_force_report(
-                level, "executed", check, key, f"final position error {check.final_position_error:.2e} rad",
+                level, reasons, "executed", check, ids, f"final position error {check.final_position_error:.2e} rad",
                 {"final_position_error": check.final_position_error, "samples": check.samples})
             stamp = Time(nanoseconds=times[0]).to_msg()
             executed = check.profile.expressed_in(self.base_placement, self.base_frame)
-            self.executed_publisher.publish(messages.wrench_profile_to_msg(executed, stamp, self.base_frame))
+            self.executed_publisher.publish(messages.wrench_profile_to_msg(executed, stamp, self.base_frame, plan_id))
             self._publish_status(EXECUTED_STATUS, level, message, values)
         except Exception as exc:
-            self._publish_status(EXECUTED_STATUS, DiagnosticStatus.ERROR, f"ERROR: cannot check the executed motion: {exc}",
-                                 {"trajectory_stamp": key})
+            self._publish_status(EXECUTED_STATUS, DiagnosticStatus.ERROR, f"ERROR: cannot check the executed motion: {exc}", ids)
 
     def _publish_status(self, name: str, level: bytes, message: str, values: dict) -> None:
-        status = diagnostics.diagnostic_status(name, self.robot.name, level, message, values)
+        status = diagnostic_status(name, self.robot.name, level, message, values)
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self.diagnostics_publisher.publish(array)
@@ -313,6 +406,13 @@ class ReactionChecker(Node):
             self.get_logger().info(f"{name}: {message}")
         else:
             self.get_logger().warning(f"{name}: {message}")
+
+    def destroy_node(self):
+        with self._lock:
+            if self._pending_executed is not None:
+                self._pending_executed[0].cancel()
+        self._checks.shutdown(wait=False, cancel_futures=True)
+        return super().destroy_node()
 
 
 def main(args=None):

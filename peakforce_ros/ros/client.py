@@ -14,7 +14,7 @@ import time
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Point
-from peakforce_interfaces.msg import BaseWrenchProfile, CMViaConstraint
+from peakforce_interfaces.msg import BaseWrenchProfile, CMViaConstraint, PlanExecution
 from peakforce_interfaces.srv import PlanManeuver
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -24,6 +24,7 @@ from visualization_msgs.msg import MarkerArray
 
 from peakforce_ros.ros.messages import seconds_to_duration
 from peakforce_ros.scenarios.paper import PAPER_CM_VIA, PAPER_DURATION, PAPER_JOINT_NAMES, PAPER_Q_GOAL, PAPER_Q_START
+from peakforce_ros.ros.parameters import DEFAULT_CONTROLLER_TOPIC
 
 SERVICE = "/peakforce_planner/plan_maneuver"
 TOPICS = {
@@ -33,9 +34,13 @@ TOPICS = {
     "diagnostics": ("/diagnostics", DiagnosticArray),
     "measured_profile": ("/reaction_checker/measured_base_wrench_profile", BaseWrenchProfile),
     "joint_states": ("/joint_states", JointState),
+    "execution": ("/peakforce_planner/execution", PlanExecution),
+    "controller": (DEFAULT_CONTROLLER_TOPIC, JointTrajectory),
 }
 #: Messages kept per topic.
 HISTORY = 2000
+#: A connection probe of wait_for_service not answered within this many seconds is resent.
+PROBE_RESEND_S = 1.0
 
 
 
@@ -46,9 +51,11 @@ def joint_state(names, positions) -> JointState:
     return msg
 
 
-def paper_request(start=PAPER_Q_START, goal=PAPER_Q_GOAL, duration=PAPER_DURATION, cm_via=PAPER_CM_VIA) -> PlanManeuver.Request:
-    """The paper's two-link maneuver; ``start=None`` leaves the start empty (the latest /joint_states), ``cm_via=None`` drops the via."""
-    request = PlanManeuver.Request()
+def paper_request(start=PAPER_Q_START, goal=PAPER_Q_GOAL, duration=PAPER_DURATION, cm_via=PAPER_CM_VIA,
+                  execute=False) -> PlanManeuver.Request:
+    """The paper's two-link maneuver; ``start=None`` leaves the start empty (the latest /joint_states), ``cm_via=None``
+    drops the via, ``execute`` asks the planner to send the plan to the controller."""
+    request = PlanManeuver.Request(execute=bool(execute))
     if start is not None:
         request.start = joint_state(PAPER_JOINT_NAMES, start)
     request.goal = joint_state(PAPER_JOINT_NAMES, goal)
@@ -59,7 +66,11 @@ def paper_request(start=PAPER_Q_START, goal=PAPER_Q_GOAL, duration=PAPER_DURATIO
 
 
 class PlannerClient:
-    """Client node ``name`` in its own context; ``close()`` it (or use it as a context manager)."""
+    """Client node ``name`` in its own context; ``close()`` it (or use it as a context manager).
+
+    :meth:`wait_for_service` retries a probe request until the planner answers it, so that the first
+    real request is not lost to a connection DDS has not finished matching.
+    """
 
     def __init__(self, name: str = "peakforce_client", topics=tuple(TOPICS)):
         self.context = rclpy.Context()
@@ -96,14 +107,46 @@ class PlannerClient:
         return collect
 
     def wait_for_service(self, timeout: float = 30.0) -> bool:
-        return self.client.wait_for_service(timeout_sec=timeout)
+        """True once the planner has answered this client, False after ``timeout`` seconds.
+
+        Seeing the service in the graph is not enough: a request sent before DDS has matched this
+        client's request writer and response reader to the server is lost without a trace (seen
+        right after a planner starts or restarts). So after the graph wait this resends a probe, an
+        empty request (zero duration: answered INVALID_REQUEST at once, nothing is planned or moved),
+        every PROBE_RESEND_S seconds until one is answered. A request sent after this returns True
+        reaches the planner.
+        """
+        deadline = time.monotonic() + timeout
+        if not self.client.wait_for_service(timeout_sec=timeout):
+            return False
+        while time.monotonic() < deadline:
+            future = self.client.call_async(PlanManeuver.Request())
+            try:
+                self.wait_all([future], min(PROBE_RESEND_S, max(deadline - time.monotonic(), 0.01)))
+                return True
+            except TimeoutError:
+                self.client.remove_pending_request(future)
+        return False
+
+    def wait_for_subscribers(self, key: str, count: int, timeout: float = 20.0) -> bool:
+        """True once the graph shows at least ``count`` subscribers of topic ``key`` (this client's own included)."""
+        topic = TOPICS[key][0]
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if self.node.count_subscribers(topic) >= count:
+                return True
+            time.sleep(0.05)
+        return self.node.count_subscribers(topic) >= count
 
     def call_async(self, request):
         """Send ``request``; returns an rclpy Future."""
         return self.client.call_async(request)
 
     def call(self, request, timeout: float = 30.0) -> PlanManeuver.Response:
-        """Call the service and wait for the response; TimeoutError if none within ``timeout`` seconds."""
+        """Call the service and wait for the response; TimeoutError if none within ``timeout`` seconds.
+
+        Sent once (a plan may move the arm: it is never resent); call :meth:`wait_for_service` first, which
+        retries its probe until the connection carries requests both ways."""
         return self.wait_all([self.call_async(request)], timeout)[0]
 
     def wait_all(self, futures, timeout: float = 60.0) -> list:
@@ -145,8 +188,10 @@ class PlannerClient:
                     return None
                 self._condition.wait(min(left, 0.1))
 
-    def wait_for_status(self, name: str, trajectory_stamp: str | None = None, timeout: float = 20.0, since: float = 0.0):
-        """The first /diagnostics status called ``name`` (for the trajectory with ``trajectory_stamp``, "sec.nanosec"), or None."""
+    def wait_for_status(self, name: str, trajectory_stamp: str | None = None, timeout: float = 20.0, since: float = 0.0,
+                        plan_id: str | None = None):
+        """The first /diagnostics status called ``name`` (for the trajectory with ``trajectory_stamp``, "sec.nanosec",
+        and the plan ``plan_id`` when given), or None."""
         found = []
 
         def matches(array):
@@ -154,7 +199,9 @@ class PlannerClient:
                 if status.name != name:
                     continue
                 values = {pair.key: pair.value for pair in status.values}
-                if trajectory_stamp is None or values.get("trajectory_stamp") == trajectory_stamp:
+                if trajectory_stamp is not None and values.get("trajectory_stamp") != trajectory_stamp:
+                    continue
+                if plan_id is None or values.get("plan_id") == plan_id:
                     found.append(status)
                     return True
             return False

@@ -23,6 +23,8 @@ CODE_NAMES = {
     errors.InfeasibleError: "INFEASIBLE",
     errors.NoCollisionFreePlanError: "NO_COLLISION_FREE_PLAN",
     errors.PlanningTimeoutError: "TIMED_OUT",
+    errors.StartNotCurrentError: "START_NOT_CURRENT",
+    errors.PlanningInterruptedError: "INTERRUPTED",
 }
 
 

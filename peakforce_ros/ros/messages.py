@@ -18,6 +18,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from peakforce_ros.cm_planner.problem import ViaConstraint
 from peakforce_ros.errors import InvalidRequestError
+from peakforce_ros.control import trajectory_controller
 
 # ---------------------------------------------------------------------------------------- bulk building
 #
@@ -139,24 +140,12 @@ def via_to_msg(via, robot) -> CMViaConstraint:
     return msg
 
 
-
 # ---------------------------------------------------------------------------------------- trajectories
 
 
-@dataclass(frozen=True)
-class TrajectoryArrays:
-    """A joint trajectory as arrays: ``t`` (N,) s from start, ``positions`` / ``velocities`` /
-    ``accelerations`` (N, dof) in rad, rad/s, rad/s^2, columns in ``joint_names`` order."""
-
-    joint_names: list
-    t: np.ndarray
-    positions: np.ndarray
-    velocities: np.ndarray
-    accelerations: np.ndarray
-
-    @property
-    def duration(self) -> float:
-        return float(self.t[-1]) if len(self.t) else 0.0
+class TrajectoryArrays(trajectory_controller.TrajectoryArrays):
+    """A joint trajectory as arrays (:class:`peakforce_ros.control.trajectory_controller.TrajectoryArrays`),
+    as read from a message."""
 
     def in_joint_order(self, joint_names):
         """The samples (a JointTrajectorySamples) with their columns in ``joint_names`` order;
@@ -166,6 +155,15 @@ class TrajectoryArrays:
         return JointTrajectorySamples(self.t, *(
             reorder_columns(values, self.joint_names, joint_names)
             for values in (self.positions, self.velocities, self.accelerations)))
+
+
+def reorder_columns(values: np.ndarray, from_names, to_names) -> np.ndarray:
+    """Columns of ``values`` (N, len(from_names)) rearranged into ``to_names`` order."""
+    index = {name: i for i, name in enumerate(from_names)}
+    missing = [name for name in to_names if name not in index]
+    if missing:
+        raise InvalidRequestError(f"joints {missing} are missing (have {list(from_names)})")
+    return np.asarray(values)[:, [index[name] for name in to_names]]
 
 
 def trajectory_to_msg(joint_names, trajectory, stamp: Time, frame_id: str) -> JointTrajectory:
@@ -231,15 +229,6 @@ def trajectory_from_msg(msg: JointTrajectory) -> TrajectoryArrays:
     return TrajectoryArrays(names, t, arrays["positions"], arrays["velocities"], arrays["accelerations"])
 
 
-def reorder_columns(values: np.ndarray, from_names, to_names) -> np.ndarray:
-    """Columns of ``values`` (N, len(from_names)) rearranged into ``to_names`` order."""
-    index = {name: i for i, name in enumerate(from_names)}
-    missing = [name for name in to_names if name not in index]
-    if missing:
-        raise InvalidRequestError(f"joints {missing} are missing (have {list(from_names)})")
-    return np.asarray(values)[:, [index[name] for name in to_names]]
-
-
 
 # ---------------------------------------------------------------------------------------- wrenches
 
@@ -256,13 +245,13 @@ class WrenchArrays:
     peak_torque: float
 
 
-def wrench_profile_to_msg(profile, stamp: Time, frame_id: str | None = None) -> BaseWrenchProfile:
-    """A WrenchProfile (t, force (N,3), torque (N,3), frame) as BaseWrenchProfile; peaks from the samples."""
+def wrench_profile_to_msg(profile, stamp: Time, frame_id: str | None = None, plan_id: str = "") -> BaseWrenchProfile:
+    """A WrenchProfile (t, force (N,3), torque (N,3), frame) as BaseWrenchProfile of plan ``plan_id``; peaks from the samples."""
     t = np.asarray(profile.t, dtype=float)
     force = np.asarray(profile.force, dtype=float).reshape(len(t), 3)
     torque = np.asarray(profile.torque, dtype=float).reshape(len(t), 3)
     frame = frame_id if frame_id is not None else getattr(profile, "frame", "")
-    msg = BaseWrenchProfile(header=Header(stamp=stamp, frame_id=frame))
+    msg = BaseWrenchProfile(header=Header(stamp=stamp, frame_id=frame), plan_id=plan_id)
     msg.time_from_start = durations(t)
     if not BULK_SLOT_FILLING:
         msg.wrench = [

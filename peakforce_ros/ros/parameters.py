@@ -15,6 +15,10 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 
 from peakforce_ros.cm_planner.options import CIRCLE_SEGMENTS_RANGE, METHODS, TIME_STEPS_RANGE, VIA_SAMPLES_RANGE, range_violation
 from peakforce_ros.errors import InvalidRequestError
+from peakforce_ros.control.trajectory_controller import DEFAULT_START_TOLERANCE, DEFAULT_STOP_DECELERATION
+
+#: The command topic of ros2_control's JointTrajectoryController named joint_trajectory_controller.
+DEFAULT_CONTROLLER_TOPIC = "/joint_trajectory_controller/joint_trajectory"
 
 @dataclass(frozen=True)
 class PlannerDefaults:
@@ -166,6 +170,15 @@ BASE_FRAME = ParameterSpec(
     "frame of boxes without a frame_id, of wrench profiles and markers: a link fixed to the robot's root (e.g. world, "
     "base_link, a fixed table link); values are transformed into it; empty: the root link", read_only=True,
 )
+CONTROLLER_TOPIC = ParameterSpec(
+    "controller_topic", DEFAULT_CONTROLLER_TOPIC, str,
+    "command topic of the joint trajectory controller (trajectory_msgs/JointTrajectory) that executes plans", read_only=True,
+)
+START_TOLERANCE = ParameterSpec(
+    "start_tolerance", DEFAULT_START_TOLERANCE, float,
+    "largest distance of a trajectory's start from the arm's current state for it to be executed (rad or m)",
+    value_range=(0.0, 1.0),
+)
 
 PLANNER_PARAMETERS = ROBOT_PARAMETERS + (
     BASE_FRAME,
@@ -187,6 +200,16 @@ PLANNER_PARAMETERS = ROBOT_PARAMETERS + (
                   "empty: the URDF's limits, no acceleration limits", read_only=True),
     ParameterSpec("joint_state_timeout", 1.0, float, "an empty start uses /joint_states only if it is younger than this (s)", value_range=(0.001, 3600.0)),
     ParameterSpec("max_concurrent_plans", 2, int, "requests planned at the same time; more wait their turn", value_range=(1, 16), read_only=True),
+    CONTROLLER_TOPIC,
+    START_TOLERANCE,
+    ParameterSpec("start_velocity_tolerance", 0.01, float,
+                  "a start (given or /joint_states) whose joints are all slower than this counts as at rest (rad/s or m/s)",
+                  value_range=(0.0, 1.0)),
+    ParameterSpec("stop_deceleration", DEFAULT_STOP_DECELERATION, float,
+                  "deceleration of the stop sent when a plan_and_execute goal is cancelled during execution (rad/s^2)",
+                  value_range=(0.01, 100.0)),
+    ParameterSpec("joint_limit_tolerance", 1e-3, float,
+                  "a start or goal this far outside a joint limit counts as on the limit (rad or m)", value_range=(0.0, 0.1)),
 )
 
 CHECKER_PARAMETERS = ROBOT_PARAMETERS + (
@@ -204,11 +227,14 @@ CHECKER_PARAMETERS = ROBOT_PARAMETERS + (
 
 FAKE_ARM_PARAMETERS = ROBOT_PARAMETERS + (
     ParameterSpec("joint_names", None, "str[]", "joints to publish, unset (default): the robot model's joints", read_only=True),
-    ParameterSpec("initial_positions", None, "float[]", "initial joint positions (rad or m), one per joint; unset (default): zero clipped to the limits",
-                  read_only=True),
+    ParameterSpec("initial_positions", None, "float[]",
+                  "initial joint positions (rad or m), one per joint; unset (default): the paper's start for the paper's "
+                  "two-link arm, else zero clipped to the limits", read_only=True),
     ParameterSpec("publish_rate", 100.0, float, "rate of /joint_states (Hz)", value_range=(1.0, 1000.0), read_only=True),
     ParameterSpec("publish_robot_description", False, bool,
                   "publish the arm's URDF on /robot_description (transient local), as robot_state_publisher does", read_only=True),
+    CONTROLLER_TOPIC,
+    START_TOLERANCE,
 )
 
 

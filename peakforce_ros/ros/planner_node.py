@@ -1,87 +1,143 @@
-"""Node `peakforce_planner` (executable `planner_node`): the PlanManeuver service.
+"""Node `peakforce_planner` (executable `planner_node`): the PlanManeuver service; plans, and executes on request.
 
-Service ``~/plan_maneuver`` (peakforce_interfaces/srv/PlanManeuver). Publishes every successful
-plan on ``~/trajectory`` (trajectory_msgs/JointTrajectory), ``~/base_wrench_profile``
-(peakforce_interfaces/msg/BaseWrenchProfile) and ``~/markers`` (visualization_msgs/MarkerArray),
-all in the base frame. Subscribes ``/joint_states`` (an empty request start means its latest
-message). Parameters: see :data:`peakforce_ros.ros.parameters.PLANNER_PARAMETERS` and
-config/planner.yaml.
+Service ``~/plan_maneuver`` (peakforce_interfaces/srv/PlanManeuver). Every successful plan is
+published on ``~/trajectory`` (trajectory_msgs/JointTrajectory, stamped with the planning time),
+``~/base_wrench_profile`` (peakforce_interfaces/msg/BaseWrenchProfile, same stamp, with the plan id)
+and ``~/markers`` (visualization_msgs/MarkerArray), all in the base frame: display and checking only,
+nothing moves. A request with ``execute`` true is also sent, with a zero stamp (start on receipt), to
+the controller's command topic (parameter ``controller_topic``, by default the one ros2_control's
+JointTrajectoryController listens on), after checking that the plan starts at the arm's current
+state (/joint_states, within ``start_tolerance`` and at rest within ``start_velocity_tolerance``);
+otherwise the answer is START_NOT_CURRENT and nothing is sent. Each execution is announced on
+``~/execution`` (peakforce_interfaces/msg/PlanExecution) with its plan id. Subscribes
+``/joint_states`` (an empty request start means its latest message). Parameters: see
+:data:`peakforce_ros.ros.parameters.PLANNER_PARAMETERS` and config/planner.yaml.
 
-Threading: planning requests run in a bounded callback group (at most ``max_concurrent_plans``
-at once) and the planning itself in a worker pool, so a request that overruns
-``planning_timeout`` is answered TIMED_OUT on time; ``/joint_states`` has its own callback group
-and the multi-threaded executor always keeps a thread for it. Every request gets a response:
-project errors map to their code, anything else to INTERNAL_ERROR.
+Threading: one single-threaded executor serves /joint_states, the service and the parameters (a
+multi-threaded executor costs 5x the CPU per message when idle). Requests are planned in a pool
+of ``max_concurrent_plans`` worker threads; the service callback is a coroutine that waits for its
+worker without holding the executor, so a request that overruns ``planning_timeout`` is answered
+TIMED_OUT on time. Every request gets a response: project errors map to their code, anything else
+to INTERNAL_ERROR (logged with its traceback), and a node stopped by SIGINT or SIGTERM answers the
+requests still planning INTERRUPTED before it exits.
 """
 
 from __future__ import annotations
 
 import concurrent.futures
 import dataclasses
+import os
 import sys
 import threading
 import time
+import traceback
+import uuid
 
 import numpy as np
-from peakforce_interfaces.msg import BaseWrenchProfile
+from peakforce_interfaces.msg import BaseWrenchProfile, PlanExecution
+from peakforce_interfaces.action import PlanAndExecute
 from peakforce_interfaces.srv import PlanManeuver
-from rclpy.callback_groups import CallbackGroup, MutuallyExclusiveCallbackGroup
-from rclpy.executors import MultiThreadedExecutor
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import CallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
+from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from peakforce_ros.errors import InvalidStartError, PeakforceError, PlanningTimeoutError
-from peakforce_ros.ros import requests, responses
+from peakforce_ros.errors import (
+    InvalidStartError,
+    PeakforceError,
+    PlanningInterruptedError,
+    PlanningTimeoutError,
+    StartNotCurrentError,
+)
+from peakforce_ros.control.trajectory_controller import TrajectoryController, stopping_trajectory, time_along
+from peakforce_ros.ros import messages, requests, responses
 from peakforce_ros.ros.error_codes import code_name
 from peakforce_ros.ros.markers import plan_markers
+from peakforce_ros.ros.parameters import (
+    PLANNER_PARAMETERS,
+    PlannerDefaults,
+    declare_parameters,
+    load_joint_limits,
+    load_robot_from_node,
+    validate_initial,
+)
 from peakforce_ros.ros.spinning import run_node
-from peakforce_ros.ros.parameters import (PLANNER_PARAMETERS, PlannerDefaults, declare_parameters, load_joint_limits,
-                                         load_robot_from_node, validate_initial)
 
 #: Extra wall time (s) granted to a worker that honours the timeout itself before the node answers TIMED_OUT.
 TIMEOUT_GRACE_S = 0.05
 #: CM path points drawn in RViz.
 MARKER_PATH_POINTS = 200
+#: Period of the action's feedback (s).
+FEEDBACK_PERIOD_S = 0.1
+#: A cancel's stop is stamped this far ahead (s): the latency budget for the controller to have it before it starts.
+STOP_LEAD_S = 0.25
+#: Longest time (s) a stopping planner spends sending the INTERRUPTED answers.
+STOP_ANSWER_TIMEOUT_S = 2.0
 
 
-class BoundedCallbackGroup(CallbackGroup):
-    """A callback group that lets at most ``limit`` of its callbacks run at the same time.
+#: /joint_states as the planner needs it: only the latest sample, kept by the middleware until taken.
+LATEST_JOINT_STATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
 
-    Requests beyond the limit stay queued in the middleware until a callback ends, so they never
-    take executor threads away from other callback groups.
-    """
 
-    def __init__(self, limit: int):
-        super().__init__()
-        self.limit = int(limit)
-        self._active = 0
-        self._lock = threading.Lock()
+class TakenOnDemand(CallbackGroup):
+    """A callback group the executor never serves (never in its wait set, never woken by it): its
+    subscription's messages wait in the middleware until the node takes them itself."""
 
     def can_execute(self, entity) -> bool:
-        with self._lock:
-            return self._active < self.limit
+        return False
 
     def beginning_execution(self, entity) -> bool:
-        with self._lock:
-            if self._active >= self.limit:
-                return False
-            self._active += 1
-            return True
+        return False
 
     def ending_execution(self, entity) -> None:
-        with self._lock:
-            self._active -= 1
+        pass
 
 
 def _is_empty(joint_state: JointState) -> bool:
     return not joint_state.name and not joint_state.position and not joint_state.velocity
 
 
+class PendingRequest:
+    """One request in flight: answered exactly once, by its worker, its deadline or a stop (first wins).
+
+    ``answered`` is a threading.Event for blocking callers; ``future`` an rclpy Future (bound to the
+    node's executor, so that answering wakes it) for the service coroutine.
+    """
+
+    def __init__(self, plan_id: str, executor=None):
+        self.plan_id = plan_id
+        self.answered = threading.Event()
+        self.future = Future(executor=executor)
+        if executor is not None:
+            self.future.add_done_callback(lambda _future: None)  # answering wakes the executor
+        self.response: PlanManeuver.Response | None = None
+        #: ROS time (ns) when the plan was sent to the controller (None: not sent)
+        self.sent_at: int | None = None
+        self._lock = threading.Lock()
+
+    @property
+    def done(self) -> bool:
+        return self.answered.is_set()
+
+    def answer(self, response: PlanManeuver.Response) -> bool:
+        """Record ``response`` unless an answer came first; True if this one is the answer."""
+        with self._lock:
+            if self.answered.is_set():
+                return False
+            response.plan_id = self.plan_id
+            self.response = response
+            self.answered.set()
+        self.future.set_result(response)
+        return True
+
+
 class PlannerNode(Node):
-    """Thin adapter: request message -> domain objects -> plan_maneuver -> response and topics."""
+    """Thin adapter: request message -> domain objects -> plan_maneuver -> response, topics, controller."""
 
     def __init__(self, context=None):
         super().__init__("peakforce_planner", context=context)
@@ -92,57 +148,95 @@ class PlannerNode(Node):
         self.base_frame = self.get_parameter("base_frame").value or self.robot.base_frame
         self.base_placement = self.robot.frame_placement(self.base_frame)  # base_frame in the root frame
         self.max_concurrent_plans = int(self.get_parameter("max_concurrent_plans").value)
+        self.controller_topic = self.get_parameter("controller_topic").value
 
         self._joint_state_lock = threading.Lock()
         self._latest_joint_state: JointState | None = None
         self._latest_joint_state_time = 0.0
         self._publish_lock = threading.Lock()
+        self._pending: dict[str, PendingRequest] = {}
+        self._pending_lock = threading.Lock()
+        self._stopping = False
         self._planning_pool = concurrent.futures.ThreadPoolExecutor(self.max_concurrent_plans, thread_name_prefix="planning")
 
-        self._joint_state_group = MutuallyExclusiveCallbackGroup()
-        self._plan_group = BoundedCallbackGroup(self.max_concurrent_plans)
-        self.create_subscription(
-            JointState, "/joint_states", self._on_joint_state, qos_profile_sensor_data, callback_group=self._joint_state_group
+        # /joint_states is read when a request needs it, never by the executor: 100 Hz cost no wake-up.
+        self._joint_state_subscription = self.create_subscription(
+            JointState, "/joint_states", self._on_joint_state, LATEST_JOINT_STATE_QOS, callback_group=TakenOnDemand(),
         )
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.trajectory_publisher = self.create_publisher(JointTrajectory, "~/trajectory", reliable)
         self.profile_publisher = self.create_publisher(BaseWrenchProfile, "~/base_wrench_profile", reliable)
         self.marker_publisher = self.create_publisher(MarkerArray, "~/markers", latched)
-        # Deep request queue: requests beyond max_concurrent_plans wait in the middleware, none dropped.
+        self.controller_publisher = self.create_publisher(JointTrajectory, self.controller_topic, reliable)
+        self.execution_publisher = self.create_publisher(PlanExecution, "~/execution", reliable)
+        # Deep request queue: requests wait in the middleware, none dropped.
         self.service = self.create_service(
             PlanManeuver, "~/plan_maneuver", self._on_plan_maneuver,
-            qos_profile=QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE), callback_group=self._plan_group,
+            qos_profile=QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE),
+            callback_group=ReentrantCallbackGroup(),  # many requests wait for their workers at once
+        )
+        self.action_server = ActionServer(
+            self, PlanAndExecute, "~/plan_and_execute", self._execute_goal,
+            goal_callback=lambda goal: GoalResponse.ACCEPT, cancel_callback=lambda goal_handle: CancelResponse.ACCEPT,
+            callback_group=ReentrantCallbackGroup(),
         )
         self.get_logger().info(
             f"ready: robot '{self.robot.name}' joints {self.robot.joint_names}, base frame '{self.base_frame}', "
-            f"service {self.resolve_service_name('~/plan_maneuver')}"
+            f"service {self.resolve_service_name('~/plan_maneuver')}, executes on {self.controller_topic}"
         )
 
+    def value(self, name: str):
+        return self.get_parameter(name).value
+
     # ------------------------------------------------------------------------------ inputs
-    def _on_joint_state(self, msg: JointState) -> None:
+    def _on_joint_state(self, msg: JointState, received: float | None = None) -> None:
+        """Keep ``msg`` as the arm's latest state, received at ``received`` (time.monotonic(); default now)."""
         with self._joint_state_lock:
             self._latest_joint_state = msg
-            self._latest_joint_state_time = time.monotonic()
+            self._latest_joint_state_time = time.monotonic() if received is None else received
 
-    def latest_start(self) -> JointState:
+    def _take_joint_states(self) -> None:
+        """Take what /joint_states has queued (at most the latest message) from the middleware."""
+        subscription = self._joint_state_subscription
+        with self._joint_state_lock:
+            try:
+                with subscription.handle:
+                    taken = subscription.handle.take_message(JointState, False)
+            except Exception:  # the node is being destroyed
+                return
+        if taken is None:
+            return
+        msg, info = taken
+        # the message's age from its reception time (system clock, ns), on the monotonic clock
+        age = max(time.time_ns() - int(info.get("received_timestamp", time.time_ns())), 0) * 1e-9
+        self._on_joint_state(msg, time.monotonic() - age)
+
+    def arm_state(self) -> JointState:
         """The latest /joint_states restricted to the robot's joints; InvalidStartError if none or stale."""
-        timeout = float(self.get_parameter("joint_state_timeout").value)
+        timeout = float(self.value("joint_state_timeout"))
+        self._take_joint_states()
         with self._joint_state_lock:
             msg, received = self._latest_joint_state, self._latest_joint_state_time
         if msg is None:
-            raise InvalidStartError("the request's start is empty and no /joint_states message has arrived yet")
+            raise InvalidStartError("no /joint_states message has arrived yet")
         age = time.monotonic() - received
         if age > timeout:
             raise InvalidStartError(
-                f"the request's start is empty and the latest /joint_states is stale: {age:.3f} s old, "
-                f"more than joint_state_timeout {timeout:g} s"
+                f"the latest /joint_states is stale: {age:.3f} s old, more than joint_state_timeout {timeout:g} s"
             )
         return requests.select_robot_joints(msg, self.robot.joint_names)
 
+    def latest_start(self) -> JointState:
+        """The start of a request with an empty start: the arm's current state (see :meth:`arm_state`)."""
+        try:
+            return self.arm_state()
+        except InvalidStartError as exc:
+            raise InvalidStartError(f"the request's start is empty and {exc}") from None
+
     def defaults(self) -> PlannerDefaults:
         """The current values of the parameters a request may override."""
-        value = lambda name: self.get_parameter(name).value  # noqa: E731
+        value = self.value
         return PlannerDefaults(
             method=value("method"), circle_segments=value("circle_segments"), time_steps=value("time_steps"),
             via_samples=value("via_samples"), gravity=tuple(value("gravity")), output_rate_hz=value("output_rate"),
@@ -150,54 +244,131 @@ class PlannerNode(Node):
             max_iterations=value("max_iterations"), joint_limits=self.joint_limits,
         )
 
-    # ------------------------------------------------------------------------------ service
-    def _on_plan_maneuver(self, request, response):
-        received = time.monotonic()
-        try:
-            response = self.plan(request, received)
-        except Exception as exc:  # every request gets an answer, whatever went wrong
-            response = responses.error_response(exc)
-            if isinstance(exc, PeakforceError):
-                self.get_logger().warning(f"plan_maneuver refused ({code_name(exc)}): {exc}")
-            else:
-                self.get_logger().error(f"plan_maneuver failed with an internal error: {type(exc).__name__}: {exc}")
-        return response
+    def tolerances(self) -> requests.StartTolerances:
+        return requests.StartTolerances(
+            velocity=float(self.value("start_velocity_tolerance")), joint_limit=float(self.value("joint_limit_tolerance")),
+        )
 
-    def plan(self, request, received: float) -> PlanManeuver.Response:
-        """Validate ``request``, plan within the planning timeout, publish and return the SUCCESS response."""
+    # ------------------------------------------------------------------------------ requests
+    def submit(self, request, executor=None, execute: bool | None = None, progress=None) -> PendingRequest:
+        """Queue ``request`` for the worker pool; the returned PendingRequest is answered within
+        ``planning_timeout`` of a worker taking it up (TIMED_OUT), or at a stop (INTERRUPTED), whatever
+        the worker does. Requests beyond ``max_concurrent_plans`` wait their turn, their clock not running.
+        ``execute`` overrides the request's field; ``progress`` is passed to the robot layer (ManeuverOptions)."""
+        pending = PendingRequest(uuid.uuid4().hex[:12], executor)
+        with self._pending_lock:
+            if self._stopping:
+                pending.answer(responses.error_response(PlanningInterruptedError("the planner is stopping")))
+                return pending
+            self._pending[pending.plan_id] = pending
+
+        def job():
+            started = time.monotonic()
+            timeout = float(self.value("planning_timeout"))
+            deadline_timer = threading.Timer(timeout + TIMEOUT_GRACE_S, self._time_out, (pending, timeout))
+            deadline_timer.daemon = True
+            deadline_timer.start()
+            try:
+                response = self.plan(request, started, pending, execute, progress)
+            except Exception as exc:  # every request gets an answer, whatever went wrong
+                response = responses.error_response(exc)
+                if pending.done:  # answered TIMED_OUT or INTERRUPTED before the worker gave up
+                    self.get_logger().info(f"plan_maneuver {pending.plan_id} ended after its answer: {exc}")
+                elif isinstance(exc, PeakforceError):
+                    self.get_logger().warning(f"plan_maneuver {pending.plan_id} refused ({code_name(exc)}): {exc}")
+                else:
+                    self.get_logger().error(
+                        f"plan_maneuver {pending.plan_id} failed with an internal error:\n{traceback.format_exc()}"
+                    )
+            finally:
+                deadline_timer.cancel()
+            self._finish(pending, response)
+
+        try:
+            self._planning_pool.submit(job)
+        except RuntimeError as exc:  # the pool was shut down: the node is stopping
+            self._finish(pending, responses.error_response(PlanningInterruptedError(f"the planner is stopping ({exc})")))
+        return pending
+
+    def _finish(self, pending: PendingRequest, response) -> bool:
+        """Answer ``pending`` with ``response`` unless it is answered already; True if this was the answer."""
+        answered = pending.answer(response)
+        with self._pending_lock:
+            self._pending.pop(pending.plan_id, None)
+        return answered
+
+    def _time_out(self, pending: PendingRequest, timeout: float) -> None:
+        exc = PlanningTimeoutError(f"planning did not finish within planning_timeout {timeout:g} s")
+        if self._finish(pending, responses.error_response(exc)):
+            self.get_logger().warning(f"plan_maneuver {pending.plan_id} refused ({code_name(exc)}): {exc}")
+
+    def respond(self, request) -> PlanManeuver.Response:
+        """Plan ``request`` and return its response (blocking; for in-process callers and tests)."""
+        pending = self.submit(request)
+        pending.answered.wait()
+        return pending.response
+
+    async def _on_plan_maneuver(self, request, response):
+        pending = self.submit(request, self.executor)
+        return await pending.future
+
+    def interrupt_pending(self) -> int:
+        """Answer every request still planning INTERRUPTED and refuse new ones; returns how many were answered."""
+        with self._pending_lock:
+            self._stopping = True
+            pending = list(self._pending.values())
+        for item in pending:
+            self._finish(item, responses.error_response(
+                PlanningInterruptedError("the planner was stopped (SIGINT or shutdown) before this plan finished")))
+        self._planning_pool.shutdown(wait=False, cancel_futures=True)
+        return len(pending)
+
+    def stop(self, executor) -> None:
+        """Before the node goes: answer the requests in flight and give the executor time to send the answers."""
+        count = self.interrupt_pending()
+        if count:
+            self.get_logger().warning(f"stopping: {count} request(s) still planning answered INTERRUPTED")
+        deadline = time.monotonic() + STOP_ANSWER_TIMEOUT_S
+        while time.monotonic() < deadline and any(
+            not task.done() for task, entity, _ in list(getattr(executor, "_tasks", [])) if entity is self.service
+        ):
+            executor.spin_once(timeout_sec=0.05)
+
+    # ------------------------------------------------------------------------------ planning
+    def plan(self, request, received: float, pending: PendingRequest | None = None, execute: bool | None = None,
+             progress=None) -> PlanManeuver.Response:
+        """Validate ``request``, plan within the planning timeout, publish, execute if asked; the response."""
         from peakforce_ros.robot import plan_maneuver
 
         defaults = self.defaults()
+        tolerances = self.tolerances()
         deadline = received + defaults.planning_timeout
         duration = requests.request_duration(request, defaults.output_rate_hz)
         start = self.latest_start() if _is_empty(request.start) else request.start
-        q_start = requests.joint_state_vector(self.robot, start, "start")
-        q_goal = requests.joint_state_vector(self.robot, request.goal, "goal")
+        q_start = requests.joint_state_vector(self.robot, start, "start", tolerances)
+        q_goal = requests.joint_state_vector(self.robot, request.goal, "goal", tolerances)
         boxes = requests.obstacle_boxes_from_request(request, self.base_frame, self.robot)
         options = requests.maneuver_options(request, defaults, self.robot)
-
-        def job():
-            remaining = deadline - time.monotonic()
-            if remaining <= 0.0:
-                raise PlanningTimeoutError(
-                    f"planning did not start within planning_timeout {defaults.planning_timeout:g} s (the planner is busy)"
-                )
-            timed_options = requests.with_timeout(options, remaining)
-            return plan_maneuver(self.robot, q_start, q_goal, duration, boxes, timed_options)
-
-        future = self._planning_pool.submit(job)
-        try:
-            result = future.result(timeout=max(deadline - time.monotonic(), 0.0) + TIMEOUT_GRACE_S)
-        except concurrent.futures.TimeoutError:
-            future.cancel()
-            raise PlanningTimeoutError(
-                f"planning did not finish within planning_timeout {defaults.planning_timeout:g} s"
-            ) from None
+        if progress is not None:
+            options = dataclasses.replace(options, progress=progress)
+        execute = bool(getattr(request, "execute", False)) if execute is None else bool(execute)
+        if execute:
+            try:
+                self.check_start_is_current(q_start)
+            except StartNotCurrentError as exc:
+                raise StartNotCurrentError(f"execution refused, nothing planned: {exc}") from None
+        remaining = deadline - time.monotonic()
+        if remaining <= 0.0:
+            raise PlanningTimeoutError(f"planning_timeout {defaults.planning_timeout:g} s passed while the request was checked")
+        result = plan_maneuver(self.robot, q_start, q_goal, duration, boxes, requests.with_timeout(options, remaining))
         requests.check_result_size(result, request, defaults.output_rate_hz)
+        if pending is not None and pending.done:  # answered TIMED_OUT or INTERRUPTED meanwhile: nothing to publish
+            return pending.response
         planning_time = time.monotonic() - received
         stamp = self.get_clock().now().to_msg()
+        plan_id = pending.plan_id if pending is not None else ""
         response, trajectory, profile = responses.success_response(
-            self.in_base_frame(result), self.robot, options.method, stamp, self.base_frame, planning_time
+            self.in_base_frame(result), self.robot, options.method, stamp, self.base_frame, planning_time, plan_id
         )
         to_base = self.base_placement.inverse()
         markers = plan_markers(
@@ -210,12 +381,68 @@ class PlannerNode(Node):
             self.trajectory_publisher.publish(trajectory)
             self.profile_publisher.publish(profile)
             self.marker_publisher.publish(markers)
-        self.get_logger().info(f"plan_maneuver: {response.message}")
+        if execute:
+            try:
+                sent_at = self.execute(trajectory, plan_id, q_start)
+                if pending is not None:
+                    pending.sent_at = sent_at
+                response.executed = True
+                response.message += f"; executing on {self.controller_topic}"
+            except StartNotCurrentError as exc:
+                response.error_code = PlanManeuver.Response.START_NOT_CURRENT
+                response.message = f"execution refused: {exc} (the plan: {response.message})"
+                self.get_logger().warning(f"plan_maneuver {plan_id}: {response.message}")
+                return response
+        self.get_logger().info(f"plan_maneuver {plan_id}: {response.message}")
         return response
 
     def in_base_frame(self, result):
         """``result`` (robot layer: root frame) with its base wrench expressed in ``base_frame``."""
         return dataclasses.replace(result, base_wrench=result.base_wrench.expressed_in(self.base_placement, self.base_frame))
+
+    def check_start_is_current(self, q_start) -> None:
+        """StartNotCurrentError unless the arm (/joint_states) is at ``q_start`` within ``start_tolerance``
+        and at rest within ``start_velocity_tolerance``."""
+        try:
+            arm = self.arm_state()
+        except InvalidStartError as exc:
+            raise StartNotCurrentError(f"the arm's current state is unknown: {exc}") from None
+        q_arm = requests.positions_by_name(arm, self.robot.joint_names)
+        tolerance = float(self.value("start_tolerance"))
+        offsets = np.abs(np.asarray(q_start, dtype=float) - q_arm)
+        worst = int(np.argmax(offsets))
+        if offsets[worst] > tolerance:
+            name = self.robot.joint_names[worst]
+            raise StartNotCurrentError(
+                f"the plan starts {offsets[worst]:.4g} rad from the arm's current state at joint {name!r} "
+                f"({q_start[worst]:.6g} vs {q_arm[worst]:.6g}), more than start_tolerance {tolerance:g}"
+            )
+        speeds = np.abs(requests.velocities_by_name(arm, self.robot.joint_names))
+        velocity_tolerance = float(self.value("start_velocity_tolerance"))
+        if speeds.size and float(np.max(speeds)) > velocity_tolerance:
+            name = self.robot.joint_names[int(np.argmax(speeds))]
+            raise StartNotCurrentError(
+                f"the arm is moving: joint {name!r} at {float(np.max(speeds)):.4g} rad/s, more than "
+                f"start_velocity_tolerance {velocity_tolerance:g}"
+            )
+
+    def execute(self, trajectory: JointTrajectory, plan_id: str, q_start) -> int:
+        """Send ``trajectory`` to the controller with a zero stamp (start on receipt) once the arm is at
+        its start; announce it on ~/execution; returns the ROS time (ns) of sending. StartNotCurrentError
+        (nothing sent) otherwise."""
+        self.check_start_is_current(q_start)
+        command = JointTrajectory(joint_names=list(trajectory.joint_names), points=trajectory.points)
+        command.header.frame_id = trajectory.header.frame_id
+        points = trajectory.points
+        duration = points[-1].time_from_start if points else messages.seconds_to_duration(0.0)
+        with self._publish_lock:
+            self.controller_publisher.publish(command)
+            sent_at = self.get_clock().now().nanoseconds
+            sent = PlanExecution(plan_id=plan_id, controller_topic=self.controller_topic, duration=duration)
+            sent.header.stamp = Time(nanoseconds=sent_at).to_msg()
+            sent.header.frame_id = self.base_frame
+            self.execution_publisher.publish(sent)
+        return sent_at
 
     def cm_path(self, result) -> np.ndarray:
         """The CM path of the planned joint trajectory (m, base frame), at most MARKER_PATH_POINTS points."""
@@ -226,13 +453,112 @@ class PlannerNode(Node):
             rows.append(len(positions) - 1)
         return np.array([self.robot.cm_position_3d(positions[k]) for k in rows]).reshape(-1, 3)
 
+    # ------------------------------------------------------------------------------ action
+    async def _sleep(self, seconds: float) -> None:
+        """Let the executor serve other callbacks for ``seconds`` (a coroutine's sleep on an rclpy executor)."""
+        done = Future(executor=self.executor)
+        done.add_done_callback(lambda _future: None)
+        timer = threading.Timer(seconds, done.set_result, (None,))
+        timer.daemon = True
+        timer.start()
+        await done
+
+    async def _execute_goal(self, goal_handle):
+        """``~/plan_and_execute``: plan (feedback: repair iteration, best peak force), send to the controller
+        as an ``execute`` request does, follow the execution (feedback: time); a cancel while planning ends the
+        goal at once with nothing sent, a cancel while executing sends the controller a stop from where the
+        commanded arm is (:func:`~peakforce_ros.control.trajectory_controller.stopping_trajectory`)."""
+        started = time.monotonic()
+        progress = {"iteration": 0, "best_peak_force": float("nan")}
+
+        def on_progress(iteration: int, peak_force: float) -> None:
+            progress["iteration"] = iteration
+            best = progress["best_peak_force"]
+            progress["best_peak_force"] = peak_force if not best <= peak_force else best
+
+        def feedback(phase: str) -> None:
+            goal_handle.publish_feedback(PlanAndExecute.Feedback(
+                phase=phase, repair_iteration=int(progress["iteration"]), best_peak_force=float(progress["best_peak_force"]),
+                elapsed=time.monotonic() - started,
+            ))
+
+        pending = self.submit(goal_handle.request, self.executor, execute=True, progress=on_progress)
+        while not pending.done:
+            if goal_handle.is_cancel_requested:
+                self._finish(pending, responses.error_response(
+                    PlanningInterruptedError("cancelled while planning: nothing was sent to the controller")))
+                break
+            feedback("planning")
+            await self._sleep(FEEDBACK_PERIOD_S)
+        response = pending.response
+        result = PlanAndExecute.Result(error_code=response.error_code, message=response.message, plan_id=response.plan_id,
+                                       trajectory=response.trajectory, peak_base_force=response.peak_base_force)
+        if not response.executed:
+            (goal_handle.canceled if goal_handle.is_cancel_requested else goal_handle.abort)()
+            return result
+        progress["best_peak_force"] = float(response.peak_base_force)
+        plan = messages.trajectory_from_msg(response.trajectory)
+        duration = messages.duration_to_seconds(response.planned_duration)
+        while (self.get_clock().now().nanoseconds - pending.sent_at) * 1e-9 < duration:
+            if goal_handle.is_cancel_requested or self._stopping:
+                stop = self.send_stop(plan, pending.sent_at)
+                deceleration = float(self.value("stop_deceleration"))
+                result.error_code = PlanManeuver.Response.INTERRUPTED
+                result.message = (f"{'cancelled' if goal_handle.is_cancel_requested else 'the planner stopped'} "
+                                  f"{(self.get_clock().now().nanoseconds - pending.sent_at) * 1e-9:.2f} s into the "
+                                  f"execution: the controller was sent a stop of {stop.duration:.3f} s at most "
+                                  f"{deceleration:g} rad/s^2, starting in {STOP_LEAD_S:g} s")
+                self.get_logger().warning(f"plan_and_execute {response.plan_id}: {result.message}")
+                (goal_handle.canceled if goal_handle.is_cancel_requested else goal_handle.abort)()
+                return result
+            feedback("executing")
+            await self._sleep(FEEDBACK_PERIOD_S)
+        result.executed = True
+        goal_handle.succeed()
+        return result
+
+    def send_stop(self, plan, sent_at: int):
+        """Send the controller a stop of the executing ``plan`` (sent at ROS time ``sent_at`` ns), stamped
+        STOP_LEAD_S ahead: it takes over from where the arm will be then, decelerating at ``stop_deceleration``.
+
+        Where the arm is along the plan comes from the latest /joint_states (its stamp and positions),
+        so the time the controller took to receive the plan does not matter; without a fresh
+        /joint_states, from the time the plan was sent. Returns the stop trajectory.
+        """
+        start_ns = sent_at
+        try:
+            arm = self.arm_state()
+            stamp_ns = Time.from_msg(arm.header.stamp).nanoseconds
+            if stamp_ns > 0:
+                q_arm = requests.positions_by_name(arm, plan.joint_names)
+                along = time_along(plan, q_arm, (stamp_ns - sent_at) * 1e-9)
+                start_ns = stamp_ns - int(round(along * 1e9))
+        except PeakforceError:
+            pass  # no fresh /joint_states: the plan started when it was sent
+        stop_at = self.get_clock().now().nanoseconds + int(STOP_LEAD_S * 1e9)
+        commanded = TrajectoryController(plan.joint_names, plan.positions[0], float("inf"))
+        commanded.accept(plan, now=0.0)
+        state = commanded.state((stop_at - start_ns) * 1e-9)
+        stop = stopping_trajectory(plan.joint_names, state.positions, state.velocities, float(self.value("stop_deceleration")))
+        with self._publish_lock:
+            self.controller_publisher.publish(messages.trajectory_to_msg(
+                plan.joint_names, stop, Time(nanoseconds=stop_at).to_msg(), self.base_frame))
+        return stop
+
     def destroy_node(self):
-        self._planning_pool.shutdown(wait=False, cancel_futures=True)
+        self.interrupt_pending()
+        self.action_server.destroy()
         return super().destroy_node()
 
 
 def main(args=None):
-    return run_node("peakforce_planner", PlannerNode, lambda node: MultiThreadedExecutor(num_threads=node.max_concurrent_plans + 2), args=args)
+    code = run_node("peakforce_planner", PlannerNode, args=args)
+    if any(thread.is_alive() for thread in threading.enumerate() if thread.name.startswith("planning")):
+        # A plan still computing after the node answered it INTERRUPTED: do not wait for it.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    return code
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from peakforce_interfaces.msg import ObstacleBox as ObstacleBoxMsg
@@ -24,13 +25,42 @@ from peakforce_ros.ros.parameters import PlannerDefaults
 MAX_TRAJECTORY_POINTS = 20_000
 
 
-def joint_state_vector(robot, msg: JointState, role: str) -> np.ndarray:
+@dataclass(frozen=True)
+class StartTolerances:
+    """How far a real arm's joint state may be from ideal and still count: ``velocity`` (rad/s or m/s),
+    below which a joint counts as at rest, and ``joint_limit`` (rad or m), by which a position may lie
+    outside its limit and count as on it (a driver at rest reports noise of about 1e-3 rad/s)."""
+
+    velocity: float = 0.01
+    joint_limit: float = 1e-3
+
+
+def joint_state_vector(robot, msg: JointState, role: str, tolerances: StartTolerances = StartTolerances()) -> np.ndarray:
     """The positions of ``msg`` in ``robot.joint_names`` order (rad or m), validated by the robot model.
 
     Raises InvalidStartError / InvalidGoalError (by ``role``) for unknown, missing, duplicated names,
-    length mismatches, non-finite values, positions outside the limits or non-zero velocities.
+    length mismatches, non-finite values, positions outside the limits or velocities above
+    ``tolerances.velocity``; positions within ``tolerances.joint_limit`` outside a limit are clipped onto it.
     """
-    return robot.joint_vector(list(msg.name), list(msg.position), list(msg.velocity), role=role)
+    return robot.joint_vector(list(msg.name), list(msg.position), list(msg.velocity), role=role,
+                              velocity_tolerance=tolerances.velocity, limit_tolerance=tolerances.joint_limit)
+
+
+def positions_by_name(msg: JointState, joint_names) -> np.ndarray:
+    """The positions of ``joint_names`` in a (well-formed) joint state, in that order (rad or m)."""
+    index = {name: i for i, name in enumerate(msg.name)}
+    missing = [name for name in joint_names if name not in index]
+    if missing:
+        raise InvalidStartError(f"the joint state lacks joints {missing} (has {list(msg.name)})")
+    return np.array([float(msg.position[index[name]]) for name in joint_names])
+
+
+def velocities_by_name(msg: JointState, joint_names) -> np.ndarray:
+    """The velocities of ``joint_names`` in a joint state (rad/s or m/s); empty if it has none."""
+    if not len(msg.velocity):
+        return np.zeros(0)
+    index = {name: i for i, name in enumerate(msg.name)}
+    return np.array([float(msg.velocity[index[name]]) for name in joint_names])
 
 
 def select_robot_joints(msg: JointState, joint_names) -> JointState:

@@ -33,16 +33,17 @@ def _floats(values) -> list:
     return [] if values is None else [float(v) for v in np.asarray(values, dtype=float).reshape(-1)]
 
 
-def success_response(result, robot, method: str, stamp: Time, frame_id: str, planning_time: float):
+def success_response(result, robot, method: str, stamp: Time, frame_id: str, planning_time: float, plan_id: str = ""):
     """The SUCCESS response, and the trajectory and profile messages it carries, for a ManeuverResult.
 
     Returns ``(response, trajectory_msg, profile_msg)``; the same message objects are meant to be
     published, so published and returned data are identical.
     """
     trajectory = trajectory_to_msg(result.joint_names, result.trajectory, stamp, frame_id)
-    profile = wrench_profile_to_msg(result.base_wrench, stamp, frame_id)
+    profile = wrench_profile_to_msg(result.base_wrench, stamp, frame_id, plan_id)
     response = PlanManeuver.Response()
     response.error_code = PlanManeuver.Response.SUCCESS
+    response.plan_id = plan_id
     response.trajectory = trajectory
     response.base_wrench = profile
     response.peak_base_force = float(result.peak_base_force)
