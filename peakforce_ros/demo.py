@@ -22,6 +22,7 @@ from peakforce_ros.ros.checker_node import EXECUTED_STATUS, PLANNED_STATUS, stam
 from peakforce_ros.ros.diagnostics import LEVEL_NAMES
 from peakforce_ros.ros.messages import duration_to_seconds
 from peakforce_ros.ros.node_processes import start_nodes, stop_nodes
+from peakforce_ros.ros.parameters import DEFAULT_CONTROLLER_TOPIC
 
 STARTUP_TIMEOUT_S = 60.0
 FIGURE_DIRECTORY = pathlib.Path("out") / "demo"
@@ -86,7 +87,8 @@ def run(processes) -> int:
 CONNECTIONS = (
     ("/peakforce_planner/trajectory", "reaction_checker", "subscription"),
     ("/peakforce_planner/base_wrench_profile", "reaction_checker", "subscription"),
-    ("/peakforce_planner/trajectory", "fake_arm", "subscription"),
+    ("/peakforce_planner/execution", "reaction_checker", "subscription"),
+    (DEFAULT_CONTROLLER_TOPIC, "fake_arm", "subscription"),
     ("/diagnostics", "reaction_checker", "publisher"),
 )
 
