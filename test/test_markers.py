@@ -29,7 +29,7 @@ def planned():
 
 
 def node_markers(robot, boxes, result, stamp, frame="base_link"):
-    """What PlannerNode._on_plan_maneuver publishes on ~/markers for ``result``."""
+    """What PlannerNode.plan publishes on ~/markers for ``result``."""
     node = SimpleNamespace(robot=robot)
     vias = [robot.to_base_frame(v.position) for v in (result.cm_vias or ())]
     return plan_markers(boxes, PlannerNode.cm_path(node, result), vias, frame, stamp).markers

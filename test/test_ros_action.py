@@ -51,17 +51,25 @@ def client(nodes):
             assert "Traceback" not in process.output(), f"{name}:\n{process.output()}"
 
 
+def on_executor(executor, call):
+    """``call()`` run on the client's executor thread, its result returned. rclpy's ActionClient files a
+    request's future only after sending it: called from another thread, an answer that comes back quickly
+    can be taken by the executor before the future is filed, and is then dropped."""
+    task = executor.create_task(call)
+    return wait(task, 20.0)
+
+
 def connected(action, timeout):
     """True once a probe goal (zero duration: refused at once, nothing planned or moved) was answered;
     resent each second, as a goal request sent before DDS has matched both ways is lost (see
     PlannerClient.wait_for_service)."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        future = action.send_goal_async(PlanAndExecute.Goal())
+        future = on_executor(action._node.executor, lambda: action.send_goal_async(PlanAndExecute.Goal()))
         done = threading.Event()
         future.add_done_callback(lambda _f: done.set())
         if done.wait(1.0):
-            result = wait(future.result().get_result_async(), 10.0).result
+            result = wait(on_executor(action._node.executor, future.result().get_result_async), 10.0).result
             return result.error_code == Response.INVALID_REQUEST
     return False
 
@@ -83,7 +91,8 @@ def wait(future, timeout):
 
 def send(action, message):
     feedback = []
-    handle = wait(action.send_goal_async(message, feedback_callback=lambda f: feedback.append((time.monotonic(), f.feedback))), 20.0)
+    handle = wait(on_executor(action._node.executor, lambda: action.send_goal_async(
+        message, feedback_callback=lambda f: feedback.append((time.monotonic(), f.feedback)))), 20.0)
     assert handle.accepted
     return handle, feedback
 
@@ -92,7 +101,7 @@ def test_a_goal_is_planned_executed_and_reports_its_phases(client):
     planner_client, action = client
     since = time.monotonic()
     handle, feedback = send(action, goal(PAPER_Q_GOAL))
-    result = wait(handle.get_result_async(), 60.0).result
+    result = wait(on_executor(action._node.executor, handle.get_result_async), 60.0).result
     assert result.error_code == Response.SUCCESS and result.executed, result.message
     phases = [f.phase for _, f in feedback]
     assert phases[0] == "planning" and phases[-1] == "executing" and set(phases) == {"planning", "executing"}
@@ -116,8 +125,8 @@ def test_a_cancel_while_planning_ends_the_goal_at_once_and_sends_nothing(client)
         time.sleep(0.05)
     assert feedback and feedback[-1][1].phase == "planning"
     asked = time.monotonic()
-    wait(handle.cancel_goal_async(), 10.0)
-    outcome = wait(handle.get_result_async(), 10.0)
+    wait(on_executor(action._node.executor, handle.cancel_goal_async), 10.0)
+    outcome = wait(on_executor(action._node.executor, handle.get_result_async), 10.0)
     assert time.monotonic() - asked < 2.0
     assert outcome.result.error_code == Response.INTERRUPTED and not outcome.result.executed
     assert "cancelled while planning" in outcome.result.message
@@ -134,8 +143,8 @@ def test_a_cancel_while_executing_stops_the_arm_smoothly_where_it_is(client):
     while not (feedback and feedback[-1][1].phase == "executing" and feedback[-1][1].elapsed > 0) and time.monotonic() < deadline:
         time.sleep(0.02)
     time.sleep(2.0)  # well into the 5 s maneuver, moving fast
-    wait(handle.cancel_goal_async(), 10.0)
-    result = wait(handle.get_result_async(), 10.0).result
+    wait(on_executor(action._node.executor, handle.cancel_goal_async), 10.0)
+    result = wait(on_executor(action._node.executor, handle.get_result_async), 10.0).result
     assert result.error_code == Response.INTERRUPTED and not result.executed, result.message
     assert "cancelled" in result.message and "stop" in result.message
     commands = planner_client.received("controller", since)

@@ -77,7 +77,7 @@ def request(*boxes):
 
 
 def call(node, plan):
-    return node._on_plan_maneuver(plan, Response())
+    return node.respond(plan)
 
 
 # where link1 lies at the paper's start, 2 m from the joint, in base_link coordinates
@@ -128,6 +128,7 @@ def test_checker_recomputes_in_the_planned_profile_frame(planner, urdf_path):
         checker.diagnostics_publisher = Recorder()
         checker._on_trajectory(response.trajectory)
         checker._on_profile(response.base_wrench)
+        checker.wait_for_checks()  # the check runs on the checker's worker
         measured = checker.measured_publisher.messages[-1]
         assert measured.header.frame_id == "base_link"
         status = checker.diagnostics_publisher.messages[-1].status[0]

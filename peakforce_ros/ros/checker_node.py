@@ -407,6 +407,10 @@ class ReactionChecker(Node):
         else:
             self.get_logger().warning(f"{name}: {message}")
 
+    def wait_for_checks(self, timeout: float = 30.0) -> None:
+        """Return once every check queued so far has run (the worker runs them in order); for in-process callers."""
+        self._checks.submit(lambda: None).result(timeout)
+
     def destroy_node(self):
         with self._lock:
             if self._pending_executed is not None:
