@@ -76,6 +76,8 @@ MARKER_PATH_POINTS = 200
 FEEDBACK_PERIOD_S = 0.1
 #: A cancel's stop is stamped this far ahead (s): the latency budget for the controller to have it before it starts.
 STOP_LEAD_S = 0.25
+#: After answering requests INTERRUPTED, a stopping planner keeps its service this long (s) for DDS to deliver them.
+STOP_LINGER_S = 0.5
 #: Longest time (s) a stopping planner spends sending the INTERRUPTED answers.
 STOP_ANSWER_TIMEOUT_S = 2.0
 
@@ -332,6 +334,10 @@ class PlannerNode(Node):
         while time.monotonic() < deadline and any(
             not task.done() for task, entity, _ in list(getattr(executor, "_tasks", [])) if entity is self.service
         ):
+            executor.spin_once(timeout_sec=0.05)
+        # A reliable response still in flight is lost when its writer is destroyed: give DDS a moment to deliver.
+        linger = time.monotonic() + (STOP_LINGER_S if count else 0.0)
+        while time.monotonic() < linger:
             executor.spin_once(timeout_sec=0.05)
 
     # ------------------------------------------------------------------------------ planning
