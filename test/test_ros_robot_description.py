@@ -14,7 +14,7 @@ from peakforce_interfaces.srv import PlanManeuver
 from geometry_msgs.msg import Point
 
 from peakforce_ros.ros import client as paper
-from ros_processes import NodeProcess
+from ros_processes import NodeProcess, started_nodes
 
 REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]
 JOINTS = ("shoulder", "elbow")
@@ -36,20 +36,13 @@ def renamed_urdf(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def nodes(renamed_urdf):
-    processes = {}
-    try:
-        from_topic = ["-p", "robot_description_from_topic:=true"]
-        processes["planner_node"] = NodeProcess("planner_node", ["--ros-args", *params("planner.yaml"), *from_topic])
-        processes["checker_node"] = NodeProcess("checker_node", ["--ros-args", *params("checker.yaml"), *from_topic])
-        processes["fake_arm"] = NodeProcess("fake_arm", [
-            "--ros-args", *params("fake_arm.yaml"), "-p", f"urdf_path:={renamed_urdf}", "-p", "publish_robot_description:=true",
-        ])
-        for name, process in processes.items():
-            assert process.wait_for_output("ready", timeout=60), f"{name} did not start:\n{process.output()}"
-        yield processes
-    finally:
-        for process in processes.values():
-            process.stop()
+    from_topic = ["-p", "robot_description_from_topic:=true"]
+    yield from started_nodes({
+        "planner_node": ["--ros-args", *params("planner.yaml"), *from_topic],
+        "checker_node": ["--ros-args", *params("checker.yaml"), *from_topic],
+        "fake_arm": ["--ros-args", *params("fake_arm.yaml"), "-p", f"urdf_path:={renamed_urdf}",
+                     "-p", "publish_robot_description:=true"],
+    })
 
 
 def test_planner_and_checker_take_the_published_robot(nodes):
