@@ -33,6 +33,7 @@ setup(
             "planner_node = peakforce_ros.ros.planner_node:main",
             "checker_node = peakforce_ros.ros.checker_node:main",
             "fake_arm = peakforce_ros.ros.fake_arm:main",
+            "sim_arm = peakforce_ros.ros.sim_arm:main",
             "peakforce-plan = peakforce_ros.cli.plan:main",
             "peakforce-bench = peakforce_ros.bench.planner:main",
             "peakforce-compare = peakforce_ros.cli.compare:main",

@@ -1,11 +1,13 @@
-"""`make demo`: the paper's two-link maneuver through the ROS service, executed by the fake arm, checked by the checker.
+"""`make demo`: the paper's two-link maneuver through the ROS service, executed by the MuJoCo arm, checked by the checker.
 
-Starts planner_node, checker_node and fake_arm as processes (with the installed parameter files),
-plans the maneuver from the fake arm's current state (an empty start) with the paper's CM via and
-``execute`` true, so the planner sends it to the fake arm's controller topic and the arm executes it, prints a summary and ends with the checker's verdict on the
-executed motion. Every number printed comes from a response or a /diagnostics message.
-Exit code 0 only when the plan succeeded and both checker verdicts are OK; every process started
-here is stopped on success, failure, Ctrl-C or SIGTERM.
+Starts planner_node, checker_node (reading the base F/T sensor too) and sim_arm as processes (with the
+installed parameter files), plans the maneuver from the arm's current state (an empty start) with the
+paper's CM via and ``execute`` true, so the planner sends it to the arm's controller topic and the
+simulated arm tracks it, prints a summary, then the checker's verdict on the executed motion, and ends
+with its verdict on what the simulated F/T sensor under the base measured: the line
+``sensor verdict (MuJoCo): OK: measured peak base force X N vs planned Y N (...)``. Every number printed
+comes from a response or a /diagnostics message. Exit code 0 only when the plan succeeded and the three
+checker verdicts are OK; every process started here is stopped on success, failure, Ctrl-C or SIGTERM.
 """
 
 from __future__ import annotations
@@ -14,14 +16,15 @@ import os
 import pathlib
 import signal
 import sys
+import time
 
 from peakforce_interfaces.srv import PlanManeuver
 
 from peakforce_ros.ros.client import PlannerClient, paper_request
-from peakforce_ros.ros.checker_node import EXECUTED_STATUS, PLANNED_STATUS, stamp_key
+from peakforce_ros.ros.checker_node import EXECUTED_STATUS, PLANNED_STATUS, SENSOR_STATUS, stamp_key
 from peakforce_ros.ros.diagnostics import LEVEL_NAMES
 from peakforce_ros.ros.messages import duration_to_seconds
-from peakforce_ros.ros.node_processes import start_nodes, stop_nodes
+from peakforce_ros.ros.node_processes import SIM_WRENCH_TOPIC, start_nodes, stop_nodes
 from peakforce_ros.ros.parameters import DEFAULT_CONTROLLER_TOPIC
 
 STARTUP_TIMEOUT_S = 60.0
@@ -46,7 +49,7 @@ def run(processes) -> int:
         if not client.wait_for_service(STARTUP_TIMEOUT_S):
             raise DemoFailure("the service /peakforce_planner/plan_maneuver did not appear")
         if client.wait_for("joint_states", timeout=STARTUP_TIMEOUT_S) is None:
-            raise DemoFailure("the fake arm publishes no /joint_states")
+            raise DemoFailure("the MuJoCo arm (sim_arm) publishes no /joint_states")
         missing = wait_for_graph(client.node, STARTUP_TIMEOUT_S)
         if missing:
             raise DemoFailure(f"the nodes did not connect: {missing}")
@@ -71,24 +74,31 @@ def run(processes) -> int:
         if planned is None:
             raise DemoFailure("the checker gave no verdict on the planned trajectory")
         print(f"  planned check:    {planned.message}")
-        print(f"  executing on the fake arm ({duration:.1f} s) ...", flush=True)
+        print(f"  executing on the MuJoCo arm, sim_arm ({duration:.1f} s) ...", flush=True)
         executed = client.wait_for_status(EXECUTED_STATUS, timeout=duration + 30.0, plan_id=response.plan_id)
         if executed is None:
             raise DemoFailure("the checker gave no verdict on the executed motion")
+        sensor = client.wait_for_status(SENSOR_STATUS, timeout=30.0, plan_id=response.plan_id)
+        if sensor is None:
+            raise DemoFailure("the checker gave no verdict on the base F/T sensor's record")
         for line in write_figures(response):
             print(line)
         print(f"checker verdict (executed motion): {executed.message}")
-        passed = LEVEL_NAMES.get(planned.level) == "OK" and LEVEL_NAMES.get(executed.level) == "OK"
+        print(f"sensor verdict (MuJoCo): {sensor.message}")
+        passed = all(LEVEL_NAMES.get(status.level) == "OK" for status in (planned, executed, sensor))
         return 0 if passed else 1
 
 
 #: (topic, node, "subscription" or "publisher"): the connections the demo needs before it plans,
-#: so that the plan it publishes reaches the checker and the fake arm and the verdicts reach us.
+#: so that the plan it publishes reaches the checker and sim_arm, the arm's state the planner, the
+#: sensor's record the checker, and the verdicts reach us.
 CONNECTIONS = (
     ("/peakforce_planner/trajectory", "reaction_checker", "subscription"),
     ("/peakforce_planner/base_wrench_profile", "reaction_checker", "subscription"),
     ("/peakforce_planner/execution", "reaction_checker", "subscription"),
-    (DEFAULT_CONTROLLER_TOPIC, "fake_arm", "subscription"),
+    (DEFAULT_CONTROLLER_TOPIC, "sim_arm", "subscription"),
+    (SIM_WRENCH_TOPIC, "reaction_checker", "subscription"),
+    ("/joint_states", "peakforce_planner", "subscription"),
     ("/diagnostics", "reaction_checker", "publisher"),
 )
 
@@ -150,7 +160,7 @@ def main() -> int:
     processes = {}
     code = 1
     try:
-        processes = start_nodes()
+        processes = start_nodes(fake_arm=False, sim_arm=True)
         code = run(processes)
     except DemoFailure as exc:
         print(f"peakforce_ros demo FAILED: {exc}", file=sys.stderr)

@@ -1,13 +1,17 @@
-"""Benchmark of the physics layer: simulation speed.
+"""Benchmark of the physics layer: simulation speed, and ``sim_arm`` against the wall clock.
 
-``peakforce-bench-physics [--repeats N]`` prints
+``peakforce-bench-physics [--repeats N] [--no-drift] [--drift-duration S]`` prints
 
 - per robot scenario (the paper's two-link maneuver, ur5_box, panda_box, no gravity): the median
   wall time of tracking the plan in MuJoCo at 1 kHz (computed torque, fixed mount, the F/T sensor
   read every step, the records turned into base-frame samples; model building timed apart) and
   the ratio simulated time / wall time, and the same in the process's CPU time (what a loaded
-  machine inflates far less). The exit code is 0 when the wall-time ratios meet the targets.
+  machine inflates far less). The exit code is 0 when the wall-time ratios and the drift meet the targets.
   Targets: >= 20x real time for the two-link arm, >= 5x for UR5 and Panda;
+- ``sim_arm`` executing a ``--drift-duration`` s maneuver (default 10 s) while the planner plans
+  beside it (:mod:`peakforce_ros.ros.sim_clock`): the growth of the simulation's lag behind the
+  wall clock over the maneuver, relative to its duration. Target: < 1 %. Needs the ROS set-up
+  (``source scripts/env.sh``).
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from peakforce_ros.scenarios.robot import RobotScenario
 
 SCENARIOS = ("paper_two_link.yaml", "ur5_box.yaml", "panda_box.yaml")
 TARGETS = {"paper_two_link": 20.0, "ur5_box": 5.0, "panda_box": 5.0}
+DRIFT_TARGET = 0.01
 
 
 def simulation_speed(path, repeats: int) -> dict:
@@ -53,9 +58,12 @@ def simulation_speed(path, repeats: int) -> dict:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="peakforce-bench-physics", description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=7, help="runs per scenario (median), default %(default)s")
+    parser.add_argument("--no-drift", action="store_true", help="skip the sim_arm real-time measurement (no ROS)")
+    parser.add_argument("--drift-duration", type=float, default=10.0, help="maneuver of the drift run (s)")
     args = parser.parse_args(argv)
-    if args.repeats < 1:
-        print(f"peakforce-bench-physics: --repeats must be >= 1, got {args.repeats}", file=sys.stderr)
+    if args.repeats < 1 or not args.drift_duration > 1.0:
+        print(f"peakforce-bench-physics: --repeats must be >= 1 and --drift-duration > 1 s, got {args.repeats}, "
+              f"{args.drift_duration}", file=sys.stderr)
         return 2
     print(f"# peakforce-bench-physics {' '.join(sys.argv[1:] if argv is None else argv)}")
     print(f"# load average at start: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
@@ -70,6 +78,17 @@ def main(argv=None) -> int:
         print(f"| {row['name']} | {row['simulated']:.3f} | {row['steps']} | {1e3 * row['build']:.1f} | "
               f"{1e3 * row['tracking']:.1f} | {row['factor']:.1f}x | {1e3 * row['tracking_cpu']:.1f} | "
               f"{row['cpu_factor']:.1f}x | >= {target:g}x | {row['peak']:.5g} | {row['planned']:.5g} |")
+    if not args.no_drift:
+        from peakforce_ros.ros.sim_clock import measure_sim_arm_drift
+
+        drift = measure_sim_arm_drift(args.drift_duration)
+        met &= abs(drift.drift) < DRIFT_TARGET
+        print()
+        print(f"sim_arm, {drift.duration:g} s maneuver while the planner answered {drift.plans} requests: "
+              f"{drift.messages} of {drift.expected} sensor messages; lag behind the wall clock "
+              f"(smallest) {1e3 * drift.lag_start:.1f} ms in the first 0.5 s, {1e3 * drift.lag_end:.1f} ms in the last "
+              f"(max {1e3 * drift.max_lag:.1f} ms): drift {100 * drift.drift:.3f} % (target < {100 * DRIFT_TARGET:g} %); "
+              f"with the median lag, delivery to this process included: {100 * drift.median_drift:.3f} %")
     print(f"# load average at end: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
     return 0 if met else 1
 

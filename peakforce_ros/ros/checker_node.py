@@ -24,6 +24,14 @@ plan was sent until ``settle_time`` after it should have ended, differentiates t
 "reaction_checker: executed motion" (with ``plan_id``) and ``~/executed_base_wrench_profile``. A
 newer execution supersedes the pending check of an older one (the controller replaced it).
 
+With ``wrench_topic`` set (a base force/torque sensor's geometry_msgs/WrenchStamped, e.g. ``sim_arm``'s
+``/base_ft_sensor/wrench`` or a real sensor driver's; frame: the base frame), each executed plan is also
+checked against what the sensor measured over the same window
+(:func:`peakforce_ros.robot.sensor_check.compare_sensor_wrench`: the record aligned to the planned
+profile by its start delay, then peak force, peak error and RMS error): status "reaction_checker: base
+F/T sensor" with ``plan_id``, OK while the peak is within ``sensor_warn_tolerance`` and the RMS error
+within ``sensor_rms_tolerance`` of the planned peak.
+
 ``/joint_states`` is subscribed reliably with a queue of a whole maneuver at 100 Hz; reception only
 stores samples, and the checks (tens of milliseconds each) run in a worker thread, so reception never waits.
 """
@@ -39,6 +47,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import WrenchStamped
 from peakforce_interfaces.msg import BaseWrenchProfile, PlanExecution
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -47,6 +56,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from peakforce_ros.errors import InvalidRequestError
+from peakforce_ros.robot.sensor_check import compare_sensor_wrench
 from peakforce_ros.ros import messages
 from peakforce_ros.ros.diagnostics import LEVEL_NAMES, diagnostic_status
 from peakforce_ros.ros.spinning import run_node
@@ -54,12 +64,19 @@ from peakforce_ros.ros.requests import MAX_TRAJECTORY_POINTS
 from peakforce_ros.ros.parameters import CHECKER_PARAMETERS, declare_parameters, load_robot_from_node, validate_initial
 
 PLANNED_STATUS = "reaction_checker: planned trajectory"
+SENSOR_STATUS = "reaction_checker: base F/T sensor"
+#: How many sensor samples are kept (at 1 kHz: 2 minutes).
+SENSOR_HISTORY = 120_000
+#: Sensor samples are received reliably with a queue of 10 s at 1 kHz (a busy checker loses none).
+SENSOR_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 EXECUTED_STATUS = "reaction_checker: executed motion"
 #: How many /joint_states samples are kept (at 100 Hz: 10 minutes).
 JOINT_STATE_HISTORY = 60_000
 #: /joint_states reliably, with a queue that holds a whole maneuver at 100 Hz (the longest one the
 #: planner sends, MAX_TRAJECTORY_POINTS samples), so no sample is lost while the node is busy.
 JOINT_STATES_QOS = QoSProfile(depth=MAX_TRAJECTORY_POINTS, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+#: An executed motion's samples are taken from this long (ns) before the plan was sent.
+EXECUTION_LEAD_NS = 200_000_000
 #: How many unpaired trajectories or profiles are kept while waiting for their partner.
 PENDING_PAIRS = 32
 
@@ -261,6 +278,8 @@ class ReactionChecker(Node):
         self._profiles = collections.OrderedDict()  # stamp key -> BaseWrenchProfile
         self._plans = collections.OrderedDict()  # plan id -> (TrajectoryArrays, planned peak force N)
         self._joint_states = collections.deque(maxlen=JOINT_STATE_HISTORY)
+        self._wrenches = collections.deque(maxlen=SENSOR_HISTORY)  # (stamp ns, frame, fx, fy, fz)
+        self._planned_profiles = collections.OrderedDict()  # plan id -> WrenchArrays
         self._lock = threading.Lock()
         self._pending_executed = None  # (threading.Timer, plan id)
         # Checks take tens of milliseconds: one worker thread runs them in order, reception never waits.
@@ -270,6 +289,8 @@ class ReactionChecker(Node):
         self.create_subscription(BaseWrenchProfile, "/peakforce_planner/base_wrench_profile", self._on_profile, reliable)
         self.create_subscription(PlanExecution, "/peakforce_planner/execution", self._on_execution, reliable)
         self.create_subscription(JointState, "/joint_states", self._on_joint_state, JOINT_STATES_QOS)
+        if self.value("wrench_topic"):
+            self.create_subscription(WrenchStamped, self.value("wrench_topic"), self._on_wrench, SENSOR_QOS)
         self.diagnostics_publisher = self.create_publisher(DiagnosticArray, "/diagnostics", reliable)
         self.measured_publisher = self.create_publisher(BaseWrenchProfile, "~/measured_base_wrench_profile", reliable)
         self.executed_publisher = self.create_publisher(BaseWrenchProfile, "~/executed_base_wrench_profile", reliable)
@@ -282,6 +303,11 @@ class ReactionChecker(Node):
     def _on_joint_state(self, msg: JointState) -> None:
         with self._lock:
             self._joint_states.append((Time.from_msg(msg.header.stamp).nanoseconds, list(msg.name), list(msg.position)))
+
+    def _on_wrench(self, msg: WrenchStamped) -> None:
+        force = msg.wrench.force
+        with self._lock:
+            self._wrenches.append((Time.from_msg(msg.header.stamp).nanoseconds, msg.header.frame_id, force.x, force.y, force.z))
 
     def _on_trajectory(self, msg: JointTrajectory) -> None:
         key = stamp_key(msg.header.stamp)
@@ -297,7 +323,7 @@ class ReactionChecker(Node):
         self._try_pair(key)
 
     def _on_execution(self, msg: PlanExecution) -> None:
-        if self.value("check_executed"):
+        if self.value("check_executed") or self.value("wrench_topic"):
             self._checks.submit(self._schedule_executed, msg)
 
     @staticmethod
@@ -323,6 +349,7 @@ class ReactionChecker(Node):
             planned = messages.wrench_profile_from_msg(profile_msg)
             with self._lock:
                 self._remember(self._plans, plan_id or key, (trajectory, None))
+                self._remember(self._planned_profiles, plan_id or key, planned)
             # recomputed in the frame the planner labelled its profile with (empty: base_frame)
             check = check_planned(self.robot, trajectory, planned, self.value("check_rate"), self.value("gravity"),
                                   frame=planned.frame or self.base_frame)
@@ -350,15 +377,64 @@ class ReactionChecker(Node):
         sent_ns = Time.from_msg(execution.header.stamp).nanoseconds
         duration = messages.duration_to_seconds(execution.duration)
         settle = float(self.value("settle_time"))
-        window = (sent_ns - 200_000_000, sent_ns + int((duration + settle) * 1e9))
+        window = (sent_ns - EXECUTION_LEAD_NS, sent_ns + int((duration + settle) * 1e9))
         with self._lock:
             if self._pending_executed is not None:
                 self._pending_executed[0].cancel()
             delay = max((window[1] - self.get_clock().now().nanoseconds) * 1e-9, 0.01)
-            timer = threading.Timer(delay, lambda: self._checks.submit(self._check_executed, plan_id, window))
+            timer = threading.Timer(delay, lambda: self._submit_execution_checks(plan_id, window))
             timer.daemon = True
             self._pending_executed = (timer, plan_id)
         timer.start()
+
+    def _submit_execution_checks(self, plan_id: str, window) -> None:
+        if self.value("check_executed"):
+            self._checks.submit(self._check_executed, plan_id, window)
+        if self.value("wrench_topic"):
+            self._checks.submit(self._check_sensor, plan_id, window)
+
+    def _check_sensor(self, plan_id: str, window) -> None:
+        """The base F/T sensor's record over ``window`` (ns) against the planned profile of ``plan_id``."""
+        topic = self.value("wrench_topic")
+        ids = {"plan_id": plan_id, "wrench_topic": topic}
+        try:
+            with self._lock:
+                planned = self._planned_profiles.get(plan_id)
+                samples = [s for s in self._wrenches if window[0] <= s[0] <= window[1]]
+            if planned is None:
+                raise InvalidRequestError(f"plan {plan_id!r} was executed but its planned profile was not received")
+            if not samples:
+                raise InvalidRequestError(f"no sensor message arrived on {topic} during the motion")
+            expected = planned.frame or self.base_frame
+            frames = {s[1] for s in samples} - {"", expected}
+            if frames:
+                raise InvalidRequestError(f"the sensor's frame {sorted(frames)} is not the planned profile's frame {expected!r}")
+            sent_ns = window[0] + EXECUTION_LEAD_NS
+            measured_t = (np.array([s[0] for s in samples], dtype=np.int64) - sent_ns) * 1e-9
+            measured_force = np.array([s[2:] for s in samples], dtype=float)
+            comparison = compare_sensor_wrench(planned.t, planned.force, measured_t, measured_force,
+                                               max_shift=float(self.value("sensor_max_shift")))
+            warn, error, rms = (float(self.value(name)) for name in
+                                ("sensor_warn_tolerance", "sensor_error_tolerance", "sensor_rms_tolerance"))
+            level, reasons = _figure_verdict(
+                {"peak force error": (comparison.relative_peak_error, 100.0, " %"),
+                 "RMS error": (comparison.relative_rms_error, 100.0, " % of the planned peak")},
+                {"peak force error": warn, "RMS error": rms}, {"peak force error": error, "RMS error": 3.0 * rms})
+            message = verdict_message(level, reasons, (
+                f"measured peak base force {comparison.measured_peak_force:.4f} N vs planned "
+                f"{comparison.planned_peak_force:.4f} N (relative error {100 * comparison.relative_peak_error:.3f} %), "
+                f"peak error {comparison.peak_error:.4f} N, RMS error {comparison.rms_error:.4f} N, "
+                f"start delay {1e3 * comparison.shift:.1f} ms, {comparison.samples} samples"
+            ))
+            values = {
+                **ids, "planned_peak_force": comparison.planned_peak_force,
+                "measured_peak_force": comparison.measured_peak_force, "relative_error": comparison.relative_peak_error,
+                "peak_error": comparison.peak_error, "rms_error": comparison.rms_error, "shift": comparison.shift,
+                "coverage": comparison.coverage, "samples": comparison.samples, "out_of_tolerance": ", ".join(reasons) or "none",
+            }
+            self._publish_status(SENSOR_STATUS, level, message, values)
+        except Exception as exc:
+            self._publish_status(SENSOR_STATUS, DiagnosticStatus.ERROR, f"ERROR: cannot check the sensor's record: {exc}", ids)
 
     def _check_executed(self, plan_id: str, window) -> None:
         ids = {"plan_id": plan_id}

@@ -106,16 +106,27 @@ class NodeProcess:
         return self.process.returncode
 
 
-def start_nodes(*, planner=True, checker=True, fake_arm=True) -> dict:
-    """Start the requested nodes with their installed parameter files; returns name -> NodeProcess."""
+#: The base F/T sensor topic of ``sim_arm`` (config/sim_arm.yaml).
+SIM_WRENCH_TOPIC = "/base_ft_sensor/wrench"
+
+
+def start_nodes(*, planner=True, checker=True, fake_arm=True, sim_arm=False) -> dict:
+    """Start the requested nodes with their installed parameter files; returns name -> NodeProcess.
+
+    ``sim_arm``: also the MuJoCo arm, and the checker then reads its F/T sensor too (``wrench_topic``)."""
     processes = {}
     try:
         if planner:
             processes["planner_node"] = NodeProcess("planner_node", params_file_arguments("planner.yaml"))
         if checker:
-            processes["checker_node"] = NodeProcess("checker_node", params_file_arguments("checker.yaml"))
+            arguments = params_file_arguments("checker.yaml")
+            if sim_arm:
+                arguments += ["-p", f"wrench_topic:={SIM_WRENCH_TOPIC}"]
+            processes["checker_node"] = NodeProcess("checker_node", arguments)
         if fake_arm:
             processes["fake_arm"] = NodeProcess("fake_arm", params_file_arguments("fake_arm.yaml"))
+        if sim_arm:
+            processes["sim_arm"] = NodeProcess("sim_arm", params_file_arguments("sim_arm.yaml"))
     except BaseException:
         stop_nodes(processes)
         raise

@@ -223,6 +223,14 @@ CHECKER_PARAMETERS = ROBOT_PARAMETERS + (
     ParameterSpec("executed_error_tolerance", 0.15, float, "relative peak-force error of an executed motion above which it is ERROR", value_range=(0.0, 10.0)),
     ParameterSpec("settle_time", 0.5, float, "time after a trajectory's end before its executed motion is checked (s)", value_range=(0.0, 60.0)),
     ParameterSpec("check_executed", True, bool, "also check the motion executed on /joint_states"),
+    ParameterSpec("wrench_topic", "", str, "geometry_msgs/WrenchStamped topic of a base F/T sensor (e.g. /base_ft_sensor/wrench); "
+                  "empty: no sensor check", read_only=True),
+    ParameterSpec("sensor_warn_tolerance", 0.02, float, "relative error of the sensor's peak force above which it is WARN", value_range=(0.0, 1.0)),
+    ParameterSpec("sensor_error_tolerance", 0.1, float, "relative error of the sensor's peak force above which it is ERROR", value_range=(0.0, 10.0)),
+    ParameterSpec("sensor_rms_tolerance", 0.05, float, "RMS sensor-vs-plan force difference over the planned peak above which it is WARN "
+                  "(ERROR above 3x)", value_range=(0.0, 10.0)),
+    ParameterSpec("sensor_max_shift", 0.25, float, "largest delay (s) searched between sending a plan and the sensor's record of it",
+                  value_range=(0.0, 10.0)),
 )
 
 FAKE_ARM_PARAMETERS = ROBOT_PARAMETERS + (
