@@ -10,7 +10,7 @@ advanced, so simulation time ``k * timestep`` is stamped ``start + k * timestep`
 
 - ``controller_topic`` (default ``/joint_trajectory_controller/joint_trajectory``,
   trajectory_msgs/JointTrajectory): trajectories, with a joint trajectory controller's semantics
-  (:mod:`peakforce_ros.robot.trajectory_controller`: zero stamp = start on receipt, a new trajectory
+  (:mod:`peakforce_ros.control.trajectory_controller`: zero stamp = start on receipt, a new trajectory
   replaces the running one, a first point farther than ``start_tolerance`` from the current command
   is refused with an ERROR "sim_arm: trajectory refused" on ``/diagnostics``). The effort law is
   ``controller`` (``computed_torque`` or ``pd_feedforward``) with gains ``kp``, ``kd``.
@@ -40,7 +40,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from peakforce_ros.errors import InvalidRequestError, PeakforceError
-from peakforce_ros.robot.trajectory_controller import DEFAULT_START_TOLERANCE, TrajectoryController
+from peakforce_ros.control.trajectory_controller import DEFAULT_START_TOLERANCE, TrajectoryController
 from peakforce_ros.ros import messages
 from peakforce_ros.ros.diagnostics import diagnostic_status
 from peakforce_ros.ros.fake_arm import default_initial_positions
@@ -154,7 +154,7 @@ class SimArm(Node):
         self.joint_state_every = max(1, int(round(1.0 / (self.timestep * float(value("joint_state_rate"))))))
         self.controller = TrajectoryController(robot.joint_names, initial, float(value("start_tolerance")))
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        sensor_qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        sensor_qos = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)  # 10 s at 1 kHz: a slow reader loses nothing
         self.joint_state_publisher = self.create_publisher(JointState, "/joint_states", reliable)
         self.wrench_publisher = self.create_publisher(WrenchStamped, value("wrench_topic"), sensor_qos)
         self.pose_publisher = self.create_publisher(PoseStamped, "~/base_pose", reliable)
