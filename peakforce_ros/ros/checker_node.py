@@ -43,6 +43,7 @@ import concurrent.futures
 import math
 import sys
 import threading
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -65,6 +66,8 @@ from peakforce_ros.ros.parameters import CHECKER_PARAMETERS, declare_parameters,
 
 PLANNED_STATUS = "reaction_checker: planned trajectory"
 SENSOR_STATUS = "reaction_checker: base F/T sensor"
+#: Longest wait (s) for the sensor's samples of a window to arrive after the window has passed.
+SENSOR_DELIVERY_WAIT = 5.0
 #: How many sensor samples are kept (at 1 kHz: 2 minutes).
 SENSOR_HISTORY = 120_000
 #: Sensor samples are received reliably with a queue of 10 s at 1 kHz (a busy checker loses none).
@@ -398,6 +401,15 @@ class ReactionChecker(Node):
         topic = self.value("wrench_topic")
         ids = {"plan_id": plan_id, "wrench_topic": topic}
         try:
+            # The sensor's stream may still be queued behind the window's end: take the record once a
+            # sample stamped after the window has arrived (or SENSOR_DELIVERY_WAIT has passed).
+            deadline = time.monotonic() + SENSOR_DELIVERY_WAIT
+            while time.monotonic() < deadline:
+                with self._lock:
+                    latest = self._wrenches[-1][0] if self._wrenches else 0
+                if latest >= window[1]:
+                    break
+                time.sleep(0.02)
             with self._lock:
                 planned = self._planned_profiles.get(plan_id)
                 samples = [s for s in self._wrenches if window[0] <= s[0] <= window[1]]

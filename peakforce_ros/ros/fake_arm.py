@@ -44,6 +44,16 @@ def default_initial_positions(robot) -> np.ndarray:
     return np.clip(np.zeros(len(robot.joint_names)), robot.lower_limits, robot.upper_limits)
 
 
+def publish_refusal(node, status_name: str, reason, points: int, start_tolerance: float) -> None:
+    """Log a refused trajectory and publish ERROR ``status_name`` on ``node.diagnostics_publisher``."""
+    node.get_logger().error(f"trajectory refused: {reason}")
+    status = diagnostic_status(status_name, node.get_name(), DiagnosticStatus.ERROR, f"ERROR: trajectory refused: {reason}",
+                               {"points": points, "start_tolerance": start_tolerance})
+    array = DiagnosticArray(status=[status])
+    array.header.stamp = node.get_clock().now().to_msg()
+    node.diagnostics_publisher.publish(array)
+
+
 class FakeArm(Node):
     def __init__(self, context=None):
         super().__init__("fake_arm", context=context)
@@ -84,12 +94,7 @@ class FakeArm(Node):
             trajectory = messages.trajectory_from_msg(msg)
             self.controller.accept(trajectory, now_ns * 1e-9, stamp_ns * 1e-9 if stamp_ns else None)
         except (PeakforceError, ValueError) as exc:  # refused: the arm keeps doing what it did
-            self.get_logger().error(f"trajectory refused: {exc}")
-            status = diagnostic_status(REFUSED_STATUS, "fake_arm", DiagnosticStatus.ERROR, f"ERROR: trajectory refused: {exc}",
-                                       {"points": len(msg.points), "start_tolerance": self.controller.start_tolerance})
-            array = DiagnosticArray(status=[status])
-            array.header.stamp = self.get_clock().now().to_msg()
-            self.diagnostics_publisher.publish(array)
+            publish_refusal(self, REFUSED_STATUS, exc, len(msg.points), self.controller.start_tolerance)
             return
         self.get_logger().info(f"executing a trajectory of {len(msg.points)} points, {trajectory.duration:.3f} s")
 

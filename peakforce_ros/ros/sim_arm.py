@@ -31,7 +31,7 @@ import math
 import sys
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -42,8 +42,7 @@ from trajectory_msgs.msg import JointTrajectory
 from peakforce_ros.errors import InvalidRequestError, PeakforceError
 from peakforce_ros.control.trajectory_controller import DEFAULT_START_TOLERANCE, TrajectoryController
 from peakforce_ros.ros import messages
-from peakforce_ros.ros.diagnostics import diagnostic_status
-from peakforce_ros.ros.fake_arm import default_initial_positions
+from peakforce_ros.ros.fake_arm import default_initial_positions, publish_refusal
 from peakforce_ros.ros.parameters import (
     GRAVITY,
     ROBOT_PARAMETERS,
@@ -199,12 +198,7 @@ class SimArm(Node):
             start = max(self._since_start(now_ns), self.step_time(self._steps + 1))
             self.controller.accept(trajectory, start, self._since_start(stamp_ns) if stamp_ns else None)
         except (PeakforceError, ValueError) as exc:  # refused: the arm keeps doing what it did
-            self.get_logger().error(f"trajectory refused: {exc}")
-            status = diagnostic_status(REFUSED_STATUS, "sim_arm", DiagnosticStatus.ERROR, f"ERROR: trajectory refused: {exc}",
-                                       {"points": len(msg.points), "start_tolerance": self.controller.start_tolerance})
-            array = DiagnosticArray(status=[status])
-            array.header.stamp = self.get_clock().now().to_msg()
-            self.diagnostics_publisher.publish(array)
+            publish_refusal(self, REFUSED_STATUS, exc, len(msg.points), self.controller.start_tolerance)
             return
         self.get_logger().info(f"executing a trajectory of {len(msg.points)} points, {trajectory.duration:.3f} s")
 
