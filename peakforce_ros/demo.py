@@ -33,6 +33,21 @@ FIGURE_DIRECTORY = pathlib.Path("out") / "demo"
 CHECK_RATE_HZ = 1000.0
 
 
+#: The planner's answer while no /joint_states has reached it yet (discovery still under way).
+NO_ARM_STATE_YET = "no /joint_states message has arrived yet"
+
+
+def call_once_the_planner_sees_the_arm(client, request, timeout: float):
+    """The planner's response to ``request`` (empty start: the arm's state); while the planner answers
+    that no /joint_states has reached it yet, ask again (every 0.2 s, until ``timeout`` s)."""
+    deadline = time.monotonic() + timeout
+    while True:
+        response = client.call(request, timeout=60.0)
+        if NO_ARM_STATE_YET not in response.message or time.monotonic() > deadline:
+            return response
+        time.sleep(0.2)
+
+
 class DemoFailure(Exception):
     """The demo cannot go on; the message says why."""
 
@@ -54,7 +69,7 @@ def run(processes) -> int:
         if missing:
             raise DemoFailure(f"the nodes did not connect: {missing}")
         request = paper_request(start=None, execute=True)
-        response = client.call(request, timeout=60.0)
+        response = call_once_the_planner_sees_the_arm(client, request, STARTUP_TIMEOUT_S)
         if response.error_code != PlanManeuver.Response.SUCCESS:
             raise DemoFailure(f"planning failed (error code {response.error_code}): {response.message}")
         key = stamp_key(response.trajectory.header.stamp)

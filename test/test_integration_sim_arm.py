@@ -10,7 +10,7 @@ from builtin_interfaces.msg import Duration
 from peakforce_interfaces.srv import PlanManeuver
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from peakforce_ros.demo import wait_for_graph
+from peakforce_ros.demo import call_once_the_planner_sees_the_arm, wait_for_graph
 from peakforce_ros.ros.checker_node import SENSOR_STATUS
 from peakforce_ros.ros.client import PlannerClient, paper_request
 from peakforce_ros.ros.diagnostics import diagnostic_values
@@ -35,7 +35,7 @@ def test_executed_plan_is_checked_against_the_simulated_sensor(nodes):
         assert client.wait_for_service(60.0)
         assert client.wait_for("joint_states", timeout=30.0) is not None
         assert wait_for_graph(client.node, 60.0) == []
-        response = client.call(paper_request(start=None, execute=True), timeout=60.0)
+        response = call_once_the_planner_sees_the_arm(client, paper_request(start=None, execute=True), 60.0)
         assert response.error_code == PlanManeuver.Response.SUCCESS, response.message
         status = client.wait_for_status(SENSOR_STATUS, timeout=60.0, plan_id=response.plan_id)
         assert status is not None, nodes["checker_node"].output()
