@@ -10,6 +10,7 @@ reaction_checker:
     # Frame of the recomputed wrench profiles, a link fixed to the robot's root (empty: the root link);
     # a planned profile is checked in the frame it names.
     base_frame: ""
+    # Gravity in base_frame (m/s^2), rotated into the root frame for the recomputation.
     gravity: [0.0, 0.0, 0.0]
     # Rate of the quintic interpolation and the wrench recomputation (Hz, >= 1000).
     check_rate: 1000.0

@@ -25,7 +25,7 @@ peakforce_planner:
     time_steps: 0
     # Via-time grid intervals, 0 = the method's default, else 1..1000.
     via_samples: 0
-    # Gravity in the base frame (m/s^2); the paper's setting is zero.
+    # Gravity in base_frame (m/s^2); the paper's setting is zero.
     gravity: [0.0, 0.0, 0.0]
     # Sample rate of the returned trajectory and wrench profile (Hz).
     output_rate: 100.0

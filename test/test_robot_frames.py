@@ -120,3 +120,15 @@ def test_a_wrench_is_expressed_in_a_fixed_frame(robot):
 def test_points_are_expressed_in_a_fixed_frame(robot):
     np.testing.assert_allclose(robot.points_in_frame([[1.0, 3.0, 0.5]], "table"), [[1.0, 0.0, 0.0]], atol=1e-12)
     np.testing.assert_allclose(robot.points_in_frame([1.0, 2.5, 0.75], "base_link"), [0.0, 0.0, 0.0], atol=1e-12)
+
+
+def test_points_and_vectors_come_from_a_fixed_frame_into_the_root(robot):
+    np.testing.assert_allclose(robot.points_from_frame([[1.0, 0.0, 0.0]], "table"), [[1.0, 3.0, 0.5]], atol=1e-12)
+    np.testing.assert_allclose(robot.points_from_frame([0.0, 0.0, 0.0], "base_link"), [1.0, 2.5, 0.75], atol=1e-12)
+    # a vector is rotated only: base_link's x is world y
+    np.testing.assert_allclose(robot.vectors_from_frame([1.0, 0.0, 0.0], "base_link"), [0.0, 1.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(robot.vectors_in_frame([[0.0, 1.0, 0.0]], "base_link"), [[1.0, 0.0, 0.0]], atol=1e-12)
+    points = np.array([[0.3, -1.2, 2.0], [4.0, 0.5, -0.1]])
+    for frame in robot.fixed_frames:
+        np.testing.assert_allclose(robot.points_in_frame(robot.points_from_frame(points, frame), frame), points, atol=1e-12)
+        np.testing.assert_allclose(robot.vectors_in_frame(robot.vectors_from_frame(points, frame), frame), points, atol=1e-12)

@@ -273,6 +273,19 @@ class RobotModel:
         placement = self.frame_placement(frame)
         return (np.asarray(points, dtype=float) - placement.translation) @ placement.rotation
 
+    def points_from_frame(self, points, frame: str) -> np.ndarray:
+        """Points ((N, 3) or (3,), m) given in the fixed ``frame``, expressed in the root frame."""
+        placement = self.frame_placement(frame)
+        return np.asarray(points, dtype=float) @ placement.rotation.T + placement.translation
+
+    def vectors_in_frame(self, vectors, frame: str) -> np.ndarray:
+        """Root-frame free vectors ((N, 3) or (3,): directions, accelerations) rotated into the fixed ``frame``."""
+        return np.asarray(vectors, dtype=float) @ self.frame_placement(frame).rotation
+
+    def vectors_from_frame(self, vectors, frame: str) -> np.ndarray:
+        """Free vectors ((N, 3) or (3,): directions, gravity) given in the fixed ``frame``, rotated into the root frame."""
+        return np.asarray(vectors, dtype=float) @ self.frame_placement(frame).rotation.T
+
     # ----------------------------------------------------------------- scratch space
     @property
     def data(self) -> pin.Data:
@@ -395,7 +408,8 @@ class RobotModel:
         return self.cm_basis.T @ np.array(self.data.acom[0])
 
     def to_base_frame(self, cm, q_reference=None) -> np.ndarray:
-        """CM coordinates back to a 3-D base-frame point (planar: plus the constant out-of-plane part)."""
+        """CM coordinates back to a 3-D point in the root frame (``base_frame``; m; planar: plus the
+        constant out-of-plane part). :meth:`points_in_frame` takes it on to another fixed frame."""
         cm = np.asarray(cm, dtype=float)
         if self.cm_dim == 3:
             return cm.copy()
@@ -404,7 +418,8 @@ class RobotModel:
         return self.cm_basis @ cm + offset * self.plane_normal
 
     def cm_from_base_frame(self, point) -> np.ndarray:
-        """A base-frame point (3,) or CM coordinates (cm_dim,) as CM coordinates."""
+        """A root-frame point (3,; ``base_frame``, m) or CM coordinates (cm_dim,) as CM coordinates (planar:
+        projected onto the CM plane). :meth:`points_from_frame` brings a point from another fixed frame first."""
         point = np.asarray(point, dtype=float).reshape(-1)
         if point.size == self.cm_dim:
             return point.copy()

@@ -131,7 +131,8 @@ def integration_drift(trajectory: messages.TrajectoryArrays, rate_hz: float | No
 def check_planned(robot, trajectory: messages.TrajectoryArrays, planned: messages.WrenchArrays,
                   rate_hz: float, gravity, frame: str = "") -> PlannedCheck:
     """Recompute the base wrench of ``trajectory`` at ``rate_hz`` (quintic interpolation), expressed in
-    ``frame`` (a frame fixed to the robot's root; empty: the root), and compare with ``planned``."""
+    ``frame`` (a frame fixed to the robot's root; empty: the root), and compare with ``planned``.
+    ``gravity`` (3,) m/s^2 in the root frame."""
     from peakforce_ros.robot import interpolated_base_wrench
 
     resampled, profile = interpolated_base_wrench(robot, trajectory.in_joint_order(robot.joint_names), rate_hz, gravity)
@@ -302,6 +303,10 @@ class ReactionChecker(Node):
     def value(self, name):
         return self.get_parameter(name).value
 
+    def gravity(self) -> np.ndarray:
+        """The ``gravity`` parameter (m/s^2, given in ``base_frame``) in the root frame the robot layer works in."""
+        return self.robot.vectors_from_frame(self.value("gravity"), self.base_frame)
+
     # ------------------------------------------------------------------------------ inputs
     def _on_joint_state(self, msg: JointState) -> None:
         with self._lock:
@@ -354,7 +359,7 @@ class ReactionChecker(Node):
                 self._remember(self._plans, plan_id or key, (trajectory, None))
                 self._remember(self._planned_profiles, plan_id or key, planned)
             # recomputed in the frame the planner labelled its profile with (empty: base_frame)
-            check = check_planned(self.robot, trajectory, planned, self.value("check_rate"), self.value("gravity"),
+            check = check_planned(self.robot, trajectory, planned, self.value("check_rate"), self.gravity(),
                                   frame=planned.frame or self.base_frame)
             with self._lock:
                 self._remember(self._plans, plan_id or key, (trajectory, check.planned_peak_force))
@@ -472,7 +477,7 @@ class ReactionChecker(Node):
                 raise InvalidRequestError("no /joint_states of the robot's joints arrived during the motion")
             t = (np.array(times, dtype=np.int64) - times[0]) * 1e-9
             goal = messages.reorder_columns(trajectory.positions[-1:], trajectory.joint_names, self.robot.joint_names)[0]
-            check = check_executed(self.robot, t, rows, self.robot.joint_names, planned_peak, goal, self.value("gravity"))
+            check = check_executed(self.robot, t, rows, self.robot.joint_names, planned_peak, goal, self.gravity())
             tolerance = 10.0 * float(self.value("drift_tolerance"))
             level, reasons = executed_verdict(check, self.value("executed_warn_tolerance"), self.value("executed_error_tolerance"), tolerance)
             message, values = peak_force_report(

@@ -110,16 +110,19 @@ def seconds_to_time(seconds: float) -> Time:
 # ---------------------------------------------------------------------------------------- CM vias
 
 
-def via_from_msg(msg: CMViaConstraint, robot, index: int = 0) -> ViaConstraint:
-    """A CM-space ViaConstraint (CM coordinates of ``robot``) from its message (base frame, metres).
+def via_from_msg(msg: CMViaConstraint, robot, index: int = 0, frame: str = "") -> ViaConstraint:
+    """A CM-space ViaConstraint (CM coordinates of ``robot``) from its message (metres), given in the
+    fixed ``frame`` (the node's ``base_frame``; "" = the root frame): the position is transformed as a
+    point, the direction as a vector into the root frame.
 
-    For a planar robot the point is projected onto its CM plane (for the two-link arm: x and y).
+    For a planar robot the point is then projected onto its CM plane (for the two-link arm: x and y).
     """
-    position = robot.cm_from_base_frame((msg.position.x, msg.position.y, msg.position.z))
+    position = robot.cm_from_base_frame(robot.points_from_frame((msg.position.x, msg.position.y, msg.position.z), frame))
     if msg.kind == CMViaConstraint.EQUALITY:
         return ViaConstraint(position=position, kind="equality")
     if msg.kind == CMViaConstraint.AT_LEAST:
-        direction = np.asarray(robot.cm_basis).T @ np.array([msg.direction.x, msg.direction.y, msg.direction.z])
+        direction = robot.vectors_from_frame((msg.direction.x, msg.direction.y, msg.direction.z), frame)
+        direction = np.asarray(robot.cm_basis).T @ direction
         return ViaConstraint(position=position, kind="at_least", direction=direction)
     raise InvalidRequestError(
         f"cm_vias[{index}].kind must be EQUALITY ({CMViaConstraint.EQUALITY}) or AT_LEAST "
@@ -127,12 +130,13 @@ def via_from_msg(msg: CMViaConstraint, robot, index: int = 0) -> ViaConstraint:
     )
 
 
-def via_to_msg(via, robot) -> CMViaConstraint:
-    """A CM-space via constraint (CM coordinates of ``robot``) as a message in the base frame (metres)."""
-    position = np.asarray(robot.to_base_frame(via.position), dtype=float)
+def via_to_msg(via, robot, frame: str = "") -> CMViaConstraint:
+    """A CM-space via constraint (CM coordinates of ``robot``) as a message (metres) in the fixed
+    ``frame`` (the node's ``base_frame``; "" = the root frame): position as a point, direction as a vector."""
+    position = robot.points_in_frame(robot.to_base_frame(via.position), frame)
     msg = CMViaConstraint(position=Point(x=float(position[0]), y=float(position[1]), z=float(position[2])))
     if via.kind == "at_least":
-        direction = np.asarray(robot.cm_basis) @ np.asarray(via.direction, dtype=float)
+        direction = robot.vectors_in_frame(np.asarray(robot.cm_basis) @ np.asarray(via.direction, dtype=float), frame)
         msg.kind = CMViaConstraint.AT_LEAST
         msg.direction = Vector3(x=float(direction[0]), y=float(direction[1]), z=float(direction[2]))
     else:

@@ -161,13 +161,13 @@ ROBOT_PARAMETERS = (
 )
 
 GRAVITY = ParameterSpec(
-    "gravity", [0.0, 0.0, 0.0], "float[]", "gravity vector in the base frame (m/s^2); the paper's setting is zero",
+    "gravity", [0.0, 0.0, 0.0], "float[]", "gravity vector in base_frame (m/s^2; rotated into the robot's root frame); the paper's setting is zero",
     constraints="3 finite components", check=_length("gravity", 3),
 )
 
 BASE_FRAME = ParameterSpec(
     "base_frame", "", str,
-    "frame of boxes without a frame_id, of wrench profiles and markers: a link fixed to the robot's root (e.g. world, "
+    "frame of boxes without a frame_id, of CM vias, gravity, wrench profiles and markers: a link fixed to the robot's root (e.g. world, "
     "base_link, a fixed table link); values are transformed into it; empty: the root link", read_only=True,
 )
 CONTROLLER_TOPIC = ParameterSpec(

@@ -354,7 +354,7 @@ class PlannerNode(Node):
         q_start = requests.joint_state_vector(self.robot, start, "start", tolerances)
         q_goal = requests.joint_state_vector(self.robot, request.goal, "goal", tolerances)
         boxes = requests.obstacle_boxes_from_request(request, self.base_frame, self.robot)
-        options = requests.maneuver_options(request, defaults, self.robot)
+        options = requests.maneuver_options(request, defaults, self.robot, base_frame=self.base_frame)
         if progress is not None:
             options = dataclasses.replace(options, progress=progress)
         execute = bool(getattr(request, "execute", False)) if execute is None else bool(execute)

@@ -162,8 +162,11 @@ def _resolution(value: int, parameter: int, name: str, allowed: tuple[int, int])
     return value
 
 
-def maneuver_options(request, defaults: PlannerDefaults, robot, timeout_s: float | None = None):
+def maneuver_options(request, defaults: PlannerDefaults, robot, timeout_s: float | None = None, base_frame: str = ""):
     """ManeuverOptions for a request: each option field left at its default takes the node's parameter.
+
+    The request's ``cm_vias`` and the ``gravity`` parameter are given in ``base_frame`` (a frame fixed
+    to the robot's root; "" = the root) and transformed into the root frame the robot layer works in.
 
     Ranges are checked here, before anything is allocated (circle_segments 1..64, time_steps
     4..5000, via_samples 1..1000, method one of exact/paper/lp).
@@ -176,14 +179,14 @@ def maneuver_options(request, defaults: PlannerDefaults, robot, timeout_s: float
     circle_segments = _resolution(request.circle_segments, defaults.circle_segments, "circle_segments", CIRCLE_SEGMENTS_RANGE)
     time_steps = _resolution(request.time_steps, defaults.time_steps, "time_steps", TIME_STEPS_RANGE)
     via_samples = _resolution(request.via_samples, defaults.via_samples, "via_samples", VIA_SAMPLES_RANGE)
-    cm_vias = [via_from_msg(msg, robot, index) for index, msg in enumerate(request.cm_vias)] or None
+    cm_vias = [via_from_msg(msg, robot, index, base_frame) for index, msg in enumerate(request.cm_vias)] or None
     minimum_time = bool(request.minimum_time)
     return ManeuverOptions(
         method=method,
         circle_segments=circle_segments if circle_segments is not None else defaults.circle_segments,
         time_steps=time_steps,
         via_samples=via_samples,
-        gravity=tuple(float(g) for g in defaults.gravity),
+        gravity=tuple(float(g) for g in robot.vectors_from_frame(defaults.gravity, base_frame)),
         output_rate_hz=float(defaults.output_rate_hz),
         collision_margin=float(defaults.collision_margin),
         timeout_s=float(defaults.planning_timeout if timeout_s is None else timeout_s),

@@ -54,7 +54,7 @@ def success_response(result, robot, method: str, stamp: Time, frame_id: str, pla
     response.via_times = _floats(result.via_times)
     response.via_time_samples = _floats(getattr(result, "via_curve_times", None))
     response.via_time_sample_peak_forces = _floats(getattr(result, "via_curve_peak_force", None))
-    response.cm_vias = [via_to_msg(via, robot) for via in (result.cm_vias if result.cm_vias is not None else ())]
+    response.cm_vias = [via_to_msg(via, robot, frame_id) for via in (result.cm_vias if result.cm_vias is not None else ())]
     response.method = method
     response.discretisation = str(getattr(cm_plan, "discretisation", ""))
     response.strategy = str(getattr(result, "strategy", ""))
