@@ -18,6 +18,7 @@ from shipped_robots import shipped_panda
 ROBOTS = {
     "two_link": RobotModel.paper_two_link,
     "double_pendulum": lambda: RobotModel.from_example_robot_data("double_pendulum"),
+    "double_pendulum_continuous": lambda: RobotModel.from_example_robot_data("double_pendulum_continuous"),
     "ur5": lambda: RobotModel.from_example_robot_data("ur5"),
     "panda": shipped_panda,
 }

@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 import os
 import threading
+import xml.etree.ElementTree as ElementTree
 
 import numpy as np
 import pinocchio as pin
@@ -47,6 +48,46 @@ def default_package_dirs() -> list[str]:
     return [d for d in dict.fromkeys(dirs) if os.path.isdir(d)]
 
 
+def revolute_from_continuous(xml: str) -> tuple[str, list[str]]:
+    """A URDF document with every ``type="continuous"`` joint made ``type="revolute"`` without a
+    position range, and the names of those joints (document order).
+
+    A continuous joint is kinematically a revolute joint without position limits. Pinocchio would
+    model it with two configuration coordinates (cos, sin; ``nq != nv``); as a revolute joint it has
+    one angle (rad), the coordinate ``/joint_states`` gives. Its ``<limit>`` keeps the URDF's
+    ``effort`` and ``velocity`` and drops ``lower``/``upper`` (a joint without ``<limit>`` gets
+    one), so Pinocchio reads the range as 0..0, which :class:`RobotModel` reads as unlimited.
+    A document without continuous joints is returned unchanged (same text).
+    """
+    try:
+        root = ElementTree.fromstring(xml)
+    except ElementTree.ParseError as exc:
+        raise InvalidRequestError(f"cannot parse the robot URDF: {exc}") from exc
+    joints = [joint for joint in root.iter("joint") if joint.get("type") == "continuous"]
+    if not joints:
+        return xml, []
+    for joint in joints:
+        joint.set("type", "revolute")
+        limit = joint.find("limit")
+        if limit is None:
+            limit = ElementTree.SubElement(joint, "limit", {"effort": "0", "velocity": "0"})
+        limit.attrib.pop("lower", None)
+        limit.attrib.pop("upper", None)
+    return ElementTree.tostring(root, encoding="unicode"), [joint.get("name") for joint in joints]
+
+
+def angle_configuration(source_model, q_source, model) -> np.ndarray:
+    """A configuration of ``source_model`` (Pinocchio's own reading of a URDF: a continuous joint as
+    (cos, sin)) in the angle coordinates of ``model`` (its joints matched by name; rad or m)."""
+    q_source = np.asarray(q_source, dtype=float)
+    q = np.array(pin.neutral(model), dtype=float)
+    for j in range(1, model.njoints):
+        source = source_model.joints[source_model.getJointId(model.names[j])]
+        value = q_source[source.idx_q:source.idx_q + source.nq]
+        q[model.joints[j].idx_q] = math.atan2(value[1], value[0]) if source.nq == 2 else value[0]
+    return q
+
+
 def _revolute_axis_local(joint) -> np.ndarray | None:
     """Unit rotation axis of a 1-DoF revolute joint in its own frame, or None if not revolute."""
     short = joint.shortname()
@@ -77,15 +118,20 @@ class RobotModel:
     ``name`` (example-robot-data), and ``locked_positions``, joint name -> the locked value, rad or m);
     ``srdf_path`` (the SRDF whose ``disable_collisions`` pairs are exempt from the self-collision
     check, or None: no self-collision check);
-    ``fixed_frames`` (links fixed to the root, see :meth:`frame_placement`).
+    ``fixed_frames`` (links fixed to the root, see :meth:`frame_placement`);
+    ``continuous_joints`` (the URDF's ``type="continuous"`` joints, planned as revolute joints
+    without position limits, see :func:`revolute_from_continuous`: one angle each, limits -inf/+inf;
+    a goal angle is taken as given, never wrapped, so a caller who wants the short way round gives
+    the goal within pi of the start).
     """
 
     def __init__(self, model, collision_model, name=None, base_frame=None, locked_joint_names=(), source=None,
-                 srdf_path=None):
+                 srdf_path=None, continuous_joints=()):
         if model.nq != model.nv:
             raise InvalidRequestError(
-                f"robot '{name or model.name}': only revolute and prismatic joints are supported "
-                f"(nq={model.nq} != nv={model.nv}; continuous joints are not)"
+                f"robot '{name or model.name}': the model has nq={model.nq} != nv={model.nv} (a continuous joint "
+                "as Pinocchio's cos/sin joint); load the URDF with RobotModel.from_urdf_string, from_urdf_file or "
+                "from_example_robot_data, which plan continuous joints as revolute joints without limits"
             )
         if model.nv == 0:
             raise InvalidRequestError(f"robot '{name or model.name}' has no movable joint")
@@ -108,6 +154,8 @@ class RobotModel:
         lower = np.array(model.lowerPositionLimit, dtype=float)
         upper = np.array(model.upperPositionLimit, dtype=float)
         unlimited = ~(upper > lower)
+        self.continuous_joints = [joint for joint in continuous_joints if joint in self.joint_names]
+        unlimited |= np.isin(self.joint_names, self.continuous_joints)
         lower[unlimited] = -np.inf
         upper[unlimited] = np.inf
         self.lower_limits = lower
@@ -154,16 +202,24 @@ class RobotModel:
 
         ``package://`` meshes resolve via ``package_dirs`` (default :func:`default_package_dirs`).
         """
+        model, collision, continuous = cls._build_from_text(xml, package_dirs)
+        return cls._finish(model, collision, name, locked_joints, {"urdf_string": xml}, continuous=continuous)
+
+    @staticmethod
+    def _build_from_text(xml: str, package_dirs=None):
+        """(Pinocchio model, collision model, continuous joint names) of a URDF document, its
+        continuous joints as revolute ones (:func:`revolute_from_continuous`)."""
+        planned, continuous = revolute_from_continuous(xml)
         try:
-            model = pin.buildModelFromXML(xml)
+            model = pin.buildModelFromXML(planned)
         except Exception as exc:  # pinocchio raises ValueError/RuntimeError on bad XML
             raise InvalidRequestError(f"cannot parse the robot URDF: {exc}") from exc
         dirs = default_package_dirs() if package_dirs is None else list(package_dirs)
         try:
-            collision = pin.buildGeomFromUrdfString(model, xml, pin.GeometryType.COLLISION, package_dirs=dirs)
+            collision = pin.buildGeomFromUrdfString(model, planned, pin.GeometryType.COLLISION, package_dirs=dirs)
         except Exception as exc:
             raise InvalidRequestError(f"cannot load the robot's collision geometry: {exc} (searched {dirs})") from exc
-        return cls._finish(model, collision, name, locked_joints, {"urdf_string": xml})
+        return model, collision, continuous
 
     @classmethod
     def from_urdf_file(cls, path, name=None, package_dirs=None, locked_joints=(), srdf_path=None):
@@ -178,6 +234,11 @@ class RobotModel:
             model = pin.buildModelFromUrdf(path)
         except Exception as exc:
             raise InvalidRequestError(f"cannot parse the robot URDF {path}: {exc}") from exc
+        if model.nq != model.nv:  # continuous joints: plan them in angles, from the rewritten text
+            with open(path, encoding="utf-8") as handle:
+                model, collision, continuous = cls._build_from_text(handle.read(), package_dirs)
+            return cls._finish(model, collision, name, locked_joints, {"urdf_path": path}, srdf_path=srdf_path,
+                               continuous=continuous)
         try:
             collision = pin.buildGeomFromUrdf(model, path, pin.GeometryType.COLLISION, package_dirs=list(package_dirs))
         except Exception as exc:
@@ -199,8 +260,26 @@ class RobotModel:
             raise InvalidRequestError(f"unknown example-robot-data robot {name!r}: {exc}") from exc
         q_ref = np.array(getattr(wrapper, "q0", pin.neutral(wrapper.model)), dtype=float)
         srdf_path = srdf_path if srdf_path and os.path.isfile(srdf_path) else None
-        return cls._finish(wrapper.model, wrapper.collision_model, name, locked_joints, {"name": name}, q_ref,
-                           srdf_path=srdf_path)
+        model, collision, continuous = wrapper.model, wrapper.collision_model, []
+        if model.nq != model.nv:  # continuous joints: plan them in angles, from the rewritten URDF text
+            with open(cls._example_robot_urdf_path(name), encoding="utf-8") as handle:
+                model, collision, continuous = cls._build_from_text(handle.read())
+            q_ref = angle_configuration(wrapper.model, q_ref, model)
+        return cls._finish(model, collision, name, locked_joints, {"name": name}, q_ref,
+                           srdf_path=srdf_path, continuous=continuous)
+
+    @staticmethod
+    def _example_robot_urdf_path(name: str):
+        """The URDF file of example-robot-data's robot ``name``, found without building it (that takes a
+        second), or None."""
+        from example_robot_data.robots_loader import ROBOTS, getModelPath
+
+        loader = ROBOTS.get(name)
+        if loader is None or not loader.urdf_filename:
+            return None
+        relative = os.path.join(loader.path, loader.urdf_subpath, loader.urdf_filename)
+        folder = loader.model_path if loader.model_path is not None else getModelPath(relative)
+        return os.path.join(folder, relative)
 
     @classmethod
     def paper_two_link(cls):
@@ -208,7 +287,7 @@ class RobotModel:
         return cls.from_urdf_file(data_file("config", "urdf", "two_link.urdf"), name="two_link")
 
     @classmethod
-    def _finish(cls, model, collision, name, locked_joints, source, q_ref=None, srdf_path=None):
+    def _finish(cls, model, collision, name, locked_joints, source, q_ref=None, srdf_path=None, continuous=()):
         locked_joints = list(locked_joints or ())
         if locked_joints:
             ids = []
@@ -218,17 +297,17 @@ class RobotModel:
                 ids.append(model.getJointId(joint))
             if q_ref is None:
                 q_ref = pin.neutral(model)
-            q_ref = np.clip(q_ref, model.lowerPositionLimit, model.upperPositionLimit)
+            limited = np.array(model.upperPositionLimit) > np.array(model.lowerPositionLimit)  # 0..0: unlimited
+            q_ref = np.where(limited, np.clip(q_ref, model.lowerPositionLimit, model.upperPositionLimit), q_ref)
             source = dict(source, locked_positions={
                 joint: float(q_ref[model.joints[model.getJointId(joint)].idx_q]) for joint in locked_joints})
             model, collision = pin.buildReducedModel(model, collision, ids, q_ref)
         return cls(model, collision, name=name or model.name, locked_joint_names=locked_joints, source=source,
-                   srdf_path=srdf_path)
+                   srdf_path=srdf_path, continuous_joints=continuous)
 
     def urdf_text(self) -> str:
-        """The URDF document that built this model (from ``source``); InvalidRequestError if unknown.
-
-        An example-robot-data robot's file is found without building the robot again (that takes a second)."""
+        """The URDF document that built this model (from ``source``, as written: continuous joints are
+        still continuous); InvalidRequestError if unknown."""
         source = self.source
         if isinstance(source.get("urdf_string"), str):
             return source["urdf_string"]
@@ -236,13 +315,9 @@ class RobotModel:
             with open(source["urdf_path"], encoding="utf-8") as handle:
                 return handle.read()
         if source.get("name"):
-            from example_robot_data.robots_loader import ROBOTS, getModelPath
-
-            loader = ROBOTS.get(source["name"])
-            if loader is not None and loader.urdf_filename:
-                relative = os.path.join(loader.path, loader.urdf_subpath, loader.urdf_filename)
-                folder = loader.model_path if loader.model_path is not None else getModelPath(relative)
-                with open(os.path.join(folder, relative), encoding="utf-8") as handle:
+            path = self._example_robot_urdf_path(source["name"])
+            if path is not None:
+                with open(path, encoding="utf-8") as handle:
                     return handle.read()
         raise InvalidRequestError(f"robot '{self.name}': its URDF is unknown (source {source})")
 

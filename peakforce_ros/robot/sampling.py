@@ -41,7 +41,8 @@ REFITS = 5
 #: Path-parameter samples per rad for the collision check of the spline (its certified check
 #: fills in between at 1000 per rad where the swept-distance bound does not clear them).
 PATH_CHECK_SAMPLES_PER_RAD = 50.0
-#: Joints without position limits get bounds this far (rad) on both sides of the start.
+#: Joints without position limits (continuous joints, equal URDF limits) get finite sampling bounds
+#: this far (rad) below the lower and above the higher of start and goal.
 UNLIMITED_SPAN = 2.0 * math.pi
 
 
@@ -123,8 +124,8 @@ def sample_collision_free_path(robot, checker, q_start, q_goal, budget_s=5.0, se
         raise InvalidRequestError(f"start and goal need {n} joint positions, got {q_start.size} and {q_goal.size}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InvalidRequestError(f"seed must be an integer >= 0, got {seed!r}")
-    lower = np.where(np.isfinite(limits.lower), limits.lower, q_start - UNLIMITED_SPAN)
-    upper = np.where(np.isfinite(limits.upper), limits.upper, q_start + UNLIMITED_SPAN)
+    lower = np.where(np.isfinite(limits.lower), limits.lower, np.minimum(q_start, q_goal) - UNLIMITED_SPAN)
+    upper = np.where(np.isfinite(limits.upper), limits.upper, np.maximum(q_start, q_goal) + UNLIMITED_SPAN)
     for role, q in (("start", q_start), ("goal", q_goal)):
         outside = np.flatnonzero((q < lower - 1e-9) | (q > upper + 1e-9))
         if outside.size:
