@@ -5,7 +5,19 @@ Every process the tests start (``NodeProcess``, the package's own, as used by ``
 (an exclusive file lock, so concurrent test runs on one machine never share a domain).
 """
 
+import time
+
 from peakforce_ros.ros.node_processes import NodeProcess, executable_path, reserve_domain_id  # noqa: F401
+
+
+def wait_until(predicate, timeout: float) -> bool:
+    """Poll ``predicate`` every 50 ms until it holds (True) or ``timeout`` seconds have passed (its last value)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.05)
+    return predicate()
 
 
 def started_nodes(arguments: dict):

@@ -7,7 +7,7 @@ import time
 from peakforce_interfaces.srv import PlanManeuver
 
 from peakforce_ros.ros.client import PlannerClient, paper_request
-from ros_processes import NodeProcess
+from ros_processes import NodeProcess, wait_until
 
 REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]
 Response = PlanManeuver.Response
@@ -24,8 +24,10 @@ def test_sigint_during_a_plan_answers_interrupted_and_exits_zero():
             assert client.call(paper_request(cm_via=None), timeout=30.0).error_code == Response.SUCCESS
             heavy = paper_request()
             heavy.method, heavy.time_steps, heavy.circle_segments, heavy.via_samples = "lp", 500, 64, 1
+            received = planner.output().count(": received")
             futures = [client.call_async(heavy), client.call_async(paper_request())]  # one planning, one waiting
-            time.sleep(1.0)
+            # SIGINT only once the planner holds both (a request still in the middleware is never answered)
+            assert wait_until(lambda: planner.output().count(": received") == received + 2, 30.0), planner.output()
             assert not any(f.done() for f in futures), "the heavy request should still be planning"
             stopped = time.monotonic()
             planner.process.send_signal(signal.SIGINT)

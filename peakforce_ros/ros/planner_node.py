@@ -263,6 +263,8 @@ class PlannerNode(Node):
                 pending.answer(responses.error_response(PlanningInterruptedError("the planner is stopping")))
                 return pending
             self._pending[pending.plan_id] = pending
+        # One line per request taken from the middleware, before any work: proof of receipt for whoever reads the log.
+        self.get_logger().info(f"plan_maneuver {pending.plan_id}: received")
 
         def job():
             started = time.monotonic()
