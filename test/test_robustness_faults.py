@@ -22,7 +22,7 @@ from peakforce_interfaces.srv import PlanManeuver
 from peakforce_ros.ros.client import PlannerClient, paper_request
 from peakforce_ros.scenarios.paper import PAPER_Q_GOAL, PAPER_Q_START
 from peakforce_ros.ros.checker_node import PLANNED_STATUS, stamp_key
-from ros_processes import NodeProcess
+from ros_processes import NodeProcess, wait_until
 
 REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]
 Response = PlanManeuver.Response
@@ -102,17 +102,6 @@ def checked_plan(client, attempts=4):
     return response, None
 
 
-def first_answer(client, timeout, attempt_timeout=2.0):
-    """The response to a zero maneuver resent every ``attempt_timeout`` s until one is answered, or None."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        try:
-            return client.call(short_request(goal=PAPER_Q_START), timeout=attempt_timeout)
-        except TimeoutError:
-            continue
-    return None
-
-
 def executed(client, request, goal, attempts=3):
     """Plan and execute ``request`` until the fake arm is seen moving along it and then resting at ``goal``;
     that /joint_states message, or None."""
@@ -128,19 +117,20 @@ def executed(client, request, goal, attempts=3):
     return None
 
 
-def wait_until(predicate, timeout):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.05)
-    return predicate()
-
-
 def plans_logged(process) -> int:
     """Requests the planner has finished (planned, or refused such as TIMED_OUT on a loaded machine)."""
     output = process.output()
     return len(re.findall(r"plan_maneuver \w+(: planned| refused)", output))
+
+
+def received_plan_ids(process) -> list:
+    """Plan ids of the requests the planner has taken, in order (its "plan_maneuver <id>: received" lines)."""
+    return re.findall(r"plan_maneuver (\w+): received", process.output())
+
+
+def finished(process, plan_id) -> bool:
+    """True once the planner has logged the end of request ``plan_id`` (planned, or refused)."""
+    return re.search(rf"plan_maneuver {plan_id}(: planned| refused)", process.output()) is not None
 
 
 VANISHING_CLIENT = """
@@ -153,29 +143,38 @@ assert client.wait_for_service(30.0)
 # request writer has been matched to it yet (a request sent before that is lost).
 assert client.call(paper_request(goal=PAPER_Q_START, cm_via=None), timeout=30.0).error_code == 1
 request = paper_request()
-# LP bisection on 30 via samples of 150 steps each: about 700 warm-started LPs, over a second of planning
-request.method, request.via_samples, request.time_steps = "paper", 30, 150
+request.method, request.time_steps, request.circle_segments, request.via_samples = SLOW_REQUEST
 client.call_async(request)
 print("sent", flush=True)
 sys.stdin.read()
 """
+#: (method, time_steps, circle_segments, via_samples) of a slow request: one LP of 38400 rows, 3.5 s of planning at load 6.7.
+SLOW_REQUEST = ("lp", 300, 32, 1)
 
 
 def test_a_client_killed_in_the_middle_of_a_call_does_not_hurt_the_planner(nodes, client):
-    """A client process sends a slow request (paper method on a fine grid: over a second) and is SIGKILLed
-    while it is planned. The planner finishes it, cannot deliver the answer, and keeps serving."""
+    """A client process sends a slow request (over a second of planning) and is SIGKILLed once the planner
+    has logged its receipt and before it has logged its end. The planner finishes it, cannot deliver the
+    answer, and keeps serving."""
     planner = nodes["planner_node"]
-    vanishing = subprocess.Popen([sys.executable, "-c", VANISHING_CLIENT], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                 env=dict(os.environ), start_new_session=True)
+    known = set(received_plan_ids(planner))
+    vanishing = subprocess.Popen([sys.executable, "-c", f"SLOW_REQUEST = {SLOW_REQUEST!r}\n" + VANISHING_CLIENT],
+                                 stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=dict(os.environ), start_new_session=True)
+    slow = []
     try:
         assert vanishing.stdout.readline().strip() == b"sent"
-        before = plans_logged(planner)  # its probes and connecting call are answered, the slow one is not
-        time.sleep(0.3)
-        assert plans_logged(planner) == before, "the slow request should still be planning"
+        # its probes and connecting call were answered (their ends logged) before "sent"; the slow request
+        # is the one other request it sent, received now or soon
+        answered = {plan_id for plan_id in received_plan_ids(planner) if plan_id not in known and finished(planner, plan_id)}
+        known.update(answered)
+        new = lambda: [plan_id for plan_id in received_plan_ids(planner) if plan_id not in known]  # noqa: E731
+        assert wait_until(lambda: bool(new()), PLANNING_TIMEOUT), "the slow request never reached the planner"
+        slow = new()
+        assert len(slow) == 1 and not finished(planner, slow[0]), f"the slow request should still be planning: {slow}"
     finally:
         os.killpg(vanishing.pid, signal.SIGKILL)
         vanishing.wait(10)
-    assert wait_until(lambda: plans_logged(planner) > before, PLANNING_TIMEOUT), "the orphaned request was never planned"
+    assert wait_until(lambda: finished(planner, slow[0]), PLANNING_TIMEOUT + TRANSPORT_MARGIN), "the orphaned request was never planned"
     response = answer(client, paper_request())
     assert response.error_code == Response.SUCCESS, response.message
     assert planner.running()
@@ -187,12 +186,14 @@ def test_a_client_closed_with_calls_in_flight_does_not_hurt_the_planner(nodes, c
     leaving = PlannerClient("leaving_client", topics=())
     assert leaving.wait_for_service(20.0)
     assert leaving.call(paper_request(), timeout=20.0).error_code == Response.SUCCESS  # connected (see VANISHING_CLIENT)
-    before = plans_logged(planner)
+    known = set(received_plan_ids(planner))
+    new = lambda: [plan_id for plan_id in received_plan_ids(planner) if plan_id not in known]  # noqa: E731
     for index in range(10):
         leaving.call_async(paper_request(duration=3.0 + 0.1 * index))
-    time.sleep(0.05)
+    # closed once the planner holds all ten (a request still in the client's writer would go with it)
+    assert wait_until(lambda: len(new()) == 10, PLANNING_TIMEOUT), planner.output()[-2000:]
     leaving.close()
-    assert wait_until(lambda: plans_logged(planner) >= before + 10, PLANNING_TIMEOUT), planner.output()[-2000:]
+    assert wait_until(lambda: all(finished(planner, plan_id) for plan_id in new()), PLANNING_TIMEOUT), planner.output()[-2000:]
     response = answer(client, paper_request())
     assert response.error_code == Response.SUCCESS, response.message
 
@@ -238,10 +239,11 @@ def test_planner_killed_and_restarted_while_the_others_run(nodes, client):
     judges its plan and the surviving fake arm executes it."""
     kill(nodes["planner_node"])
     nodes["planner_node"] = start("planner_node")
-    assert client.wait_for_service(30.0)
-    # wait_for_service may still see the killed planner (until its DDS lease expires), and a request sent
-    # before the client's writer is matched to the new server is lost: resend a cheap one until answered.
-    assert first_answer(client, timeout=30.0) is not None, "the restarted planner never answered"
+    # wait_for_service resends its probe until one is answered: only the restarted planner can answer it, so
+    # afterwards the client's requests reach the new server (one call, no resending: resent plans queue up
+    # behind each other on a loaded machine and none is answered within a short attempt timeout).
+    assert client.wait_for_service(30.0), "the restarted planner never answered a probe"
+    assert answer(client, short_request(goal=PAPER_Q_START)).error_code == Response.SUCCESS
     response, status = checked_plan(client)
     assert status is not None, "the checker never judged a plan of the restarted planner"
     assert status.level == DiagnosticStatus.OK, status.message
