@@ -25,7 +25,7 @@ from sensor_msgs.msg import JointState
 
 from peakforce_ros.ros.client import PlannerClient, joint_state, paper_request
 from peakforce_ros.scenarios.paper import PAPER_Q_GOAL, PAPER_Q_START
-from ros_processes import NodeProcess
+from ros_processes import NodeProcess, wait_until
 
 REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]
 Response = PlanManeuver.Response
@@ -408,22 +408,29 @@ def test_a_valid_parameter_change_takes_effect_and_the_planner_still_plans(clien
     assert response.error_code == Response.SUCCESS and response.method == "exact"
 
 
-def test_requests_that_overrun_the_timeout_do_not_block_the_ones_after_them(client, parameter_clients):
+def test_requests_that_overrun_the_timeout_do_not_block_the_ones_after_them(client, parameter_clients, planner):
     """With planning_timeout 2 s, two lp requests at 500 time steps x 64 segments (one LP of 128000 rows:
-    about 11 s of HiGHS alone on this machine) occupy both planning workers. Both are answered TIMED_OUT on
-    time, and the solver stops at the deadline too: a valid request sent right after them is planned
-    instead of waiting for the abandoned solves (and being TIMED_OUT in turn)."""
+    about 11 s of HiGHS alone on this machine) occupy both planning workers. Both are answered TIMED_OUT,
+    and the solver gives up at its deadline too (the planner logs that each abandoned plan ended in its
+    deadline, not a finished solve): a valid request sent after them is planned, not TIMED_OUT in turn.
+
+    Proved by events, not by a wall-clock bound: HiGHS checks its time limit between phases, so on a loaded
+    machine an abandoned solve may end seconds after its limit while still ending by it."""
     assert set_parameter(parameter_clients, "planning_timeout", 2.0).successful
     try:
         heavy = paper_request()
         heavy.method, heavy.time_steps, heavy.circle_segments, heavy.via_samples = "lp", 500, 64, 1
         futures = [client.call_async(heavy) for _ in range(2)]
-        time.sleep(0.2)
-        futures.append(client.call_async(paper_request()))
-        responses = client.wait_all(futures, timeout=3 * (2.0 + TRANSPORT_MARGIN))
-        for response in responses[:2]:
+        heavy_responses = client.wait_all(futures, timeout=2 * (2.0 + TRANSPORT_MARGIN))
+        for response in heavy_responses:
             assert_refused(response, Response.TIMED_OUT, "planning_timeout 2 s")
-        assert responses[2].error_code == Response.SUCCESS, responses[2].message
+        # sent once both were answered TIMED_OUT: their solves are abandoned, the workers still busy
+        light = client.call_async(paper_request())
+        light_response = client.wait_all([light], timeout=6 * PLANNING_TIMEOUT)[0]
+        assert light_response.error_code == Response.SUCCESS, light_response.message
+        ended = [f"plan_maneuver {response.plan_id} ended after its answer: CM planning passed its deadline"
+                 for response in heavy_responses]
+        assert wait_until(lambda: all(line in planner.output() for line in ended), 6 * PLANNING_TIMEOUT), planner.output()[-3000:]
     finally:
         assert set_parameter(parameter_clients, "planning_timeout", PLANNING_TIMEOUT).successful
 
