@@ -21,6 +21,7 @@ import time
 from peakforce_interfaces.srv import PlanManeuver
 
 from peakforce_ros.ros.client import PlannerClient, paper_request
+from peakforce_ros.scenarios.paper import PAPER_Q_START
 from peakforce_ros.ros.checker_node import EXECUTED_STATUS, PLANNED_STATUS, SENSOR_STATUS, stamp_key
 from peakforce_ros.ros.diagnostics import LEVEL_NAMES
 from peakforce_ros.ros.messages import duration_to_seconds
@@ -68,6 +69,10 @@ def run(processes) -> int:
         missing = wait_for_graph(client.node, STARTUP_TIMEOUT_S)
         if missing:
             raise DemoFailure(f"the nodes did not connect: {missing}")
+        # the graph shows an endpoint before the remote side has matched it: a verdict on a zero maneuver
+        # (planned, not executed) proves that the plan reaches the checker and its verdict reaches us
+        if not client.wait_for_checker(paper_request(goal=PAPER_Q_START, cm_via=None), PLANNED_STATUS, STARTUP_TIMEOUT_S):
+            raise DemoFailure("the checker's verdicts do not reach the demo (no verdict on a zero maneuver)")
         request = paper_request(start=None, execute=True)
         response = call_once_the_planner_sees_the_arm(client, request, STARTUP_TIMEOUT_S)
         if response.error_code != PlanManeuver.Response.SUCCESS:

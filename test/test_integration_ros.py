@@ -57,6 +57,9 @@ def client(nodes):
         # messages sent before a subscriber is discovered): this client and the checker, the fake arm.
         for key in ("trajectory", "base_wrench_profile", "execution", "controller"):
             assert planner_client.wait_for_subscribers(key, 2), f"nobody but this client subscribes {key}"
+        # ... and the checker's verdicts reach this client: one on a zero maneuver (the arm stays) has arrived.
+        assert planner_client.wait_for_checker(paper_request(goal=PAPER_Q_START, cm_via=None), PLANNED_STATUS, 60.0), \
+            "no checker verdict on /diagnostics"
         yield planner_client
     finally:
         planner_client.close()

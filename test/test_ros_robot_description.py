@@ -55,10 +55,12 @@ def test_planner_and_checker_take_the_published_robot(nodes):
     request.cm_vias = [CMViaConstraint(kind=CMViaConstraint.EQUALITY, position=Point(x=2.82, y=1.3, z=0.0))]
     with paper.PlannerClient("robot_description_client", topics=("trajectory", "diagnostics")) as planner_client:
         assert planner_client.wait_for_service(30.0)
+        zero = PlanManeuver.Request(start=request.start, goal=request.start, duration=request.duration)
+        assert planner_client.wait_for_checker(zero, "reaction_checker: planned trajectory", 60.0), nodes["checker_node"].output()
         response = planner_client.call(request, timeout=60.0)
         assert response.error_code == PlanManeuver.Response.SUCCESS, response.message
         assert list(response.trajectory.joint_names) == list(JOINTS)
-        status = planner_client.wait_for_status("reaction_checker: planned trajectory", timeout=60.0)
+        status = planner_client.wait_for_status("reaction_checker: planned trajectory", timeout=60.0, plan_id=response.plan_id)
     assert status is not None, nodes["checker_node"].output()
     assert status.hardware_id == "two_link_on_topic"
     assert "cannot check" not in status.message, status.message

@@ -41,6 +41,8 @@ TOPICS = {
 HISTORY = 2000
 #: A connection probe of wait_for_service not answered within this many seconds is resent.
 PROBE_RESEND_S = 1.0
+#: A plan of wait_for_checker's probe whose verdict has not arrived within this many seconds is followed by another.
+CHECKER_RESEND_S = 5.0
 
 
 
@@ -126,6 +128,31 @@ class PlannerClient:
                 return True
             except TimeoutError:
                 self.client.remove_pending_request(future)
+        return False
+
+    def wait_for_checker(self, probe: PlanManeuver.Request, status_name: str, timeout: float = 30.0) -> bool:
+        """True once the checker's verdict ``status_name`` on a plan of ``probe`` has reached this client, False after
+        ``timeout`` seconds.
+
+        The verdict travels planner -> checker -> this client over volatile topics: one published before
+        both links are matched is lost, and the graph shows an endpoint before the remote side has matched
+        it. So this plans ``probe`` (it must not ask to execute) and waits CHECKER_RESEND_S seconds for the
+        verdict on any plan id sent so far, then plans it again. Call :meth:`wait_for_service` first."""
+        if probe.execute:
+            raise ValueError("wait_for_checker: the probe request must not execute (it may be planned several times)")
+        deadline = time.monotonic() + timeout
+        plan_ids = set()
+        found = lambda array: any(  # noqa: E731
+            status.name == status_name and any(pair.key == "plan_id" and pair.value in plan_ids for pair in status.values)
+            for status in array.status)
+        while time.monotonic() < deadline:
+            response = self.call(probe, timeout=max(deadline - time.monotonic(), 0.01))
+            if response.error_code != PlanManeuver.Response.SUCCESS:
+                raise RuntimeError(f"wait_for_checker: the probe was refused ({response.error_code}): {response.message}")
+            plan_ids.add(response.plan_id)
+            left = min(CHECKER_RESEND_S, deadline - time.monotonic())
+            if self.wait_for("diagnostics", found, timeout=max(left, 0.01)) is not None:
+                return True
         return False
 
     def wait_for_subscribers(self, key: str, count: int, timeout: float = 20.0) -> bool:
