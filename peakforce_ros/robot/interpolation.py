@@ -13,6 +13,10 @@ import numpy as np
 
 from peakforce_ros.errors import InvalidRequestError
 
+#: Rate (Hz) at which the joint limits are checked on the quintic interpolation between the
+#: output samples: a joint trajectory controller's update rate (1 kHz, as on UR and Franka arms).
+CONTROLLER_RATE_HZ = 1000.0
+
 
 @dataclass(frozen=True)
 class JointTrajectorySamples:

@@ -9,7 +9,8 @@
    returns a joint plan wins. The CM motion behind the CM-optimal plan is planned for ``T - w``
    and averaged over ``w = 1 / output_rate_hz`` (see :mod:`.cm_trajectory`): an
    acceleration-continuous CM trajectory of duration ``T`` whose peak never exceeds the plan's.
-3. Velocity limits, then the base wrench by RNEA on the output samples (:func:`.wrench.base_wrench`).
+3. Velocity and acceleration limits on the controller's quintic interpolation of the samples
+   at 1 kHz (a plan that breaks one lets the next strategy try), then the base wrench by RNEA on the output samples (:func:`.wrench.base_wrench`).
    The result names the strategy that won.
 """
 
@@ -38,7 +39,7 @@ from peakforce_ros.errors import (
     StartInCollisionError,
 )
 from peakforce_ros.robot.cm_mapping import TwoJointPlanarMapping, make_cm_mapping
-from peakforce_ros.robot.interpolation import JointTrajectorySamples
+from peakforce_ros.robot.interpolation import CONTROLLER_RATE_HZ, JointTrajectorySamples, quintic_resample
 from peakforce_ros.robot.joint_limits import JointLimits
 from peakforce_ros.robot.obstacles import CollisionChecker, validate_boxes
 from peakforce_ros.robot.repair import DERIVED_CLEARANCE
@@ -280,7 +281,7 @@ def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOp
     for strategy in STRATEGIES:
         try:
             joint_plan = strategy(request)
-            _check_joint_limits(robot, limits, joint_plan.qd, joint_plan.qdd, float(joint_plan.t[-1]))
+            _check_joint_limits(robot, limits, joint_plan)
         except NotApplicable:
             continue
         except FALLBACK_ERRORS as exc:
@@ -333,15 +334,20 @@ def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOp
     )
 
 
-def _check_joint_limits(robot, limits, qd, qdd, duration: float) -> None:
-    """Refuse a joint trajectory that a controller would reject: a joint faster than its velocity
-    limit, or accelerating harder than its acceleration limit (``limits``: JointLimits).
+def _check_joint_limits(robot, limits, joint_plan) -> None:
+    """Refuse a joint plan that a controller would reject: a joint faster than its velocity
+    limit, or accelerating harder than its acceleration limit (``limits``: JointLimits), on what
+    the controller executes: the quintic interpolation of the samples (:func:`.interpolation.quintic_resample`)
+    at :data:`.interpolation.CONTROLLER_RATE_HZ`, whose speeds between samples can exceed the
+    samples' when the accelerations at the samples are large.
 
     The CM-optimal plan does not take these limits as constraints; when it breaks one the next
     strategy (re-timing under the limits) is tried. The message names the joint, the value, the
     limit and the duration to which this same motion, slowed down uniformly, would fit (speeds
     scale as 1/T, accelerations as 1/T^2).
     """
+    duration = float(joint_plan.t[-1])
+    _, _, qd, qdd = quintic_resample(joint_plan.t, joint_plan.q, joint_plan.qd, joint_plan.qdd, CONTROLLER_RATE_HZ)
     for values, bound, kind, what, unit, power in (
         (qd, limits.velocity, "velocity", "move at", "rad/s", 1.0),
         (qdd, limits.acceleration, "acceleration", "accelerate at", "rad/s^2", 0.5),
@@ -351,9 +357,10 @@ def _check_joint_limits(robot, limits, qd, qdd, duration: float) -> None:
         if ratios[worst] > 1.0:
             name = robot.joint_names[worst]
             raise InfeasibleError(
-                f"joint '{name}' would {what} {np.abs(values[:, worst]).max():.4g} {unit}, above its {kind} limit "
-                f"{bound[worst]:.4g} {unit}; slowed down uniformly to a duration of at least "
-                f"{duration * ratios[worst] ** power:.3g} s (instead of {duration:.3g} s) this motion keeps within it"
+                f"joint '{name}' would {what} {np.abs(values[:, worst]).max():.4g} {unit} (interpolated at "
+                f"{CONTROLLER_RATE_HZ:.0f} Hz), above its {kind} limit {bound[worst]:.4g} {unit}; slowed down uniformly "
+                f"to a duration of at least {duration * ratios[worst] ** power:.3g} s (instead of {duration:.3g} s) "
+                f"this motion keeps within it"
             )
 
 

@@ -107,7 +107,7 @@ class CollisionChecker:
 
     ``in_collision(q)`` is one coal collision query per pair (stops at the first hit).
     ``colliding_pairs(q)`` names the robot/box pairs in contact, ``self_colliding_pairs(q)`` the
-    robot/robot ones. Not thread safe: one checker per thread.
+    robot/robot ones, ``describe_contacts(q)`` both for a message. Not thread safe: one checker per thread.
     """
 
     def __init__(self, robot, boxes, margin: float, self_collision: bool = True, self_margin: float = 0.0):
@@ -250,6 +250,14 @@ class CollisionChecker:
     def self_colliding_pairs(self, q) -> list[tuple[str, str]]:
         """(robot geometry name, robot geometry name) of every self-collision pair in contact at q."""
         return self._pairs_in_contact(q, boxes=False)
+
+    def describe_contacts(self, q, limit: int = 3) -> str:
+        """What the robot meets at q, for messages: "'<geometry>' with box '<id>'" for the boxes,
+        "'<geometry>' with '<geometry>' (self-collision)" for the robot itself, at most ``limit``
+        of each, comma-separated ("" when nothing is in contact)."""
+        named = [f"'{g}' with box '{b}'" for g, b in self.colliding_pairs(q)[:limit]]
+        named += [f"'{a}' with '{b}' (self-collision)" for a, b in self.self_colliding_pairs(q)[:limit]]
+        return ", ".join(named)
 
     def _pairs_in_contact(self, q, boxes):
         if self.empty:

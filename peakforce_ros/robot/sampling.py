@@ -92,13 +92,15 @@ def _pieces(waypoints, step):
     return np.array(points)
 
 
-def _boxes_in_the_way(checker, q_start, q_goal, samples=60):
-    """Ids of the boxes the straight joint line from q_start to q_goal meets."""
+def _contacts_in_the_way(checker, q_start, q_goal, samples=60):
+    """What the straight joint line from q_start to q_goal meets: "box '<id>'" for each box,
+    "'<link>' with '<link>' (self-collision)" for each self-colliding pair, in order of first contact."""
     names = []
     for fraction in np.linspace(0.0, 1.0, samples):
-        for _, box in checker.colliding_pairs(q_start + fraction * (q_goal - q_start)):
-            if box not in names:
-                names.append(box)
+        q = q_start + fraction * (q_goal - q_start)
+        found = [f"box '{box}'" for _, box in checker.colliding_pairs(q)]
+        found += [f"'{a}' with '{b}' (self-collision)" for a, b in checker.self_colliding_pairs(q)]
+        names.extend(name for name in found if name not in names)
     return names
 
 
@@ -112,7 +114,7 @@ def sample_collision_free_path(robot, checker, q_start, q_goal, budget_s=5.0, se
     seed. ``limits``: :class:`JointLimits` (default: the URDF's) give the sampling bounds.
 
     Raises InvalidRequestError for a start or goal outside the limits, NoCollisionFreePlanError
-    (naming the boxes on the straight line) when no path is found within the budget or no
+    (naming the boxes and self-colliding link pairs on the straight line) when no path is found within the budget or no
     spline through it stays clear.
     """
     started = time.perf_counter()
@@ -194,10 +196,10 @@ def _rrt_connect(robot, checker, q_start, q_goal, lower, upper, budget_s, seed, 
     setup.solve(float(budget_s))
     solve_s = time.perf_counter() - tick
     if not setup.haveExactSolutionPath():
-        boxes = _boxes_in_the_way(checker, q_start, q_goal)
+        contacts = _contacts_in_the_way(checker, q_start, q_goal)
         raise NoCollisionFreePlanError(
             f"OMPL RRTConnect found no collision-free joint path for robot '{robot.name}' within {budget_s:.3g} s "
-            f"(boxes on the straight joint line: {', '.join(repr(b) for b in boxes) or 'none'})")
+            f"(the straight joint line meets: {', '.join(contacts) or 'nothing at its samples'})")
     left = max(0.0, float(budget_s) - (time.perf_counter() - started))
     tick = time.perf_counter()
     if left > 0.0:

@@ -277,10 +277,9 @@ class CMOptimal:
         k_mid = int(np.clip(np.searchsorted(t_out, middle_time), 0, len(t_out) - 1))
         q_mid = q_run[(first + last) // 2]
         pairs = checker.colliding_pairs(q_mid)
-        named = [f"{g} with box {b}" for g, b in pairs[:3]]
-        named += [f"{a} with {b} (self-collision)" for a, b in checker.self_colliding_pairs(q_mid)[:3]]
+        named = checker.describe_contacts(q_mid)
         description = f"collision from t = {t_run[first]:.4g} s to {t_run[last]:.4g} s" + (
-            f" ({', '.join(named)})" if named else "")
+            f" ({named})" if named else "")
         return Collision(float(t_out[k_mid]), k_mid, c[k_mid], cd[k_mid], q[k_mid], tuple({b for _, b in pairs}),
                          description)
 
@@ -303,10 +302,10 @@ def _retimed_plan(request, waypoints, label):
                                                samples.accelerations, options.collision_check_rate_hz)
     if run is not None:
         t_run, q_run, first, last = run
-        pairs = request.checker.colliding_pairs(q_run[(first + last) // 2])
+        named = request.checker.describe_contacts(q_run[(first + last) // 2])
         raise NoCollisionFreePlanError(
-            f"the re-timed {label} meets a box from t = {t_run[first]:.4g} s to {t_run[last]:.4g} s"
-            + (f" ({', '.join(f'{g} with box {b}' for g, b in pairs[:3])})" if pairs else "")
+            f"the re-timed {label} collides from t = {t_run[first]:.4g} s to {t_run[last]:.4g} s"
+            + (f": {named}" if named else "")
         )
     empty = np.zeros(0)
     return JointPlan(samples.t, samples.positions, samples.velocities, samples.accelerations, None, (), (), empty,
