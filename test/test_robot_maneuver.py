@@ -248,6 +248,38 @@ def test_self_collision_pairs_follow_the_srdf_and_a_motion_through_one_is_caught
     assert checker.in_collision(q_fine[first]) and not checker.in_collision(q_fine[max(first - 1, 0)])
 
 
+def test_self_collision_on_the_retimed_path_is_named_as_such(ur5):
+    """A joint path through self-collision is refused naming the two links, not a box."""
+    from peakforce_ros.robot.maneuver import _request
+    from peakforce_ros.robot.strategies import _retimed_plan
+
+    start = [-0.934, -1.58, 2.67, 1.542, -1.956, 0.607]  # the straight line between them passes
+    goal = [1.196, -3.024, 2.728, -0.743, -3.572, 2.447]  # the upper arm through wrist 2
+    checker = CollisionChecker(ur5, [], 0.01)
+    assert not checker.in_collision(np.array(start)) and not checker.in_collision(np.array(goal))
+    request = _request(ur5, start, goal, 3.0, (), ManeuverOptions())
+    with pytest.raises(NoCollisionFreePlanError) as refusal:
+        _retimed_plan(request, np.vstack([start, goal]), "straight joint line")
+    message = str(refusal.value)
+    assert "'upper_arm_link_0' with 'wrist_2_link_0' (self-collision)" in message
+    assert "box" not in message
+
+
+def test_a_cm_optimal_plan_too_fast_between_its_samples_falls_through_to_re_timing(ur5):
+    """Scene 59 of ``peakforce-bench-random --robot ur5 --boxes 0 --seed 1``: the CM-optimal plan's
+    samples are within the speed limits, but its quintic interpolation is not (elbow 13 rad/s,
+    limit 3.15 rad/s); the plan returned is within them at 1 kHz."""
+    start = [-0.3424226565111832, 0.9584036179167033, -0.858714193223789, -3.4731139363460737,
+             -4.845569047263389, 0.8228936006583458]
+    goal = [0.7074074663789143, -0.19655749606541906, 0.018878115264560735, -2.363178471762767,
+            -4.743985443701435, 1.9458139009332622]
+    result = plan_maneuver(ur5, start, goal, 3.0)
+    _, _, qd, _ = executed(result)
+    assert np.max(np.abs(qd) / ur5.velocity_limits) <= 1.0
+    assert result.strategy != "cm_optimal"
+    assert "interpolated at 1000 Hz" in result.diagnostics["failed_strategies"]["cm_optimal"]
+
+
 def min_jerk_peak(robot, q_start, q_goal, duration, samples=2001):
     """Peak base force (N) of the min-jerk motion along the straight joint line."""
     t = np.linspace(0.0, duration, samples)
