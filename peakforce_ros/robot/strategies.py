@@ -14,8 +14,9 @@ strategy that won.
   to the CM-optimal path as the joint limits allow (SCP), or the straight joint line, whichever
   re-timed gives the lower peak, timed to minimise the peak base force under the velocity and
   acceleration limits (:func:`.retiming.retime_min_peak_force`).
-- :class:`SampledPathRetimed` (``"sampled_path"``; with boxes or self-collision pairs): a collision-free joint path
-  from OMPL's RRTConnect (:func:`.sampling.sample_collision_free_path`), timed the same way.
+- :class:`SampledPathRetimed` (``"sampled_path"``; with boxes or self-collision pairs): collision-free joint paths
+  from OMPL's RRTConnect (:func:`.sampling.sample_collision_free_path`) with up to :data:`SAMPLING_SEEDS`
+  seeds within the sampling budget, each timed the same way; the lowest peak base force wins.
 
 A strategy that does not apply to a request (the re-timing ones with caller-given CM vias, a CM
 jerk limit or ``minimum_time``) raises :class:`NotApplicable`.
@@ -55,6 +56,12 @@ from peakforce_ros.robot.wrench import base_wrench
 
 #: Wall time (s) the sampling planner may take to find a collision-free joint path.
 SAMPLING_BUDGET_S = 5.0
+#: At most this many sampling-planner seeds (0, 1, ...) are tried within SAMPLING_BUDGET_S; each
+#: collision-free path is re-timed and the lowest peak base force wins (RRTConnect's path, and so the
+#: force, depends on its random draws).
+SAMPLING_SEEDS = 3
+#: A further seed is tried only with at least this much (s) of the sampling budget and of the call's left.
+SAMPLING_MIN_SHARE_S = 0.5
 #: The shortest duration a refusal offers lies this fraction above the time-optimal one.
 SHORTEST_DURATION_MARGIN = 0.01
 #: Pieces per segment of the optimised joint path handed to the re-timing (see :func:`_densified`).
@@ -312,6 +319,12 @@ def _retimed_plan(request, waypoints, label):
                      empty)
 
 
+def _peak_base_force(request, joint_plan) -> float:
+    """Peak base force (N, RNEA) of ``joint_plan`` at its samples."""
+    return base_wrench(request.robot, joint_plan.t, joint_plan.q, joint_plan.qd, joint_plan.qdd,
+                       request.gravity).peak_force
+
+
 def _densified(waypoints, pieces=DENSIFY_PIECES):
     """The polyline through ``waypoints`` (K, nq) with every segment cut into ``pieces`` equal
     pieces: the re-timing's spline through it hugs the polyline, so it keeps inside the limit
@@ -358,8 +371,7 @@ class RetimedPath:
             except InvalidRequestError as exc:  # the path's spline leaves the position limits
                 failures.append(NoCollisionFreePlanError(f"the {label} leaves the joint limits: {exc}"))
                 continue
-            peak = base_wrench(request.robot, joint_plan.t, joint_plan.q, joint_plan.qd, joint_plan.qdd,
-                               request.gravity).peak_force
+            peak = _peak_base_force(request, joint_plan)
             if best is None or peak < best[0]:
                 best = (peak, joint_plan, label)
         request.timings["retiming_s"] = request.timings.get("retiming_s", 0.0) + time.perf_counter() - tick
@@ -395,7 +407,8 @@ class RetimedPath:
 
 
 class SampledPathRetimed:
-    """A collision-free joint path from a sampling planner (OMPL RRTConnect), re-timed the same way."""
+    """Collision-free joint paths from a sampling planner (OMPL RRTConnect, a few seeds), each re-timed
+    the same way; the lowest peak base force wins."""
 
     name = "sampled_path"
 
@@ -407,16 +420,43 @@ class SampledPathRetimed:
             raise NotApplicable(f"{self.name}: the duration is too short for collision-free joint paths already tried")
         budget = request.budget
         budget.check("before sampling a collision-free joint path")
-        tick = time.perf_counter()
-        try:
-            sampled = sample_collision_free_path(request.robot, request.checker, request.q_start, request.q_goal,
-                                                 min(SAMPLING_BUDGET_S, budget.remaining()), seed=0,
-                                                 limits=joint_limits_of(request))
-        finally:
-            request.timings["sampling_s"] = time.perf_counter() - tick
-        request.diagnostics["sampled_waypoints"] = len(sampled.waypoints)
-        tick = time.perf_counter()
-        try:
-            return _retimed_plan(request, sampled.path, "sampled joint path")
-        finally:
-            request.timings["retiming_s"] = request.timings.get("retiming_s", 0.0) + time.perf_counter() - tick
+        started = time.perf_counter()
+        limits = joint_limits_of(request)
+        best, failures = None, []
+        request.diagnostics["sampled_seeds"] = 0
+        for seed in range(SAMPLING_SEEDS):
+            # the first seed has the whole sampling budget; further ones only what it left over
+            share = SAMPLING_BUDGET_S - (time.perf_counter() - started) if seed else SAMPLING_BUDGET_S
+            share = min(share, budget.remaining())
+            if seed and (share < SAMPLING_MIN_SHARE_S or budget.remaining() < SAMPLING_MIN_SHARE_S):
+                break
+            budget.check("before sampling a collision-free joint path")
+            request.diagnostics["sampled_seeds"] = seed + 1
+            tick = time.perf_counter()
+            try:
+                sampled = sample_collision_free_path(request.robot, request.checker, request.q_start, request.q_goal,
+                                                     share, seed=seed, limits=limits)
+            except NoCollisionFreePlanError as exc:
+                failures.append(exc)
+                if best is None and not any(isinstance(e, InfeasibleError) for e in failures):
+                    break  # RRTConnect used its whole budget and found nothing: another seed would not either
+                continue
+            finally:
+                request.timings["sampling_s"] = request.timings.get("sampling_s", 0.0) + time.perf_counter() - tick
+            tick = time.perf_counter()
+            try:
+                joint_plan = _retimed_plan(request, sampled.path, "sampled joint path")
+            except (NoCollisionFreePlanError, InfeasibleError) as exc:
+                failures.append(exc)  # too slow or clipping a box: another sampled path may not be
+                continue
+            finally:
+                request.timings["retiming_s"] = request.timings.get("retiming_s", 0.0) + time.perf_counter() - tick
+            peak = _peak_base_force(request, joint_plan)
+            if best is None or peak < best[0]:
+                best = (peak, joint_plan)
+                request.diagnostics["sampled_waypoints"] = len(sampled.waypoints)
+                request.diagnostics["sampled_seed"] = seed
+        if best is None:
+            # a collision-free path that is too slow says more than a sampling failure
+            raise next((e for e in failures if isinstance(e, InfeasibleError)), failures[0])
+        return best[1]
