@@ -428,9 +428,14 @@ def test_requests_that_overrun_the_timeout_do_not_block_the_ones_after_them(clie
         light = client.call_async(paper_request())
         light_response = client.wait_all([light], timeout=6 * PLANNING_TIMEOUT)[0]
         assert light_response.error_code == Response.SUCCESS, light_response.message
-        ended = [f"plan_maneuver {response.plan_id} ended after its answer: CM planning passed its deadline"
-                 for response in heavy_responses]
-        assert wait_until(lambda: all(line in planner.output() for line in ended), 6 * PLANNING_TIMEOUT), planner.output()[-3000:]
+        # Each abandoned solve ends by its deadline: its plan id's last log line (answered by the planner's timer
+        # first, "ended after its answer", or by the worker itself, "refused (TIMED_OUT)") names the CM deadline.
+        def ended_by_deadline(plan_id):
+            return any(f"plan_maneuver {plan_id} " in line and "CM planning passed its deadline" in line
+                       for line in planner.output().splitlines())
+
+        assert wait_until(lambda: all(ended_by_deadline(r.plan_id) for r in heavy_responses), 6 * PLANNING_TIMEOUT), \
+            planner.output()[-3000:]
     finally:
         assert set_parameter(parameter_clients, "planning_timeout", PLANNING_TIMEOUT).successful
 

@@ -368,7 +368,13 @@ class PlannerNode(Node):
         remaining = deadline - time.monotonic()
         if remaining <= 0.0:
             raise PlanningTimeoutError(f"planning_timeout {defaults.planning_timeout:g} s passed while the request was checked")
-        result = plan_maneuver(self.robot, q_start, q_goal, duration, boxes, requests.with_timeout(options, remaining))
+        try:
+            result = plan_maneuver(self.robot, q_start, q_goal, duration, boxes, requests.with_timeout(options, remaining))
+        except PlanningTimeoutError as exc:
+            # The robot layer's deadline is this request's planning_timeout: name the parameter whichever layer hit it.
+            raise PlanningTimeoutError(
+                f"planning did not finish within planning_timeout {defaults.planning_timeout:g} s ({exc})"
+            ) from exc
         requests.check_result_size(result, request, defaults.output_rate_hz)
         if pending is not None and pending.done:  # answered TIMED_OUT or INTERRUPTED meanwhile: nothing to publish
             return pending.response
