@@ -257,20 +257,21 @@ class SimArm(Node):
             state.velocity = samples.qd[k].tolist()
             self.joint_state_publisher.publish(state)
             pose = PoseStamped()
-            pose.header.stamp = stamp
-            pose.header.frame_id = "world"
-            position, quaternion = samples.base_position[k], samples.base_quaternion[k]
-            pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = (float(v) for v in position)
+            pose.header.stamp, pose.header.frame_id = stamp, "world"
+            _set_xyz(pose.pose.position, samples.base_position[k])
             pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z, pose.pose.orientation.w = (
-                float(v) for v in quaternion)
+                float(v) for v in samples.base_quaternion[k])
             self.pose_publisher.publish(pose)
             twist = TwistStamped()
-            twist.header.stamp = stamp
-            twist.header.frame_id = "world"
-            linear, angular = samples.base_linear_velocity[k], samples.base_angular_velocity[k]
-            twist.twist.linear.x, twist.twist.linear.y, twist.twist.linear.z = (float(v) for v in linear)
-            twist.twist.angular.x, twist.twist.angular.y, twist.twist.angular.z = (float(v) for v in angular)
+            twist.header.stamp, twist.header.frame_id = stamp, "world"
+            _set_xyz(twist.twist.linear, samples.base_linear_velocity[k])
+            _set_xyz(twist.twist.angular, samples.base_angular_velocity[k])
             self.twist_publisher.publish(twist)
+
+
+def _set_xyz(target, values) -> None:
+    """Fill a Point or Vector3 message (x, y, z) from three numbers."""
+    target.x, target.y, target.z = (float(v) for v in values)
 
 
 def main(args=None):
