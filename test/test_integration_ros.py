@@ -196,6 +196,10 @@ def test_the_fake_arm_refuses_a_trajectory_far_from_its_state_and_does_not_jump(
         client.node.destroy_publisher(publisher)
     assert status is not None and status.level == DiagnosticStatus.ERROR
     assert "0.5 away" in status.message and "start_tolerance 0.01" in status.message
+    # The refusal may come within one /joint_states period: the evidence that the arm stayed is every state
+    # from the publication until one received half a second after the refusal (a moving arm would show by then).
+    settled = time.monotonic() + 0.5
+    assert client.wait_for("joint_states", timeout=10.0, since=settled) is not None, "no /joint_states after the refusal"
     states = client.received("joint_states", since)
     assert states and all(np.allclose(s.position, PAPER_Q_START, atol=1e-12) for s in states)
 

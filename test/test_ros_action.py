@@ -137,12 +137,17 @@ def test_a_cancel_while_planning_ends_the_goal_at_once_and_sends_nothing(client)
 
 def test_a_cancel_while_executing_stops_the_arm_smoothly_where_it_is(client):
     planner_client, action = client
+    origin = np.asarray(planner_client.received("joint_states")[-1].position)  # where the arm rests before the goal
     since = time.monotonic()
     handle, feedback = send(action, goal(PAPER_Q_START))
     deadline = time.monotonic() + 30.0
     while not (feedback and feedback[-1][1].phase == "executing" and feedback[-1][1].elapsed > 0) and time.monotonic() < deadline:
         time.sleep(0.02)
-    time.sleep(2.0)  # well into the 5 s maneuver, moving fast
+    # Cancel once the arm is seen well along the plan (moving fast), not after a fixed wait: under load the
+    # controller may start the plan late.
+    moved = planner_client.wait_for(
+        "joint_states", lambda m: np.max(np.abs(np.asarray(m.position) - origin)) > 0.1, timeout=30.0, since=since)
+    assert moved is not None, "the arm never moved along the plan"
     wait(on_executor(action._node.executor, handle.cancel_goal_async), 10.0)
     result = wait(on_executor(action._node.executor, handle.get_result_async), 10.0).result
     assert result.error_code == Response.INTERRUPTED and not result.executed, result.message
