@@ -4,7 +4,8 @@ Scenes (fixed by ``--seed``, the robot and the box count): the start uniform ins
 limits, the goal within +-1.2 rad of it per joint (clipped to the limits), ``duration`` 3 s, no
 gravity; K boxes (cubes, edge 5-15 % of the robot's size) centred on a link of the straight
 joint motion at a random 30-70 % of it; the start and the goal at least 3 cm clear of every
-box (boxes drawn again until they are), and neither in self-collision (robots with an SRDF).
+box (boxes drawn again until they are), and neither in self-collision (robots with an SRDF) nor with
+a geometry wholly inside a link's collision mesh (which the planner refuses as in collision).
 
 Methods, all rest to rest in the same duration, all measured by one yardstick
 (:func:`peakforce_ros.compare.yardstick.measure`: the controller's quintic interpolation at
@@ -46,6 +47,7 @@ from peakforce_ros.bench.planner import machine_description
 from peakforce_ros.errors import PeakforceError
 from peakforce_ros.robot import (CollisionChecker, ManeuverOptions, ObstacleBox, RobotModel, plan_maneuver,
                                  quintic_resample)
+from peakforce_ros.robot.enclosure import enclosed_pairs
 from peakforce_ros.robot.obstacles import validate_boxes
 from peakforce_ros.robot.retiming import retime_min_peak_force
 from peakforce_ros.robot.sampling import sample_collision_free_path
@@ -110,6 +112,13 @@ def _bones(robot, q):
     return bones
 
 
+def _blocked(checker, q) -> bool:
+    """True if ``q`` is in collision for ``checker``, or a geometry lies wholly inside a link's
+    closed collision mesh there (:mod:`peakforce_ros.robot.enclosure`; the planner refuses such a
+    start or goal as in collision)."""
+    return checker.in_collision(q) or bool(enclosed_pairs(checker, q))
+
+
 def make_scenes(robot, count, boxes, seed) -> list[Scene]:
     """``count`` scenes with between ``boxes[0]`` and ``boxes[1]`` boxes (see the module docstring)."""
     rng = np.random.default_rng([seed, ROBOTS.index(robot.name) if robot.name in ROBOTS else 99, *boxes])
@@ -119,7 +128,7 @@ def make_scenes(robot, count, boxes, seed) -> list[Scene]:
         q_start = rng.uniform(lower, upper)
         q_goal = np.clip(q_start + rng.uniform(-GOAL_SPREAD, GOAL_SPREAD, robot.nq), lower, upper)
         itself = CollisionChecker(robot, (), 0.0)  # self-collision, for robots with an SRDF
-        if itself.in_collision(q_start) or itself.in_collision(q_goal):
+        if _blocked(itself, q_start) or _blocked(itself, q_goal):
             continue
         k = int(rng.integers(boxes[0], boxes[1] + 1))
         placed = []
@@ -133,7 +142,7 @@ def make_scenes(robot, count, boxes, seed) -> list[Scene]:
             edge = rng.uniform(*BOX_EDGE) * robot.reach_scale
             box = ObstacleBox(f"box{len(placed)}", tuple(float(x) for x in centre), size=(edge, edge, edge))
             clear = CollisionChecker(robot, validate_boxes([box], robot), START_GOAL_CLEARANCE)
-            if clear.in_collision(q_start) or clear.in_collision(q_goal):
+            if _blocked(clear, q_start) or _blocked(clear, q_goal):
                 continue
             placed.append(box)
         if len(placed) < k:

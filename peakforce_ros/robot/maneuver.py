@@ -3,7 +3,8 @@
 :func:`plan_maneuver` is a short pipeline:
 
 1. Validate the input (joint vectors, duration, boxes, options); start or goal closer than the
-   margin to a box -> StartInCollisionError / GoalInCollisionError; a goal a planar 2-joint arm
+   margin to a box, in self-collision, or with a geometry wholly inside a link's collision mesh
+   (:mod:`.enclosure`) -> StartInCollisionError / GoalInCollisionError; a goal a planar 2-joint arm
    cannot reach on its start's elbow branch -> GoalUnreachableError.
 2. Try the strategies of :data:`STRATEGIES` in order (see :mod:`.strategies`); the first that
    returns a joint plan wins. The CM motion behind the CM-optimal plan is planned for ``T - w``
@@ -39,6 +40,7 @@ from peakforce_ros.errors import (
     StartInCollisionError,
 )
 from peakforce_ros.robot.cm_mapping import TwoJointPlanarMapping, make_cm_mapping
+from peakforce_ros.robot.enclosure import enclosed_pairs
 from peakforce_ros.robot.interpolation import CONTROLLER_RATE_HZ, JointTrajectorySamples, quintic_resample
 from peakforce_ros.robot.joint_limits import JointLimits
 from peakforce_ros.robot.obstacles import CollisionChecker, validate_boxes
@@ -202,15 +204,21 @@ def _via_in_cm(robot, via):
 
 
 def _refuse_in_collision(robot, checker, q, role, error):
-    """Raise ``error`` naming the links (self-collision) or the boxes that ``q`` meets."""
+    """Raise ``error`` naming the links (self-collision) or the boxes that ``q`` meets, or the
+    geometry that lies wholly inside a link's collision mesh (see :mod:`.enclosure`)."""
+    srdf = os.path.basename(robot.srdf_path or "")
     for pairs, pattern, what in (
-        (checker.self_colliding_pairs(q), "'{}' meets '{}'", "in self-collision (link pairs the SRDF {} does not exempt)"),
-        (checker.colliding_pairs(q), "'{}' meets box '{}'", "within the margin {} m of an obstacle"),
+        (lambda: checker.self_colliding_pairs(q), "'{}' meets '{}'",
+         f"in self-collision (link pairs the SRDF {srdf} does not exempt)"),
+        (lambda: checker.colliding_pairs(q), "'{}' meets box '{}'", f"within the margin {checker.margin} m of an obstacle"),
+        (lambda: enclosed_pairs(checker, q), "'{}' is inside '{}'",
+         "in collision: a geometry lies wholly inside a link's closed collision mesh, which no collision-free "
+         "motion can enter or leave"),
     ):
-        if pairs:
-            subject = os.path.basename(robot.srdf_path or "") if "SRDF" in what else checker.margin
-            details = ", ".join(pattern.format(first, second) for first, second in pairs[:4])
-            raise error(f"{role} configuration {np.round(q, 6).tolist()} rad is {what.format(subject)}: {details}")
+        found = pairs()
+        if found:
+            details = ", ".join(pattern.format(first, second) for first, second in found[:4])
+            raise error(f"{role} configuration {np.round(q, 6).tolist()} rad is {what}: {details}")
 
 
 def _request(robot, q_start, q_goal, duration, boxes, options) -> ManeuverRequest:

@@ -1,0 +1,90 @@
+"""Geometries wholly inside a closed collision mesh: contact that a surface check cannot see.
+
+coal checks a triangle mesh (``BVHModel``, e.g. a link's collision STL) by its triangles, so a
+geometry that lies wholly inside a link's mesh touches none of them and counts as clear: on the
+UR5 the flange's ``ee_link`` box folded into the hollow of the forearm mesh is "collision-free"
+although the wrist is then inside the forearm. Such a configuration is an island: every motion
+into it crosses the mesh surface, which the certified motion check
+(:meth:`.obstacles.CollisionChecker.motion_collision_run`) sees, so a sampling planner can never
+reach it and a plan can never leave it. The start and the goal are therefore checked once with
+:func:`enclosed_pairs` as well (a configuration check per sample would cost too much, and a motion
+from a configuration without enclosure cannot reach one without crossing a surface).
+
+A point is inside a closed mesh when its generalised winding number (the solid angle the
+triangles subtend at it, over 4 pi) is about 1 (outside: about 0); this is robust to small gaps
+in the mesh. When two geometries' surfaces do not meet, one is inside the other exactly when one
+point of it is: a vertex of a mesh, the centre of a convex primitive (a box, a sphere, ...).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+#: Winding number above which a point counts as inside a closed mesh (0 outside, 1 inside).
+INSIDE_WINDING = 0.5
+
+_triangles_cache: dict = {}
+
+
+def _mesh_triangles(geometry_object):
+    """The triangles (T, 3, 3) of a geometry object's mesh in the mesh's frame (m), or None when it
+    is not a mesh. Cached per mesh file, scale and size (the python wrappers of one coal shape differ)."""
+    shape = geometry_object.geometry
+    if not hasattr(shape, "tri_indices") or shape.num_tris == 0:
+        return None
+    key = (geometry_object.meshPath, tuple(np.asarray(geometry_object.meshScale, dtype=float)), shape.num_tris,
+           shape.num_vertices, tuple(np.asarray(shape.vertex(0), dtype=float)))
+    triangles = _triangles_cache.get(key)
+    if triangles is None:
+        vertices = np.asarray(shape.vertices(), dtype=float)
+        indices = np.array([[t[0], t[1], t[2]] for t in (shape.tri_indices(i) for i in range(shape.num_tris))])
+        triangles = _triangles_cache[key] = vertices[indices]
+    return triangles
+
+
+def winding_number(triangles, point) -> float:
+    """Generalised winding number of the closed triangle mesh ``triangles`` (T, 3, 3) at ``point`` (3,)
+    (same frame): about 1 inside, 0 outside (Van Oosterom and Strackee's solid angle per triangle)."""
+    a, b, c = (triangles[:, i, :] - point for i in range(3))
+    la, lb, lc = (np.linalg.norm(v, axis=1) for v in (a, b, c))
+    numerator = np.einsum("ij,ij->i", a, np.cross(b, c))
+    denominator = (la * lb * lc + np.einsum("ij,ij->i", a, b) * lc + np.einsum("ij,ij->i", b, c) * la
+                   + np.einsum("ij,ij->i", c, a) * lb)
+    return float(np.sum(np.arctan2(numerator, denominator)) / (2.0 * np.pi))
+
+
+def _inner_point(shape):
+    """A point (3,) of the shape's solid in its own frame: a vertex of a mesh, the centre of a primitive."""
+    if hasattr(shape, "tri_indices") and shape.num_vertices:
+        return np.asarray(shape.vertex(0), dtype=float)
+    shape.computeLocalAABB()
+    return np.asarray(shape.aabb_center, dtype=float)
+
+
+def enclosed_pairs(checker, q) -> list[tuple[str, str]]:
+    """(inner, outer) names of the checked geometry pairs of ``checker`` (an
+    :class:`.obstacles.CollisionChecker`) where, at configuration ``q`` (rad), one geometry lies
+    wholly inside the other's closed mesh (boxes by their id, robot geometries by name)."""
+    if checker.empty:
+        return []
+    geometry = checker.geometry
+    placements = checker.geometry_data.oMg
+    pin.updateGeometryPlacements(checker.robot.model, checker.model_data, geometry, checker.geometry_data,
+                                 np.asarray(q, dtype=float))
+    found = []
+    for pair in geometry.collisionPairs:
+        for outer, inner in ((pair.first, pair.second), (pair.second, pair.first)):
+            triangles = _mesh_triangles(geometry.geometryObjects[outer])
+            if triangles is None:
+                continue  # coal sees into convex primitives itself
+            point = placements[outer].actInv(
+                placements[inner].act(_inner_point(geometry.geometryObjects[inner].geometry)))
+            box = geometry.geometryObjects[outer].geometry.aabb_local  # computed by the mesh's loader
+            if np.any(point < box.min_) or np.any(point > box.max_):
+                continue
+            if winding_number(triangles, point) > INSIDE_WINDING:
+                found.append((geometry.geometryObjects[inner].name.removeprefix("box:"),
+                              geometry.geometryObjects[outer].name.removeprefix("box:")))
+                break
+    return found
