@@ -418,9 +418,25 @@ def test_lower_bound_with_given_vias_is_the_cm_optimum_over_the_whole_duration(t
     assert result.peak_force_lower_bound <= result.peak_base_force
 
 
-def test_start_at_the_elbow_singularity_is_refused(two_link):
-    with pytest.raises(InvalidStartError, match="singularity"):
-        plan_maneuver(two_link, [0.3, 0.0], Q_GOAL, 5.0)
+def test_a_goal_at_the_folded_elbow_limit_is_planned_along_the_joint_line(two_link):
+    # scene 7 of `make_scenes(two_link, 100, (0, 0), 1)`: the goal clipped to the elbow limit -pi, the
+    # folded singularity (inside the limits); it was refused as an invalid goal, the joint line reaches it
+    from peakforce_ros.bench.random_maneuvers import Scene, _samples, measure_motion, recheck_plan
+
+    start, goal = np.array([-2.062984, -2.974865]), np.array([-2.518006, -np.pi + 2.65359e-6])
+    result = plan_maneuver(two_link, start, goal, 3.0)
+    assert result.strategy == "retimed_path"
+    assert "elbow singularity (arm folded" in result.diagnostics["failed_strategies"]["cm_optimal"]
+    assert_rest_to_rest(result, start, goal)
+    scene = Scene(7, start, goal, (), 0)
+    assert recheck_plan(two_link, scene, result, measure_motion(two_link, _samples(result, 0.0), scene)) == ""
+
+
+def test_start_at_the_elbow_singularity_is_refused_when_only_the_cm_optimal_strategy_applies(two_link):
+    options = ManeuverOptions(minimum_time=True, peak_force_limit=2.0)
+    with pytest.raises(InvalidStartError, match=r"singularity \(arm stretched.*minimum_time"):
+        plan_maneuver(two_link, [0.3, 0.0], Q_GOAL, 5.0, options=options)
+    assert plan_maneuver(two_link, [0.3, 0.0], Q_GOAL, 5.0).strategy == "retimed_path"
 
 
 @pytest.mark.parametrize("method", ["paper", "lp"])

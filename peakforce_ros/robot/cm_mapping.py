@@ -9,8 +9,9 @@ Two mappings, chosen by :func:`make_cm_mapping`:
   branch. A goal on the other branch raises GoalUnreachableError naming the goal configuration
   with the same CM on the start's branch (switching branches means passing through the
   stretched/folded singular boundary, where the CM cannot move radially; this project does not
-  plan that). A start or goal at the singularity itself is refused (InvalidStartError /
-  InvalidGoalError). A CM path that leaves the reachable annulus (or gets within
+  plan that). A start or goal at the singularity itself (e.g. the folded elbow q2 = +-pi at its
+  limit) lies on both branches; no CM-optimal motion starts or ends there at rest, so the
+  re-timed straight joint line plans it (:mod:`.strategies`). A CM path that leaves the reachable annulus (or gets within
   ``SINGULAR_MARGIN`` of its boundary) or a joint limit raises GoalUnreachableError.
 - :class:`RedundantMapping` (more joints than CM coordinates, or square spatial arms): at each
   output sample, q(t) = argmin |q - q_ref(t)|^2 subject to c(q) = c(t) and the joint limits, by
@@ -96,19 +97,28 @@ class TwoJointPlanarMapping:
     def other_branch_goal(self, q_goal, branch):
         return self.inverse(self.forward(q_goal), branch, q_goal)
 
-    def check_branches(self, q_start, q_goal):
-        """The branch used for the motion; GoalUnreachableError if start and goal differ."""
-        for q, role, error in ((q_start, "start", InvalidStartError), (q_goal, "goal", InvalidGoalError)):
-            kappa = np.cos(self.s2 * q[1] + self.beta)
+    def singular_ends(self, q_start, q_goal) -> list[tuple[str, np.ndarray, str, float]]:
+        """``(role, q, "stretched" | "folded", cos(q2 + beta))`` for the start and the goal when at
+        the elbow singularity (within SINGULAR_MARGIN): valid configurations (inside the limits, e.g.
+        the folded elbow at q2 = +-pi) from which the CM cannot move radially at rest, so no
+        CM-optimal motion starts or ends there (a joint motion, such as the straight joint line, can)."""
+        found = []
+        for q, role in ((q_start, "start"), (q_goal, "goal")):
+            kappa = float(np.cos(self.s2 * q[1] + self.beta))
             if abs(kappa) > 1.0 - SINGULAR_MARGIN:
-                raise error(
-                    f"{role} configuration {np.round(q, 6).tolist()} rad is at the elbow singularity (arm "
-                    f"{'stretched' if kappa > 0 else 'folded'}, cos(q2 + {self.beta:.4g}) = {kappa:.9f}): the CM "
-                    "cannot move radially from there; choose a configuration with the elbow bent"
-                )
+                found.append((role, np.asarray(q, dtype=float), "stretched" if kappa > 0 else "folded", kappa))
+        return found
+
+    def check_branches(self, q_start, q_goal):
+        """The branch used for the motion: the start's (the goal's when the start is at the
+        singularity, which lies on both; +1 when both are); GoalUnreachableError if start and goal
+        lie on different branches."""
+        singular = {role for role, *_ in self.singular_ends(q_start, q_goal)}
         b_start, b_goal = self.branch(q_start), self.branch(q_goal)
-        if b_start == b_goal:
-            return b_start
+        if "goal" in singular or ("start" not in singular and b_start == b_goal):
+            return b_start if "start" not in singular else 1.0
+        if "start" in singular:
+            return b_goal
         alternative = self.other_branch_goal(q_goal, b_start)
         hint = "" if alternative is None else f"; the goal with the same CM on the start's branch is {np.round(alternative, 6).tolist()} rad"
         raise GoalUnreachableError(

@@ -35,7 +35,9 @@ from peakforce_ros.cm_planner import CMProblem, minimum_time, plan
 from peakforce_ros.errors import (
     GoalUnreachableError,
     InfeasibleError,
+    InvalidGoalError,
     InvalidRequestError,
+    InvalidStartError,
     NoCollisionFreePlanError,
     PlanningTimeoutError,
 )
@@ -153,6 +155,8 @@ class CMOptimal:
     def __call__(self, request: ManeuverRequest) -> JointPlan:
         robot, options, mapping, budget = request.robot, request.options, request.mapping, request.budget
         timings, diagnostics = request.timings, request.diagnostics
+        if isinstance(mapping, TwoJointPlanarMapping):
+            self._check_not_singular(request)
         repair = CollisionRepair(robot, mapping, request.strict_checker, request.boxes, request.branch, budget,
                                  request.user_vias, diagnostics)
         cm_plan = trajectory = None
@@ -221,6 +225,25 @@ class CMOptimal:
         raise NoCollisionFreePlanError(
             f"no collision-free maneuver within {options.max_iterations} repair iterations: {last_problem}"
         )
+
+    @staticmethod
+    def _check_not_singular(request):
+        """A start or goal of a planar 2-joint arm at the elbow singularity: GoalUnreachableError for
+        the CM-optimal motion (the re-timing strategies plan a joint path from or to it), or, when they
+        do not apply to the request, InvalidStartError / InvalidGoalError (no strategy can plan it)."""
+        singular = request.mapping.singular_ends(request.q_start, request.q_goal)
+        if not singular:
+            return
+        role, q, shape, kappa = singular[0]
+        reason = (f"{role} configuration {np.round(q, 6).tolist()} rad is at the elbow singularity (arm {shape}, "
+                  f"cos(q2 + {request.mapping.beta:.4g}) = {kappa:.9f}): the CM cannot move radially from there at "
+                  f"rest, so no CM-optimal motion {'starts' if role == 'start' else 'ends'} there")
+        try:
+            _check_retiming_applies(request, "the joint-path strategies")
+        except NotApplicable as exc:
+            error = InvalidStartError if role == "start" else InvalidGoalError
+            raise error(f"{reason}, and {exc}; choose a configuration with the elbow bent") from None
+        raise GoalUnreachableError(reason)
 
     @staticmethod
     def _global_reference(request, trajectory, waypoints, repair, last_path):
