@@ -16,7 +16,8 @@ strategy that won.
   acceleration limits (:func:`.retiming.retime_min_peak_force`).
 - :class:`SampledPathRetimed` (``"sampled_path"``; with boxes or self-collision pairs): collision-free joint paths
   from OMPL's RRTConnect (:func:`.sampling.sample_collision_free_path`) with up to :data:`SAMPLING_SEEDS`
-  seeds within the sampling budget, each timed the same way; the lowest peak base force wins.
+  seeds within the sampling budget (up to :data:`SAMPLING_MAX_SEEDS` while every path found is too
+  long for the duration), each timed the same way; the lowest peak base force wins.
 
 A strategy that does not apply to a request (the re-timing ones with caller-given CM vias, a CM
 jerk limit or ``minimum_time``) raises :class:`NotApplicable`.
@@ -62,6 +63,10 @@ SAMPLING_BUDGET_S = 5.0
 #: collision-free path is re-timed and the lowest peak base force wins (RRTConnect's path, and so the
 #: force, depends on its random draws).
 SAMPLING_SEEDS = 3
+#: While every collision-free path sampled so far is too long for the duration under the joint
+#: limits, further seeds (up to this many in all) are tried within the sampling budget: RRTConnect's
+#: detours differ from draw to draw (on a UR5 box scene the first three need 3.4-5.1 s, the fifth 2.5 s).
+SAMPLING_MAX_SEEDS = 12
 #: A further seed is tried only with at least this much (s) of the sampling budget and of the call's left.
 SAMPLING_MIN_SHARE_S = 0.5
 #: The shortest duration a refusal offers lies this fraction above the time-optimal one.
@@ -445,9 +450,11 @@ class SampledPathRetimed:
         budget.check("before sampling a collision-free joint path")
         started = time.perf_counter()
         limits = joint_limits_of(request)
-        best, failures = None, []
+        best, failures, too_long = None, [], []
         request.diagnostics["sampled_seeds"] = 0
-        for seed in range(SAMPLING_SEEDS):
+        for seed in range(SAMPLING_MAX_SEEDS):
+            if seed >= SAMPLING_SEEDS and (best is not None or not too_long):
+                break  # further seeds only while every path found is too long for the duration
             # the first seed has the whole sampling budget; further ones only what it left over
             share = SAMPLING_BUDGET_S - (time.perf_counter() - started) if seed else SAMPLING_BUDGET_S
             share = min(share, budget.remaining())
@@ -471,6 +478,8 @@ class SampledPathRetimed:
                 joint_plan = _retimed_plan(request, sampled.path, "sampled joint path")
             except (NoCollisionFreePlanError, InfeasibleError) as exc:
                 failures.append(exc)  # too slow or clipping a box: another sampled path may not be
+                if isinstance(exc, InfeasibleError):
+                    too_long.append(sampled.path)
                 continue
             finally:
                 request.timings["retiming_s"] = request.timings.get("retiming_s", 0.0) + time.perf_counter() - tick
@@ -480,6 +489,21 @@ class SampledPathRetimed:
                 request.diagnostics["sampled_waypoints"] = len(sampled.waypoints)
                 request.diagnostics["sampled_seed"] = seed
         if best is None:
-            # a collision-free path that is too slow says more than a sampling failure
-            raise next((e for e in failures if isinstance(e, InfeasibleError)), failures[0])
+            if too_long:  # a collision-free path that is too slow says more than a sampling failure
+                raise self._too_long(request, too_long, limits)
+            raise failures[0]
         return best[1]
+
+    @staticmethod
+    def _too_long(request, paths, limits):
+        """InfeasibleError for collision-free sampled ``paths`` that are all too long for the duration:
+        the duration in which the fastest of them fits (a shorter collision-free path may exist)."""
+        options = request.options
+        fastest = min(shortest_duration(request.robot, path, limits, options.output_rate_hz) for path in paths)
+        fastest = math.ceil(fastest * (1.0 + SHORTEST_DURATION_MARGIN) * 1000.0) / 1000.0
+        return InfeasibleError(
+            f"duration {request.duration:.6g} s is too short for the joint limits along every collision-free joint "
+            f"path found ({len(paths)} sampled by RRTConnect, {request.diagnostics['sampled_seeds']} seeds; the "
+            f"straight joint line and the path nearest the CM-optimal one collide); the fastest of them fits in "
+            f"{fastest:.3f} s ({100 * SHORTEST_DURATION_MARGIN:.0f} % above its time-optimal motion)"
+        )

@@ -1,0 +1,53 @@
+"""Refusals that say what is true: a sampled path too long for the duration is not the last word."""
+
+import numpy as np
+import pytest
+
+from peakforce_ros.bench.random_maneuvers import Scene, _samples, load_robot, measure_motion, recheck_plan
+from peakforce_ros.errors import InfeasibleError
+from peakforce_ros.robot import ObstacleBox, plan_maneuver
+from peakforce_ros.robot import strategies
+
+# scene 83 of `make_scenes(ur5, 100, (1, 3), 1)`: three boxes over the forearm's straight motion; the
+# first three RRTConnect paths (seeds 0-2) detour 12-20 rad and need 3.4-5.1 s under the velocity
+# limits, the fifth (seed 4) 2.5 s. It was refused as "3 s is too short for the joint limits".
+UR5_START = [0.17309160126553103, 4.766774674801436, -1.0478439226993288, -2.5614534219714242,
+             3.6738555022419686, -5.607092598318905]
+UR5_GOAL = [0.38748297024166267, 5.37920533280405, -0.1760170673153738, -1.3688846780362767,
+            3.5487292321012984, -4.855471847290059]
+UR5_BOXES = (
+    ObstacleBox("box0", (-0.02369516708381538, 0.08804475842743717, 0.9476339593292827), size=(0.08866758345165858,) * 3),
+    ObstacleBox("box1", (0.06045322399570789, 0.13668154221431744, 0.9345961606366948), size=(0.06906652476372949,) * 3),
+    ObstacleBox("box2", (0.040916434412563665, 0.11814367359862656, 0.8639040183360446), size=(0.06056176638796118,) * 3),
+)
+
+
+@pytest.fixture(scope="module")
+def ur5():
+    return load_robot("ur5")
+
+
+@pytest.fixture
+def roomy_sampling(monkeypatch):
+    # the sampling budget is wall time: a generous one keeps the seeds tried independent of the load
+    monkeypatch.setattr(strategies, "SAMPLING_BUDGET_S", 60.0)
+
+
+def test_further_seeds_are_sampled_while_every_path_is_too_long(ur5, roomy_sampling):
+    result = plan_maneuver(ur5, UR5_START, UR5_GOAL, 3.0, boxes=UR5_BOXES)
+    assert result.strategy == "sampled_path"
+    assert result.diagnostics["sampled_seeds"] > strategies.SAMPLING_SEEDS
+    scene = Scene(83, np.array(UR5_START), np.array(UR5_GOAL), UR5_BOXES, 0)
+    assert recheck_plan(ur5, scene, result, measure_motion(ur5, _samples(result, 0.0), scene)) == ""
+
+
+def test_when_every_sampled_path_is_too_long_the_refusal_says_so_and_offers_the_fastest(ur5, roomy_sampling,
+                                                                                        monkeypatch):
+    monkeypatch.setattr(strategies, "SAMPLING_MAX_SEEDS", 3)
+    with pytest.raises(InfeasibleError, match=r"too short for the joint limits along every collision-free joint path "
+                                              r"found \(3 sampled by RRTConnect, 3 seeds.*fastest of them fits in "
+                                              r"(\d\.\d+) s") as refusal:
+        plan_maneuver(ur5, UR5_START, UR5_GOAL, 1.0, boxes=UR5_BOXES)
+    offered = float(refusal.value.args[0].rsplit("fits in ", 1)[1].split(" s")[0])
+    # the fastest of seeds 0-2: at most seed 0's 3.443 s time-optimal (+1 %), and not below the 1 s asked for
+    assert 1.0 < offered <= 3.478
