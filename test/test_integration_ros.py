@@ -11,16 +11,18 @@ import time
 
 import numpy as np
 import pytest
+import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
 from peakforce_interfaces.srv import PlanManeuver
 from visualization_msgs.msg import Marker
 
 from peakforce_ros.cm_planner import CMProblem, PlannerOptions, ViaConstraint, plan
 from peakforce_ros.robot import RobotModel
-from peakforce_ros.ros.client import TOPICS, PlannerClient, paper_request
+from peakforce_ros.ros.client import SERVICE, TOPICS, PlannerClient, paper_request
 from peakforce_ros.scenarios.paper import PAPER_CM_VIA, PAPER_DURATION, PAPER_Q_GOAL, PAPER_Q_START
 from peakforce_ros.ros.checker_node import EXECUTED_STATUS, PLANNED_STATUS, stamp_key
 from peakforce_ros.ros.messages import duration_to_seconds
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from ros_processes import started_nodes
 
 REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -138,6 +140,65 @@ def test_published_trajectory_and_profile_equal_the_response(client, paper_plan)
     assert namespaces == {"cm_path", "cm_vias"}
     via = [m for m in markers.markers if m.ns == "cm_vias"][0]
     assert (via.pose.position.x, via.pose.position.y) == pytest.approx(PAPER_CM_VIA)
+
+
+def taken(entity, take, timeout: float):
+    """What ``take(entity.handle)`` returns once it has something (not None, nor a None header), or None after
+    ``timeout`` s; for entities that no executor serves (their messages wait in the middleware until taken)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        with entity.handle:
+            item = take(entity.handle)
+        if item is not None and item[0] is not None:
+            return item
+        time.sleep(0.005)
+    return None
+
+
+def test_the_response_leaves_the_planner_before_the_plan_topics(client):
+    """On the wire, by the planner's own write times (DDS source timestamps, one clock): a plan's response is
+    sent before its ~/trajectory, ~/base_wrench_profile and ~/markers messages, so a caller waits for none of them.
+
+    A node of its own, spun by nobody: the response and the topic messages are taken from the middleware
+    with their sample info. A request whose response or topics do not arrive (DDS still matching) is sent again."""
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("wire_order_client", context=context)
+    try:
+        service = node.create_client(PlanManeuver, SERVICE)
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        subscriptions = {key: node.create_subscription(TOPICS[key][1], TOPICS[key][0], lambda msg: None,
+                                                       latched if key == "markers" else reliable)
+                         for key in ("trajectory", "base_wrench_profile", "markers")}
+        stamp_of = {"trajectory": lambda m: m.header.stamp, "base_wrench_profile": lambda m: m.header.stamp,
+                    "markers": lambda m: m.markers[0].header.stamp if m.markers else None}
+        assert service.wait_for_service(timeout_sec=30.0)
+        deadline = time.monotonic() + 60.0
+        order = None
+        while order is None and time.monotonic() < deadline:
+            service.call_async(paper_request())
+            answer = taken(service, lambda handle: handle.take_response(Response), 5.0)
+            if answer is None:
+                continue
+            header, response = answer
+            assert response.error_code == Response.SUCCESS, response.message
+            sent = {}
+            for key, subscription in subscriptions.items():
+                while key not in sent:
+                    message = taken(subscription, lambda handle: handle.take_message(TOPICS[key][1], False), 5.0)
+                    if message is None:
+                        break
+                    if stamp_of[key](message[0]) == response.trajectory.header.stamp:
+                        sent[key] = message[1]["source_timestamp"]
+            if len(sent) == len(subscriptions):
+                order = header.source_timestamp, sent
+        assert order is not None, "no response with its three plan topics within 60 s"
+        response_sent, topics_sent = order
+        assert all(response_sent < stamp for stamp in topics_sent.values()), (response_sent, topics_sent)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
 
 
 def test_checker_finds_the_planned_peak(client, paper_plan):

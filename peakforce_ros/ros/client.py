@@ -2,7 +2,9 @@
 
 Used by ``make demo``, the service-latency benchmark and the integration tests. The client node
 lives in an rclpy context of its own and is spun in a background thread, so calls block only the
-caller. Also builds the paper's two-link request.
+caller: the spin thread wakes a waiting caller as soon as the executor step that took its response
+ends (not one executor round later, through the future's done callbacks). Also builds the paper's
+two-link request.
 """
 
 from __future__ import annotations
@@ -91,12 +93,18 @@ class PlannerClient:
             self.node.create_subscription(msg_type, topic, self._collector(key), qos)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
+        self._closing = False
         self._thread = threading.Thread(target=self._spin, name=f"{name}-spin", daemon=True)
         self._thread.start()
 
     def _spin(self):
+        """Spin until closed; after every executor step, wake the callers waiting for responses (the step
+        that took a response has completed its future)."""
         try:
-            self.executor.spin()
+            while not self._closing and self.context.ok():
+                self.executor.spin_once()
+                with self._condition:
+                    self._condition.notify_all()
         except Exception:  # the context was shut down under the executor
             pass
 
@@ -177,24 +185,17 @@ class PlannerClient:
         return self.wait_all([self.call_async(request)], timeout)[0]
 
     def wait_all(self, futures, timeout: float = 60.0) -> list:
-        """Results of ``futures`` in order; TimeoutError naming how many are missing."""
-        done = threading.Event()
-        remaining = [len(futures)]
-        lock = threading.Lock()
+        """Results of ``futures`` (of this client's calls) in order; TimeoutError naming how many are missing.
 
-        def one_done(_future):
-            with lock:
-                remaining[0] -= 1
-                if remaining[0] == 0:
-                    done.set()
-
-        for future in futures:
-            future.add_done_callback(one_done)
-        if not futures:
-            return []
-        if not done.wait(timeout):
-            missing = sum(1 for f in futures if not f.done())
-            raise TimeoutError(f"{missing} of {len(futures)} plan_maneuver calls got no response within {timeout} s")
+        Woken by the spin thread after each executor step (a future is completed inside one)."""
+        deadline = time.monotonic() + timeout
+        with self._condition:
+            while not all(future.done() for future in futures):
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    missing = sum(1 for f in futures if not f.done())
+                    raise TimeoutError(f"{missing} of {len(futures)} plan_maneuver calls got no response within {timeout} s")
+                self._condition.wait(left)
         return [future.result() for future in futures]
 
     def received(self, key: str, since: float = 0.0) -> list:
@@ -236,6 +237,7 @@ class PlannerClient:
         return found[0] if self.wait_for("diagnostics", matches, timeout, since) is not None else None
 
     def close(self) -> None:
+        self._closing = True
         self.executor.shutdown(timeout_sec=1.0)
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)

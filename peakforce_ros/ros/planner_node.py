@@ -17,7 +17,11 @@ Threading: one single-threaded executor serves /joint_states, the service and th
 multi-threaded executor costs 5x the CPU per message when idle). Requests are planned in a pool
 of ``max_concurrent_plans`` worker threads; the service callback is a coroutine that waits for its
 worker without holding the executor, so a request that overruns ``planning_timeout`` is answered
-TIMED_OUT on time. Every request gets a response: project errors map to their code, anything else
+TIMED_OUT on time. The answer goes first: a plan's display topics (``~/trajectory``,
+``~/base_wrench_profile``, ``~/markers``) are built and published by its worker once the service has
+sent the response (a plan sent to the controller is sent before the answer, as before). After start-up
+the node's objects are frozen out of the garbage collector (``gc.freeze``), so that a full collection
+walks only what the requests created (a few ms) instead of the ~120k objects of the loaded libraries. Every request gets a response: project errors map to their code, anything else
 to INTERNAL_ERROR (logged with its traceback), and a node stopped by SIGINT or SIGTERM answers the
 requests still planning INTERRUPTED before it exits.
 """
@@ -26,6 +30,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import dataclasses
+import gc
 import os
 import sys
 import threading
@@ -80,6 +85,8 @@ STOP_LEAD_S = 0.25
 STOP_LINGER_S = 0.5
 #: Longest time (s) a stopping planner spends sending the INTERRUPTED answers.
 STOP_ANSWER_TIMEOUT_S = 2.0
+#: Longest wait (s) of a plan's display topics for the service to send its response (an executor busy or stopping).
+DISPLAY_AFTER_ANSWER_WAIT_S = 1.0
 
 
 #: /joint_states as the planner needs it: only the latest sample, kept by the middleware until taken.
@@ -107,17 +114,25 @@ def _is_empty(joint_state: JointState) -> bool:
 class PendingRequest:
     """One request in flight: answered exactly once, by its worker, its deadline or a stop (first wins).
 
-    ``answered`` is a threading.Event for blocking callers; ``future`` an rclpy Future (bound to the
-    node's executor, so that answering wakes it) for the service coroutine.
+    ``answered`` is a threading.Event for blocking callers; ``future`` an rclpy Future for the service
+    coroutine, and answering wakes ``executor`` (the node's) to resume it. ``delivered`` is set once
+    the answer has left: at once for an in-process caller or the action, and for a service request once
+    the service has sent the response (``over_service``). ``displayed`` is set once nothing more is
+    published for the request: its display topics published after the answer, or none to publish.
     """
 
-    def __init__(self, plan_id: str, executor=None):
+    def __init__(self, plan_id: str, executor=None, over_service: bool = False):
         self.plan_id = plan_id
         self.answered = threading.Event()
+        self.delivered = threading.Event()
+        if not over_service:
+            self.delivered.set()
+        self.displayed = threading.Event()
         self.future = Future(executor=executor)
-        if executor is not None:
-            self.future.add_done_callback(lambda _future: None)  # answering wakes the executor
+        self._executor = executor
         self.response: PlanManeuver.Response | None = None
+        #: publishes the plan's display topics (None: nothing to publish)
+        self.display = None
         #: ROS time (ns) when the plan was sent to the controller (None: not sent)
         self.sent_at: int | None = None
         self._lock = threading.Lock()
@@ -126,15 +141,22 @@ class PendingRequest:
     def done(self) -> bool:
         return self.answered.is_set()
 
-    def answer(self, response: PlanManeuver.Response) -> bool:
-        """Record ``response`` unless an answer came first; True if this one is the answer."""
+    def answer(self, response: PlanManeuver.Response, display=None) -> bool:
+        """Record ``response`` unless an answer came first; True if this one is the answer. ``display``
+        (a callable publishing the plan's display topics) is for whoever answered to call afterwards
+        (:meth:`PlannerNode.publish_display`); without it the request is done once answered."""
         with self._lock:
             if self.answered.is_set():
                 return False
             response.plan_id = self.plan_id
             self.response = response
+            self.display = display
             self.answered.set()
+        if display is None:
+            self.displayed.set()
         self.future.set_result(response)
+        if self._executor is not None:
+            self._executor.wake()  # its next step resumes the service coroutine (no done-callback task in between)
         return True
 
 
@@ -252,12 +274,14 @@ class PlannerNode(Node):
         )
 
     # ------------------------------------------------------------------------------ requests
-    def submit(self, request, executor=None, execute: bool | None = None, progress=None) -> PendingRequest:
+    def submit(self, request, executor=None, execute: bool | None = None, progress=None,
+               over_service: bool = False) -> PendingRequest:
         """Queue ``request`` for the worker pool; the returned PendingRequest is answered within
         ``planning_timeout`` of a worker taking it up (TIMED_OUT), or at a stop (INTERRUPTED), whatever
         the worker does. Requests beyond ``max_concurrent_plans`` wait their turn, their clock not running.
-        ``execute`` overrides the request's field; ``progress`` is passed to the robot layer (ManeuverOptions)."""
-        pending = PendingRequest(uuid.uuid4().hex[:12], executor)
+        ``execute`` overrides the request's field; ``progress`` is passed to the robot layer (ManeuverOptions);
+        ``over_service``: the answer goes out through the service, and the display topics wait for it."""
+        pending = PendingRequest(uuid.uuid4().hex[:12], executor, over_service)
         with self._pending_lock:
             if self._stopping:
                 pending.answer(responses.error_response(PlanningInterruptedError("the planner is stopping")))
@@ -272,8 +296,9 @@ class PlannerNode(Node):
             deadline_timer = threading.Timer(timeout + TIMEOUT_GRACE_S, self._time_out, (pending, timeout))
             deadline_timer.daemon = True
             deadline_timer.start()
+            display = None
             try:
-                response = self.plan(request, started, pending, execute, progress)
+                response, display = self.plan(request, started, pending, execute, progress)
             except Exception as exc:  # every request gets an answer, whatever went wrong
                 response = responses.error_response(exc)
                 if pending.done:  # answered TIMED_OUT or INTERRUPTED before the worker gave up
@@ -286,7 +311,8 @@ class PlannerNode(Node):
                     )
             finally:
                 deadline_timer.cancel()
-            self._finish(pending, response)
+            if self._finish(pending, response, display) and display is not None:
+                self.publish_display(pending)
 
         try:
             self._planning_pool.submit(job)
@@ -294,9 +320,9 @@ class PlannerNode(Node):
             self._finish(pending, responses.error_response(PlanningInterruptedError(f"the planner is stopping ({exc})")))
         return pending
 
-    def _finish(self, pending: PendingRequest, response) -> bool:
+    def _finish(self, pending: PendingRequest, response, display=None) -> bool:
         """Answer ``pending`` with ``response`` unless it is answered already; True if this was the answer."""
-        answered = pending.answer(response)
+        answered = pending.answer(response, display)
         with self._pending_lock:
             self._pending.pop(pending.plan_id, None)
         return answered
@@ -306,15 +332,35 @@ class PlannerNode(Node):
         if self._finish(pending, responses.error_response(exc)):
             self.get_logger().warning(f"plan_maneuver {pending.plan_id} refused ({code_name(exc)}): {exc}")
 
+    def publish_display(self, pending: PendingRequest) -> None:
+        """Publish ``pending``'s display topics once its answer has left (see :class:`PendingRequest`), then
+        set ``displayed``. Called by the thread that answered, never by the executor."""
+        try:
+            if not pending.delivered.wait(DISPLAY_AFTER_ANSWER_WAIT_S):
+                self.get_logger().warning(
+                    f"plan_maneuver {pending.plan_id}: the response was not sent within {DISPLAY_AFTER_ANSWER_WAIT_S:g} s; "
+                    "publishing the plan's topics anyway")
+            pending.display()
+        except Exception as exc:  # the node is going away: the answer stands
+            self.get_logger().error(f"plan_maneuver {pending.plan_id}: publishing the plan's topics failed: {exc}")
+        finally:
+            pending.displayed.set()
+
     def respond(self, request) -> PlanManeuver.Response:
-        """Plan ``request`` and return its response (blocking; for in-process callers and tests)."""
+        """Plan ``request`` and return its response once the plan's topics are published (blocking; for
+        in-process callers and tests)."""
         pending = self.submit(request)
         pending.answered.wait()
+        pending.displayed.wait()
         return pending.response
 
     async def _on_plan_maneuver(self, request, response):
-        pending = self.submit(request, self.executor)
-        return await pending.future
+        pending = self.submit(request, self.executor, over_service=True)
+        answer = await pending.future
+        # rclpy sends the returned response in this same executor step, right after this coroutine returns;
+        # a task created now runs in a later step, so it marks the response as sent for the display topics.
+        self.executor.create_task(pending.delivered.set)
+        return answer
 
     def interrupt_pending(self) -> int:
         """Answer every request still planning INTERRUPTED and refuse new ones; returns how many were answered."""
@@ -344,8 +390,9 @@ class PlannerNode(Node):
 
     # ------------------------------------------------------------------------------ planning
     def plan(self, request, received: float, pending: PendingRequest | None = None, execute: bool | None = None,
-             progress=None) -> PlanManeuver.Response:
-        """Validate ``request``, plan within the planning timeout, publish, execute if asked; the response."""
+             progress=None):
+        """Validate ``request``, plan within the planning timeout, execute if asked; returns the response and
+        a callable that publishes the plan's display topics (None: nothing to publish), for after the answer."""
         from peakforce_ros.robot import plan_maneuver
 
         defaults = self.defaults()
@@ -377,24 +424,17 @@ class PlannerNode(Node):
             ) from exc
         requests.check_result_size(result, request, defaults.output_rate_hz)
         if pending is not None and pending.done:  # answered TIMED_OUT or INTERRUPTED meanwhile: nothing to publish
-            return pending.response
+            return pending.response, None
         planning_time = time.monotonic() - received
         stamp = self.get_clock().now().to_msg()
         plan_id = pending.plan_id if pending is not None else ""
         response, trajectory, profile = responses.success_response(
             self.in_base_frame(result), self.robot, options.method, stamp, self.base_frame, planning_time, plan_id
         )
-        to_base = self.base_placement.inverse()
-        markers = plan_markers(
-            [box.moved(to_base, self.base_frame) for box in boxes],
-            self.robot.points_in_frame(self.cm_path(result), self.base_frame),
-            [self.robot.points_in_frame(self.robot.to_base_frame(v.position), self.base_frame) for v in (result.cm_vias or ())],
-            self.base_frame, stamp,
-        )
-        with self._publish_lock:
-            self.trajectory_publisher.publish(trajectory)
-            self.profile_publisher.publish(profile)
-            self.marker_publisher.publish(markers)
+
+        def display() -> None:
+            self.publish_plan(trajectory, profile, boxes, result, stamp)
+
         if execute:
             try:
                 sent_at = self.execute(trajectory, plan_id, q_start)
@@ -406,9 +446,24 @@ class PlannerNode(Node):
                 response.error_code = PlanManeuver.Response.START_NOT_CURRENT
                 response.message = f"execution refused: {exc} (the plan: {response.message})"
                 self.get_logger().warning(f"plan_maneuver {plan_id}: {response.message}")
-                return response
+                return response, display
         self.get_logger().info(f"plan_maneuver {plan_id}: {response.message}")
-        return response
+        return response, display
+
+    def publish_plan(self, trajectory: JointTrajectory, profile: BaseWrenchProfile, boxes, result, stamp) -> None:
+        """Publish a plan on ``~/trajectory`` and ``~/base_wrench_profile`` (the response's own messages) and its
+        RViz markers (boxes, CM path, CM vias in the base frame) on ``~/markers``."""
+        to_base = self.base_placement.inverse()
+        markers = plan_markers(
+            [box.moved(to_base, self.base_frame) for box in boxes],
+            self.robot.points_in_frame(self.cm_path(result), self.base_frame),
+            [self.robot.points_in_frame(self.robot.to_base_frame(v.position), self.base_frame) for v in (result.cm_vias or ())],
+            self.base_frame, stamp,
+        )
+        with self._publish_lock:
+            self.trajectory_publisher.publish(trajectory)
+            self.profile_publisher.publish(profile)
+            self.marker_publisher.publish(markers)
 
     def in_base_frame(self, result):
         """``result`` (robot layer: root frame) with its base wrench expressed in ``base_frame``."""
@@ -565,8 +620,20 @@ class PlannerNode(Node):
         return super().destroy_node()
 
 
+def started_planner() -> PlannerNode:
+    """The planner node, its start-up objects then frozen out of the garbage collector (``gc.freeze``).
+
+    The loaded libraries (Pinocchio, coal, OMPL, SciPy, rclpy, the robot model) leave ~120k objects
+    that a full collection walks in 40-120 ms; a plan's messages promote enough objects for one every
+    ~10-20 requests, which was the service's p99. Frozen, a full collection takes well under 1 ms.
+    """
+    node = PlannerNode()
+    gc.freeze()
+    return node
+
+
 def main(args=None):
-    code = run_node("peakforce_planner", PlannerNode, args=args)
+    code = run_node("peakforce_planner", started_planner, args=args)
     if any(thread.is_alive() for thread in threading.enumerate() if thread.name.startswith("planning")):
         # A plan still computing after the node answered it INTERRUPTED: do not wait for it.
         sys.stdout.flush()
