@@ -6,8 +6,10 @@ table of the round trip measured by the client (p50, p95, p99, max) and the plan
 planning_time (p50), with the machine's load average. Cases: the paper maneuver with its CM via
 (d_obs, h_obs) = (2.82, 1.3), and over the paper's table as a box (the via derived by the planner);
 each by a client that only calls the service and by one that also subscribes to the plan topics
-(trajectory, wrench profile, markers: it receives, and pays for, every plan twice). The four take
-turns call by call.
+(trajectory, wrench profile, markers: it receives, and pays for, every plan twice). The two clients
+run in processes of their own, as two users would: in one process the subscriber's deserialisation of
+every plan's topics (both clients' plans) would share the interpreter lock with the service-only
+client's response and be counted in its round trip. The four rows take turns call by call.
 Targets (2-core machine): with the CM via p50 <= 25 ms and p99 <= 75 ms, with the table box
 p50 <= 40 ms (the service-only client). With ``--check`` the exit code is 1 when a target is
 missed. Needs ROS_DOMAIN_ID (source scripts/env.sh).
@@ -16,7 +18,9 @@ missed. Needs ROS_DOMAIN_ID (source scripts/env.sh).
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import subprocess
 import sys
 import time
 
@@ -43,27 +47,81 @@ def table_request() -> PlanManeuver.Request:
 
 
 CASES = {"paper CM via": paper_request, "table box": table_request}
+#: The plan topics the subscribing client receives.
+PLAN_TOPICS = ("trajectory", "base_wrench_profile", "markers")
+
+
+def timed_call(client: PlannerClient, request) -> dict:
+    """One service call: round trip (s, perf_counter around the call), planning_time (s), error code and message."""
+    started = time.perf_counter()
+    response = client.call(request, timeout=30.0)
+    elapsed = time.perf_counter() - started
+    return {"round_trip": elapsed, "planning_time": response.planning_time, "error_code": response.error_code,
+            "message": response.message}
+
+
+def serve_calls(topics) -> int:
+    """The other client process: subscribes to ``topics``, then makes one call per case name read from stdin
+    and writes its :func:`timed_call` as one JSON line to stdout (first line: whether the service answered)."""
+    requests = {case: make_request() for case, make_request in CASES.items()}
+    with PlannerClient("peakforce_latency_subscribed", topics=topics) as client:
+        print(json.dumps({"ready": client.wait_for_service(60.0)}), flush=True)
+        for line in sys.stdin:
+            print(json.dumps(timed_call(client, requests[line.strip()])), flush=True)
+    return 0
+
+
+class ClientProcess:
+    """A :func:`serve_calls` client in a process of its own (same interpreter, environment and ROS domain)."""
+
+    def __init__(self, topics):
+        self.process = subprocess.Popen(
+            [sys.executable, "-m", "peakforce_ros.bench.service", "--serve-calls", ",".join(topics)],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=dict(os.environ),
+        )
+        if not self._reply().get("ready"):
+            raise RuntimeError("the subscribing client saw no /peakforce_planner/plan_maneuver service")
+
+    def _reply(self) -> dict:
+        for line in self.process.stdout:
+            if line.startswith("{"):
+                return json.loads(line)
+        raise RuntimeError(f"the subscribing client process ended (exit code {self.process.wait()})")
+
+    def call(self, case: str) -> dict:
+        self.process.stdin.write(case + "\n")
+        self.process.stdin.flush()
+        return self._reply()
+
+    def close(self) -> None:
+        if self.process.poll() is None:
+            self.process.stdin.close()
+            try:
+                self.process.wait(10.0)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait(5.0)
 
 
 def measure(calls: int, warmup: int) -> list[dict]:
     """One row per (case, client): round-trip and planning_time seconds of ``calls`` counted calls.
 
+    The service-only client runs in this process, the subscribing one in a :class:`ClientProcess`.
     The four (case, client) pairs take turns call by call, so a change of machine load hits all alike.
     """
     processes = start_nodes(checker=False, fake_arm=False)
-    clients = []
+    client = subscribed_client = None
     try:
         if not processes["planner_node"].wait_for_output("ready", timeout=60.0):
             raise RuntimeError(f"planner_node did not start:\n{processes['planner_node'].output()}")
-        for subscribed in (False, True):
-            topics = ("trajectory", "base_wrench_profile", "markers") if subscribed else ()
-            clients.append((subscribed, PlannerClient(f"peakforce_latency{'_subscribed' if subscribed else ''}", topics=topics)))
-        for _, client in clients:
-            if not client.wait_for_service(60.0):
-                raise RuntimeError("no /peakforce_planner/plan_maneuver service")
-        rows = [{"case": case, "subscribed": subscribed, "client": client, "request": make_request(),
-                 "round_trips": [], "planning_times": []}
-                for subscribed, client in clients for case, make_request in CASES.items()]
+        client = PlannerClient("peakforce_latency", topics=())
+        if not client.wait_for_service(60.0):
+            raise RuntimeError("no /peakforce_planner/plan_maneuver service")
+        subscribed_client = ClientProcess(PLAN_TOPICS)
+        requests = {case: make_request() for case, make_request in CASES.items()}
+        calls_of = {False: lambda case: timed_call(client, requests[case]), True: subscribed_client.call}
+        rows = [{"case": case, "subscribed": subscribed, "round_trips": [], "planning_times": []}
+                for subscribed in (False, True) for case in CASES]
         indices = range(warmup + calls)
         if sys.stderr.isatty():  # progress on a terminal only, quiet in pipes and CI
             from tqdm import tqdm
@@ -71,22 +129,21 @@ def measure(calls: int, warmup: int) -> list[dict]:
             indices = tqdm(indices, desc="plan_maneuver calls", file=sys.stderr, leave=False)
         for index in indices:
             for row in rows:
-                started = time.perf_counter()
-                response = row["client"].call(row["request"], timeout=30.0)
-                elapsed = time.perf_counter() - started
-                if response.error_code != PlanManeuver.Response.SUCCESS:
-                    raise RuntimeError(f"{row['case']}: call {index} failed ({response.error_code}): {response.message}")
+                result = calls_of[row["subscribed"]](row["case"])
+                if result["error_code"] != PlanManeuver.Response.SUCCESS:
+                    raise RuntimeError(f"{row['case']}: call {index} failed ({result['error_code']}): {result['message']}")
                 if index >= warmup:
-                    row["round_trips"].append(elapsed)
-                    row["planning_times"].append(response.planning_time)
+                    row["round_trips"].append(result["round_trip"])
+                    row["planning_times"].append(result["planning_time"])
         load = os.getloadavg()
         for row in rows:
             row["round_trips"], row["planning_times"] = np.array(row["round_trips"]), np.array(row["planning_times"])
             row["load"] = load
-            del row["client"], row["request"]
         return rows
     finally:
-        for _, client in clients:
+        if subscribed_client is not None:
+            subscribed_client.close()
+        if client is not None:
             client.close()
         stop_nodes(processes)
 
@@ -123,7 +180,10 @@ def main(argv=None) -> int:
     parser.add_argument("--calls", type=int, default=100, help="counted service calls per row (default 100)")
     parser.add_argument("--warmup", type=int, default=5, help="calls before measuring, not counted (default 5)")
     parser.add_argument("--check", action="store_true", help="exit 1 if a target is missed")
+    parser.add_argument("--serve-calls", metavar="TOPICS", help=argparse.SUPPRESS)  # the subscribing client's process
     args = parser.parse_args(argv)
+    if args.serve_calls is not None:
+        return serve_calls(tuple(topic for topic in args.serve_calls.split(",") if topic))
     if args.calls < 1 or args.warmup < 0:
         print("peakforce-bench-service: --calls must be >= 1 and --warmup >= 0", file=sys.stderr)
         return 2
