@@ -2,6 +2,8 @@
 
 import re
 
+import pytest
+
 from peakforce_ros.bench.service import main
 
 
@@ -17,3 +19,16 @@ def test_a_short_run_prints_the_four_rows(capsys):
         p50, p95, p99, worst, planning = (float(cell) for cell in row.split("|")[3:8])
         assert 0.0 < planning <= p50 <= p95 <= p99 <= worst  # the planner's own time is inside each round trip
     assert re.search(r"targets met: (yes|no)", out)
+
+
+def test_the_breakdown_prints_each_step_per_case(capsys):
+    assert main(["--breakdown", "--calls", "2"]) == 0
+    out = capsys.readouterr().out
+    rows = {line.split("|")[1].strip(): [float(cell) for cell in line.split("|")[2:-1]]
+            for line in out.splitlines() if re.match(r"\| (paper CM via|table box) \|", line)}
+    assert set(rows) == {"paper CM via", "table box"}
+    for steps in rows.values():
+        assert len(steps) == 7 and all(value > 0.0 for value in steps[1:])
+        # the critical path: every step but the display topics, which come after the answer
+        assert steps[-1] == pytest.approx(sum(steps[:5]), abs=0.031)  # each printed to 0.01 ms
+    assert re.search(r"after gc\.freeze\(\), as the planner node does: [0-9.]+ ms", out)

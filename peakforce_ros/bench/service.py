@@ -13,11 +13,18 @@ client's response and be counted in its round trip. The four rows take turns cal
 Targets (2-core machine): with the CM via p50 <= 25 ms and p99 <= 75 ms, with the table box
 p50 <= 40 ms (the service-only client). With ``--check`` the exit code is 1 when a target is
 missed. Needs ROS_DOMAIN_ID (source scripts/env.sh).
+
+``--breakdown`` instead plans the same requests in-process (a PlannerNode of this process, no
+service, no hand-offs) and prints the median CPU time (``time.process_time``, which other jobs
+inflate less than wall time) of each step a round trip goes through, with the time a full garbage
+collection of this process takes before and after ``gc.freeze()`` (the steps run frozen, as in the
+planner node's process).
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
 import subprocess
@@ -148,6 +155,85 @@ def measure(calls: int, warmup: int) -> list[dict]:
         stop_nodes(processes)
 
 
+#: The steps of ``--breakdown``, in the order a round trip goes through them (True: on the critical path).
+BREAKDOWN_STEPS = {
+    "parse, checks, log": True, "plan_maneuver": True, "response messages": True, "serialise response": True,
+    "deserialise response": True, "display topics": False,
+}
+
+
+def breakdown(calls: int) -> list[str]:
+    """Markdown lines: median CPU ms of each step of a request, planned in-process ``calls`` times per case."""
+    import rclpy
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    import peakforce_ros.robot
+    from peakforce_ros.ros import responses
+    from peakforce_ros.ros.planner_node import PlannerNode
+
+    steps = {}
+
+    def timed(name, function):
+        def run(*args, **kwargs):
+            started = time.process_time()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                steps.setdefault(name, []).append(time.process_time() - started)
+        return run
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = PlannerNode(context=context)
+    objects = len(gc.get_objects())
+    started = time.process_time()
+    gc.collect()
+    unfrozen = time.process_time() - started
+    gc.freeze()  # as the planner node's process does after start-up
+    started = time.process_time()
+    gc.collect()
+    frozen = time.process_time() - started
+    originals = peakforce_ros.robot.plan_maneuver, responses.success_response
+    peakforce_ros.robot.plan_maneuver = timed("plan_maneuver", originals[0])
+    responses.success_response = timed("response messages", originals[1])
+    lines = ["`peakforce-bench-service --breakdown`: median CPU ms per step over "
+             f"{calls} in-process plans per case (load average {os.getloadavg()[0]:.2f} at start)", "",
+             "| case | " + " | ".join(f"{name}{'' if critical else ' (after the answer)'}"
+                                   for name, critical in BREAKDOWN_STEPS.items()) + " | sum on the critical path |",
+             "|---" * (len(BREAKDOWN_STEPS) + 2) + "|"]
+    try:
+        for case, make_request in CASES.items():
+            request = make_request()
+            steps.clear()
+            for index in range(calls + 2):  # two warm-up plans
+                started = time.process_time()
+                response, display = node.plan(request, time.monotonic())
+                whole = time.process_time() - started
+                if response.error_code != PlanManeuver.Response.SUCCESS:
+                    raise RuntimeError(f"{case}: {response.message}")
+                steps.setdefault("whole plan()", []).append(whole)
+                serialised = timed("serialise response", serialize_message)(response)
+                timed("deserialise response", deserialize_message)(serialised, PlanManeuver.Response)
+                started = time.process_time()
+                display()
+                steps.setdefault("display topics", []).append(time.process_time() - started)
+            medians = {name: 1e3 * float(np.median(values[2:])) for name, values in steps.items()}
+            medians["parse, checks, log"] = (medians["whole plan()"] - medians["plan_maneuver"]
+                                             - medians["response messages"])
+            critical = sum(medians[name] for name, on_path in BREAKDOWN_STEPS.items() if on_path)
+            lines.append(f"| {case} | " + " | ".join(f"{medians[name]:.2f}" for name in BREAKDOWN_STEPS)
+                         + f" | {critical:.2f} |")
+    finally:
+        gc.unfreeze()
+        peakforce_ros.robot.plan_maneuver, responses.success_response = originals
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    lines += ["", f"A full garbage collection of this process with a planner node ({objects} objects): "
+              f"{1e3 * unfrozen:.1f} ms CPU; after gc.freeze(), as the planner node does: {1e3 * frozen:.2f} ms "
+              "(the steps above ran frozen)."]
+    return lines
+
+
 def table(rows, calls: int, warmup: int) -> tuple[list[str], bool]:
     """Markdown lines of the results and whether every target is met."""
     lines = [
@@ -180,6 +266,8 @@ def main(argv=None) -> int:
     parser.add_argument("--calls", type=int, default=100, help="counted service calls per row (default 100)")
     parser.add_argument("--warmup", type=int, default=5, help="calls before measuring, not counted (default 5)")
     parser.add_argument("--check", action="store_true", help="exit 1 if a target is missed")
+    parser.add_argument("--breakdown", action="store_true",
+                        help="CPU time of each step of a request, planned in-process (no service calls)")
     parser.add_argument("--serve-calls", metavar="TOPICS", help=argparse.SUPPRESS)  # the subscribing client's process
     args = parser.parse_args(argv)
     if args.serve_calls is not None:
@@ -191,6 +279,9 @@ def main(argv=None) -> int:
         print("peakforce-bench-service: ROS_DOMAIN_ID is not set; source scripts/env.sh first", file=sys.stderr)
         return 2
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    if args.breakdown:
+        print("\n".join(breakdown(args.calls)))
+        return 0
     lines, met = table(measure(args.calls, args.warmup), args.calls, args.warmup)
     print("\n".join(lines))
     print(f"\ntargets met: {'yes' if met else 'no'}")
