@@ -19,7 +19,7 @@ help:
 	@echo "make setup    create .venv from requirements.txt, build peakforce_interfaces and peakforce_ros with colcon"
 	@echo "make demo     plan the paper's two-link maneuver through the ROS service (sets up first)"
 	@echo "make test     run the whole test suite (sets up first)"
-	@echo "make bench    benchmarks in one run: planner (peakforce-bench), pipeline, service round trip, idle CPU"
+	@echo "make bench    benchmarks in one run: planner (peakforce-bench), pipeline, service round trip and its breakdown, idle CPU"
 	@echo "make bench-random  random UR5/Panda/two-link maneuvers against min-jerk, TOPP-RA, OMPL+TOPP-RA (peakforce-bench-random)"
 	@echo "make compare  comparison against min-jerk, ruckig, TOPP-RA (peakforce-compare)"
 
@@ -53,7 +53,7 @@ test: setup
 	source scripts/env.sh && python -m pytest test -q
 
 bench: setup
-	source scripts/env.sh && peakforce-bench && peakforce-bench-pipeline && peakforce-bench-service && peakforce-bench-idle
+	source scripts/env.sh && peakforce-bench && peakforce-bench-pipeline && peakforce-bench-service && peakforce-bench-service --breakdown && peakforce-bench-idle
 
 bench-random: setup
 	source scripts/env.sh && peakforce-bench-random --robot ur5 panda two_link --scenes 100 --boxes 0 1-3 --seed 1
