@@ -42,6 +42,7 @@ setup(
             "peakforce-bench-physics = peakforce_ros.bench.physics:main",
             "peakforce-bench-random = peakforce_ros.bench.random_maneuvers:main",
             "peakforce-bench-idle = peakforce_ros.bench.idle:main",
+            "peakforce-bench-retiming = peakforce_ros.bench.retiming:main",
         ],
     },
 )

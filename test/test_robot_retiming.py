@@ -9,8 +9,10 @@ import pytest
 from peakforce_ros.errors import InfeasibleError, InvalidRequestError
 from peakforce_ros.robot import RobotModel, base_wrench, quintic_resample
 from peakforce_ros.robot.joint_limits import JointLimits
-from peakforce_ros.robot.retiming import (DEFAULT_GRIDPOINTS, LIMIT_SAFETY, joint_path, retime_min_peak_force,
+from peakforce_ros.robot.retiming import (DEFAULT_GRIDPOINTS, LIMIT_SAFETY, METHODS, joint_path, retime_min_peak_force,
                                           shortest_duration)
+from peakforce_ros.robot.toppra_timing import _TimingProblem, time_optimal_duration
+from shipped_robots import shipped_panda
 from slider import SLIDER_MASS as MASS
 from slider import slider
 
@@ -39,39 +41,43 @@ def _check_samples(robot, result, q_start, q_goal, duration, gravity=(0.0, 0.0, 
     assert base_wrench(robot, *fine, gravity).peak_force <= result.peak_base_force * 1.005
 
 
-def test_slider_gets_the_bang_bang_force():
+@pytest.mark.parametrize("method", METHODS)
+def test_slider_gets_the_bang_bang_force(method):
     """1 m in 2 s: bang-bang over the averaged duration T - w, peak 4 m d / (T - w)^2."""
     robot = slider()
-    result = retime_min_peak_force(robot, [[0.0], [1.0]], 2.0, output_rate_hz=RATE)
+    result = retime_min_peak_force(robot, [[0.0], [1.0]], 2.0, output_rate_hz=RATE, method=method)
     _check_samples(robot, result, [0.0], [1.0], 2.0)
     assert result.peak_base_force == pytest.approx(4.0 * MASS * 1.0 / (2.0 - WINDOW) ** 2, rel=1e-3)
 
 
-def test_slider_at_its_velocity_limit_gets_the_trapezoid():
+@pytest.mark.parametrize("method", METHODS)
+def test_slider_at_its_velocity_limit_gets_the_trapezoid(method):
     """v_max = 0.6 m/s: bang-bang would reach 1 m/s; the optimum cruises at the limit,
     a = v^2 / (v T - d) (with the imposed limit LIMIT_SAFETY v_max and T - w)."""
     robot = slider(velocity=0.6)
-    result = retime_min_peak_force(robot, [[0.0], [1.0]], 2.0, output_rate_hz=RATE)
+    result = retime_min_peak_force(robot, [[0.0], [1.0]], 2.0, output_rate_hz=RATE, method=method)
     _check_samples(robot, result, [0.0], [1.0], 2.0)
     v = 0.6 * LIMIT_SAFETY
     assert np.abs(result.trajectory.velocities).max() == pytest.approx(v, rel=1e-4)
     assert result.peak_base_force == pytest.approx(MASS * v**2 / (v * (2.0 - WINDOW) - 1.0), rel=1e-3)
 
 
-def test_slider_with_gravity_along_its_axis():
+@pytest.mark.parametrize("method", METHODS)
+def test_slider_with_gravity_along_its_axis(method):
     """|F| = m |a + g| for gravity -g along the axis: accelerate gently against gravity, brake hard
     with it; the optimum p = P / m solves 1/(p - g) + 1/(p + g) = T^2 / (2 d):
     p = 2 d / T^2 + sqrt(4 d^2 / T^4 + g^2)."""
     robot = slider()
     g = 9.81
-    result = retime_min_peak_force(robot, [[0.0], [1.0]], 2.0, gravity=(-g, 0.0, 0.0), output_rate_hz=RATE)
+    result = retime_min_peak_force(robot, [[0.0], [1.0]], 2.0, gravity=(-g, 0.0, 0.0), output_rate_hz=RATE, method=method)
     _check_samples(robot, result, [0.0], [1.0], 2.0, gravity=(-g, 0.0, 0.0))
     T = 2.0 - WINDOW
     p = 2.0 / T**2 + math.sqrt(4.0 / T**4 + g**2)
     assert result.peak_base_force == pytest.approx(MASS * p, rel=1e-3)
 
 
-def test_too_short_a_duration_is_infeasible_with_the_shortest_that_fits():
+@pytest.mark.parametrize("method", METHODS)
+def test_too_short_a_duration_is_infeasible_with_the_shortest_that_fits(method):
     """Acceleration limit 0.8 m/s^2: 1 m takes at least 2 sqrt(d / a) = 2.236 s (plus the window)."""
     robot = slider()
     urdf = JointLimits.from_robot(robot)
@@ -80,14 +86,15 @@ def test_too_short_a_duration_is_infeasible_with_the_shortest_that_fits():
     assert shortest == pytest.approx(2.0 * math.sqrt(1.0 / (0.8 * LIMIT_SAFETY)) * 1.001 + WINDOW, rel=1e-4)
     # the message rounds up to the millisecond: asking for that duration then fits
     with pytest.raises(InfeasibleError, match=f"shortest that fits is {math.ceil(shortest * 1000) / 1000:.3f} s"):
-        retime_min_peak_force(robot, [[0.0], [1.0]], 2.0, limits=limits, output_rate_hz=RATE)
+        retime_min_peak_force(robot, [[0.0], [1.0]], 2.0, limits=limits, output_rate_hz=RATE, method=method)
     for gravity in ((0.0, 0.0, 0.0), (-9.81, 0.0, 0.0), (0.0, 0.0, -9.81)):
         result = retime_min_peak_force(robot, [[0.0], [1.0]], shortest, gravity=gravity, limits=limits,
-                                       output_rate_hz=RATE)
+                                       output_rate_hz=RATE, method=method)
         _check_samples(robot, result, [0.0], [1.0], shortest, gravity=gravity, limits=limits)
 
 
-def test_velocity_limit_alone_gives_the_shortest_duration():
+@pytest.mark.parametrize("method", METHODS)
+def test_velocity_limit_alone_gives_the_shortest_duration(method):
     """TOPP-RA's N uniform stages at the limit, the first and last from or to rest taking twice
     their time: (N + 2) / N d / v."""
     robot = slider(velocity=0.6)
@@ -95,8 +102,8 @@ def test_velocity_limit_alone_gives_the_shortest_duration():
     n = DEFAULT_GRIDPOINTS
     assert shortest == pytest.approx((n + 2) / n / (0.6 * LIMIT_SAFETY) * 1.001 + WINDOW, rel=1e-6)
     with pytest.raises(InfeasibleError, match="shortest that fits"):
-        retime_min_peak_force(robot, [[0.0], [1.0]], 0.95 * shortest, output_rate_hz=RATE)
-    result = retime_min_peak_force(robot, [[0.0], [1.0]], shortest, output_rate_hz=RATE)
+        retime_min_peak_force(robot, [[0.0], [1.0]], 0.95 * shortest, output_rate_hz=RATE, method=method)
+    result = retime_min_peak_force(robot, [[0.0], [1.0]], shortest, output_rate_hz=RATE, method=method)
     _check_samples(robot, result, [0.0], [1.0], shortest)
 
 
@@ -118,14 +125,15 @@ def test_two_link_straight_line_beats_min_jerk_and_keeps_its_path():
     assert result.peak_base_force < 0.9 * min_jerk
 
 
-def test_ur5_bent_path_with_gravity_and_acceleration_limits():
+@pytest.mark.parametrize("method", METHODS)
+def test_ur5_bent_path_with_gravity_and_acceleration_limits(method):
     robot = RobotModel.from_example_robot_data("ur5")
     q0 = np.array([0.2, -1.2, 1.0, -1.4, -1.5, 0.1])
     q1 = np.array([1.1, -0.6, 0.4, -0.8, -1.0, 0.9])
     waypoints = [q0, 0.5 * (q0 + q1) + np.array([0.3, -0.2, 0.0, 0.2, 0.0, 0.0]), q1]
     limits = dataclasses.replace(JointLimits.from_robot(robot), acceleration=np.full(6, 1.5))
     gravity = (0.0, 0.0, -9.81)
-    result = retime_min_peak_force(robot, waypoints, 2.5, gravity=gravity, limits=limits, output_rate_hz=RATE)
+    result = retime_min_peak_force(robot, waypoints, 2.5, gravity=gravity, limits=limits, output_rate_hz=RATE, method=method)
     _check_samples(robot, result, q0, q1, 2.5, gravity=gravity, limits=limits)
     path = joint_path(waypoints)
     # every sample lies on the given path
@@ -146,3 +154,78 @@ def test_bad_paths_are_refused_by_name():
         retime_min_peak_force(robot, [[3.0, 0.5], [3.2, 0.6], [3.0, 0.7]], 1.0)
     with pytest.raises(InvalidRequestError, match="duration"):
         retime_min_peak_force(robot, [[0.1, 0.2], [0.3, 0.4]], -1.0)
+
+
+@pytest.fixture(scope="module")
+def ur5():
+    return RobotModel.from_example_robot_data("ur5")
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return shipped_panda()
+
+
+# The cone program and the TOPP-RA search solve the same discretised problem, the cone program with the
+# force ball itself, TOPP-RA with a circumscribing polytope (at most this much larger radially).
+POLYTOPE_ERROR = {"two_link": 1.3e-3, "ur5": 1.3e-2, "panda": 1.3e-2}
+
+
+def _fixed_paths():
+    """(robot name, way-points, duration s, gravity) on which no joint limit binds."""
+    ur5_q0 = np.array([0.2, -1.2, 1.0, -1.4, -1.5, 0.1])
+    ur5_q1 = np.array([1.1, -0.6, 0.4, -0.8, -1.0, 0.9])
+    panda_q0 = np.array([0.1, -0.4, 0.2, -2.0, 0.1, 1.6, 0.5])
+    panda_q1 = np.array([0.9, 0.2, -0.3, -1.4, 0.6, 2.2, 1.2])
+    return [
+        ("two_link", [[0.3, 1.2], [1.2, 0.6]], 2.0, (0.0, 0.0, 0.0)),
+        ("ur5", [ur5_q0, ur5_q1], 3.0, (0.0, 0.0, 0.0)),
+        ("ur5", [ur5_q0, 0.5 * (ur5_q0 + ur5_q1) + np.array([0.3, -0.2, 0.0, 0.2, 0.0, 0.0]), ur5_q1], 2.5,
+         (0.0, 0.0, -9.81)),
+        ("panda", [panda_q0, 0.5 * (panda_q0 + panda_q1) + np.array([0.2, 0.1, -0.2, 0.0, 0.0, 0.1, 0.0]), panda_q1],
+         3.0, (0.0, 0.0, 0.0)),
+    ]
+
+
+@pytest.mark.parametrize("name, waypoints, duration, gravity", _fixed_paths())
+def test_cone_program_finds_the_toppra_search_optimum(name, waypoints, duration, gravity, ur5, panda):
+    robot = {"two_link": RobotModel.paper_two_link, "ur5": lambda: ur5, "panda": lambda: panda}[name]()
+    cone = retime_min_peak_force(robot, waypoints, duration, gravity=gravity, output_rate_hz=RATE, method="cone")
+    search = retime_min_peak_force(robot, waypoints, duration, gravity=gravity, output_rate_hz=RATE, method="toppra")
+    for result in (cone, search):
+        _check_samples(robot, result, waypoints[0], waypoints[-1], duration, gravity=gravity)
+    # same optimum: TOPP-RA's bound is the polytope's inscribed radius, its force up to the circumscribed one
+    assert search.force_bound * (1.0 - 1e-4) <= cone.force_bound <= search.force_bound * (1.0 + POLYTOPE_ERROR[name])
+    # the cone program's timing keeps its bound at the output samples; the search's exceeds it by up to the error
+    assert cone.peak_base_force <= cone.force_bound * (1.0 + 1e-3)
+    assert cone.peak_base_force <= search.peak_base_force * (1.0 + 1e-4)
+    assert cone.toppra_runs == 1
+
+
+def test_gravity_out_of_the_plane_of_a_planar_arm():
+    """The weight is perpendicular to every force the motion adds: |F| = sqrt(W^2 + |m a_cm|^2), so
+    the peak is just above the weight, and exactly the bang-bang peak's combination with it."""
+    robot = RobotModel.paper_two_link()
+    q0, q1 = np.array([0.3, 1.2]), np.array([1.2, 0.6])
+    gravity = (0.0, 0.0, -9.81)
+    flat = retime_min_peak_force(robot, [q0, q1], 3.0, output_rate_hz=RATE)
+    result = retime_min_peak_force(robot, [q0, q1], 3.0, gravity=gravity, output_rate_hz=RATE)
+    _check_samples(robot, result, q0, q1, 3.0, gravity=gravity)
+    weight = robot.total_mass * 9.81
+    assert result.peak_base_force == pytest.approx(math.hypot(weight, flat.peak_base_force), rel=1e-4)
+
+
+def test_shortest_duration_without_acceleration_limits_is_toppra_s(ur5):
+    """The closed form (the velocity bound at every inner grid point) against a TOPP-RA run."""
+    q0 = np.array([0.2, -1.2, 1.0, -1.4, -1.5, 0.1])
+    waypoints = [q0, q0 + np.array([0.9, 0.4, -0.6, 0.6, 0.5, 0.8]), q0 + np.array([1.5, 0.2, -0.9, 1.2, 0.4, 1.1])]
+    path = joint_path(waypoints)
+    limits = JointLimits.from_robot(ur5)
+    toppra_run, _, _ = _TimingProblem(ur5, path, (0.0, 0.0, 0.0), limits, DEFAULT_GRIDPOINTS, "interpolation",
+                                      with_force=False).solve()
+    assert time_optimal_duration(ur5, path, limits) == pytest.approx(toppra_run, rel=1e-6)
+
+
+def test_unknown_method_is_refused_by_name():
+    with pytest.raises(InvalidRequestError, match="'fastest'"):
+        retime_min_peak_force(slider(), [[0.0], [1.0]], 2.0, method="fastest")

@@ -15,7 +15,7 @@ an SRDF, against the robot itself, touching counts):
 - ``peakforce``: :func:`peakforce_ros.robot.plan_maneuver` with default options;
 - ``min-jerk``: quintic on the straight joint line;
 - ``toppra``: the force-minimal TOPP-RA timing of the straight joint line
-  (:func:`peakforce_ros.robot.retiming.retime_min_peak_force`, URDF velocity limits);
+  (:func:`peakforce_ros.robot.retiming.retime_min_peak_force` with ``method="toppra"``, URDF velocity limits);
 - ``ompl+toppra``: what a MoveIt user would run: OMPL RRTConnect (5 s budget, seeded per scene)
   with simplification (:func:`peakforce_ros.robot.sampling.sample_collision_free_path`), then
   the same force-minimal re-timing.
@@ -231,7 +231,8 @@ def run_scene(robot, scene, duration=DURATION, ompl_budget_s=OMPL_BUDGET_S, opti
                     checker = CollisionChecker(robot, validate_boxes(boxes, robot), options.collision_margin)
                     path = sample_collision_free_path(robot, checker, scene.q_start, scene.q_goal,
                                                       budget_s=ompl_budget_s, seed=scene.seed).path
-                retimed = retime_min_peak_force(robot, path, duration, output_rate_hz=rate)
+                # the peers re-time as a TOPP-RA user would: under a force polytope, search on its bound
+                retimed = retime_min_peak_force(robot, path, duration, output_rate_hz=rate, method="toppra")
                 trajectory = _samples(retimed, 0.0)
         except PeakforceError:
             outcome.peaks[peer] = None

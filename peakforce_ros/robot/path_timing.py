@@ -33,6 +33,12 @@ class PathTiming:
     discretization: str
 
 
+def timing_duration(grid, speeds) -> float:
+    """Duration (s) of the constant-path-acceleration timing with path ``speeds`` (N+1,) at ``grid``
+    (N+1,): ``sum 2 ds_i / (sd_i + sd_{i+1})`` (inf if it stops on the way)."""
+    return float(np.sum(2.0 * np.diff(grid) / np.maximum(speeds[1:] + speeds[:-1], 1e-300)))
+
+
 def _stage_profile(grid, speeds, stretch=1.0):
     """Knot times (s) and per-stage (s_i, sd_i, sdd_i, P_i) of a constant-acceleration timing,
     slowed down uniformly by ``stretch`` >= 1; ``P(t) = int_0^t (s(tau) - s_0) dtau``."""

@@ -1,10 +1,15 @@
 """Timing along a fixed joint path that minimises the peak base force in a given duration.
 
-The timing is TOPP-RA's under a base-force bound, the smallest bound whose time-optimal motion
-takes the duration (:mod:`.toppra_timing`); the output is then made acceleration-continuous for
-the controller's quintic interpolation (:func:`.path_timing.averaged_samples`). The reported
-peak is RNEA on the output samples (what the arm is asked to do), not the bound. The geometric
-paths are :mod:`.geometric_path`'s.
+By default the timing is one second-order cone program over the squared path speeds
+(:mod:`.cone_timing`, the force ball exactly, Clarabel); ``method="toppra"`` gives TOPP-RA's
+time-optimal timing under a force polytope with the smallest bound that takes the duration
+(:mod:`.toppra_timing`, a secant search, 1-11 TOPP-RA runs). Both use TOPP-RA's discretisation
+(:data:`DEFAULT_GRIDPOINTS` stages, constant path acceleration per stage, the constraints at
+both ends of every stage). The output is then made acceleration-continuous for the controller's
+quintic interpolation (:func:`.path_timing.averaged_samples`). The reported peak is RNEA on the
+output samples (what the arm is asked to do), not the bound. The geometric paths are
+:mod:`.geometric_path`'s; the shortest duration is the time-optimal one under the joint limits
+(:func:`.toppra_timing.time_optimal_duration`).
 """
 
 from __future__ import annotations
@@ -21,15 +26,21 @@ from peakforce_ros.robot.geometric_path import (as_joint_path, joint_path, joint
 from peakforce_ros.robot.interpolation import JointTrajectorySamples
 from peakforce_ros.robot.joint_limits import JointLimits
 from peakforce_ros.robot.path_timing import PathTiming, averaged_samples, sample_step
-from peakforce_ros.robot.toppra_timing import (CONDITIONING_SPEED, DEFAULT_GRIDPOINTS, LIMIT_SAFETY, POLYGON_EDGES,
-                                               SPHERE_DIRECTIONS, force_directions, min_force_timing,
-                                               time_optimal_duration)
+from peakforce_ros.robot.cone_timing import ConeSolverError, min_force_timing_cone
+from peakforce_ros.robot.path_dynamics import CONDITIONING_SPEED, LIMIT_SAFETY, imposed_joint_bounds
+from peakforce_ros.robot.toppra_timing import (DEFAULT_GRIDPOINTS, POLYGON_EDGES, SPHERE_DIRECTIONS, force_directions,
+                                               min_force_timing, time_optimal_duration)
 from peakforce_ros.robot.wrench import base_wrench
 
 __all__ = ["CONDITIONING_SPEED", "DEFAULT_GRIDPOINTS", "LIMIT_SAFETY", "POLYGON_EDGES", "SPHERE_DIRECTIONS",
            "PathTiming", "Retiming", "as_joint_path", "averaged_samples", "force_directions", "joint_path",
            "joint_path_from_samples", "min_force_timing", "path_limit_violation", "retime_min_peak_force",
-           "sample_step", "shortest_duration"]
+           "sample_step", "shortest_duration", "force_minimal_timing", "METHODS", "DEFAULT_METHOD"]
+
+#: Ways to find the force-minimal timing: one second-order cone program (:mod:`.cone_timing`), or
+#: TOPP-RA under a force polytope with a secant search on its bound (:mod:`.toppra_timing`).
+METHODS = ("cone", "toppra")
+DEFAULT_METHOD = "cone"
 
 
 @dataclass(frozen=True)
@@ -59,8 +70,26 @@ def _largest_ratio(values, limits):
 
 
 
+def force_minimal_timing(robot, path, duration, gravity, limits, gridpoints=DEFAULT_GRIDPOINTS, rel_tol=1e-4,
+                         velocity_scale=LIMIT_SAFETY, acceleration_scale=LIMIT_SAFETY, method=DEFAULT_METHOD) -> PathTiming:
+    """The timing of ``path`` (toppra geometric path) in ``duration`` s with the smallest peak base
+    force, under ``limits`` scaled by ``velocity_scale`` / ``acceleration_scale``: by ``method``
+    (see :data:`METHODS`); the cone program falls back to the TOPP-RA search when Clarabel ends
+    without an answer. InfeasibleError when no timing within the limits takes ``duration``."""
+    if method not in METHODS:
+        raise InvalidRequestError(f"the re-timing method must be one of {', '.join(METHODS)}, got {method!r}")
+    if method == "cone":
+        velocity, acceleration = imposed_joint_bounds(limits, velocity_scale, acceleration_scale)
+        try:
+            return min_force_timing_cone(robot, path, duration, gravity, velocity, acceleration, gridpoints)
+        except ConeSolverError:
+            pass
+    return min_force_timing(robot, path, duration, gravity, limits, gridpoints, rel_tol,
+                            velocity_scale=velocity_scale, acceleration_scale=acceleration_scale)
+
+
 def retime_min_peak_force(robot, path, duration, gravity=(0.0, 0.0, 0.0), limits=None, output_rate_hz=100.0,
-                          gridpoints=DEFAULT_GRIDPOINTS, rel_tol=1e-4) -> Retiming:
+                          gridpoints=DEFAULT_GRIDPOINTS, rel_tol=1e-4, method=DEFAULT_METHOD) -> Retiming:
     """The timing of the fixed joint ``path`` that minimises the peak base force in ``duration`` s.
 
     ``path``: joint waypoints (K, nq) rad, joined by :func:`joint_path`, or a toppra geometric
@@ -68,6 +97,9 @@ def retime_min_peak_force(robot, path, duration, gravity=(0.0, 0.0, 0.0), limits
     ``limits``: :class:`JointLimits` (default: the robot's URDF limits, no acceleration limits);
     the path must stay inside the position limits. The output (rest to rest, samples at least
     every ``1 / output_rate_hz`` s) meets the velocity and acceleration limits at every sample.
+
+    ``method``: "cone" (default, one second-order cone program) or "toppra" (TOPP-RA under a
+    force polytope, secant on its bound); see :func:`force_minimal_timing`.
 
     Raises InfeasibleError when ``duration`` is shorter than the limits allow (the message gives
     :func:`shortest_duration`), InvalidRequestError for a bad path or duration.
@@ -95,8 +127,8 @@ def retime_min_peak_force(robot, path, duration, gravity=(0.0, 0.0, 0.0), limits
     velocity_scale = acceleration_scale = LIMIT_SAFETY
     runs = 0
     for _ in range(4):
-        timing = min_force_timing(robot, path, duration - window, gravity, limits, gridpoints, rel_tol,
-                                  velocity_scale=velocity_scale, acceleration_scale=acceleration_scale)
+        timing = force_minimal_timing(robot, path, duration - window, gravity, limits, gridpoints, rel_tol,
+                                      velocity_scale, acceleration_scale, method)
         runs += timing.runs
         t, q, qd, qdd = averaged_samples(path, timing, duration, output_rate_hz)
         v_ratio = _largest_ratio(qd, limits.velocity)

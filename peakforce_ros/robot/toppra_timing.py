@@ -28,10 +28,13 @@ import toppra
 import toppra.algorithm
 import toppra.constraint
 from toppra.constraint import DiscretizationType, LinearConstraint
+from toppra.constraint.linear_constraint import canlinear_colloc_to_interpolate
 
 from peakforce_ros.errors import InfeasibleError, InvalidRequestError
 from peakforce_ros.robot.joint_limits import JointLimits
-from peakforce_ros.robot.path_timing import PathTiming
+from peakforce_ros.robot.path_dynamics import (CONDITIONING_SPEED, LIMIT_SAFETY, imposed_joint_bounds, path_force,
+                                                  squared_speed_bound)
+from peakforce_ros.robot.path_timing import PathTiming, timing_duration
 
 logging.getLogger("toppra").setLevel(logging.ERROR)
 
@@ -40,15 +43,6 @@ DEFAULT_GRIDPOINTS = 200
 #: Edges of the force polygon for planar arms, and normals of the force polytope for spatial ones.
 POLYGON_EDGES = 64
 SPHERE_DIRECTIONS = 300
-#: A joint speed bound (rad/s or m/s) for joints without a velocity limit: it conditions TOPP-RA
-#: (without any bound on the path speed its seidel solver reports "not controllable" on paths
-#: whose CM barely moves over a stretch) and must never bind.
-CONDITIONING_SPEED = 1e3
-#: Velocity and acceleration limits are imposed on TOPP-RA scaled by this factor; the averaged
-#: output is checked against the unscaled limits (and re-timed with a smaller factor if needed).
-LIMIT_SAFETY = 0.995
-
-
 def force_directions(robot, gravity, polygon_edges=POLYGON_EDGES, sphere_directions=SPHERE_DIRECTIONS) -> np.ndarray:
     """Outward unit normals (k, 3) of a polytope circumscribing the unit ball of base forces.
 
@@ -96,36 +90,30 @@ class _TimingProblem:
         scheme = _SCHEMES[discretization]
         self.path = path
         self.discretization = discretization
-        model = robot.model
-        nv = model.nv
         s0, s1 = path.path_interval
         self.grid = np.linspace(s0, s1, int(gridpoints) + 1)
         self.gravity = np.asarray(gravity, dtype=float).reshape(3)
         self.mass = float(robot.total_mass)
-        velocity = np.where(np.isfinite(limits.velocity), limits.velocity * velocity_scale, CONDITIONING_SPEED)
+        velocity, acceleration = imposed_joint_bounds(limits, velocity_scale, acceleration_scale)
         self.conditioning = ~np.isfinite(limits.velocity)
         constraints = [toppra.constraint.JointVelocityConstraint(np.column_stack([-velocity, velocity]))]
         self.velocity_bound = velocity
-        self.acceleration_bound = None
-        if limits.has_acceleration_limits:
-            acceleration = np.where(np.isfinite(limits.acceleration), limits.acceleration * acceleration_scale, 1e12)
-            self.acceleration_bound = acceleration
+        self.acceleration_bound = acceleration
+        if acceleration is not None:
             constraints.append(toppra.constraint.JointAccelerationConstraint(
                 np.column_stack([-acceleration, acceleration]), discretization_scheme=scheme))
         self.force = None
         if with_force:
-            data = model.createData()
-            mass, g = self.mass, self.gravity
-
-            def base_force(q, qd, qdd):
-                pin.centerOfMass(model, data, q, qd, qdd, False)
-                return mass * (np.array(data.acom[0]) - g)
-
-            directions = force_directions(robot, g, polygon_edges, sphere_directions)
-            ones = np.ones(len(directions))
-            second_order = toppra.constraint.SecondOrderConstraint(
-                base_force, lambda q: directions, lambda q: ones, nv, discretization_scheme=scheme)
-            self.force = _FixedConstraint(second_order.compute_constraint_params(path, self.grid), scheme)
+            # SecondOrderConstraint's canonical form, F (A u + B x + C) <= 1 at every grid point, with
+            # the coefficients from one CM pass per point
+            force = path_force(robot, path, self.grid, self.gravity)
+            directions = force_directions(robot, self.gravity, polygon_edges, sphere_directions)
+            count = len(self.grid)
+            params = (force.A, force.B, np.tile(force.C, (count, 1)), np.repeat(directions[None], count, axis=0),
+                      np.ones((count, len(directions))), None, None)
+            if scheme == DiscretizationType.Interpolation:
+                params = canlinear_colloc_to_interpolate(*params, self.grid)
+            self.force = _FixedConstraint(params, scheme)
             constraints.append(self.force)
         self.constraints = constraints
         self.runs = 0
@@ -159,7 +147,7 @@ class _TimingProblem:
             return math.inf, None, None
         grid = np.array(data.gridpoints)
         speeds = np.maximum(np.array(data.sd_vec), 0.0)
-        duration = float(np.sum(2.0 * np.diff(grid) / np.maximum(speeds[1:] + speeds[:-1], 1e-300)))
+        duration = timing_duration(grid, speeds)
         if not math.isfinite(duration):
             return math.inf, None, None
         return duration, grid, speeds
@@ -264,12 +252,25 @@ def min_force_timing(robot, path, duration, gravity=(0.0, 0.0, 0.0), limits=None
 
 
 def time_optimal_duration(robot, path, limits, gridpoints=DEFAULT_GRIDPOINTS) -> float:
-    """TOPP-RA's time-optimal duration (s) of ``path`` under the joint velocity and acceleration
-    ``limits`` alone (imposed scaled by :data:`LIMIT_SAFETY`; no force bound, so gravity plays no
-    part); InfeasibleError when TOPP-RA finds no timing."""
-    problem = _TimingProblem(robot, path, (0.0, 0.0, 0.0), limits, gridpoints, "interpolation",
-                             velocity_scale=LIMIT_SAFETY, acceleration_scale=LIMIT_SAFETY, with_force=False)
-    fastest, _, _ = problem.solve()
+    """The time-optimal duration (s) of ``path`` under the joint velocity and acceleration ``limits``
+    alone (imposed scaled by :data:`LIMIT_SAFETY`; no force bound, so gravity plays no part), on
+    TOPP-RA's grid; InfeasibleError when TOPP-RA finds no timing.
+
+    Without acceleration limits the path speed is unconstrained between the grid points, so the
+    time-optimal timing runs at the velocity bound at every inner grid point, from rest and to rest
+    at the ends (TOPP-RA's answer, in closed form); with them it is one TOPP-RA run.
+    """
+    if not limits.has_acceleration_limits:
+        s0, s1 = path.path_interval
+        grid = np.linspace(s0, s1, int(gridpoints) + 1)
+        velocity, _ = imposed_joint_bounds(limits)
+        x_max = squared_speed_bound(path, grid, velocity)
+        x_max[0] = x_max[-1] = 0.0
+        fastest = timing_duration(grid, np.sqrt(x_max))
+    else:
+        problem = _TimingProblem(robot, path, (0.0, 0.0, 0.0), limits, gridpoints, "interpolation",
+                                 velocity_scale=LIMIT_SAFETY, acceleration_scale=LIMIT_SAFETY, with_force=False)
+        fastest, _, _ = problem.solve()
     if not math.isfinite(fastest):
         raise InfeasibleError("TOPP-RA finds no timing of the joint path within its velocity and acceleration limits")
     return fastest
