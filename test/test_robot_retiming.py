@@ -157,13 +157,10 @@ def test_bad_paths_are_refused_by_name():
 
 
 @pytest.fixture(scope="module")
-def ur5():
-    return RobotModel.from_example_robot_data("ur5")
-
-
-@pytest.fixture(scope="module")
-def panda():
-    return shipped_panda()
+def arms():
+    """The robots of the fixed paths by name."""
+    return {"two_link": RobotModel.paper_two_link(), "ur5": RobotModel.from_example_robot_data("ur5"),
+            "panda": shipped_panda()}
 
 
 # The cone program and the TOPP-RA search solve the same discretised problem, the cone program with the
@@ -188,8 +185,8 @@ def _fixed_paths():
 
 
 @pytest.mark.parametrize("name, waypoints, duration, gravity", _fixed_paths())
-def test_cone_program_finds_the_toppra_search_optimum(name, waypoints, duration, gravity, ur5, panda):
-    robot = {"two_link": RobotModel.paper_two_link, "ur5": lambda: ur5, "panda": lambda: panda}[name]()
+def test_cone_program_finds_the_toppra_search_optimum(name, waypoints, duration, gravity, arms):
+    robot = arms[name]
     cone = retime_min_peak_force(robot, waypoints, duration, gravity=gravity, output_rate_hz=RATE, method="cone")
     search = retime_min_peak_force(robot, waypoints, duration, gravity=gravity, output_rate_hz=RATE, method="toppra")
     for result in (cone, search):
@@ -215,11 +212,12 @@ def test_gravity_out_of_the_plane_of_a_planar_arm():
     assert result.peak_base_force == pytest.approx(math.hypot(weight, flat.peak_base_force), rel=1e-4)
 
 
-def test_shortest_duration_without_acceleration_limits_is_toppra_s(ur5):
+def test_shortest_duration_without_acceleration_limits_is_toppra_s(arms):
     """The closed form (the velocity bound at every inner grid point) against a TOPP-RA run."""
     q0 = np.array([0.2, -1.2, 1.0, -1.4, -1.5, 0.1])
     waypoints = [q0, q0 + np.array([0.9, 0.4, -0.6, 0.6, 0.5, 0.8]), q0 + np.array([1.5, 0.2, -0.9, 1.2, 0.4, 1.1])]
     path = joint_path(waypoints)
+    ur5 = arms["ur5"]
     limits = JointLimits.from_robot(ur5)
     toppra_run, _, _ = _TimingProblem(ur5, path, (0.0, 0.0, 0.0), limits, DEFAULT_GRIDPOINTS, "interpolation",
                                       with_force=False).solve()

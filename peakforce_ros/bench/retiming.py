@@ -91,14 +91,26 @@ def run_rows(robots, scenes, seed, gravities=tuple(GRAVITIES)):
     return rows
 
 
+#: The table's columns: heading, and the cell of a row.
+COLUMNS = (
+    ("robot", lambda r: r["robot"]),
+    ("gravity", lambda r: r["gravity"]),
+    ("paths", lambda r: str(r["paths"])),
+    ("cone solved", lambda r: str(r["cone_solved"])),
+    ("toppra solved", lambda r: str(r["toppra_solved"])),
+    ("both", lambda r: str(r["both"])),
+    ("cone CPU ms (median)", lambda r: f"{r['cone_ms']:.1f}"),
+    ("toppra CPU ms (median)", lambda r: f"{r['toppra_ms']:.1f}"),
+    ("CPU cone/toppra (median)", lambda r: f"{r['time_ratio']:.3f}"),
+    ("peak cone/toppra median [min, max] (both solved)",
+     lambda r: f"{r['peak_ratio']:.4f} [{r['peak_ratio_min']:.4f}, {r['peak_ratio_max']:.4f}]"),
+)
+
+
 def format_table(rows) -> str:
-    lines = ["| robot | gravity | paths | cone solved | toppra solved | both | cone CPU ms (median) "
-             "| toppra CPU ms (median) | CPU cone/toppra (median) | peak cone/toppra median [min, max] (both solved) |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        lines.append(f"| {r['robot']} | {r['gravity']} | {r['paths']} | {r['cone_solved']} | {r['toppra_solved']} | {r['both']} "
-                     f"| {r['cone_ms']:.1f} | {r['toppra_ms']:.1f} | {r['time_ratio']:.3f} "
-                     f"| {r['peak_ratio']:.4f} [{r['peak_ratio_min']:.4f}, {r['peak_ratio_max']:.4f}] |")
+    """A Markdown table, one line per row of :func:`run_rows`."""
+    lines = ["| " + " | ".join(heading for heading, _ in COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+    lines += ["| " + " | ".join(cell(r) for _, cell in COLUMNS) + " |" for r in rows]
     return "\n".join(lines)
 
 
