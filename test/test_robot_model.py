@@ -8,6 +8,7 @@ import pytest
 
 from peakforce_ros.errors import InvalidGoalError, InvalidObstacleError, InvalidRequestError, InvalidStartError
 from peakforce_ros.robot import CollisionChecker, ObstacleBox, RobotModel, base_wrench, quintic_resample
+from peakforce_ros.robot.interpolation import quintic_rate_bounds
 
 from shipped_robots import shipped_panda
 
@@ -172,6 +173,20 @@ def test_quintic_resample_reproduces_a_quintic():
     np.testing.assert_allclose(q[:, 0], poly(t_new), atol=1e-12)
     np.testing.assert_allclose(qd[:, 0], poly.deriv(1)(t_new), atol=1e-10)
     np.testing.assert_allclose(qdd[:, 0], poly.deriv(2)(t_new), atol=1e-8)
+
+
+def test_quintic_rate_bounds_hold_between_the_samples_and_are_exact_on_a_smooth_motion():
+    rng = np.random.default_rng(3)
+    t = np.cumsum(rng.uniform(0.01, 0.1, 40))
+    q, qd, qdd = rng.normal(size=(3, 40, 3))
+    _, _, v, a = quintic_resample(t, q, qd, qdd, 1e5)
+    velocity, acceleration = quintic_rate_bounds(t, q, qd, qdd)
+    assert np.all(velocity >= np.abs(v).max(axis=0)) and np.all(acceleration >= np.abs(a).max(axis=0))
+    # samples of a smooth motion: the bounds are its peaks to the sampling's accuracy
+    t = np.linspace(0.0, 3.0, 301)
+    w = 2.0 * np.pi / 3.0
+    velocity, acceleration = quintic_rate_bounds(t, np.sin(w * t), w * np.cos(w * t), -w * w * np.sin(w * t))
+    assert velocity[0] == pytest.approx(w, rel=1e-4) and acceleration[0] == pytest.approx(w * w, rel=1e-3)
 
 
 @pytest.mark.parametrize("name", ["two_link", "ur5", "panda"])

@@ -74,3 +74,28 @@ def quintic_resample(t, q, qd, qdd, rate_hz, derivatives: bool = True):
     vel = (c1 + s * (2 * c2 + s * (3 * c3 + s * (4 * c4 + s * 5 * c5)))) / h
     acc = (2 * c2 + s * (6 * c3 + s * (12 * c4 + s * 20 * c5))) / h**2
     return t_new, pos, vel, acc
+
+
+def quintic_rate_bounds(t, q, qd, qdd):
+    """Upper bounds (nq,) of ``|qd|`` (rad/s) and ``|qdd|`` (rad/s^2) of each joint over the whole
+    piecewise quintic through the samples (as :func:`quintic_resample` interpolates them; arrays
+    (N, nq), t strictly increasing), from the Bernstein form of each segment: a polynomial stays
+    within the hull of its Bernstein coefficients. With the scaled derivatives ``V = qd h`` and
+    ``A = qdd h^2`` the quintic's control points are ``p0, p0 + V0/5, p0 + 2 V0/5 + A0/20,
+    p1 - 2 V1/5 + A1/20, p1 - V1/5, p1``; the velocity's are ``5/h`` times their differences, the
+    acceleration's ``20/h^2`` times their second differences. At the samples the bounds are exact.
+    """
+    t = np.asarray(t, dtype=float).reshape(-1)
+    q, qd, qdd = (np.asarray(a, dtype=float).reshape(len(t), -1) for a in (q, qd, qdd))
+    h = np.diff(t)[:, None]
+    v0, v1 = qd[:-1] * h, qd[1:] * h
+    a0, a1 = qdd[:-1] * h**2, qdd[1:] * h**2
+    # differences of the control points, (segment, joint) each
+    d0 = v0 / 5.0
+    d1 = v0 / 5.0 + a0 / 20.0
+    d4 = v1 / 5.0
+    d3 = v1 / 5.0 - a1 / 20.0
+    d2 = (q[1:] - q[:-1]) - d0 - d1 - d3 - d4
+    velocity = 5.0 / h * np.max(np.abs([d0, d1, d2, d3, d4]), axis=0)
+    acceleration = 20.0 / h**2 * np.max(np.abs([d1 - d0, d2 - d1, d3 - d2, d4 - d3]), axis=0)
+    return velocity.max(axis=0), acceleration.max(axis=0)

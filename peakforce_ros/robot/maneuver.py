@@ -41,7 +41,8 @@ from peakforce_ros.errors import (
 )
 from peakforce_ros.robot.cm_mapping import TwoJointPlanarMapping, make_cm_mapping
 from peakforce_ros.robot.enclosure import enclosed_pairs
-from peakforce_ros.robot.interpolation import CONTROLLER_RATE_HZ, JointTrajectorySamples, quintic_resample
+from peakforce_ros.robot.interpolation import (CONTROLLER_RATE_HZ, JointTrajectorySamples, quintic_rate_bounds,
+                                              quintic_resample)
 from peakforce_ros.robot.joint_limits import JointLimits
 from peakforce_ros.robot.obstacles import CollisionChecker, validate_boxes
 from peakforce_ros.robot.repair import DERIVED_CLEARANCE
@@ -355,6 +356,10 @@ def _check_joint_limits(robot, limits, joint_plan) -> None:
     scale as 1/T, accelerations as 1/T^2).
     """
     duration = float(joint_plan.t[-1])
+    # every 1 kHz sample lies within the segments' Bernstein hulls: within the limits there, it passes
+    velocity_hull, acceleration_hull = quintic_rate_bounds(joint_plan.t, joint_plan.q, joint_plan.qd, joint_plan.qdd)
+    if np.all(velocity_hull <= limits.velocity) and np.all(acceleration_hull <= limits.acceleration):
+        return
     _, _, qd, qdd = quintic_resample(joint_plan.t, joint_plan.q, joint_plan.qd, joint_plan.qdd, CONTROLLER_RATE_HZ)
     for values, bound, kind, what, unit, power in (
         (qd, limits.velocity, "velocity", "move at", "rad/s", 1.0),

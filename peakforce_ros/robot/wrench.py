@@ -54,10 +54,15 @@ class WrenchProfile:
 
 
 def base_wrench(robot, t, q, qd, qdd, gravity=(0.0, 0.0, 0.0)) -> WrenchProfile:
-    """Wrench the arm exerts on its base at each sample (RNEA on q, qd, qdd: rad, rad/s, rad/s^2).
+    """Wrench the arm exerts on its base at each sample (q, qd, qdd: rad, rad/s, rad/s^2).
 
     ``t`` (N,), ``q``/``qd``/``qdd`` (N, nq) in ``robot.joint_names`` order, ``gravity`` (3,) m/s^2
     in the base frame. Returns a :class:`WrenchProfile` in ``robot.base_frame``.
+
+    The base carries every moving body through the root joints, so the sum of the spatial forces
+    that RNEA finds in the root joints is the rate of change of the arm's momentum: Pinocchio's
+    centroidal momentum rate ``dh_G`` (about the CM; one call per sample), moved to the base
+    origin (``torque += c x dh_lin``), and negated for the reaction on the base.
     """
     model = robot.model
     data = model.createData()
@@ -66,34 +71,21 @@ def base_wrench(robot, t, q, qd, qdd, gravity=(0.0, 0.0, 0.0)) -> WrenchProfile:
     qd = np.atleast_2d(np.asarray(qd, dtype=float))
     qdd = np.atleast_2d(np.asarray(qdd, dtype=float))
     gravity = np.asarray(gravity, dtype=float).reshape(3)
-    with_gravity = bool(np.any(gravity != 0.0))
     n = len(t)
-    mass = robot.total_mass
-    roots = list(robot.root_joints)
-    # per sample only RNEA and a copy of each root joint's spatial force (local frame) and placement;
-    # the change to the base frame and the sum over roots are done on all samples at once
-    local = np.empty((len(roots), n, 6))
-    rotation = np.empty((len(roots), n, 3, 3))
-    translation = np.empty((len(roots), n, 3))
-    com = np.empty((n, 3)) if with_gravity else None
-    rnea = pin.rnea
+    momentum_rate = np.empty((n, 6))  # linear, angular (about the CM), base frame
+    com = np.empty((n, 3))
+    centroidal_rate = pin.computeCentroidalMomentumTimeVariation
     for k in range(n):
-        rnea(model, data, q[k], qd[k], qdd[k])
-        for r, j in enumerate(roots):
-            local[r, k] = data.f[j].vector
-            placement = data.liMi[j]
-            rotation[r, k] = placement.rotation
-            translation[r, k] = placement.translation
-        if with_gravity:
-            com[k] = pin.centerOfMass(model, data, q[k], False)
-    linear = np.einsum("rkij,rkj->rki", rotation, local[..., :3])
-    angular = np.einsum("rkij,rkj->rki", rotation, local[..., 3:]) + np.cross(translation, linear)
-    force = -linear.sum(axis=0)
-    torque = -angular.sum(axis=0)
-    if with_gravity:
+        momentum_rate[k] = centroidal_rate(model, data, q[k], qd[k], qdd[k]).vector
+        com[k] = data.com[0]
+    linear = momentum_rate[:, :3]
+    force = -linear
+    torque = -(momentum_rate[:, 3:] + np.cross(com, linear))
+    if np.any(gravity != 0.0):
         # The model's gravity is zero; a uniform field adds m g at the CM.
-        force += mass * gravity
-        torque += np.cross(com, mass * gravity)
+        weight = robot.total_mass * gravity
+        force += weight
+        torque += np.cross(com, weight)
     return WrenchProfile(t, force, torque, robot.base_frame)
 
 
