@@ -1,4 +1,4 @@
-"""The wrench an arm exerts on its base, by inverse dynamics (Pinocchio RNEA).
+"""The wrench an arm exerts on its base, by inverse dynamics (Pinocchio: the rate of change of the arm's momentum).
 
 Sign convention: ``force`` and ``torque`` are what the arm exerts ON the base (the reaction the
 base must resist), in the base frame, torque about the base-frame origin. It is the negative of
