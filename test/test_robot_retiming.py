@@ -227,3 +227,20 @@ def test_shortest_duration_without_acceleration_limits_is_toppra_s(arms):
 def test_unknown_method_is_refused_by_name():
     with pytest.raises(InvalidRequestError, match="'fastest'"):
         retime_min_peak_force(slider(), [[0.0], [1.0]], 2.0, method="fastest")
+
+
+def test_the_grid_through_the_spline_knots_keeps_the_peak_at_the_bound(arms):
+    """A densified polyline (the planner's near-optimal joint paths are such): the natural spline
+    bends hardest at its knots; with them in the grid the output's peak is the bound (0.5 %), on
+    the uniform grid alone it exceeds it by 7 %."""
+    q0 = np.array([0.2, -1.2, 1.0, -1.4, -1.5, 0.1])
+    corners = q0 + np.array([[0.0] * 6, [0.4, 0.3, -0.2, 0.1, 0.2, 0.3], [0.5, 0.8, -0.3, 0.5, 0.1, 0.6],
+                             [1.0, 0.9, -0.6, 0.6, 0.5, 0.8]])
+    fine = np.linspace(0.0, len(corners) - 1.0, 8 * (len(corners) - 1) + 1)
+    path = joint_path(np.column_stack([np.interp(fine, np.arange(len(corners)), corners[:, j]) for j in range(6)]))
+    through_knots = retime_min_peak_force(arms["ur5"], path, 3.0, output_rate_hz=RATE)
+    uniform = retime_min_peak_force(arms["ur5"], path, 3.0, output_rate_hz=RATE,
+                                    gridpoints=np.linspace(*path.path_interval, DEFAULT_GRIDPOINTS + 1))
+    assert through_knots.peak_base_force <= through_knots.force_bound * 1.01
+    assert uniform.peak_base_force > uniform.force_bound * 1.05
+    assert through_knots.peak_base_force < 0.95 * uniform.peak_base_force

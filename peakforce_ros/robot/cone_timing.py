@@ -45,20 +45,20 @@ def _rows(count, width):
     return np.arange(count * width).reshape(count, width)
 
 
-def min_force_timing_cone(robot, path, duration, gravity, velocity_bound, acceleration_bound, gridpoints) -> PathTiming:
+def min_force_timing_cone(robot, path, duration, gravity, velocity_bound, acceleration_bound, grid) -> PathTiming:
     """The timing of ``path`` (a toppra geometric path) in at most ``duration`` s with the smallest
     peak base force (N), rest to rest.
 
     ``velocity_bound`` (nq,) rad/s, finite; ``acceleration_bound`` (nq,) rad/s^2 or None (the
-    bounds as imposed, already scaled). ``gridpoints``: stages, uniform in the path parameter.
+    bounds as imposed, already scaled). ``grid``: the stages' ends, increasing path parameters from
+    the start to the end of the path (see :func:`.path_timing.timing_grid`).
     Raises InfeasibleError when no timing within the bounds takes ``duration``, ConeSolverError
     when Clarabel ends otherwise without a solution.
     """
     if not math.isfinite(duration) or duration <= 0.0:
         raise InvalidRequestError(f"duration must be a positive number of seconds, got {duration!r}")
-    s0, s1 = path.path_interval
-    n = int(gridpoints)
-    grid = np.linspace(s0, s1, n + 1)
+    grid = np.asarray(grid, dtype=float)
+    n = len(grid) - 1
     ds = np.diff(grid)
     force = path_force(robot, path, grid, gravity)
     x_max = squared_speed_bound(path, grid, velocity_bound)

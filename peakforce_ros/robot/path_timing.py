@@ -33,6 +33,35 @@ class PathTiming:
     discretization: str
 
 
+#: Path knots closer than this fraction of the uniform spacing to a uniform grid point are not added.
+KNOT_MERGE_FRACTION = 0.05
+
+
+def uniform_grid(path, gridpoints) -> np.ndarray:
+    """``gridpoints`` (an int) stages uniform in the path parameter of ``path``; an array is the grid itself."""
+    if np.ndim(gridpoints) != 0:
+        return np.asarray(gridpoints, dtype=float)
+    s0, s1 = path.path_interval
+    return np.linspace(s0, s1, int(gridpoints) + 1)
+
+
+def timing_grid(path, gridpoints) -> np.ndarray:
+    """The grid points (path parameters, increasing) of a timing of ``path``: ``gridpoints`` stages
+    uniform in the path parameter (an int), plus the path's spline knots (``path.ss_waypoints``,
+    where the curvature of a cubic spline peaks; those within :data:`KNOT_MERGE_FRACTION` of a
+    stage of a uniform point are left out). An array ``gridpoints`` is the grid itself."""
+    uniform = uniform_grid(path, gridpoints)
+    if np.ndim(gridpoints) != 0:
+        return uniform
+    s0, s1 = path.path_interval
+    knots = np.asarray(getattr(path, "ss_waypoints", ()), dtype=float).reshape(-1)
+    if not len(knots):
+        return uniform
+    spacing = (s1 - s0) / int(gridpoints)
+    nearest = np.abs(knots[:, None] - uniform[None, :]).min(axis=1)
+    return np.union1d(uniform, knots[(nearest > KNOT_MERGE_FRACTION * spacing) & (knots > s0) & (knots < s1)])
+
+
 def timing_duration(grid, speeds) -> float:
     """Duration (s) of the constant-path-acceleration timing with path ``speeds`` (N+1,) at ``grid``
     (N+1,): ``sum 2 ds_i / (sd_i + sd_{i+1})`` (inf if it stops on the way)."""

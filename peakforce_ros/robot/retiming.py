@@ -25,7 +25,7 @@ from peakforce_ros.robot.geometric_path import (as_joint_path, joint_path, joint
                                                 path_limit_violation)
 from peakforce_ros.robot.interpolation import JointTrajectorySamples
 from peakforce_ros.robot.joint_limits import JointLimits
-from peakforce_ros.robot.path_timing import PathTiming, averaged_samples, sample_step
+from peakforce_ros.robot.path_timing import PathTiming, averaged_samples, sample_step, timing_grid
 from peakforce_ros.robot.cone_timing import ConeSolverError, min_force_timing_cone
 from peakforce_ros.robot.path_dynamics import CONDITIONING_SPEED, LIMIT_SAFETY, imposed_joint_bounds
 from peakforce_ros.robot.toppra_timing import (DEFAULT_GRIDPOINTS, POLYGON_EDGES, SPHERE_DIRECTIONS, force_directions,
@@ -73,18 +73,20 @@ def _largest_ratio(values, limits):
 def force_minimal_timing(robot, path, duration, gravity, limits, gridpoints=DEFAULT_GRIDPOINTS, rel_tol=1e-4,
                          velocity_scale=LIMIT_SAFETY, acceleration_scale=LIMIT_SAFETY, method=DEFAULT_METHOD) -> PathTiming:
     """The timing of ``path`` (toppra geometric path) in ``duration`` s with the smallest peak base
-    force, under ``limits`` scaled by ``velocity_scale`` / ``acceleration_scale``: by ``method``
+    force, under ``limits`` scaled by ``velocity_scale`` / ``acceleration_scale``, on the grid
+    :func:`.path_timing.timing_grid` (``gridpoints`` uniform stages plus the path's knots): by ``method``
     (see :data:`METHODS`); the cone program falls back to the TOPP-RA search when Clarabel ends
     without an answer. InfeasibleError when no timing within the limits takes ``duration``."""
     if method not in METHODS:
         raise InvalidRequestError(f"the re-timing method must be one of {', '.join(METHODS)}, got {method!r}")
+    grid = timing_grid(path, gridpoints)
     if method == "cone":
         velocity, acceleration = imposed_joint_bounds(limits, velocity_scale, acceleration_scale)
         try:
-            return min_force_timing_cone(robot, path, duration, gravity, velocity, acceleration, gridpoints)
+            return min_force_timing_cone(robot, path, duration, gravity, velocity, acceleration, grid)
         except ConeSolverError:
             pass
-    return min_force_timing(robot, path, duration, gravity, limits, gridpoints, rel_tol,
+    return min_force_timing(robot, path, duration, gravity, limits, grid, rel_tol,
                             velocity_scale=velocity_scale, acceleration_scale=acceleration_scale)
 
 
@@ -118,7 +120,8 @@ def retime_min_peak_force(robot, path, duration, gravity=(0.0, 0.0, 0.0), limits
             f"'{robot.joint_names[j]}' (value {value:.6g} at path parameter {s:.4g})"
         )
     window = sample_step(duration, float(output_rate_hz))
-    shortest = shortest_duration(robot, path, limits, output_rate_hz=output_rate_hz, gridpoints=gridpoints)
+    grid = timing_grid(path, gridpoints)
+    shortest = shortest_duration(robot, path, limits, output_rate_hz=output_rate_hz, gridpoints=grid)
     if duration < shortest:
         raise InfeasibleError(
             f"duration {duration:.6g} s is too short for the joint limits along this path; "
@@ -127,7 +130,7 @@ def retime_min_peak_force(robot, path, duration, gravity=(0.0, 0.0, 0.0), limits
     velocity_scale = acceleration_scale = LIMIT_SAFETY
     runs = 0
     for _ in range(4):
-        timing = force_minimal_timing(robot, path, duration - window, gravity, limits, gridpoints, rel_tol,
+        timing = force_minimal_timing(robot, path, duration - window, gravity, limits, grid, rel_tol,
                                       velocity_scale, acceleration_scale, method)
         runs += timing.runs
         t, q, qd, qdd = averaged_samples(path, timing, duration, output_rate_hz)
@@ -167,4 +170,4 @@ def shortest_duration(robot, path, limits=None, output_rate_hz=100.0, gridpoints
         limits = JointLimits.from_robot(robot)
     path = as_joint_path(path)
     window = 1.0 / float(output_rate_hz)
-    return time_optimal_duration(robot, path, limits, gridpoints) * 1.001 + window
+    return time_optimal_duration(robot, path, limits, timing_grid(path, gridpoints)) * 1.001 + window

@@ -34,7 +34,7 @@ from peakforce_ros.errors import InfeasibleError, InvalidRequestError
 from peakforce_ros.robot.joint_limits import JointLimits
 from peakforce_ros.robot.path_dynamics import (CONDITIONING_SPEED, LIMIT_SAFETY, imposed_joint_bounds, path_force,
                                                   squared_speed_bound)
-from peakforce_ros.robot.path_timing import PathTiming, timing_duration
+from peakforce_ros.robot.path_timing import PathTiming, timing_duration, uniform_grid
 
 logging.getLogger("toppra").setLevel(logging.ERROR)
 
@@ -90,8 +90,7 @@ class _TimingProblem:
         scheme = _SCHEMES[discretization]
         self.path = path
         self.discretization = discretization
-        s0, s1 = path.path_interval
-        self.grid = np.linspace(s0, s1, int(gridpoints) + 1)
+        self.grid = uniform_grid(path, gridpoints)
         self.gravity = np.asarray(gravity, dtype=float).reshape(3)
         self.mass = float(robot.total_mass)
         velocity, acceleration = imposed_joint_bounds(limits, velocity_scale, acceleration_scale)
@@ -261,8 +260,7 @@ def time_optimal_duration(robot, path, limits, gridpoints=DEFAULT_GRIDPOINTS) ->
     at the ends (TOPP-RA's answer, in closed form); with them it is one TOPP-RA run.
     """
     if not limits.has_acceleration_limits:
-        s0, s1 = path.path_interval
-        grid = np.linspace(s0, s1, int(gridpoints) + 1)
+        grid = uniform_grid(path, gridpoints)
         velocity, _ = imposed_joint_bounds(limits)
         x_max = squared_speed_bound(path, grid, velocity)
         x_max[0] = x_max[-1] = 0.0
