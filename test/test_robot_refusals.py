@@ -1,11 +1,14 @@
-"""Refusals that say what is true: a sampled path too long for the duration is not the last word."""
+"""Refusals that say what is true: a sampled path too long for the duration is not the last word, a local
+solver's failure is neither GOAL_UNREACHABLE nor NO_COLLISION_FREE_PLAN."""
+
+import dataclasses
 
 import numpy as np
 import pytest
 
 from peakforce_ros.bench.random_maneuvers import Scene, _samples, load_robot, measure_motion, recheck_plan
 from peakforce_ros.errors import InfeasibleError
-from peakforce_ros.robot import ObstacleBox, plan_maneuver
+from peakforce_ros.robot import ManeuverOptions, ObstacleBox, RobotModel, plan_maneuver
 from peakforce_ros.robot import strategies
 
 # scene 83 of `make_scenes(ur5, 100, (1, 3), 1)`: three boxes over the forearm's straight motion; the
@@ -51,3 +54,39 @@ def test_when_every_sampled_path_is_too_long_the_refusal_says_so_and_offers_the_
     offered = float(refusal.value.args[0].rsplit("fits in ", 1)[1].split(" s")[0])
     # the fastest of seeds 0-2: at most seed 0's 3.443 s time-optimal (+1 %), and not below the 1 s asked for
     assert 1.0 < offered <= 3.478
+
+
+# scene 9 of `make_scenes(ur5, 100, (0, 0), 1)`: the straight CM line passes within 7 cm of the base
+# axis, where the SCP finds no joint path whose CM follows it (the closest keeps it 1.5 cm off)
+UR5_AXIS_START = [-1.662536239714684, -4.9042188500295785, -1.8645883699714936, -2.716767784347785,
+                  -2.3356623525087974, -2.3493098932168173]
+UR5_AXIS_GOAL = [-1.478456920707599, -3.7721629085421675, -1.205394446154537, -2.0180463087330525,
+                 -1.7134179512138055, -2.116539339959802]
+
+
+def test_a_cm_path_the_local_joint_path_solver_does_not_follow_is_not_called_unreachable(ur5):
+    # minimum_time is served by the CM-optimal strategy alone, so its failure is the answer
+    options = ManeuverOptions(minimum_time=True, peak_force_limit=5.0)
+    with pytest.raises(InfeasibleError, match=r"no joint path .* whose CM follows the CM path: .*a local method"):
+        plan_maneuver(ur5, UR5_AXIS_START, UR5_AXIS_GOAL, 3.0, options=options)
+    result = plan_maneuver(ur5, UR5_AXIS_START, UR5_AXIS_GOAL, 3.0)  # the goal is reachable
+    assert result.strategy == "retimed_path"
+    scene = Scene(9, np.array(UR5_AXIS_START), np.array(UR5_AXIS_GOAL), (), 0)
+    assert recheck_plan(ur5, scene, result, measure_motion(ur5, _samples(result, 0.0), scene)) == ""
+
+
+def test_a_cm_solver_that_did_not_converge_is_not_a_missing_collision_free_plan(monkeypatch):
+    two_link = RobotModel.paper_two_link()
+    table = ObstacleBox("table", (7.6, -1.0, 0.0), size=(2.8, 2.0, 1.0))
+    original = strategies.CMOptimal._plan_cm
+
+    def failing_with_vias(request, vias):  # the solver stops without a verdict once vias are derived
+        plan = original(request, vias)
+        if not vias:
+            return plan
+        return dataclasses.replace(plan, feasible=False, reason=f"stopped {strategies.CM_SOLVER_FAILED}")
+
+    monkeypatch.setattr(strategies.CMOptimal, "_plan_cm", staticmethod(failing_with_vias))
+    options = ManeuverOptions(jerk_limit=1e6)  # the CM-optimal strategy alone
+    with pytest.raises(InfeasibleError, match=r"the CM solver did not converge: stopped \(solver status: failed\)"):
+        plan_maneuver(two_link, [0.2389, -2.2374], [0.5641, -0.9799], 5.0, [table], options)

@@ -19,6 +19,8 @@ Two mappings, chosen by :func:`make_cm_mapping`:
   The reference ``q_ref`` is a clamped cubic spline through way-points (start, goal, and
   collision-free configurations added by the obstacle loop), so the null-space motion, which
   costs no base force, lands exactly on q_goal and keeps the links clear of the boxes.
+  Where the projection does not reach the CM path or does not arrive at the goal, it raises
+  InfeasibleError (a local method proves neither the CM path nor the goal unreachable).
   Velocities and accelerations: the task-space part is exact (``J qd = c_dot``,
   ``J qdd + Jdot qd = c_ddot``, so RNEA reproduces ``-m a_cm``); the null-space part comes
   from a spline through the sampled positions.
@@ -30,7 +32,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.interpolate import CubicSpline
 
-from peakforce_ros.errors import GoalUnreachableError, InvalidGoalError, InvalidRequestError, InvalidStartError
+from peakforce_ros.errors import GoalUnreachableError, InfeasibleError, InvalidRequestError
 
 #: Closest approach (in |cos(q2 + beta)|) to the stretched/folded singularity of a 2-joint arm.
 SINGULAR_MARGIN = 1e-6
@@ -341,15 +343,15 @@ class RedundantMapping:
         bad = np.flatnonzero(errors > CM_TOLERANCE)
         if bad.size:
             k = int(bad[0])
-            raise GoalUnreachableError(
-                f"the CM path leaves the reachable set of robot '{robot.name}' at t = {t[k]:.4g} s: "
-                f"target CM {np.round(c[k], 6).tolist()} m, the closest configuration within the joint limits "
-                f"is {errors[k]:.3g} m away"
+            raise InfeasibleError(
+                f"the CM path was not followed by robot '{robot.name}' within its joint limits at t = {t[k]:.4g} s: "
+                f"target CM {np.round(c[k], 6).tolist()} m, the closest configuration the projection found (a local "
+                f"method) is {errors[k]:.3g} m away"
             )
         if np.abs(q[-1] - q_goal).max() > 1e-6 or np.abs(q[0] - q_start).max() > 1e-6:
-            raise GoalUnreachableError(
-                f"the null-space motion of robot '{robot.name}' did not arrive at the goal configuration: "
-                f"ends at {np.round(q[-1], 6).tolist()} rad, goal {np.round(q_goal, 6).tolist()} rad"
+            raise InfeasibleError(
+                f"the null-space motion of robot '{robot.name}' along the CM path did not arrive at the goal "
+                f"configuration: ends at {np.round(q[-1], 6).tolist()} rad, goal {np.round(q_goal, 6).tolist()} rad"
             )
         q[0], q[-1] = q_start, q_goal
         self._last = (t.copy(), np.array(c, copy=True), q_ref, q.copy())

@@ -34,7 +34,6 @@ from scipy.interpolate import CubicSpline
 
 from peakforce_ros.cm_planner import CMProblem, minimum_time, plan
 from peakforce_ros.errors import (
-    GoalUnreachableError,
     InfeasibleError,
     InvalidGoalError,
     InvalidRequestError,
@@ -71,6 +70,9 @@ SAMPLING_MAX_SEEDS = 12
 SAMPLING_MIN_SHARE_S = 0.5
 #: The shortest duration a refusal offers lies this fraction above the time-optimal one.
 SHORTEST_DURATION_MARGIN = 0.01
+#: How an infeasible CM plan's ``reason`` ends when its solver did not converge (neither an infeasible
+#: problem nor a solution: never reported as unreachable or without collision-free plan).
+CM_SOLVER_FAILED = "(solver status: failed)"
 #: Pieces per segment of the optimised joint path handed to the re-timing (see :func:`_densified`).
 DENSIFY_PIECES = 4
 
@@ -179,6 +181,8 @@ class CMOptimal:
                 diagnostics["cm_plans"] += 1
                 timings["cm_plan_s"] += time.perf_counter() - tick
                 if not cm_plan.feasible:
+                    if cm_plan.reason.endswith(CM_SOLVER_FAILED):
+                        raise InfeasibleError(f"the CM solver did not converge: {cm_plan.reason}")
                     if repair.derived_count:
                         raise NoCollisionFreePlanError(
                             f"the CM via constraints derived from the boxes cannot be met: {cm_plan.reason}; "
@@ -233,7 +237,7 @@ class CMOptimal:
 
     @staticmethod
     def _check_not_singular(request):
-        """A start or goal of a planar 2-joint arm at the elbow singularity: GoalUnreachableError for
+        """A start or goal of a planar 2-joint arm at the elbow singularity: InfeasibleError for
         the CM-optimal motion (the re-timing strategies plan a joint path from or to it), or, when they
         do not apply to the request, InvalidStartError / InvalidGoalError (no strategy can plan it)."""
         singular = request.mapping.singular_ends(request.q_start, request.q_goal)
@@ -248,12 +252,12 @@ class CMOptimal:
         except NotApplicable as exc:
             error = InvalidStartError if role == "start" else InvalidGoalError
             raise error(f"{reason}, and {exc}; choose a configuration with the elbow bent") from None
-        raise GoalUnreachableError(reason)
+        raise InfeasibleError(reason)
 
     @staticmethod
     def _global_reference(request, trajectory, waypoints, repair, last_path):
         """The null-space reference way-points: the SCP joint path (:mod:`.joint_path`) along this
-        CM trajectory, through the repair's way-points that lie on it. GoalUnreachableError when
+        CM trajectory, through the repair's way-points that lie on it. InfeasibleError when
         no joint path within the limits follows the CM path (the re-timing strategy takes over).
 
         Returns (way-points, the SCP path for the next warm start)."""
@@ -282,10 +286,10 @@ class CMOptimal:
         request.diagnostics["joint_path_iterations"] = request.diagnostics.get("joint_path_iterations", 0) + path.iterations
         if not path.on_cm_path:
             k = int(np.argmax(path.cm_error))
-            raise GoalUnreachableError(
-                f"the CM path leaves the reachable set of robot '{robot.name}' within its joint limits (margin "
-                f"{LIMIT_MARGIN} rad): at t = {grid[k]:.4g} s the closest joint path found keeps the CM "
-                f"{path.cm_error[k]:.3g} m from the target {np.round(targets[k], 6).tolist()} m"
+            raise InfeasibleError(
+                f"no joint path of robot '{robot.name}' within its joint limits (margin {LIMIT_MARGIN} rad) was found "
+                f"whose CM follows the CM path: at t = {grid[k]:.4g} s the closest one the SCP found (a local method) "
+                f"keeps the CM {path.cm_error[k]:.3g} m from the target {np.round(targets[k], 6).tolist()} m"
             )
         return list(zip(path.times, path.q)), path
 
