@@ -90,3 +90,16 @@ def test_a_cm_solver_that_did_not_converge_is_not_a_missing_collision_free_plan(
     options = ManeuverOptions(jerk_limit=1e6)  # the CM-optimal strategy alone
     with pytest.raises(InfeasibleError, match=r"the CM solver did not converge: stopped \(solver status: failed\)"):
         plan_maneuver(two_link, [0.2389, -2.2374], [0.5641, -0.9799], 5.0, [table], options)
+
+
+def test_a_seed_without_a_clear_spline_lets_the_next_seed_try(roomy_sampling):
+    # scene 78 of `make_scenes(two_link, 100, (1, 3), 1)`: no spline through seed 0's RRTConnect path
+    # stays clear of the boxes (after 0.6 s); it was the answer, as if RRTConnect had found nothing in 5 s
+    two_link = RobotModel.paper_two_link()
+    start, goal = np.array([-2.166311282877258, -0.2644641616340917]), np.array([-2.5865122310266795, -0.7245738933277989])
+    boxes = (ObstacleBox("box0", (-4.178852840171402, -3.0440059101716495, 0.0), size=(0.24262589663529055,) * 3),
+             ObstacleBox("box1", (-3.8724199652826554, -3.3394482029571333, 0.0), size=(0.5949853239946036,) * 3))
+    result = plan_maneuver(two_link, start, goal, 3.0, boxes=boxes)
+    assert result.strategy == "sampled_path" and result.diagnostics["sampled_seed"] > 0
+    scene = Scene(78, start, goal, boxes, 0)
+    assert recheck_plan(two_link, scene, result, measure_motion(two_link, _samples(result, 0.0), scene)) == ""

@@ -66,6 +66,9 @@ SAMPLING_SEEDS = 3
 #: limits, further seeds (up to this many in all) are tried within the sampling budget: RRTConnect's
 #: detours differ from draw to draw (on a UR5 box scene the first three need 3.4-5.1 s, the fifth 2.5 s).
 SAMPLING_MAX_SEEDS = 12
+#: A sampling failure that took at least this fraction of its share of the budget counts as RRTConnect
+#: finding nothing in time (no further seed); a quicker one (no clear spline through its path) does not.
+SAMPLING_EXHAUSTED = 0.9
 #: A further seed is tried only with at least this much (s) of the sampling budget and of the call's left.
 SAMPLING_MIN_SHARE_S = 0.5
 #: The shortest duration a refusal offers lies this fraction above the time-optimal one.
@@ -472,9 +475,10 @@ class SampledPathRetimed:
                                                      share, seed=seed, limits=limits)
             except NoCollisionFreePlanError as exc:
                 failures.append(exc)
-                if best is None and not any(isinstance(e, InfeasibleError) for e in failures):
+                used_budget = time.perf_counter() - tick >= SAMPLING_EXHAUSTED * share
+                if used_budget and best is None and not any(isinstance(e, InfeasibleError) for e in failures):
                     break  # RRTConnect used its whole budget and found nothing: another seed would not either
-                continue
+                continue  # e.g. no spline through this seed's path stays clear: another seed's may
             finally:
                 request.timings["sampling_s"] = request.timings.get("sampling_s", 0.0) + time.perf_counter() - tick
             tick = time.perf_counter()
