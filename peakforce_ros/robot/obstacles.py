@@ -9,6 +9,7 @@ links) come closer than ``self_margin`` (default 0: they touch).
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import coal
@@ -16,6 +17,15 @@ import numpy as np
 import pinocchio as pin
 
 from peakforce_ros.errors import InvalidObstacleError
+
+#: Safety factor on the swept-distance bound (the largest joint deviation at the fine samples).
+SWEEP_FACTOR = 1.1
+#: m: coal's lower bounds on a pair's distance are trusted up to this much (its GJK tolerance is 1e-6 m).
+CERTIFICATE_SLACK = 1e-5
+#: Up to this many pairs are queried one by one; more in one call (``pin.computeCollisions``).
+FEW_PAIRS = 6
+#: One clearance certifies at most this many sample intervals ahead (then the pair is queried again).
+CERTIFY_WINDOW = 32
 
 
 @dataclass(frozen=True)
@@ -128,24 +138,20 @@ class CollisionChecker:
             for b in box_ids:
                 geometry.addCollisionPair(pin.CollisionPair(r, b))
         box_pair_count = len(geometry.collisionPairs)
+        radii, self_pairs, self_radii = _collision_geometry_of(robot)
         if self_collision:
-            for first, second in self_collision_pairs(robot):
+            for first, second in self_pairs:
                 geometry.addCollisionPair(pin.CollisionPair(robot_ids[first], robot_ids[second]))
         self.geometry = geometry
         self.geometry_data = geometry.createData()
         count = len(geometry.collisionPairs)
         self._is_box_pair = np.arange(count) < box_pair_count
         self._base_margins = np.where(self._is_box_pair, self.margin, self.self_margin)
-        self.sweep_radii = sweep_radii(robot)
+        self.sweep_radii = radii
         # per pair, the radii (m/rad) of the joints whose motion can change its distance: all
         # joints for a robot/box pair; for two links, only the joints between them (a motion of
         # their common ancestors moves both rigidly)
-        self._pair_radii = np.tile(self.sweep_radii, (count, 1))
-        for index, pair in enumerate(geometry.collisionPairs):
-            if not self._is_box_pair[index]:
-                between = _joints_between(robot.model, geometry.geometryObjects[pair.first].parentJoint,
-                                          geometry.geometryObjects[pair.second].parentJoint)
-                self._pair_radii[index, ~between] = 0.0
+        self._pair_radii = np.vstack([np.tile(radii, (box_pair_count, 1))] + ([self_radii] if self_collision else []))
         for request, base in zip(self.geometry_data.collisionRequests, self._base_margins):
             request.security_margin = float(base)
             request.break_distance = 0.0
@@ -153,72 +159,162 @@ class CollisionChecker:
         self.model_data = robot.model.createData()
         self.checks = 0
         self._requests = list(self.geometry_data.collisionRequests)
-        self._current_sweeps = np.zeros(count)
+        self._sweep_request = coal.CollisionRequest()  # one pair's margin plus a sweep (motion_collision_run)
+        self._sweep_request.break_distance = 0.0
+        self._reach = np.full(count, 4)  # per pair, intervals its last margin-plus-sweep query certified
 
     @property
     def self_pair_count(self) -> int:
         return int(np.count_nonzero(~self._is_box_pair))
 
-    def _set_sweeps(self, sweeps):
-        """Set every pair's margin to its own plus its swept distance bound (m, one per pair; 0: plain margins)."""
-        # rounded up to 1 mm steps, so that successive samples mostly reuse the settings
-        sweeps = np.ceil(np.asarray(sweeps, dtype=float) * 1000.0) / 1000.0
-        for index in np.flatnonzero(sweeps != self._current_sweeps):
-            self._requests[index].security_margin = float(self._base_margins[index] + sweeps[index])
-        self._current_sweeps = sweeps
-
     def motion_collision_run(self, t, q, qd, qdd, rate_hz):
         """First run of colliding instants of the interpolated motion, or None.
 
         The motion is the controller's quintic interpolation of the samples (t, q, qd, qdd),
-        evaluated at ``rate_hz`` (fine samples). A sample interval [t_k, t_k+1] is certified
-        collision-free when at t_k every pair is clear by its margin plus its sweep, where
-        ``sweep_k = 1.1 * sum_j R_j * max |q_j(t) - q_j(t_k)|`` (max over the fine samples of the
-        interval) bounds how far any point of the robot moves in the interval (``R_j``: see
-        :func:`sweep_radii`); for two links of the robot the sum runs over the joints between
-        them only. Otherwise every fine sample of the interval is checked with the plain margins. Returns ``(t_fine, q_fine, first, last)`` (indices into the fine samples)
-        of the first colliding run, or None.
+        evaluated at ``rate_hz`` (fine samples). Pair by pair, a stretch of sample intervals
+        [t_k, t_m+1] is certified collision-free when at t_k the pair is clear by its margin plus
+        its sweep over the stretch, where ``sweep = 1.1 * sum_j R_j * max |q_j(t) - q_j(t_k)|``
+        (max over the fine samples and the samples of the stretch) bounds how far any point of the
+        robot moves from where it was at t_k (``R_j``: see :func:`sweep_radii`); for two links of
+        the robot the sum runs over the joints between them only. The clearance comes from coal's
+        lower bound on the pair's distance, a by-product of one collision query at t_k, so one
+        query can certify many intervals (block certification); where that bound is too loose
+        for even one interval, the pair is queried with its margin plus the one interval's sweep.
+        In an interval some pair cannot certify, every fine sample is checked with the plain
+        margins, on the uncertified pairs only (the certified ones are clear there). So the
+        first colliding fine sample is the one a check of every fine sample finds. Returns
+        ``(t_fine, q_fine, first, last)`` (indices into the fine samples) of the first colliding
+        run, or None.
         """
         from peakforce_ros.robot.interpolation import quintic_resample
 
         if self.empty:
             return None
+        t = np.asarray(t, dtype=float)
+        q = np.asarray(q, dtype=float)
         t_fine, q_fine, _, _ = quintic_resample(t, q, qd, qdd, rate_hz, derivatives=False)
-        segment = np.clip(np.searchsorted(t, t_fine, side="right") - 1, 0, len(t) - 2)
-        deviation = np.zeros_like(q)  # largest |q_j(t) - q_j(t_k)| within each interval, per joint
-        np.maximum.at(deviation, segment, np.abs(q_fine - q[segment]))
-        # the interval also reaches the next sample itself
-        deviation[:-1] = np.maximum(deviation[:-1], np.abs(q[1:] - q[:-1]))
-        sweep = 1.1 * deviation @ self._pair_radii.T  # (samples, pairs)
-        plain = np.zeros(len(self._requests))
-        starts = np.searchsorted(segment, np.arange(len(t)), side="left")
-        ends = np.searchsorted(segment, np.arange(len(t)), side="right")
-        first = -1
-        try:
-            for k in range(len(t) - 1):
-                self._set_sweeps(sweep[k])
-                self.checks += 1
-                if not pin.computeCollisions(self.robot.model, self.model_data, self.geometry, self.geometry_data, q[k], True):
-                    continue
-                self._set_sweeps(plain)
-                for i in range(starts[k], ends[k]):
-                    if self.in_collision(q_fine[i]):
-                        first = i
-                        break
-                if first >= 0:
+        intervals = len(t) - 1
+        segment = np.clip(np.searchsorted(t, t_fine, side="right") - 1, 0, intervals - 1)
+        starts = np.searchsorted(segment, np.arange(intervals), side="left")
+        ends = np.searchsorted(segment, np.arange(intervals), side="right")
+        # per interval and joint, the range of q over its fine samples and both its samples
+        upper, lower = np.maximum(q[:-1], q[1:]), np.minimum(q[:-1], q[1:])
+        filled = np.flatnonzero(ends > starts)
+        upper[filled] = np.maximum(upper[filled], np.maximum.reduceat(q_fine, starts[filled], axis=0))
+        lower[filled] = np.minimum(lower[filled], np.minimum.reduceat(q_fine, starts[filled], axis=0))
+        certified_until = np.zeros(len(self._requests), dtype=int)  # pair p is clear on intervals < this
+        k, first, hit_pair = 0, -1, None
+        while k < intervals:
+            lowest = int(certified_until.min())
+            if lowest > k:
+                k = lowest
+                continue
+            self._certify_from(k, (certified_until <= k).nonzero()[0], q[k], upper, lower, certified_until)
+            uncertified = (certified_until <= k).nonzero()[0]
+            if uncertified.size == 0:
+                continue
+            hit = self._first_contact_among(q_fine, starts[k], ends[k], uncertified)
+            if hit is not None:
+                first, hit_pair = int(hit[0]), hit[1]
+                break
+            k += 1
+        if first < 0:
+            return None
+        last = first
+        while last + 1 < len(t_fine):
+            hit_pair = self._colliding_pair(q_fine[last + 1], None, hit_pair)
+            if hit_pair is None:
+                break
+            last += 1
+        return t_fine, q_fine, first, last
+
+    def _certify_from(self, k, pairs, q_k, upper, lower, certified_until):
+        """Certify ``pairs`` (pair indices) clear from sample interval k on, as far as each one's
+        clearance at ``q_k`` covers its sweep; updates ``certified_until`` (see motion_collision_run)."""
+        self.checks += 1
+        pin.updateGeometryPlacements(self.robot.model, self.model_data, self.geometry, self.geometry_data, q_k)
+        results = self.geometry_data.collisionResults
+        clearance = np.empty(len(pairs))
+        for j, pair in enumerate(pairs):
+            if pin.computeCollision(self.geometry, self.geometry_data, int(pair)):
+                return  # in contact at t_k: this interval is checked sample by sample
+            # coal's lower bound on (distance - margin), trusted to CERTIFICATE_SLACK
+            clearance[j] = results[int(pair)].distance_lower_bound - CERTIFICATE_SLACK
+        window = slice(k, k + CERTIFY_WINDOW)
+        deviation = np.maximum(np.maximum.accumulate(upper[window], axis=0) - q_k,
+                               q_k - np.minimum.accumulate(lower[window], axis=0))  # from q_k over intervals k..m
+        sweeps = SWEEP_FACTOR * deviation @ self._pair_radii[pairs].T  # (intervals from k, pairs), nondecreasing
+        covered = (sweeps < clearance).sum(axis=0)
+        certified_until[pairs] = k + covered
+        request = self._sweep_request
+        for j in np.flatnonzero(covered == 0):
+            # the lower bound is too loose (it is, near contact): a query with the margin plus the sweep
+            # over as many intervals as this pair's last such query certified, else over this one
+            pair = int(pairs[j])
+            reach = min(int(self._reach[pair]), len(sweeps))
+            for attempt in (reach, 1) if reach > 1 else (1,):
+                request.security_margin = float(self._base_margins[pair] + sweeps[attempt - 1, j] + CERTIFICATE_SLACK)
+                if not pin.computeCollision(self.geometry, self.geometry_data, pair, request):
+                    certified_until[pair] = k + attempt
+                    self._reach[pair] = min(2 * attempt, CERTIFY_WINDOW) if attempt == reach else max(1, reach // 2)
                     break
-            self._set_sweeps(plain)
-            if first < 0:
-                if self.in_collision(q_fine[-1]):
-                    first = len(t_fine) - 1
-                else:
-                    return None
-            last = first
-            while last + 1 < len(t_fine) and self.in_collision(q_fine[last + 1]):
-                last += 1
-            return t_fine, q_fine, first, last
-        finally:
-            self._set_sweeps(plain)
+            else:
+                self._reach[pair] = 1
+
+    def _first_contact_among(self, q_fine, begin, end, pairs):
+        """(index, pair) of the first fine sample in [begin, end) where one of ``pairs`` is in contact
+        (plain margins), or None. Pair by pair, a run of fine samples is skipped when the pair is
+        clear at its first sample by its margin plus its sweep over the run (as in motion_collision_run)."""
+        found = None
+        request = self._sweep_request
+        for pair in (int(p) for p in pairs):
+            radii = SWEEP_FACTOR * self._pair_radii[pair]
+            i, run = begin, 1
+            stop = end if found is None else found[0]
+            while i < stop:
+                self.checks += 1
+                pin.updateGeometryPlacements(self.robot.model, self.model_data, self.geometry, self.geometry_data, q_fine[i])
+                if run > 1:
+                    sweeps = np.maximum.accumulate(np.abs(q_fine[i:min(i + run, stop)] - q_fine[i]), axis=0) @ radii
+                    request.security_margin = float(self._base_margins[pair] + sweeps[-1] + CERTIFICATE_SLACK)
+                    if not pin.computeCollision(self.geometry, self.geometry_data, pair, request):
+                        i += len(sweeps)
+                        run *= 2
+                        continue
+                    run = 1
+                if pin.computeCollision(self.geometry, self.geometry_data, pair):
+                    found = (i, pair)
+                    break
+                i += 1
+                run = 2
+        return found
+
+    def _colliding_pair(self, q, pairs=None, likely=None):
+        """Index of a pair in contact (plain margins) at q among ``pairs`` (None: all), or None;
+        ``likely``, a pair that was in contact just before, is tried first."""
+        self.checks += 1
+        if pairs is None and likely is None:
+            if not pin.computeCollisions(self.robot.model, self.model_data, self.geometry, self.geometry_data, q, True):
+                return None
+            return self._first_pair_in_contact()
+        pin.updateGeometryPlacements(self.robot.model, self.model_data, self.geometry, self.geometry_data, q)
+        if likely is not None and pin.computeCollision(self.geometry, self.geometry_data, likely):
+            return likely
+        if pairs is None or len(pairs) > FEW_PAIRS:
+            if not pin.computeCollisions(self.geometry, self.geometry_data, True):
+                return None
+            return self._first_pair_in_contact()
+        for pair in pairs:
+            if pin.computeCollision(self.geometry, self.geometry_data, int(pair)):
+                return int(pair)
+        return None
+
+    def _first_pair_in_contact(self):
+        """After a query that stopped at its first contact: that pair (the ones before it were just found clear)."""
+        for index, result in enumerate(self.geometry_data.collisionResults):
+            if result.isCollision():
+                return index
+        raise AssertionError("a collision query reported a contact that no pair holds")
 
     @property
     def empty(self) -> bool:
@@ -291,6 +387,24 @@ class CollisionChecker:
                 box = self.geometry.geometryObjects[pair.second].name.removeprefix("box:")
                 found.append((joint, box, np.array(contact.pos), np.array(contact.normal)))
         return found
+
+
+_COLLISION_GEOMETRY = weakref.WeakKeyDictionary()
+
+
+def _collision_geometry_of(robot):
+    """(sweep radii (nq,), self-collision pairs, their radii (pairs, nq)) of ``robot``, computed once
+    per robot (a checker is made per request; the SRDF and the chains do not change)."""
+    cached = _COLLISION_GEOMETRY.get(robot)
+    if cached is None:
+        radii = sweep_radii(robot)
+        pairs = self_collision_pairs(robot)
+        objects = robot.collision_model.geometryObjects
+        rows = [np.where(_joints_between(robot.model, objects[a].parentJoint, objects[b].parentJoint), radii, 0.0)
+                for a, b in pairs]
+        cached = (radii, pairs, np.array(rows, dtype=float).reshape(len(pairs), robot.nq))
+        _COLLISION_GEOMETRY[robot] = cached
+    return cached
 
 
 def _joints_between(model, joint_a, joint_b) -> np.ndarray:

@@ -1,0 +1,118 @@
+"""The certified motion check (block certification from coal's distance lower bounds) finds exactly
+the contacts a check of every 1 kHz sample finds, on the spatial arms with boxes and self-collision."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from peakforce_ros.robot import CollisionChecker, ObstacleBox, RobotModel, quintic_resample
+
+from shipped_robots import shipped_panda
+
+
+@pytest.fixture(scope="module")
+def ur5():
+    return RobotModel.from_example_robot_data("ur5")
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return shipped_panda()
+
+
+def _min_jerk_motion(q0, q1, duration, rate_hz=100.0):
+    """Samples (t, q, qd, qdd) of the min-jerk joint line from q0 to q1 (rest to rest)."""
+    t = np.linspace(0.0, duration, int(round(duration * rate_hz)) + 1)
+    s = t / duration
+    shape = 10 * s**3 - 15 * s**4 + 6 * s**5
+    rate = (30 * s**2 - 60 * s**3 + 30 * s**4) / duration
+    accel = (60 * s - 180 * s**2 + 120 * s**3) / duration**2
+    dq = q1 - q0
+    return t, q0 + shape[:, None] * dq, rate[:, None] * dq, accel[:, None] * dq
+
+
+def _dense_run(checker, q_fine):
+    """(first, last) of the first colliding run found by checking every fine sample, or None."""
+    hits = np.array([checker.in_collision(q) for q in q_fine])
+    if not hits.any():
+        return None
+    first = int(np.argmax(hits))
+    last = first
+    while last + 1 < len(hits) and hits[last + 1]:
+        last += 1
+    return first, last
+
+
+def _scenes(robot, count, seed):
+    """Random motions of ``robot`` with one box near the arm's links in the middle of the motion
+    (its centre 8 to 30 cm from a joint), clear at both ends where possible."""
+    rng = np.random.default_rng(seed)
+    lower, upper = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
+    itself = CollisionChecker(robot, [], 0.0)
+    data = robot.model.createData()
+    scenes = []
+    while len(scenes) < count:
+        q0 = rng.uniform(lower, upper)
+        q1 = np.clip(q0 + rng.uniform(-1.0, 1.0, robot.nq), lower, upper)
+        if itself.in_collision(q0) or itself.in_collision(q1):
+            continue
+        q_mid = 0.5 * (q0 + q1)
+        pin.framesForwardKinematics(robot.model, data, q_mid)
+        joint = int(rng.integers(2, robot.model.njoints))
+        direction = rng.normal(size=3)
+        direction /= np.linalg.norm(direction)
+        center = data.oMi[joint].translation + direction * rng.uniform(0.08, 0.3)
+        box = ObstacleBox(f"b{len(scenes)}", tuple(center), size=(0.1, 0.1, 0.1)).validated(robot)
+        scenes.append((q0, q1, box))
+    return scenes
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda"])
+def test_certified_motion_check_finds_the_contacts_of_a_check_of_every_sample(name, ur5, panda):
+    robot = {"ur5": ur5, "panda": panda}[name]
+    verdicts = []
+    for q0, q1, box in _scenes(robot, 8, seed=3):
+        t, q, qd, qdd = _min_jerk_motion(q0, q1, 1.0)
+        checker = CollisionChecker(robot, [box], 0.01)
+        run = checker.motion_collision_run(t, q, qd, qdd, 1000.0)
+        _, q_fine, _, _ = quintic_resample(t, q, qd, qdd, 1000.0)
+        dense = _dense_run(CollisionChecker(robot, [box], 0.01), q_fine)
+        assert (None if run is None else (run[2], run[3])) == dense
+        if run is not None:
+            np.testing.assert_array_equal(run[1], q_fine)
+        verdicts.append(run is None)
+    assert any(verdicts) and not all(verdicts)  # clear motions and colliding ones
+
+
+def test_certified_motion_check_follows_a_self_collision_run(ur5):
+    """A motion that folds the UR5 into itself and out again: the same run as a dense check."""
+    clear = np.array([0.3, -1.0, 1.2, -1.5, -1.57, 0.2])
+    folded = np.array([0.131234, -2.30196, 2.698879, 0.399815, -2.76411, 1.526836])
+    checker = CollisionChecker(ur5, [], 0.01)
+    t, q, qd, qdd = _min_jerk_motion(clear, folded, 1.0)
+    back = _min_jerk_motion(folded, clear, 1.0)
+    t = np.concatenate([t, 1.0 + back[0][1:]])
+    q, qd, qdd = (np.vstack([a, b[1:]]) for a, b in zip((q, qd, qdd), back[1:]))
+    run = checker.motion_collision_run(t, q, qd, qdd, 1000.0)
+    _, q_fine, _, _ = quintic_resample(t, q, qd, qdd, 1000.0)
+    assert run is not None
+    assert (run[2], run[3]) == _dense_run(CollisionChecker(ur5, [], 0.01), q_fine)
+    assert run[3] < len(q_fine) - 1  # the run ends: the arm unfolds
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda"])
+def test_coal_distance_lower_bound_is_below_the_distance_beyond_the_margin(name, ur5, panda):
+    """What the block certification relies on: after a clear collision query with security margin m,
+    coal's ``distance_lower_bound`` is at most the pair's distance minus m."""
+    robot = {"ur5": ur5, "panda": panda}[name]
+    for q0, _, box in _scenes(robot, 6, seed=5):
+        for margin in (0.0, 0.01, 0.05):
+            checker = CollisionChecker(robot, [box], margin, self_margin=margin)
+            geometry, data = checker.geometry, checker.geometry_data
+            pin.updateGeometryPlacements(robot.model, checker.model_data, geometry, data, q0)
+            for pair in range(len(geometry.collisionPairs)):
+                if pin.computeCollision(geometry, data, pair):
+                    continue
+                bound = data.collisionResults[pair].distance_lower_bound
+                distance = pin.computeDistance(geometry, data, pair).min_distance
+                assert bound <= distance - margin + 1e-6
