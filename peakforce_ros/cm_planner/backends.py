@@ -52,6 +52,8 @@ class BackendSolution:
 
 
 def _same_pattern(a, b) -> bool:
+    if a is b:  # the same rows (shared via-independent parts)
+        return True
     if isinstance(a, tuple) or isinstance(b, tuple):
         return a == b if isinstance(a, tuple) and isinstance(b, tuple) else False
     return np.array_equal(a, b)

@@ -21,12 +21,20 @@ backend (:mod:`peakforce_ros.cm_planner.backends`) can solve.
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
 
 from peakforce_ros.cm_planner.problem import CMProblem, ViaConstraint
+
+#: Via-independent rows of this many recent (problem, time grid, peak bound) combinations are kept
+#: (read-only arrays; the re-plans of a maneuver differ in their vias only).
+STATIC_CACHE_SIZE = 16
+_STATIC_PARTS = OrderedDict()
+_STATIC_LOCK = threading.Lock()
 
 
 @dataclass
@@ -218,24 +226,42 @@ class Transcription:
         return program
 
     def _static_parts(self, peak_bound) -> dict:
-        """Rows that do not depend on the via times, built once per peak bound."""
-        cache = self.__dict__.setdefault("_static_cache", {})
-        key = (type(peak_bound).__name__, getattr(peak_bound, "circle_segments", None))
-        if key not in cache:
-            boundary_A, boundary_b = self.boundary_rows()
-            jerk_A, jerk_b = self.jerk_rows()
-            bound_A, bound_b = peak_bound.linear_rows(self)
-            c = np.zeros(self.num_variables)
-            c[self.peak_index] = 1.0
-            cache[key] = {
-                "boundary_A": boundary_A,
-                "boundary_b": boundary_b,
-                "A_ub": stack_rows([jerk_A, bound_A], self.num_variables),
-                "b_ub": np.concatenate([jerk_b, bound_b]),
-                "soc": peak_bound.cone_rows(self),
-                "c": c,
-            }
-        return cache[key]
+        """Rows that do not depend on the via times, built once per peak bound and problem data
+        (shared by the transcriptions of the re-plans of one maneuver, which differ in their vias only)."""
+        key = (type(peak_bound).__name__, getattr(peak_bound, "circle_segments", None)) + self._static_key()
+        with _STATIC_LOCK:
+            parts = _STATIC_PARTS.get(key)
+            if parts is not None:
+                _STATIC_PARTS.move_to_end(key)
+                return parts
+        boundary_A, boundary_b = self.boundary_rows()
+        jerk_A, jerk_b = self.jerk_rows()
+        bound_A, bound_b = peak_bound.linear_rows(self)
+        c = np.zeros(self.num_variables)
+        c[self.peak_index] = 1.0
+        parts = {
+            "boundary_A": boundary_A,
+            "boundary_b": boundary_b,
+            "A_ub": stack_rows([jerk_A, bound_A], self.num_variables),
+            "b_ub": np.concatenate([jerk_b, bound_b]),
+            "soc": peak_bound.cone_rows(self),
+            "c": c,
+        }
+        for array in (boundary_A, boundary_b, parts["b_ub"], c, parts["soc"][1]):
+            if isinstance(array, np.ndarray):
+                array.setflags(write=False)  # shared: a program built from them never changes them
+        with _STATIC_LOCK:
+            _STATIC_PARTS[key] = parts
+            while len(_STATIC_PARTS) > STATIC_CACHE_SIZE:
+                _STATIC_PARTS.popitem(last=False)
+        return parts
+
+    def _static_key(self) -> tuple:
+        """Everything the via-independent rows depend on (exact values)."""
+        problem = self.problem
+        vectors = (problem.start, problem.goal, problem.start_velocity, problem.goal_velocity, problem.gravity_vector)
+        return (self.time_steps, self.discretisation, self.dim, float(self.duration), problem.jerk_limit) + tuple(
+            np.asarray(v, dtype=np.float64).tobytes() for v in vectors)
 
     def via_time_gradient(self, via_times, x, eq_duals, ub_duals, via_rows) -> np.ndarray:
         """dM/d(via time) for each via (m/s^3), from the duals of the via rows (envelope theorem).
