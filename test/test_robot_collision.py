@@ -116,3 +116,22 @@ def test_coal_distance_lower_bound_is_below_the_distance_beyond_the_margin(name,
                 bound = data.collisionResults[pair].distance_lower_bound
                 distance = pin.computeDistance(geometry, data, pair).min_distance
                 assert bound <= distance - margin + 1e-6
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda"])
+def test_in_collision_through_the_broad_phase_is_the_check_of_every_pair(name, ur5, panda):
+    """The broad phase skips only pairs that cannot be within their margin: near a box and near
+    contact with itself, ``in_collision`` says what querying every pair says."""
+    robot = {"ur5": ur5, "panda": panda}[name]
+    verdicts = []
+    for q0, q1, box in _scenes(robot, 6, seed=11):
+        for margin in (0.0, 0.01, 0.05):
+            checker = CollisionChecker(robot, [box], margin, self_margin=margin)
+            geometry, data = checker.geometry, checker.geometry_data
+            for s in np.linspace(0.0, 1.0, 15):
+                q = q0 + s * (q1 - q0)
+                pin.updateGeometryPlacements(robot.model, checker.model_data, geometry, data, q)
+                every_pair = any(pin.computeCollision(geometry, data, pair) for pair in range(len(geometry.collisionPairs)))
+                assert checker.in_collision(q) == every_pair
+                verdicts.append(every_pair)
+    assert any(verdicts) and not all(verdicts)

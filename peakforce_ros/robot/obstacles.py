@@ -26,6 +26,8 @@ CERTIFICATE_SLACK = 1e-5
 FEW_PAIRS = 6
 #: One clearance certifies at most this many sample intervals ahead (then the pair is queried again).
 CERTIFY_WINDOW = 32
+#: From this many collision pairs on, ``in_collision`` uses a broad phase.
+BROAD_PHASE_PAIRS = 8
 
 
 @dataclass(frozen=True)
@@ -115,7 +117,8 @@ class CollisionChecker:
     """Robot collision geometry against a set of boxes, with a safety margin (m), and against
     itself (robots with an SRDF; ``self_collision`` False leaves that out).
 
-    ``in_collision(q)`` is one coal collision query per pair (stops at the first hit).
+    ``in_collision(q)`` is one coal collision query per pair (stops at the first hit); with
+    :data:`BROAD_PHASE_PAIRS` pairs or more, only on the pairs whose inflated bounding boxes meet.
     ``colliding_pairs(q)`` names the robot/box pairs in contact, ``self_colliding_pairs(q)`` the
     robot/robot ones, ``describe_contacts(q)`` both for a message. Not thread safe: one checker per thread.
     """
@@ -158,6 +161,10 @@ class CollisionChecker:
             request.enable_contact = True
         self.model_data = robot.model.createData()
         self.checks = 0
+        # many pairs: a broad phase (Pinocchio's, the objects' bounding boxes inflated by their pairs'
+        # margins) skips the pairs whose boxes are apart; a few pairs are cheaper checked directly
+        self._broad_phase = (pin.BroadPhaseManager_NaiveCollisionManager(robot.model, geometry, self.geometry_data)
+                             if count >= BROAD_PHASE_PAIRS else None)
         self._requests = list(self.geometry_data.collisionRequests)
         self._sweep_request = coal.CollisionRequest()  # one pair's margin plus a sweep (motion_collision_run)
         self._sweep_request.break_distance = 0.0
@@ -326,6 +333,8 @@ class CollisionChecker:
         if self.empty:
             return False
         self.checks += 1
+        if self._broad_phase is not None:
+            return bool(pin.computeCollisions(self.robot.model, self.model_data, self._broad_phase, q, True))
         return bool(
             pin.computeCollisions(self.robot.model, self.model_data, self.geometry, self.geometry_data, q, True)
         )
