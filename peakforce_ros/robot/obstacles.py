@@ -149,6 +149,7 @@ class CollisionChecker:
         self.geometry_data = geometry.createData()
         count = len(geometry.collisionPairs)
         self._is_box_pair = np.arange(count) < box_pair_count
+        self._box_pair_count = box_pair_count
         self._base_margins = np.where(self._is_box_pair, self.margin, self.self_margin)
         self.sweep_radii = radii
         # per pair, the radii (m/rad) of the joints whose motion can change its distance: all
@@ -365,17 +366,23 @@ class CollisionChecker:
         return ", ".join(named)
 
     def _pairs_in_contact(self, q, boxes):
+        pairs = []
+        for index in self._contacts_among(q, boxes):
+            pair = self.geometry.collisionPairs[index]
+            first = self.geometry.geometryObjects[pair.first].name
+            second = self.geometry.geometryObjects[pair.second].name
+            pairs.append((first, second.removeprefix("box:")))
+        return pairs
+
+    def _contacts_among(self, q, boxes):
+        """Indices of the robot/box pairs (``boxes`` True) or the self-collision pairs in contact
+        at q, in pair order; only those pairs are queried."""
         if self.empty:
             return []
         self.checks += 1
-        pin.computeCollisions(self.robot.model, self.model_data, self.geometry, self.geometry_data, q, False)
-        pairs = []
-        for index, pair in enumerate(self.geometry.collisionPairs):
-            if self._is_box_pair[index] == boxes and self.geometry_data.collisionResults[index].isCollision():
-                first = self.geometry.geometryObjects[pair.first].name
-                second = self.geometry.geometryObjects[pair.second].name
-                pairs.append((first, second.removeprefix("box:")))
-        return pairs
+        pin.updateGeometryPlacements(self.robot.model, self.model_data, self.geometry, self.geometry_data, q)
+        indices = range(self._box_pair_count) if boxes else range(self._box_pair_count, len(self._requests))
+        return [index for index in indices if pin.computeCollision(self.geometry, self.geometry_data, index)]
 
     def contacts(self, q) -> list[tuple[int, str, np.ndarray, np.ndarray]]:
         """Robot/box contacts closer than the margin at q: (robot joint id, box id, point (3,), normal (3,)).
@@ -383,14 +390,11 @@ class CollisionChecker:
         The point lies on the robot geometry's side, the unit normal points from the robot
         towards the box (base frame).
         """
-        if self.empty:
-            return []
-        self.checks += 1
-        pin.computeCollisions(self.robot.model, self.model_data, self.geometry, self.geometry_data, q, False)
         found = []
-        for index, pair in enumerate(self.geometry.collisionPairs):
+        for index in self._contacts_among(q, boxes=True):
             result = self.geometry_data.collisionResults[index]
-            if self._is_box_pair[index] and result.isCollision() and result.numContacts() > 0:
+            if result.numContacts() > 0:
+                pair = self.geometry.collisionPairs[index]
                 contact = result.getContact(0)
                 joint = self.geometry.geometryObjects[pair.first].parentJoint
                 box = self.geometry.geometryObjects[pair.second].name.removeprefix("box:")
