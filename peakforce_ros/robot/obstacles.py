@@ -26,6 +26,8 @@ CERTIFICATE_SLACK = 1e-5
 FEW_PAIRS = 6
 #: One clearance certifies at most this many sample intervals ahead (then the pair is queried again).
 CERTIFY_WINDOW = 32
+#: m: the largest sweep added to a pair's margin in one certifying query.
+SWEEP_QUERY_LIMIT = 0.05
 #: From this many collision pairs on, ``in_collision`` uses a broad phase.
 BROAD_PHASE_PAIRS = 8
 
@@ -238,36 +240,39 @@ class CollisionChecker:
 
     def _certify_from(self, k, pairs, q_k, upper, lower, certified_until):
         """Certify ``pairs`` (pair indices) clear from sample interval k on, as far as each one's
-        clearance at ``q_k`` covers its sweep; updates ``certified_until`` (see motion_collision_run)."""
+        clearance at ``q_k`` covers its sweep; updates ``certified_until`` (see motion_collision_run).
+
+        Per pair, a query with the plain margin (in contact: the interval is checked sample by
+        sample) gives coal's lower bound on the distance to certify from; where that bound is too
+        loose (near contact), a query with the margin plus the sweep over the intervals the pair
+        covered last time (doubled), then over this interval only."""
         self.checks += 1
-        pin.updateGeometryPlacements(self.robot.model, self.model_data, self.geometry, self.geometry_data, q_k)
-        results = self.geometry_data.collisionResults
-        clearance = np.empty(len(pairs))
-        for j, pair in enumerate(pairs):
-            if pin.computeCollision(self.geometry, self.geometry_data, int(pair)):
-                return  # in contact at t_k: this interval is checked sample by sample
-            # coal's lower bound on (distance - margin), trusted to CERTIFICATE_SLACK
-            clearance[j] = results[int(pair)].distance_lower_bound - CERTIFICATE_SLACK
+        geometry, data = self.geometry, self.geometry_data
+        pin.updateGeometryPlacements(self.robot.model, self.model_data, geometry, data, q_k)
         window = slice(k, k + CERTIFY_WINDOW)
         deviation = np.maximum(np.maximum.accumulate(upper[window], axis=0) - q_k,
                                q_k - np.minimum.accumulate(lower[window], axis=0))  # from q_k over intervals k..m
         sweeps = SWEEP_FACTOR * deviation @ self._pair_radii[pairs].T  # (intervals from k, pairs), nondecreasing
-        covered = (sweeps < clearance).sum(axis=0)
-        certified_until[pairs] = k + covered
-        request = self._sweep_request
-        for j in np.flatnonzero(covered == 0):
-            # the lower bound is too loose (it is, near contact): a query with the margin plus the sweep
-            # over as many intervals as this pair's last such query certified, else over this one
-            pair = int(pairs[j])
-            reach = min(int(self._reach[pair]), len(sweeps))
-            for attempt in (reach, 1) if reach > 1 else (1,):
-                request.security_margin = float(self._base_margins[pair] + sweeps[attempt - 1, j] + CERTIFICATE_SLACK)
-                if not pin.computeCollision(self.geometry, self.geometry_data, pair, request):
-                    certified_until[pair] = k + attempt
-                    self._reach[pair] = min(2 * attempt, CERTIFY_WINDOW) if attempt == reach else max(1, reach // 2)
-                    break
-            else:
-                self._reach[pair] = 1
+        results, request, reaches = data.collisionResults, self._sweep_request, self._reach
+        for j, pair in enumerate(pairs.tolist()):
+            if pin.computeCollision(geometry, data, pair):
+                return  # in contact at t_k: this interval is checked sample by sample
+            column = sweeps[:, j]
+            covered = int(np.searchsorted(column, results[pair].distance_lower_bound - CERTIFICATE_SLACK))
+            if covered == 0:
+                # the lower bound is too loose (it is, near contact): a query with the margin plus the
+                # sweep over as many intervals as the pair covered last time (doubled; sweeps up to
+                # SWEEP_QUERY_LIMIT: larger margins make coal's query slow), then over this one only
+                reach = max(1, min(int(reaches[pair]), int(np.searchsorted(column, SWEEP_QUERY_LIMIT, side="right"))))
+                for attempt in (reach, 1) if reach > 1 else (1,):
+                    request.security_margin = float(self._base_margins[pair] + column[attempt - 1] + CERTIFICATE_SLACK)
+                    if not pin.computeCollision(geometry, data, pair, request):
+                        # clear by that margin: its lower bound may certify further
+                        bound = results[pair].distance_lower_bound + column[attempt - 1]
+                        covered = max(attempt, int(np.searchsorted(column, bound)))
+                        break
+            certified_until[pair] = k + covered
+            reaches[pair] = min(2 * covered, CERTIFY_WINDOW) if covered else 1
 
     def _first_contact_among(self, q_fine, begin, end, pairs):
         """(index, pair) of the first fine sample in [begin, end) where one of ``pairs`` is in contact
