@@ -6,6 +6,8 @@ mapping to joints, collision checks, repair iterations, RNEA), the stage medians
 base force, with the load average. Robot loading is done once, outside the timing. Targets
 (medians): the two-link paper scenario <= 25 ms, ur5_box <= 40 ms, panda_box <= 30 ms. ``CPU ms``:
 the median CPU time of the process (``time.process_time``), which a loaded machine inflates less.
+``--profile N`` then profiles the same runs once more (cProfile) and prints, per scenario, the N
+functions with the largest own time.
 """
 
 from __future__ import annotations
@@ -60,11 +62,38 @@ def benchmark_scenario(path, repeats: int = 15, warmup: int = 2) -> dict:
     }
 
 
+def profile_scenario(path, top: int, repeats: int = 5) -> str:
+    """The ``top`` functions by own time (cProfile) over ``repeats`` runs of one robot scenario, as text."""
+    import cProfile
+    import io
+    import pstats
+
+    data = load_scenario_file(path)
+    scenario = RobotScenario(data, path, default_name=Path(path).stem)
+    options = scenario.options()
+    scenario.plan(options)
+    profiler = cProfile.Profile()
+    profiler.enable()
+    for _ in range(repeats):
+        scenario.plan(options)
+    profiler.disable()
+    stream = io.StringIO()
+    stats = pstats.Stats(profiler, stream=stream)
+    stats.sort_stats("tottime").print_stats(top)
+    lines = [line for line in stream.getvalue().splitlines() if line.strip()]
+    start = next((i for i, line in enumerate(lines) if line.lstrip().startswith("ncalls")), 0)
+    return "\n".join(f"  {line}" for line in lines[start:])
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="peakforce-bench-pipeline", description=__doc__.splitlines()[0])
     parser.add_argument("scenarios", nargs="*", help="robot scenario files (default: the shipped ones)")
     parser.add_argument("--repeats", type=int, default=15, help="timed runs per scenario (default 15)")
+    parser.add_argument("--profile", type=int, default=0, metavar="N",
+                        help="also print the N functions with the largest own time per scenario (cProfile, 5 runs)")
     args = parser.parse_args(argv)
+    if args.repeats < 1 or args.profile < 0:
+        parser.error(f"--repeats must be >= 1 and --profile >= 0, got {args.repeats} and {args.profile}")
     paths = args.scenarios or [str(scenario_folder() / name) for name in DEFAULT_SCENARIOS]
     print(f"machine: {machine_description()}; load average {load_average_text()} (1, 5, 15 min); {args.repeats} runs each")
     print(f"{'scenario':16s} {'median ms':>10s} {'p95 ms':>8s} {'min ms':>8s} {'max ms':>8s} {'CPU ms':>8s} {'target ms':>10s} "
@@ -78,6 +107,9 @@ def main(argv=None) -> int:
               f"{'' if target is None else f'{target:.0f}':>10s} {row['peak_base_force']:10.5f} {row['iterations']:5d} "
               f"{row['vias']:5d} {row['null_space_waypoints']:8d}  {stages}")
     print(f"load average {load_average_text()} (1, 5, 15 min)")
+    for path in paths if args.profile else ():
+        print(f"{Path(path).stem}: largest own time over 5 runs (cProfile; seconds include its overhead)")
+        print(profile_scenario(path, args.profile))
     return 0
 
 
