@@ -31,8 +31,10 @@ import scipy.sparse as sp
 from peakforce_ros.cm_planner.problem import CMProblem, ViaConstraint
 
 #: Via-independent rows of this many recent (problem, time grid, peak bound) combinations are kept
-#: (read-only arrays; the re-plans of a maneuver differ in their vias only).
-STATIC_CACHE_SIZE = 16
+#: (read-only arrays; the re-plans of a maneuver differ in their vias only: its fine and coarse grids),
+#: each only up to STATIC_CACHE_NONZEROS non-zeros (about 12 bytes each), so the cache stays small.
+STATIC_CACHE_SIZE = 4
+STATIC_CACHE_NONZEROS = 200_000
 _STATIC_PARTS = OrderedDict()
 _STATIC_LOCK = threading.Lock()
 
@@ -250,6 +252,9 @@ class Transcription:
         for array in (boundary_A, boundary_b, parts["b_ub"], c, parts["soc"][1]):
             if isinstance(array, np.ndarray):
                 array.setflags(write=False)  # shared: a program built from them never changes them
+        soc_A = parts["soc"][0]
+        if parts["A_ub"].nnz + (0 if soc_A is None else soc_A.nnz) > STATIC_CACHE_NONZEROS:
+            return parts
         with _STATIC_LOCK:
             _STATIC_PARTS[key] = parts
             while len(_STATIC_PARTS) > STATIC_CACHE_SIZE:
