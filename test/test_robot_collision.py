@@ -10,14 +10,14 @@ from peakforce_ros.robot import CollisionChecker, ObstacleBox, RobotModel, quint
 from shipped_robots import shipped_panda
 
 
-@pytest.fixture(scope="module")
-def ur5():
-    return RobotModel.from_example_robot_data("ur5")
+_ARMS = {}
 
 
-@pytest.fixture(scope="module")
-def panda():
-    return shipped_panda()
+def _arm(name):
+    """The UR5 (example-robot-data) or the shipped Panda, loaded once per test run."""
+    if name not in _ARMS:
+        _ARMS[name] = RobotModel.from_example_robot_data("ur5") if name == "ur5" else shipped_panda()
+    return _ARMS[name]
 
 
 def _min_jerk_motion(q0, q1, duration, rate_hz=100.0):
@@ -68,8 +68,8 @@ def _scenes(robot, count, seed):
 
 
 @pytest.mark.parametrize("name", ["ur5", "panda"])
-def test_certified_motion_check_finds_the_contacts_of_a_check_of_every_sample(name, ur5, panda):
-    robot = {"ur5": ur5, "panda": panda}[name]
+def test_certified_motion_check_finds_the_contacts_of_a_check_of_every_sample(name):
+    robot = _arm(name)
     verdicts = []
     for q0, q1, box in _scenes(robot, 8, seed=3):
         t, q, qd, qdd = _min_jerk_motion(q0, q1, 1.0)
@@ -84,10 +84,11 @@ def test_certified_motion_check_finds_the_contacts_of_a_check_of_every_sample(na
     assert any(verdicts) and not all(verdicts)  # clear motions and colliding ones
 
 
-def test_certified_motion_check_follows_a_self_collision_run(ur5):
+def test_certified_motion_check_follows_a_self_collision_run():
     """A motion that folds the UR5 into itself and out again: the same run as a dense check."""
     clear = np.array([0.3, -1.0, 1.2, -1.5, -1.57, 0.2])
     folded = np.array([0.131234, -2.30196, 2.698879, 0.399815, -2.76411, 1.526836])
+    ur5 = _arm("ur5")
     checker = CollisionChecker(ur5, [], 0.01)
     t, q, qd, qdd = _min_jerk_motion(clear, folded, 1.0)
     back = _min_jerk_motion(folded, clear, 1.0)
@@ -101,10 +102,10 @@ def test_certified_motion_check_follows_a_self_collision_run(ur5):
 
 
 @pytest.mark.parametrize("name", ["ur5", "panda"])
-def test_coal_distance_lower_bound_is_below_the_distance_beyond_the_margin(name, ur5, panda):
+def test_coal_distance_lower_bound_is_below_the_distance_beyond_the_margin(name):
     """What the block certification relies on: after a clear collision query with security margin m,
     coal's ``distance_lower_bound`` is at most the pair's distance minus m."""
-    robot = {"ur5": ur5, "panda": panda}[name]
+    robot = _arm(name)
     for q0, _, box in _scenes(robot, 6, seed=5):
         for margin in (0.0, 0.01, 0.05):
             checker = CollisionChecker(robot, [box], margin, self_margin=margin)
@@ -119,10 +120,10 @@ def test_coal_distance_lower_bound_is_below_the_distance_beyond_the_margin(name,
 
 
 @pytest.mark.parametrize("name", ["ur5", "panda"])
-def test_in_collision_through_the_broad_phase_is_the_check_of_every_pair(name, ur5, panda):
+def test_in_collision_through_the_broad_phase_is_the_check_of_every_pair(name):
     """The broad phase skips only pairs that cannot be within their margin: near a box and near
     contact with itself, ``in_collision`` says what querying every pair says."""
-    robot = {"ur5": ur5, "panda": panda}[name]
+    robot = _arm(name)
     verdicts = []
     for q0, q1, box in _scenes(robot, 6, seed=11):
         for margin in (0.0, 0.01, 0.05):
