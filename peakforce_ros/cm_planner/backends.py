@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from peakforce_ros.cm_planner.transcription import ConvexProgram
+from peakforce_ros.cm_planner.transcription import ConvexProgram, dense_rows_as_sparse
 
 
 def _block_data(block) -> np.ndarray:
@@ -104,7 +104,8 @@ class ClarabelBackend:
             bound_rows.append(sp.csc_matrix((np.ones(finite.size), (np.arange(finite.size), finite)), shape=(finite.size, n)))
             bound_b.append(program.upper[finite])
         A_eq = program.A_eq if isinstance(program.A_eq, np.ndarray) else program.A_eq.tocsc()
-        blocks = [A_eq, program.A_ub.tocsc()] + bound_rows
+        A_ub = program.A_ub if isinstance(program.A_ub, np.ndarray) else program.A_ub.tocsc()
+        blocks = [A_eq, A_ub] + bound_rows
         b_parts = [program.b_eq, program.b_ub] + bound_b
         if program.soc_A is not None and program.soc_A.shape[0]:
             blocks.append(program.soc_A.tocsc())
@@ -188,7 +189,8 @@ class ClarabelBackend:
 def _stacked_columns(A_eq, A_ub):
     """``[A_eq; A_ub]`` in compressed-column form ``(starts, rows, values)`` without a scipy stack.
 
-    ``A_eq`` dense or sparse, ``A_ub`` sparse; zeros of a dense ``A_eq`` are dropped.
+    ``A_eq`` and ``A_ub`` dense or sparse; zeros of a dense ``A_eq`` are dropped, those of a dense
+    ``A_ub`` (via rows) kept.
     """
     m_eq, n = A_eq.shape
     if isinstance(A_eq, np.ndarray):
@@ -198,7 +200,7 @@ def _stacked_columns(A_eq, A_ub):
         A_eq = A_eq.tocsc()
         eq_rows, eq_values = A_eq.indices, A_eq.data
         eq_cols = np.repeat(np.arange(n), np.diff(A_eq.indptr))
-    A_ub = A_ub.tocsc()
+    A_ub = dense_rows_as_sparse(A_ub) if isinstance(A_ub, np.ndarray) else A_ub.tocsc()
     ub_cols = np.repeat(np.arange(n), np.diff(A_ub.indptr))
     columns = np.concatenate([eq_cols, ub_cols])
     order = np.argsort(columns, kind="stable")  # equality rows first within each column

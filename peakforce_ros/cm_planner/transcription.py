@@ -43,8 +43,8 @@ _STATIC_LOCK = threading.Lock()
 class ConvexProgram:
     """``minimise c.x`` s.t. ``A_eq x = b_eq``, ``A_ub x <= b_ub``, and second-order cones.
 
-    ``A_eq`` is a dense array (few rows, each touching every step) or a sparse matrix; the
-    other matrices are sparse.
+    ``A_eq`` is a dense array (few rows, each touching every step) or a sparse matrix, so is
+    ``A_ub`` (dense when it holds via rows only); the other matrices are sparse.
 
     ``soc_A``, ``soc_b``, ``soc_dims``: ``soc_b - soc_A x`` stacked into cones of sizes
     ``soc_dims`` (each ``(t, z)`` with ``|z| <= t``). ``lower``, ``upper``: bounds on x
@@ -54,7 +54,7 @@ class ConvexProgram:
     c: np.ndarray
     A_eq: np.ndarray | sp.csc_matrix
     b_eq: np.ndarray
-    A_ub: sp.csc_matrix
+    A_ub: np.ndarray | sp.csc_matrix
     b_ub: np.ndarray
     soc_A: sp.csc_matrix | None = None
     soc_b: np.ndarray | None = None
@@ -207,11 +207,10 @@ class Transcription:
         A_eq = np.vstack(A_eq_parts)
         b_eq = np.concatenate(b_eq_parts)
         if ub_count:
-            via_A_ub = dense_rows_as_sparse(np.vstack(A_ub_parts))
             if static["A_ub"].shape[0]:
-                A_ub = sp.vstack([via_A_ub, static["A_ub"]], format="csc")
-            else:  # nothing to stack under the via rows (cone bound, no jerk limit)
-                A_ub = via_A_ub
+                A_ub = sp.vstack([dense_rows_as_sparse(np.vstack(A_ub_parts)), static["A_ub"]], format="csc")
+            else:  # nothing to stack under the via rows (cone bound, no jerk limit): they stay dense
+                A_ub = np.vstack(A_ub_parts)
             b_ub = np.concatenate(b_ub_parts + [static["b_ub"]])
         else:
             A_ub, b_ub = static["A_ub"], static["b_ub"]
