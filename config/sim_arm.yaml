@@ -10,6 +10,7 @@ sim_arm:
     start_tolerance: 0.01             # rad or m
     joint_state_rate: 100.0           # Hz: /joint_states, ~/base_pose, ~/base_twist
     wrench_topic: /base_ft_sensor/wrench
+    wrench_batch_topic: /base_ft_sensor/wrench_batch   # the same samples, one message per 10 ms tick
     wrench_rate: 1000.0               # Hz
     timestep: 0.001                   # s
     mount: fixed                      # fixed | compliant | floating

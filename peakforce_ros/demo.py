@@ -25,7 +25,7 @@ from peakforce_ros.scenarios.paper import PAPER_Q_START
 from peakforce_ros.ros.checker_node import EXECUTED_STATUS, PLANNED_STATUS, SENSOR_STATUS, stamp_key
 from peakforce_ros.ros.diagnostics import LEVEL_NAMES
 from peakforce_ros.ros.messages import duration_to_seconds
-from peakforce_ros.ros.node_processes import SIM_WRENCH_TOPIC, start_nodes, stop_nodes
+from peakforce_ros.ros.node_processes import SIM_WRENCH_BATCH_TOPIC, start_nodes, stop_nodes
 from peakforce_ros.ros.parameters import DEFAULT_CONTROLLER_TOPIC
 
 STARTUP_TIMEOUT_S = 60.0
@@ -117,7 +117,7 @@ CONNECTIONS = (
     ("/peakforce_planner/base_wrench_profile", "reaction_checker", "subscription"),
     ("/peakforce_planner/execution", "reaction_checker", "subscription"),
     (DEFAULT_CONTROLLER_TOPIC, "sim_arm", "subscription"),
-    (SIM_WRENCH_TOPIC, "reaction_checker", "subscription"),
+    (SIM_WRENCH_BATCH_TOPIC, "reaction_checker", "subscription"),
     ("/joint_states", "peakforce_planner", "subscription"),
     ("/diagnostics", "reaction_checker", "publisher"),
 )

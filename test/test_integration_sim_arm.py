@@ -14,7 +14,7 @@ from peakforce_ros.demo import call_once_the_planner_sees_the_arm, wait_for_grap
 from peakforce_ros.ros.checker_node import SENSOR_STATUS
 from peakforce_ros.ros.client import PlannerClient, paper_request
 from peakforce_ros.ros.diagnostics import diagnostic_values
-from peakforce_ros.ros.node_processes import start_nodes, stop_nodes
+from peakforce_ros.ros.node_processes import SIM_WRENCH_BATCH_TOPIC, start_nodes, stop_nodes
 from peakforce_ros.ros.sim_arm import REFUSED_STATUS
 
 
@@ -44,9 +44,12 @@ def test_executed_plan_is_checked_against_the_simulated_sensor(nodes):
         planned, measured = float(values["planned_peak_force"]), float(values["measured_peak_force"])
         assert planned == pytest.approx(response.peak_base_force, rel=1e-6)
         assert measured == pytest.approx(planned, rel=0.01)
-        # the samples span the maneuver (at 1 kHz up to 5000; under a heavy load the DDS reader of the
-        # Python checker has lost up to 40 % of them, spread over the motion)
-        assert float(values["coverage"]) > 0.95 and int(values["samples"]) >= 1000
+        # the record is sim_arm's batches of its 1 kHz samples, and it has every sample of the maneuver
+        assert values["wrench_topic"] == SIM_WRENCH_BATCH_TOPIC
+        duration = response.trajectory.points[-1].time_from_start
+        expected = round((duration.sec + 1e-9 * duration.nanosec) * 1000.0)
+        assert abs(int(values["samples"]) - expected) <= 1, status.message
+        assert float(values["coverage"]) > 0.99
         assert status.message.startswith("OK: measured peak base force ")
 
 

@@ -30,7 +30,13 @@ checked against what the sensor measured over the same window
 (:func:`peakforce_ros.robot.sensor_check.compare_sensor_wrench`: the record aligned to the planned
 profile by its start delay, then peak force, peak error and RMS error): status "reaction_checker: base
 F/T sensor" with ``plan_id``, OK while the peak is within ``sensor_warn_tolerance`` and the RMS error
-within ``sensor_rms_tolerance`` of the planned peak.
+within ``sensor_rms_tolerance`` of the planned peak. With ``wrench_batch_topic`` set (sim_arm's
+``/base_ft_sensor/wrench_batch``: the same samples, a tick's worth per peakforce_interfaces/BaseWrenchProfile),
+the record is read from there instead: a hundred messages a second instead of a thousand, which a
+Python node receives without falling behind when the machine is busy. The record of a window is
+judged once a sample stamped after the window's end has arrived, however late the sensor's stream
+is, as long as it keeps coming (it is taken as it is after ``SENSOR_SILENCE`` s without a new sample,
+or ``SENSOR_RECORD_TIMEOUT`` s after the window's end); these checks run in a worker of their own.
 
 ``/joint_states`` is subscribed reliably with a queue of a whole maneuver at 100 Hz; reception only
 stores samples, and the checks (tens of milliseconds each) run in a worker thread, so reception never waits.
@@ -51,7 +57,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 from peakforce_interfaces.msg import BaseWrenchProfile, PlanExecution
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
@@ -66,12 +72,21 @@ from peakforce_ros.ros.parameters import CHECKER_PARAMETERS, declare_parameters,
 
 PLANNED_STATUS = "reaction_checker: planned trajectory"
 SENSOR_STATUS = "reaction_checker: base F/T sensor"
-#: Longest wait (s) for the sensor's samples of a window to arrive after the window has passed.
-SENSOR_DELIVERY_WAIT = 5.0
+#: A sensor whose stream brought no new sample for this long (s) is taken as silent: its record is judged as it is.
+SENSOR_SILENCE = 5.0
+#: Longest wait (s) after a window's end for a stream that keeps coming but never passes the window
+#: (a sensor whose clock lags the planner's).
+SENSOR_RECORD_TIMEOUT = 60.0
 #: How many sensor samples are kept (at 1 kHz: 2 minutes).
 SENSOR_HISTORY = 120_000
 #: Sensor samples are received reliably with a queue of 10 s at 1 kHz (a busy checker loses none).
 SENSOR_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+#: Sensor batches (sim_arm's ``wrench_batch_topic``, one per 10 ms tick): reliable and transient local on both
+#: ends, with the writer keeping the last 10 s. A reader whose match with the writer completes late (discovery
+#: on a busy machine takes seconds) still receives what was published before it, so the start of a
+#: maneuver sent meanwhile is not missing from the record.
+SENSOR_BATCH_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
 EXECUTED_STATUS = "reaction_checker: executed motion"
 #: How many /joint_states samples are kept (at 100 Hz: 10 minutes).
 JOINT_STATE_HISTORY = 60_000
@@ -288,12 +303,18 @@ class ReactionChecker(Node):
         self._pending_executed = None  # (threading.Timer, plan id)
         # Checks take tens of milliseconds: one worker thread runs them in order, reception never waits.
         self._checks = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="checks")
+        # Sensor checks wait for the sensor's record of their window: a worker of their own, so they hold up no other check.
+        self._sensor_checks = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="sensor_checks")
+        self._last_wrench_arrival = time.monotonic()
+        self.sensor_topic = self.value("wrench_batch_topic") or self.value("wrench_topic")
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.create_subscription(JointTrajectory, "/peakforce_planner/trajectory", self._on_trajectory, reliable)
         self.create_subscription(BaseWrenchProfile, "/peakforce_planner/base_wrench_profile", self._on_profile, reliable)
         self.create_subscription(PlanExecution, "/peakforce_planner/execution", self._on_execution, reliable)
         self.create_subscription(JointState, "/joint_states", self._on_joint_state, JOINT_STATES_QOS)
-        if self.value("wrench_topic"):
+        if self.value("wrench_batch_topic"):
+            self.create_subscription(BaseWrenchProfile, self.value("wrench_batch_topic"), self._on_wrench_batch, SENSOR_BATCH_QOS)
+        elif self.value("wrench_topic"):
             self.create_subscription(WrenchStamped, self.value("wrench_topic"), self._on_wrench, SENSOR_QOS)
         self.diagnostics_publisher = self.create_publisher(DiagnosticArray, "/diagnostics", reliable)
         self.measured_publisher = self.create_publisher(BaseWrenchProfile, "~/measured_base_wrench_profile", reliable)
@@ -314,8 +335,21 @@ class ReactionChecker(Node):
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
         force = msg.wrench.force
+        stamp = msg.header.stamp
         with self._lock:
-            self._wrenches.append((Time.from_msg(msg.header.stamp).nanoseconds, msg.header.frame_id, force.x, force.y, force.z))
+            self._wrenches.append((stamp.sec * 1_000_000_000 + stamp.nanosec, msg.header.frame_id, force.x, force.y, force.z))
+            self._last_wrench_arrival = time.monotonic()
+
+    def _on_wrench_batch(self, msg: BaseWrenchProfile) -> None:
+        """A batch of sensor samples: stamp ``header.stamp + time_from_start[k]``, force ``wrench[k].force``."""
+        stamp = msg.header.stamp
+        first_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+        frame = msg.header.frame_id
+        rows = [(first_ns + offset.sec * 1_000_000_000 + offset.nanosec, frame, w.force.x, w.force.y, w.force.z)
+                for offset, w in zip(msg.time_from_start, msg.wrench)]
+        with self._lock:
+            self._wrenches.extend(rows)
+            self._last_wrench_arrival = time.monotonic()
 
     def _on_trajectory(self, msg: JointTrajectory) -> None:
         key = stamp_key(msg.header.stamp)
@@ -331,7 +365,7 @@ class ReactionChecker(Node):
         self._try_pair(key)
 
     def _on_execution(self, msg: PlanExecution) -> None:
-        if self.value("check_executed") or self.value("wrench_topic"):
+        if self.value("check_executed") or self.sensor_topic:
             self._checks.submit(self._schedule_executed, msg)
 
     @staticmethod
@@ -398,23 +432,15 @@ class ReactionChecker(Node):
     def _submit_execution_checks(self, plan_id: str, window) -> None:
         if self.value("check_executed"):
             self._checks.submit(self._check_executed, plan_id, window)
-        if self.value("wrench_topic"):
-            self._checks.submit(self._check_sensor, plan_id, window)
+        if self.sensor_topic:
+            self._sensor_checks.submit(self._check_sensor, plan_id, window)
 
     def _check_sensor(self, plan_id: str, window) -> None:
         """The base F/T sensor's record over ``window`` (ns) against the planned profile of ``plan_id``."""
-        topic = self.value("wrench_topic")
+        topic = self.sensor_topic
         ids = {"plan_id": plan_id, "wrench_topic": topic}
         try:
-            # The sensor's stream may still be queued behind the window's end: take the record once a
-            # sample stamped after the window has arrived (or SENSOR_DELIVERY_WAIT has passed).
-            deadline = time.monotonic() + SENSOR_DELIVERY_WAIT
-            while time.monotonic() < deadline:
-                with self._lock:
-                    latest = self._wrenches[-1][0] if self._wrenches else 0
-                if latest >= window[1]:
-                    break
-                time.sleep(0.02)
+            self._wait_for_sensor_record(window[1])
             with self._lock:
                 planned = self._planned_profiles.get(plan_id)
                 samples = [s for s in self._wrenches if window[0] <= s[0] <= window[1]]
@@ -447,11 +473,26 @@ class ReactionChecker(Node):
                 **ids, "planned_peak_force": comparison.planned_peak_force,
                 "measured_peak_force": comparison.measured_peak_force, "relative_error": comparison.relative_peak_error,
                 "peak_error": comparison.peak_error, "rms_error": comparison.rms_error, "shift": comparison.shift,
-                "coverage": comparison.coverage, "samples": comparison.samples, "out_of_tolerance": ", ".join(reasons) or "none",
+                "coverage": comparison.coverage, "samples": comparison.samples,
+                "record_start": float(measured_t.min()), "record_end": float(measured_t.max()),
+                "out_of_tolerance": ", ".join(reasons) or "none",
             }
             self._publish_status(SENSOR_STATUS, level, message, values)
         except Exception as exc:
             self._publish_status(SENSOR_STATUS, DiagnosticStatus.ERROR, f"ERROR: cannot check the sensor's record: {exc}", ids)
+
+    def _wait_for_sensor_record(self, end_ns: int) -> None:
+        """Return once a sensor sample stamped at or after ``end_ns`` has arrived: the record of the window
+        is complete, however far the stream lags the clock (a busy simulator, queued messages). Return
+        early when the stream brought nothing new for SENSOR_SILENCE s, or SENSOR_RECORD_TIMEOUT s after the call."""
+        deadline = time.monotonic() + SENSOR_RECORD_TIMEOUT
+        while time.monotonic() < deadline:
+            with self._lock:
+                latest = self._wrenches[-1][0] if self._wrenches else 0
+                silent_for = time.monotonic() - self._last_wrench_arrival
+            if latest >= end_ns or silent_for > SENSOR_SILENCE:
+                return
+            time.sleep(0.02)
 
     def _check_executed(self, plan_id: str, window) -> None:
         ids = {"plan_id": plan_id}
@@ -503,12 +544,14 @@ class ReactionChecker(Node):
     def wait_for_checks(self, timeout: float = 30.0) -> None:
         """Return once every check queued so far has run (the worker runs them in order); for in-process callers."""
         self._checks.submit(lambda: None).result(timeout)
+        self._sensor_checks.submit(lambda: None).result(timeout)
 
     def destroy_node(self):
         with self._lock:
             if self._pending_executed is not None:
                 self._pending_executed[0].cancel()
         self._checks.shutdown(wait=False, cancel_futures=True)
+        self._sensor_checks.shutdown(wait=False, cancel_futures=True)
         return super().destroy_node()
 
 

@@ -108,12 +108,15 @@ class NodeProcess:
 
 #: The base F/T sensor topic of ``sim_arm`` (config/sim_arm.yaml).
 SIM_WRENCH_TOPIC = "/base_ft_sensor/wrench"
+#: sim_arm's batches of the same sensor samples (one BaseWrenchProfile per 10 ms tick), what the checker reads.
+SIM_WRENCH_BATCH_TOPIC = "/base_ft_sensor/wrench_batch"
 
 
 def start_nodes(*, planner=True, checker=True, fake_arm=True, sim_arm=False) -> dict:
     """Start the requested nodes with their installed parameter files; returns name -> NodeProcess.
 
-    ``sim_arm``: also the MuJoCo arm, and the checker then reads its F/T sensor too (``wrench_topic``)."""
+    ``sim_arm``: also the MuJoCo arm, and the checker then reads its F/T sensor too (``wrench_topic``, taken
+    from the batches on ``wrench_batch_topic``)."""
     processes = {}
     try:
         if planner:
@@ -121,7 +124,7 @@ def start_nodes(*, planner=True, checker=True, fake_arm=True, sim_arm=False) -> 
         if checker:
             arguments = params_file_arguments("checker.yaml")
             if sim_arm:
-                arguments += ["-p", f"wrench_topic:={SIM_WRENCH_TOPIC}"]
+                arguments += ["-p", f"wrench_topic:={SIM_WRENCH_TOPIC}", "-p", f"wrench_batch_topic:={SIM_WRENCH_BATCH_TOPIC}"]
             processes["checker_node"] = NodeProcess("checker_node", arguments)
         if fake_arm:
             processes["fake_arm"] = NodeProcess("fake_arm", params_file_arguments("fake_arm.yaml"))

@@ -225,6 +225,9 @@ CHECKER_PARAMETERS = ROBOT_PARAMETERS + (
     ParameterSpec("check_executed", True, bool, "also check the motion executed on /joint_states"),
     ParameterSpec("wrench_topic", "", str, "geometry_msgs/WrenchStamped topic of a base F/T sensor (e.g. /base_ft_sensor/wrench); "
                   "empty: no sensor check", read_only=True),
+    ParameterSpec("wrench_batch_topic", "", str, "peakforce_interfaces/BaseWrenchProfile topic carrying the same sensor's samples in "
+                  "batches (sim_arm's /base_ft_sensor/wrench_batch); when set, the sensor record is read from it instead of "
+                  "wrench_topic", read_only=True),
     ParameterSpec("sensor_warn_tolerance", 0.02, float, "relative error of the sensor's peak force above which it is WARN", value_range=(0.0, 1.0)),
     ParameterSpec("sensor_error_tolerance", 0.1, float, "relative error of the sensor's peak force above which it is ERROR", value_range=(0.0, 10.0)),
     ParameterSpec("sensor_rms_tolerance", 0.05, float, "RMS sensor-vs-plan force difference over the planned peak above which it is WARN "

@@ -12,12 +12,21 @@ advanced, so simulation time ``k * timestep`` is stamped ``start + k * timestep`
   trajectory_msgs/JointTrajectory): trajectories, with a joint trajectory controller's semantics
   (:mod:`peakforce_ros.control.trajectory_controller`: zero stamp = start on receipt, a new trajectory
   replaces the running one, a first point farther than ``start_tolerance`` from the current command
-  is refused with an ERROR "sim_arm: trajectory refused" on ``/diagnostics``). The effort law is
+  is refused with an ERROR "sim_arm: trajectory refused" on ``/diagnostics``). Receipt is the
+  middleware's reception time of the message, not the later moment its callback runs, so a busy
+  process does not start a trajectory late. The effort law is
   ``controller`` (``computed_torque`` or ``pd_feedforward``) with gains ``kp``, ``kd``.
 - ``/joint_states`` (sensor_msgs/JointState, the simulated joints) at ``joint_state_rate`` (100 Hz).
 - ``wrench_topic`` (default ``/base_ft_sensor/wrench``, geometry_msgs/WrenchStamped, frame = the base
   frame): the wrench the arm exerts on the base, moment about the base origin, at ``wrench_rate``
   (1 kHz: every step), with ``force_noise`` / ``torque_noise`` (standard deviations) and ``sensor_bias``.
+- ``wrench_batch_topic`` (default ``/base_ft_sensor/wrench_batch``, peakforce_interfaces/BaseWrenchProfile;
+  empty: not published): the same sensor samples, those of one stepping tick per message (10 at 1 kHz):
+  ``header.stamp`` is the first sample's stamp, ``time_from_start`` each sample's offset from it, frame
+  the base frame, ``plan_id`` empty. A Python reader takes the 1 kHz stream at 100 messages per second
+  (the checker reads this one), where the per-sample topic costs it a callback per sample. Reliable and
+  transient local, the last 10 s kept (``checker_node.SENSOR_BATCH_QOS``): a reader that matches late
+  still gets the samples published before. The per-sample topic is filled only while it has a subscriber.
 - ``~/base_pose`` (geometry_msgs/PoseStamped, frame ``world``: the base frame's pose relative to its
   start pose, which is the world's origin) and ``~/base_twist`` (geometry_msgs/TwistStamped, world axes, base origin) at
   ``joint_state_rate``.
@@ -29,10 +38,12 @@ from __future__ import annotations
 
 import math
 import sys
+from dataclasses import dataclass
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+from peakforce_interfaces.msg import BaseWrenchProfile
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
@@ -42,6 +53,7 @@ from trajectory_msgs.msg import JointTrajectory
 from peakforce_ros.errors import InvalidRequestError, PeakforceError
 from peakforce_ros.control.trajectory_controller import DEFAULT_START_TOLERANCE, TrajectoryController
 from peakforce_ros.ros import messages
+from peakforce_ros.ros.checker_node import SENSOR_BATCH_QOS
 from peakforce_ros.ros.fake_arm import default_initial_positions, publish_refusal
 from peakforce_ros.ros.parameters import (
     GRAVITY,
@@ -93,6 +105,9 @@ SIM_ARM_PARAMETERS = ROBOT_PARAMETERS + (
                   value_range=(1.0, 100.0), read_only=True),
     ParameterSpec("wrench_topic", "/base_ft_sensor/wrench", str, "topic of the base F/T sensor (geometry_msgs/WrenchStamped)",
                   read_only=True),
+    ParameterSpec("wrench_batch_topic", "/base_ft_sensor/wrench_batch", str,
+                  "topic of the sensor's samples in batches, one stepping tick each (peakforce_interfaces/BaseWrenchProfile); "
+                  "empty: none", read_only=True),
     ParameterSpec("wrench_rate", 1000.0, float, "sensor rate (Hz); 1/timestep divided by an integer", value_range=(1.0, 10000.0),
                   read_only=True),
     ParameterSpec("timestep", 0.001, float, "simulation and control step (s)", value_range=(1e-4, 0.01), read_only=True),
@@ -156,6 +171,11 @@ class SimArm(Node):
         sensor_qos = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)  # 10 s at 1 kHz: a slow reader loses nothing
         self.joint_state_publisher = self.create_publisher(JointState, "/joint_states", reliable)
         self.wrench_publisher = self.create_publisher(WrenchStamped, value("wrench_topic"), sensor_qos)
+        self.wrench_batch_publisher = None
+        if value("wrench_batch_topic"):
+            self.wrench_batch_publisher = self.create_publisher(BaseWrenchProfile, value("wrench_batch_topic"), SENSOR_BATCH_QOS)
+        self._wrench_msg = WrenchStamped()  # filled and published per sample (publish copies it)
+        self._wrench_msg.header.frame_id = robot.base_frame
         self.pose_publisher = self.create_publisher(PoseStamped, "~/base_pose", reliable)
         self.twist_publisher = self.create_publisher(TwistStamped, "~/base_twist", reliable)
         self.diagnostics_publisher = self.create_publisher(DiagnosticArray, "/diagnostics", reliable)
@@ -189,8 +209,11 @@ class SimArm(Node):
         return self._steps * self.timestep
 
     # ------------------------------------------------------------------------------ commands
-    def _on_trajectory(self, msg: JointTrajectory) -> None:
+    def _on_trajectory(self, msg: JointTrajectory, info=None) -> None:
         now_ns = self.get_clock().now().nanoseconds
+        received_ns = int((info or {}).get("received_timestamp", 0) or 0)
+        if 0 < received_ns <= now_ns:  # the middleware's reception time (system clock, as the node's clock)
+            now_ns = received_ns
         stamp_ns = Time.from_msg(msg.header.stamp).nanoseconds
         try:
             trajectory = messages.trajectory_from_msg(msg)
@@ -237,15 +260,22 @@ class SimArm(Node):
         return Time(nanoseconds=self._start_ns + int(round(t * 1e9))).to_msg()
 
     def _publish_wrenches(self, samples) -> None:
-        frame = self.robot.base_frame
-        for k in range(len(samples.t)):
-            msg = WrenchStamped()
-            msg.header.stamp = self._stamp(samples.t[k])
-            msg.header.frame_id = frame
-            force, torque = samples.force[k], samples.torque[k]
-            msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = float(force[0]), float(force[1]), float(force[2])
-            msg.wrench.torque.x, msg.wrench.torque.y, msg.wrench.torque.z = float(torque[0]), float(torque[1]), float(torque[2])
-            self.wrench_publisher.publish(msg)
+        """The samples of one tick: one WrenchStamped each on ``wrench_topic`` (skipped while it has no
+        subscriber), all of them in one BaseWrenchProfile on ``wrench_batch_topic`` (always: its transient
+        local history serves a reader that matches late)."""
+        stamps_ns = self._start_ns + np.rint(np.asarray(samples.t) * 1e9).astype(np.int64)
+        if self.wrench_publisher.get_subscription_count():
+            msg = self._wrench_msg
+            stamp, force, torque = msg.header.stamp, msg.wrench.force, msg.wrench.torque
+            for stamp_ns, f, m in zip(stamps_ns.tolist(), samples.force.tolist(), samples.torque.tolist()):
+                stamp.sec, stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+                force.x, force.y, force.z = f
+                torque.x, torque.y, torque.z = m
+                self.wrench_publisher.publish(msg)
+        if self.wrench_batch_publisher is not None:
+            batch = SensorBatch((stamps_ns - stamps_ns[0]) * 1e-9, samples.force, samples.torque)
+            self.wrench_batch_publisher.publish(messages.wrench_profile_to_msg(
+                batch, Time(nanoseconds=int(stamps_ns[0])).to_msg(), self.robot.base_frame))
 
     def _publish_state(self, samples) -> None:
         for k in range(len(samples.t)):
@@ -267,6 +297,16 @@ class SimArm(Node):
             _set_xyz(twist.twist.linear, samples.base_linear_velocity[k])
             _set_xyz(twist.twist.angular, samples.base_angular_velocity[k])
             self.twist_publisher.publish(twist)
+
+
+@dataclass(frozen=True)
+class SensorBatch:
+    """Sensor samples of one tick: ``t`` (N,) s from the first sample's stamp, ``force`` (N, 3) N,
+    ``torque`` (N, 3) N m (base frame, about the base origin)."""
+
+    t: np.ndarray
+    force: np.ndarray
+    torque: np.ndarray
 
 
 def _set_xyz(target, values) -> None:
