@@ -155,7 +155,10 @@ def test_a_cancel_while_executing_stops_the_arm_smoothly_where_it_is(client):
     commands = planner_client.received("controller", since)
     assert len(commands) == 2  # the plan, then the stop
     stop = commands[1]
-    assert stop.header.stamp.sec > 0 and any(stop.points[0].velocities)  # stamped a little ahead, from a moving state
+    # stamp zero (start on receipt), one rest point ahead: joined from where the arm is when it arrives
+    assert stop.header.stamp.sec == 0 and stop.header.stamp.nanosec == 0
+    assert len(stop.points) == 1 and not any(stop.points[0].velocities)
+    assert stop.points[0].time_from_start.sec + 1e-9 * stop.points[0].time_from_start.nanosec > 0.0
     rest = planner_client.wait_for("joint_states", lambda m: not any(m.velocity), timeout=10.0, since=time.monotonic())
     assert rest is not None
     states = planner_client.received("joint_states", since)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from peakforce_ros.errors import StartNotCurrentError
-from peakforce_ros.control.trajectory_controller import TrajectoryArrays, TrajectoryController, stopping_trajectory
+from peakforce_ros.control.trajectory_controller import TrajectoryArrays, TrajectoryController, joining_stop, stopping_trajectory
 
 JOINTS = ["joint1", "joint2"]
 START = np.array([0.2389, -2.2374])
@@ -118,3 +118,38 @@ def test_a_trajectory_stamped_in_the_future_lets_the_running_one_go_on_until_it_
     again.accept(minimum_jerk(START, START + 1.0, 2.0), now=0.0)
     with pytest.raises(StartNotCurrentError):
         again.accept(stop, now=0.5)
+
+
+
+@pytest.mark.parametrize("late", [0.0, 0.02, 0.05])
+def test_a_stop_that_arrives_late_is_joined_from_where_the_arm_is_without_a_jump(late):
+    """A cancel's stop (stamp zero: its rest point only) is computed when it is sent; the controller may get
+    it late. It is taken all the same, joined from the state the arm is commanded on receipt: position,
+    velocity and acceleration go on without a step, the arm comes to rest between start and goal, and the
+    deceleration stays near the one asked (2 rad/s^2)."""
+    plan = minimum_jerk(START, START + 1.0, 2.0)
+    sent = 0.8
+    planned = TrajectoryController(JOINTS, START)
+    planned.accept(plan, now=0.0)
+    now = planned.state(sent)  # what the planner takes the arm to be commanded when it sends the stop
+    stop = joining_stop(JOINTS, now.positions, now.velocities, deceleration=2.0)
+    assert len(stop.t) == 1 and stop.t[0] > 0.0
+    controller = TrajectoryController(JOINTS, START)
+    controller.accept(plan, now=0.0)
+    received = sent + late
+    before = controller.state(received)
+    controller.accept(stop, now=received)  # a stop that must start at the arm's state is refused once 10 ms late
+    t = np.linspace(received, received + stop.duration, 4001)
+    states = [controller.state(tk) for tk in t]
+    q = np.array([s.positions for s in states])
+    qd = np.array([s.velocities for s in states])
+    qdd = np.array([s.accelerations for s in states])
+    np.testing.assert_allclose(q[0], before.positions, atol=1e-12)
+    np.testing.assert_allclose(qd[0], before.velocities, atol=1e-12)
+    np.testing.assert_allclose(qdd[0], before.accelerations, atol=1e-9)
+    np.testing.assert_allclose(qd[-1], 0.0, atol=1e-9)
+    assert not controller.state(t[-1] + 0.1).moving
+    assert np.all(q[-1] > START) and np.all(q[-1] < START + 1.0)  # stopped between start and goal
+    assert np.all(qd >= -1e-4)  # never backwards (beyond numerical dust)
+    assert np.max(np.abs(qdd)) <= 2.0 * 1.25
+    assert np.max(np.abs(np.diff(q, axis=0))) <= np.max(np.abs(plan.velocities)) * (t[1] - t[0]) * 1.01

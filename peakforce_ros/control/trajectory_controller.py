@@ -7,10 +7,16 @@ does with a trajectory it receives, so that the fake arm, the MuJoCo arm and the
 - A trajectory whose first point is farther than ``start_tolerance`` (rad or m, per joint) from the
   current state is refused (:class:`~peakforce_ros.errors.StartNotCurrentError`) and nothing
   moves: the controller never jumps.
+- A trajectory whose first point lies ahead (``time_from_start`` > 0) is joined from the state the
+  controller commands at its start, as ros2_control's JTC does with the state before a trajectory: the
+  quintic from that state (positions, velocities, accelerations) to the first point. It needs no start
+  tolerance, so it is accepted whenever it arrives.
 - Joints the trajectory does not name hold their position; after the last point every joint holds.
 
 :func:`stopping_trajectory` is the trajectory that brings a moving arm to rest where it is, on a
-bounded deceleration (what a cancel sends). Times in seconds on any one clock; positions in rad or m.
+bounded deceleration; :func:`joining_stop` is its rest point alone, what a cancel sends (stamp zero): it
+is joined from wherever the arm is when it arrives, however late.
+Times in seconds on any one clock; positions in rad or m.
 """
 
 from __future__ import annotations
@@ -59,20 +65,27 @@ class ControllerState:
 class _Running:
     """An accepted trajectory: piecewise quintics in the controller's columns, from ``start_time``."""
 
-    def __init__(self, trajectory, columns, start_time: float, hold: np.ndarray, previous=None):
+    def __init__(self, trajectory, columns, start_time: float, hold: np.ndarray, previous=None, joined=None):
         self.columns = columns
         self.previous = previous  # the trajectory that runs until start_time
         self.start_time = float(start_time)
         self.hold = hold.copy()
         t = np.asarray(trajectory.t, dtype=float)
+        positions = np.asarray(trajectory.positions, dtype=float)
+        velocities = np.asarray(trajectory.velocities, dtype=float)
+        accelerations = np.asarray(trajectory.accelerations, dtype=float)
+        if joined is not None and t[0] > 0.0:  # the commanded state at the start is the point before the first
+            t = np.concatenate([[0.0], t])
+            positions, velocities, accelerations = (np.vstack([np.asarray(state, dtype=float)[None, :], values])
+                                                    for state, values in zip(joined, (positions, velocities, accelerations)))
         self.duration = float(t[-1])
-        self.first = np.asarray(trajectory.positions[0], dtype=float)
-        self.last = np.asarray(trajectory.positions[-1], dtype=float)
-        self.last_velocity = np.asarray(trajectory.velocities[-1], dtype=float)
+        self.first = positions[0]
+        self.last = positions[-1]
+        self.last_velocity = velocities[-1]
         self.t0 = float(t[0])
         self.curve = None
         if len(t) >= 2:
-            knots = np.stack([trajectory.positions, trajectory.velocities, trajectory.accelerations], axis=1)
+            knots = np.stack([positions, velocities, accelerations], axis=1)
             self.curve = BPoly.from_derivatives(t, knots)
 
     def sample(self, now: float):
@@ -139,6 +152,8 @@ class TrajectoryController:
             return f"trajectory joints {unknown} are not joints of this controller {self.joint_names}"
         if len(trajectory.t) == 0:
             return "the trajectory has no points"
+        if float(trajectory.t[0]) > 0.0:
+            return None  # joined from the commanded state: nothing to jump
         start = now if start_time is None else max(float(start_time), now)
         current = self._commanded(start)[0]
         columns = [self.joint_names.index(name) for name in trajectory.joint_names]
@@ -166,11 +181,12 @@ class TrajectoryController:
         self.state(now)  # retire a finished trajectory
         start = now if start_time is None else max(float(start_time), now)
         columns = [self.joint_names.index(name) for name in trajectory.joint_names]
-        hold = self._commanded(start)[0]
+        hold, velocities, accelerations, _ = self._commanded(start)
         previous = self._running if start > now else None
         if previous is not None:
             previous.previous = None  # at most one trajectory waits behind another
-        self._running = _Running(trajectory, columns, start, hold, previous)
+        joined = (hold[columns], velocities[columns], accelerations[columns])
+        self._running = _Running(trajectory, columns, start, hold, previous, joined)
         if previous is None:
             self._hold = hold
 
@@ -203,6 +219,20 @@ def stopping_trajectory(joint_names, positions, velocities, deceleration: float 
         list(joint_names), np.array([0.0, duration]), np.vstack([q, q + 0.5 * v * duration]),
         np.vstack([v, zeros]), np.vstack([zeros, zeros]),
     )
+
+
+def joining_stop(joint_names, positions, velocities, deceleration: float = DEFAULT_STOP_DECELERATION) -> TrajectoryArrays:
+    """The stop of a moving arm as a controller that joins a trajectory from its own state takes it: only the
+    rest point of :func:`stopping_trajectory` from ``positions`` / ``velocities`` (the state the arm is
+    commanded to have when the stop is sent), at that stop's duration. Sent with stamp zero, it is joined
+    from whatever state the controller commands on receipt (position, velocity and acceleration go on
+    without a step) and needs no start tolerance, so a stop that arrives late is taken all the same; the
+    later it arrives, the shorter its way to the rest point, which it still reaches in the same time.
+    At rest it is the single point ``positions`` at time 0."""
+    stop = stopping_trajectory(joint_names, positions, velocities, deceleration)
+    if len(stop.t) == 1:
+        return stop
+    return TrajectoryArrays(stop.joint_names, stop.t[1:], stop.positions[1:], stop.velocities[1:], stop.accelerations[1:])
 
 
 def time_along(trajectory, positions, expected: float, window: float = 0.25) -> float:

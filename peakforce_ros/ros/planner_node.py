@@ -59,7 +59,7 @@ from peakforce_ros.errors import (
     PlanningTimeoutError,
     StartNotCurrentError,
 )
-from peakforce_ros.control.trajectory_controller import TrajectoryController, stopping_trajectory, time_along
+from peakforce_ros.control.trajectory_controller import TrajectoryController, joining_stop, time_along
 from peakforce_ros.ros import messages, requests, responses
 from peakforce_ros.ros.error_codes import code_name
 from peakforce_ros.ros.markers import plan_markers
@@ -79,8 +79,6 @@ TIMEOUT_GRACE_S = 0.05
 MARKER_PATH_POINTS = 200
 #: Period of the action's feedback (s).
 FEEDBACK_PERIOD_S = 0.1
-#: A cancel's stop is stamped this far ahead (s): the latency budget for the controller to have it before it starts.
-STOP_LEAD_S = 0.25
 #: After answering requests INTERRUPTED, a stopping planner keeps its service this long (s) for DDS to deliver them.
 STOP_LINGER_S = 0.5
 #: Longest time (s) a stopping planner spends sending the INTERRUPTED answers.
@@ -575,8 +573,8 @@ class PlannerNode(Node):
                 result.error_code = PlanManeuver.Response.INTERRUPTED
                 result.message = (f"{'cancelled' if goal_handle.is_cancel_requested else 'the planner stopped'} "
                                   f"{(self.get_clock().now().nanoseconds - pending.sent_at) * 1e-9:.2f} s into the "
-                                  f"execution: the controller was sent a stop of {stop.duration:.3f} s at most "
-                                  f"{deceleration:g} rad/s^2, starting in {STOP_LEAD_S:g} s")
+                                  f"execution: the controller was sent a stop of {stop.duration:.3f} s at about "
+                                  f"{deceleration:g} rad/s^2, joined from where the arm is when it arrives")
                 self.get_logger().warning(f"plan_and_execute {response.plan_id}: {result.message}")
                 (goal_handle.canceled if goal_handle.is_cancel_requested else goal_handle.abort)()
                 return result
@@ -587,8 +585,11 @@ class PlannerNode(Node):
         return result
 
     def send_stop(self, plan, sent_at: int):
-        """Send the controller a stop of the executing ``plan`` (sent at ROS time ``sent_at`` ns), stamped
-        STOP_LEAD_S ahead: it takes over from where the arm will be then, decelerating at ``stop_deceleration``.
+        """Send the controller a stop of the executing ``plan`` (sent at ROS time ``sent_at`` ns), stamp zero
+        (start on receipt): the rest point of a stop at ``stop_deceleration`` from the plan's state now, which
+        the controller joins from where the arm is on receipt
+        (:func:`~peakforce_ros.control.trajectory_controller.joining_stop`), so a stop that arrives late is
+        taken all the same, with no jump.
 
         Where the arm is along the plan comes from the latest /joint_states (its stamp and positions),
         so the time the controller took to receive the plan does not matter; without a fresh
@@ -604,14 +605,14 @@ class PlannerNode(Node):
                 start_ns = stamp_ns - int(round(along * 1e9))
         except PeakforceError:
             pass  # no fresh /joint_states: the plan started when it was sent
-        stop_at = self.get_clock().now().nanoseconds + int(STOP_LEAD_S * 1e9)
+        stop_at = self.get_clock().now().nanoseconds
         commanded = TrajectoryController(plan.joint_names, plan.positions[0], float("inf"))
         commanded.accept(plan, now=0.0)
         state = commanded.state((stop_at - start_ns) * 1e-9)
-        stop = stopping_trajectory(plan.joint_names, state.positions, state.velocities, float(self.value("stop_deceleration")))
+        stop = joining_stop(plan.joint_names, state.positions, state.velocities, float(self.value("stop_deceleration")))
         with self._publish_lock:
             self.controller_publisher.publish(messages.trajectory_to_msg(
-                plan.joint_names, stop, Time(nanoseconds=stop_at).to_msg(), self.base_frame))
+                plan.joint_names, stop, Time(nanoseconds=0).to_msg(), self.base_frame))
         return stop
 
     def destroy_node(self):
