@@ -115,7 +115,7 @@ def test_a_goal_is_planned_executed_and_reports_its_phases(client):
     np.testing.assert_allclose(arm.position, PAPER_Q_GOAL, atol=1e-6)
 
 
-def test_a_cancel_while_planning_ends_the_goal_at_once_and_sends_nothing(client):
+def test_a_cancel_while_planning_ends_the_goal_at_once_and_sends_nothing(client, nodes):
     planner_client, action = client
     since = time.monotonic()
     heavy = goal(PAPER_Q_START, method="lp", time_steps=500, circle_segments=64, via_samples=1)
@@ -133,6 +133,9 @@ def test_a_cancel_while_planning_ends_the_goal_at_once_and_sends_nothing(client)
     time.sleep(0.3)
     assert planner_client.received("controller", since) == []
     np.testing.assert_allclose(planner_client.received("joint_states")[-1].position, PAPER_Q_GOAL, atol=1e-6)
+    # the worker stops too, at its next budget check (after the CM solve it is in), rather than planning on for nothing
+    planner = nodes["planner_node"]
+    assert planner.wait_for_output("ended after its answer: planning was cancelled", timeout=60.0), planner.output()[-3000:]
 
 
 def test_a_cancel_while_executing_stops_the_arm_smoothly_where_it_is(client):

@@ -82,6 +82,9 @@ class ManeuverOptions:
     ``progress``: called as ``progress(iteration,
     peak_force)`` (repair iteration from 1, the peak base force of that iteration's CM plan in N)
     from the planning thread after each CM plan, e.g. to report progress; it must be quick.
+    ``cancelled``: anything with ``is_set()`` (e.g. a threading.Event), or None; once it is set the call
+    ends at its next budget check (between CM plans, mappings, repairs and re-timings) with
+    PlanningInterruptedError, so a cancelled request stops using the CPU.
     """
 
     method: str = "exact"
@@ -100,6 +103,7 @@ class ManeuverOptions:
     jerk_limit: float | None = None
     collision_check_rate_hz: float = 1000.0
     progress: object = field(default=None, compare=False, repr=False)
+    cancelled: object = field(default=None, compare=False, repr=False)
 
     def validated(self) -> "ManeuverOptions":
         def positive(name, value, minimum=0.0, strict=True):
@@ -227,7 +231,7 @@ def _request(robot, q_start, q_goal, duration, boxes, options) -> ManeuverReques
     if not isinstance(options, ManeuverOptions):
         raise InvalidRequestError(f"options must be ManeuverOptions, got {type(options).__name__}")
     options = options.validated()
-    budget = Budget(float(options.timeout_s))
+    budget = Budget(float(options.timeout_s), options.cancelled)
     q_start = _configuration(robot, q_start, "start")
     q_goal = _configuration(robot, q_goal, "goal")
     if options.minimum_time:

@@ -39,6 +39,7 @@ from peakforce_ros.errors import (
     InvalidRequestError,
     InvalidStartError,
     NoCollisionFreePlanError,
+    PlanningInterruptedError,
     PlanningTimeoutError,
 )
 from peakforce_ros.robot.cm_mapping import TwoJointPlanarMapping
@@ -85,13 +86,17 @@ class NotApplicable(Exception):
 
 
 class Budget:
-    """The wall-time budget (s) of one plan_maneuver call."""
+    """The wall-time budget (s) of one plan_maneuver call, and its cancellation: once ``cancelled`` (anything
+    with ``is_set()``, e.g. a threading.Event; None: never) is set, the next check ends the call."""
 
-    def __init__(self, timeout_s):
+    def __init__(self, timeout_s, cancelled=None):
         self.deadline = time.monotonic() + timeout_s
         self.timeout_s = timeout_s
+        self.cancelled = cancelled
 
     def check(self, stage):
+        if self.cancelled is not None and self.cancelled.is_set():
+            raise PlanningInterruptedError(f"planning was cancelled ({stage})")
         if time.monotonic() > self.deadline:
             raise PlanningTimeoutError(f"planning took longer than the timeout of {self.timeout_s} s ({stage})")
 

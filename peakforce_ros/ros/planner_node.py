@@ -404,6 +404,8 @@ class PlannerNode(Node):
         options = requests.maneuver_options(request, defaults, self.robot, base_frame=self.base_frame)
         if progress is not None:
             options = dataclasses.replace(options, progress=progress)
+        if pending is not None:  # answered by anyone else (cancel, timeout, stop): the worker stops at its next check
+            options = dataclasses.replace(options, cancelled=pending.answered)
         execute = bool(getattr(request, "execute", False)) if execute is None else bool(execute)
         if execute:
             try:
