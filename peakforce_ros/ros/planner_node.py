@@ -21,8 +21,9 @@ TIMED_OUT on time. The answer goes first: a plan's display topics (``~/trajector
 ``~/base_wrench_profile``, ``~/markers``) are built and published by its worker once the service has
 sent the response (a plan sent to the controller is sent before the answer, as before). After start-up
 the node's objects are frozen out of the garbage collector (``gc.freeze``), so that a full collection
-walks only what the requests created (a few ms) instead of the ~120k objects of the loaded libraries. Every request gets a response: project errors map to their code, anything else
-to INTERNAL_ERROR (logged with its traceback), and a node stopped by SIGINT or SIGTERM answers the
+walks only what the requests created (under a millisecond) instead of the ~120k objects of the loaded
+libraries. Every request gets a response: project errors map to their code, anything else to
+INTERNAL_ERROR (logged with its traceback), and a node stopped by SIGINT or SIGTERM answers the
 requests still planning INTERRUPTED before it exits.
 """
 
