@@ -97,6 +97,10 @@ def test_a_topic_without_subscribers_is_not_filled(sim_arm):
 
 
 def test_a_trajectory_starts_at_its_reception_time_not_when_its_callback_runs(sim_arm):
+    from rclpy.subscription import Subscription
+
+    (subscription,) = [s for s in sim_arm.subscriptions if s.topic_name == "/joint_trajectory_controller/joint_trajectory"]
+    assert subscription._callback_type == Subscription.CallbackType.WithMessageInfo  # rclpy hands it the reception time
     time.sleep(0.4)  # the callback runs 0.4 s after the node started; the message arrived at 0.1 s
     received_ns = sim_arm._start_ns + 100_000_000
     trajectory = JointTrajectory(joint_names=list(sim_arm.robot.joint_names))

@@ -209,9 +209,9 @@ class SimArm(Node):
         return self._steps * self.timestep
 
     # ------------------------------------------------------------------------------ commands
-    def _on_trajectory(self, msg: JointTrajectory, info=None) -> None:
+    def _on_trajectory(self, msg: JointTrajectory, info) -> None:
         now_ns = self.get_clock().now().nanoseconds
-        received_ns = int((info or {}).get("received_timestamp", 0) or 0)
+        received_ns = int(info.get("received_timestamp", 0) or 0)  # rclpy passes the message info to a 2-argument callback
         if 0 < received_ns <= now_ns:  # the middleware's reception time (system clock, as the node's clock)
             now_ns = received_ns
         stamp_ns = Time.from_msg(msg.header.stamp).nanoseconds
