@@ -91,3 +91,32 @@ def test_no_path_is_refused_naming_the_box(two_link):
     checker = _checker(two_link, [wall])
     with pytest.raises(NoCollisionFreePlanError, match="'wall'"):
         sample_collision_free_path(two_link, checker, start, goal, budget_s=0.3, seed=0)
+
+
+def _ur5_box_scene(index):
+    """Scene ``index`` of peakforce-bench-random's UR5 1-3 box row (seed 1)."""
+    from peakforce_ros.bench.random_maneuvers import load_robot, make_scenes
+
+    robot = load_robot("ur5")
+    return robot, make_scenes(robot, index + 1, (1, 3), 1)[index]
+
+
+def test_shortened_path_is_shorter_clear_and_the_peer_path_stays_ompls():
+    # UR5 scene 1 of the benchmark: RRTConnect seed 2 with OMPL's simplification leaves an 11 rad detour
+    robot, scene = _ur5_box_scene(1)
+    checker = _checker(robot, scene.boxes)
+    plain = sample_collision_free_path(robot, checker, scene.q_start, scene.q_goal, budget_s=5.0, seed=2)
+    shortened = sample_collision_free_path(robot, checker, scene.q_start, scene.q_goal, budget_s=5.0, seed=2,
+                                           shorten_s=0.5)
+    assert not plain.shortened and plain.length == pytest.approx(plain.simplified_length)
+    assert shortened.shortened
+    assert shortened.simplified_length == pytest.approx(plain.length)  # the same RRTConnect draw
+    assert shortened.length < 0.5 * plain.length
+    q = shortened.path(np.linspace(*shortened.path.path_interval, 4001))
+    np.testing.assert_allclose(q[[0, -1]], [scene.q_start, scene.q_goal], atol=1e-12)
+    assert _dense_clear(robot, scene.boxes, q)
+    limits = JointLimits.from_robot(robot)
+    assert np.all(q >= limits.lower) and np.all(q <= limits.upper)
+    # the force-minimal timing of the shorter path needs less force than that of OMPL's path
+    assert (retime_min_peak_force(robot, shortened.path, 3.0).peak_base_force
+            < 0.5 * retime_min_peak_force(robot, plain.path, 3.0).peak_base_force)

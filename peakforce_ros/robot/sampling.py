@@ -11,6 +11,20 @@ parameter), and where it fails the straight segments between the waypoints are c
 pieces of at most ``refit_step`` rad and the spline is fitted through those (then half that,
 and so on), so that it hugs the collision-free polyline.
 
+With ``shorten_s`` > 0 (the planner's sampled strategy; the OMPL peer of the benchmarks keeps
+0, what a MoveIt user gets) the simplified path is then shortened further, towards the locally
+shortest path around the boxes: rounds of OMPL's partial (per-joint-subset) and rope
+shortcutting, vertex reduction and ``simplifyMax`` on the path densified to at least
+``SHORTEN_STATES`` states, until a round gains less than ``SHORTEN_MIN_GAIN`` of the length or
+the time is up. Those shortcuts are checked against the boxes with ``clearance`` m on top of the
+checker's margin (against the robot itself with its own margin: neighbouring links of a robot at
+rest are often closer than that), so that the spline rounding the corners of the
+shortened polyline stays clear (a shortcut hugging a box at the plain margin leaves the spline
+no room, and the refit through short pieces then keeps sharp corners). A shorter path, with
+fewer and gentler turns, is one that the force-minimal re-timing can run with less CM
+acceleration: an RRTConnect path of 5-12 rad from a random draw comes down to 2-4 rad. Where
+no spline through the shortened path stays clear, the simplified one is used.
+
 Deterministic for a given ``seed`` as long as neither the planning nor the simplification runs
 out of time: OMPL's random generators are seeded for each call (``ompl.util.RNG.setSeed``;
 not thread safe: one sampling call at a time per process).
@@ -29,6 +43,7 @@ from ompl import util as ou
 
 from peakforce_ros.errors import InvalidRequestError, NoCollisionFreePlanError
 from peakforce_ros.robot.joint_limits import JointLimits
+from peakforce_ros.robot.obstacles import CollisionChecker
 from peakforce_ros.robot.retiming import joint_path, path_limit_violation
 
 ou.setLogLevel(ou.LogLevel.LOG_WARN)
@@ -41,6 +56,14 @@ REFITS = 5
 #: Path-parameter samples per rad for the collision check of the spline (its certified check
 #: fills in between at 1000 per rad where the swept-distance bound does not clear them).
 PATH_CHECK_SAMPLES_PER_RAD = 50.0
+#: Shortening (``shorten_s`` > 0): states the path is densified to before each round, a round's
+#: smallest relative length gain to go on, at most this many rounds, and the extra clearance (m)
+#: of its shortcuts from the boxes on top of the checker's margin (start and goal keep more than
+#: that: the benchmarks' scenes keep them 3 cm clear at the default margin of 1 cm).
+SHORTEN_STATES = 20
+SHORTEN_MIN_GAIN = 0.01
+SHORTEN_ROUNDS = 6
+SHORTEN_CLEARANCE = 0.015
 #: Joints without position limits (continuous joints, equal URDF limits) get finite sampling bounds
 #: this far (rad) below the lower and above the higher of start and goal.
 UNLIMITED_SPAN = 2.0 * math.pi
@@ -52,9 +75,11 @@ class SampledPath:
 
     ``waypoints`` (K, nq) rad from the start to the goal; ``path`` the C2 spline through them
     (toppra geometric path, parameter = chord length in rad), inside the position limits and
-    clear of the boxes. ``simplified_waypoints``: OMPL's simplified solution (before any refit).
-    ``refits``: how often the pieces were refined. Times (s): ``solve_s``, ``simplify_s``,
-    ``total_s``; ``validity_checks``: states checked by OMPL.
+    clear of the boxes. ``simplified_waypoints``: OMPL's simplified solution (before any refit),
+    shortened when ``shortened``. ``refits``: how often the pieces were refined. Times (s):
+    ``solve_s``, ``simplify_s`` (including the shortening), ``total_s``; ``validity_checks``:
+    states checked by OMPL. ``simplified_length`` / ``length`` (rad): Euclidean joint-space
+    length of OMPL's simplified polyline and of the polyline the spline follows.
     """
 
     waypoints: np.ndarray
@@ -65,6 +90,9 @@ class SampledPath:
     simplify_s: float
     total_s: float
     validity_checks: int
+    shortened: bool = False
+    simplified_length: float = 0.0
+    length: float = 0.0
 
 
 def path_collision(checker, path, samples_per_rad=PATH_CHECK_SAMPLES_PER_RAD):
@@ -92,6 +120,11 @@ def _pieces(waypoints, step):
     return np.array(points)
 
 
+def polyline_length(waypoints) -> float:
+    """Euclidean joint-space length (rad) of the polyline through ``waypoints`` (K, nq)."""
+    return float(np.sum(np.linalg.norm(np.diff(np.asarray(waypoints, dtype=float), axis=0), axis=1)))
+
+
 def _contacts_in_the_way(checker, q_start, q_goal, samples=60):
     """What the straight joint line from q_start to q_goal meets: "box '<id>'" for each box,
     "'<link>' with '<link>' (self-collision)" for each self-colliding pair, in order of first contact."""
@@ -105,13 +138,16 @@ def _contacts_in_the_way(checker, q_start, q_goal, samples=60):
 
 
 def sample_collision_free_path(robot, checker, q_start, q_goal, budget_s=5.0, seed=0, limits=None,
-                               resolution=EDGE_RESOLUTION, simplify_s=1.0, refit_step=REFIT_STEP) -> SampledPath:
+                               resolution=EDGE_RESOLUTION, simplify_s=1.0, refit_step=REFIT_STEP, shorten_s=0.0,
+                               clearance=SHORTEN_CLEARANCE) -> SampledPath:
     """A collision-free C2 joint path from ``q_start`` to ``q_goal`` (rad, ``robot.joint_names`` order).
 
     ``checker``: a :class:`.obstacles.CollisionChecker` (its margin counts as contact).
     ``budget_s``: OMPL RRTConnect's planning time; ``simplify_s``: at most this much (and not
     more than the budget left) for OMPL's simplification. ``seed`` (int >= 0): OMPL's random
     seed. ``limits``: :class:`JointLimits` (default: the URDF's) give the sampling bounds.
+    ``shorten_s``: at most this much (s, and not past the budget) for the further shortening
+    with ``clearance`` (m) described in the module docstring; 0 leaves OMPL's simplified path.
 
     Raises InvalidRequestError for a start or goal outside the limits, NoCollisionFreePlanError
     (naming the boxes and self-colliding link pairs on the straight line) when no path is found within the budget or no
@@ -138,16 +174,34 @@ def sample_collision_free_path(robot, checker, q_start, q_goal, budget_s=5.0, se
     simplified = np.array([q_start, q_goal])
     solve_s = simplify_s_used = 0.0
     straight = joint_path(simplified)
+    polylines = [simplified]
     if path_collision(checker, straight) is not None:
-        simplified, checks, solve_s, simplify_s_used = _rrt_connect(
-            robot, checker, q_start, q_goal, lower, upper, budget_s, seed, resolution, simplify_s, started)
+        polylines, checks, solve_s, simplify_s_used = _rrt_connect(
+            robot, checker, q_start, q_goal, lower, upper, budget_s, seed, resolution, simplify_s, started,
+            shorten_s, clearance)
+    polyline = polylines[-1]  # the shortened one, when there is one
+    try:
+        waypoints, path, refits = _clear_spline(robot, checker, polyline, limits, refit_step)
+    except NoCollisionFreePlanError:
+        if len(polylines) == 1:
+            raise
+        polyline = polylines[0]
+        waypoints, path, refits = _clear_spline(robot, checker, polyline, limits, refit_step)
+    return SampledPath(waypoints, path, polyline, refits, solve_s, simplify_s_used, time.perf_counter() - started,
+                       checks, shortened=polyline is not polylines[0], simplified_length=polyline_length(polylines[0]),
+                       length=polyline_length(polyline))
+
+
+def _clear_spline(robot, checker, simplified, limits, refit_step):
+    """(waypoints, spline, refits): the C2 spline through ``simplified``, or through its segments
+    cut into ever shorter pieces, that stays inside the limits and clear of the boxes."""
     waypoints = simplified
     refits = 0
     step = refit_step
     while True:
         path = joint_path(waypoints)
         if path_limit_violation(path, limits) is None and path_collision(checker, path) is None:
-            break
+            return waypoints, path, refits
         if refits == REFITS:
             raise NoCollisionFreePlanError(
                 f"no spline through the sampled collision-free path of robot '{robot.name}' stays clear of "
@@ -155,12 +209,12 @@ def sample_collision_free_path(robot, checker, q_start, q_goal, budget_s=5.0, se
         waypoints = _pieces(simplified, step)
         refits += 1
         step *= 0.5
-    return SampledPath(waypoints, path, simplified, refits, solve_s, simplify_s_used,
-                       time.perf_counter() - started, checks)
 
 
-def _rrt_connect(robot, checker, q_start, q_goal, lower, upper, budget_s, seed, resolution, simplify_s, started):
-    """OMPL RRTConnect + simplification: (waypoints (K, nq), validity checks, solve s, simplify s)."""
+def _rrt_connect(robot, checker, q_start, q_goal, lower, upper, budget_s, seed, resolution, simplify_s, started,
+                 shorten_s=0.0, clearance=SHORTEN_CLEARANCE):
+    """OMPL RRTConnect + simplification (+ shortening with ``shorten_s`` > 0): ([simplified
+    waypoints (K, nq), shortened waypoints if any], validity checks, solve s, simplify s)."""
     n = robot.nq
     space = ob.RealVectorStateSpace(n)
     bounds = ob.RealVectorBounds(n)
@@ -170,11 +224,12 @@ def _rrt_connect(robot, checker, q_start, q_goal, lower, upper, budget_s, seed, 
     space.setBounds(bounds)
     setup = og.SimpleSetup(space)
     counter = [0]
+    active = [checker]  # the shortening swaps in a checker with the extra clearance
 
     def valid(state):
         counter[0] += 1
         q = np.fromiter((state[j] for j in range(n)), dtype=float, count=n)
-        return not checker.in_collision(q)
+        return not active[0].in_collision(q)
 
     setup.setStateValidityChecker(valid)
     info = setup.getSpaceInformation()
@@ -204,8 +259,44 @@ def _rrt_connect(robot, checker, q_start, q_goal, lower, upper, budget_s, seed, 
     tick = time.perf_counter()
     if left > 0.0:
         setup.simplifySolution(min(float(simplify_s), left))
+    solution = setup.getSolutionPath()
+    polylines = [_waypoints(solution, q_start, q_goal)]
+    left = min(float(shorten_s), max(0.0, float(budget_s) - (time.perf_counter() - started)))
+    if left > 0.0:
+        active[0] = CollisionChecker(robot, checker.boxes, checker.margin + clearance,
+                                     self_collision=checker.self_pair_count > 0, self_margin=checker.self_margin)
+        shortened = _shorten(og.PathSimplifier(info), solution, time.perf_counter() + left,
+                             lambda: _waypoints(solution, q_start, q_goal))
+        if polyline_length(shortened) < polyline_length(polylines[0]) * (1.0 - 1e-9):
+            polylines.append(shortened)
     simplify_used = time.perf_counter() - tick
-    states = setup.getSolutionPath().getStates()
-    waypoints = np.array([[state[j] for j in range(n)] for state in states], dtype=float)
+    return polylines, counter[0], solve_s, simplify_used
+
+
+def _waypoints(solution, q_start, q_goal):
+    """The states of an OMPL geometric path as (K, nq) rad, ending exactly at start and goal."""
+    n = len(q_start)
+    waypoints = np.array([[state[j] for j in range(n)] for state in solution.getStates()], dtype=float)
     waypoints[0], waypoints[-1] = q_start, q_goal
-    return waypoints, counter[0], solve_s, simplify_used
+    return waypoints
+
+
+def _shorten(simplifier, solution, deadline, waypoints):
+    """Rounds of OMPL shortcutting on ``solution`` (in place) until a round gains less than
+    SHORTEN_MIN_GAIN of the length, SHORTEN_ROUNDS are done or ``time.perf_counter()`` passes
+    ``deadline``; the shortened waypoints (K, nq)."""
+    length = polyline_length(waypoints())
+    for _ in range(SHORTEN_ROUNDS):
+        if time.perf_counter() > deadline:
+            break
+        solution.interpolate(max(SHORTEN_STATES, solution.getStateCount()))
+        simplifier.partialShortcutPath(solution)
+        simplifier.ropeShortcutPath(solution)
+        simplifier.reduceVertices(solution)
+        simplifier.simplifyMax(solution)
+        shorter = polyline_length(waypoints())
+        gain = length - shorter
+        length = shorter
+        if gain < SHORTEN_MIN_GAIN * length:
+            break
+    return waypoints()

@@ -17,7 +17,9 @@ strategy that won.
 - :class:`SampledPathRetimed` (``"sampled_path"``; with boxes or self-collision pairs): collision-free joint paths
   from OMPL's RRTConnect (:func:`.sampling.sample_collision_free_path`) with up to :data:`SAMPLING_SEEDS`
   seeds within the sampling budget (up to :data:`SAMPLING_MAX_SEEDS` while every path found is too
-  long for the duration), each timed the same way; the lowest peak base force wins.
+  long for the duration), each shortened beyond OMPL's simplification (towards the locally shortest
+  path around the boxes, which the force-minimal timing runs with less force) and timed the same way;
+  the lowest peak base force wins.
 
 A strategy that does not apply to a request (the re-timing ones with caller-given CM vias, a CM
 jerk limit or ``minimum_time``) raises :class:`NotApplicable`.
@@ -70,6 +72,8 @@ SAMPLING_MAX_SEEDS = 12
 #: A sampling failure that took at least this fraction of its share of the budget counts as RRTConnect
 #: finding nothing in time (no further seed); a quicker one (no clear spline through its path) does not.
 SAMPLING_EXHAUSTED = 0.9
+#: Time (s) per sampled path for shortening it before the re-timing (see :mod:`.sampling`).
+SAMPLING_SHORTEN_S = 0.5
 #: A further seed is tried only with at least this much (s) of the sampling budget and of the call's left.
 SAMPLING_MIN_SHARE_S = 0.5
 #: The shortest duration a refusal offers lies this fraction above the time-optimal one.
@@ -447,8 +451,8 @@ class RetimedPath:
 
 
 class SampledPathRetimed:
-    """Collision-free joint paths from a sampling planner (OMPL RRTConnect, a few seeds), each re-timed
-    the same way; the lowest peak base force wins."""
+    """Collision-free joint paths from a sampling planner (OMPL RRTConnect, a few seeds), each shortened
+    (:data:`SAMPLING_SHORTEN_S`) and re-timed the same way; the lowest peak base force wins."""
 
     name = "sampled_path"
 
@@ -477,7 +481,7 @@ class SampledPathRetimed:
             tick = time.perf_counter()
             try:
                 sampled = sample_collision_free_path(request.robot, request.checker, request.q_start, request.q_goal,
-                                                     share, seed=seed, limits=limits)
+                                                     share, seed=seed, limits=limits, shorten_s=SAMPLING_SHORTEN_S)
             except NoCollisionFreePlanError as exc:
                 failures.append(exc)
                 used_budget = time.perf_counter() - tick >= SAMPLING_EXHAUSTED * share
@@ -500,6 +504,7 @@ class SampledPathRetimed:
             if best is None or peak < best[0]:
                 best = (peak, joint_plan)
                 request.diagnostics["sampled_waypoints"] = len(sampled.waypoints)
+                request.diagnostics["sampled_length"] = sampled.length  # rad, the shortened polyline
                 request.diagnostics["sampled_seed"] = seed
         if best is None:
             if too_long:  # a collision-free path that is too slow says more than a sampling failure
