@@ -120,3 +120,22 @@ def test_shortened_path_is_shorter_clear_and_the_peer_path_stays_ompls():
     # the force-minimal timing of the shorter path needs less force than that of OMPL's path
     assert (retime_min_peak_force(robot, shortened.path, 3.0).peak_base_force
             < 0.5 * retime_min_peak_force(robot, plain.path, 3.0).peak_base_force)
+
+
+def test_with_boxes_a_shortened_sampled_path_beats_the_fixed_path_and_the_ompl_pipeline():
+    # UR5 scene 25 of the benchmark: the joint path near the CM-optimal one is clear of the boxes but
+    # its re-timing needs 14 N; OMPL RRTConnect + TOPP-RA (the benchmark's peer, its seed) 8 N
+    from peakforce_ros.robot import plan_maneuver
+
+    robot, scene = _ur5_box_scene(25)
+    result = plan_maneuver(robot, scene.q_start, scene.q_goal, 3.0, boxes=scene.boxes)
+    assert result.strategy == "sampled_path"
+    assert "retimed_path" not in result.diagnostics["failed_strategies"]  # it planned, and lost
+    fine = result.trajectory.resample(1000.0)
+    assert _dense_clear(robot, scene.boxes, fine.positions)
+    limits = JointLimits.from_robot(robot)
+    assert np.all(np.abs(fine.velocities) <= limits.velocity)
+    peer_path = sample_collision_free_path(robot, _checker(robot, scene.boxes), scene.q_start, scene.q_goal,
+                                           budget_s=5.0, seed=scene.seed).path
+    peer = retime_min_peak_force(robot, peer_path, 3.0).peak_base_force
+    assert result.peak_base_force < 0.75 * peer

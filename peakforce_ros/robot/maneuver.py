@@ -7,7 +7,8 @@
    (:mod:`.enclosure`) -> StartInCollisionError / GoalInCollisionError; a goal a planar 2-joint arm
    cannot reach on its start's elbow branch -> GoalUnreachableError.
 2. Try the strategies of :data:`STRATEGIES` in order (see :mod:`.strategies`); the first that
-   returns a joint plan wins. The CM motion behind the CM-optimal plan is planned for ``T - w``
+   returns a joint plan wins, except that with boxes a re-timed fixed path competes with the
+   sampled paths (:data:`COMPETING_WITH_BOXES`: the lower peak base force wins). The CM motion behind the CM-optimal plan is planned for ``T - w``
    and averaged over ``w = 1 / output_rate_hz`` (see :mod:`.cm_trajectory`): an
    acceleration-continuous CM trajectory of duration ``T`` whose peak never exceeds the plan's.
 3. Velocity and acceleration limits on the controller's quintic interpolation of the samples
@@ -37,6 +38,7 @@ from peakforce_ros.errors import (
     InvalidRequestError,
     InvalidStartError,
     NoCollisionFreePlanError,
+    PlanningTimeoutError,
     StartInCollisionError,
 )
 from peakforce_ros.robot.cm_mapping import TwoJointPlanarMapping, make_cm_mapping
@@ -57,8 +59,13 @@ from peakforce_ros.robot.strategies import (
 )
 from peakforce_ros.robot.wrench import WrenchProfile, base_wrench
 
-#: The strategies, tried in order; the first that returns a plan within the limits wins.
+#: The strategies, tried in order; the first that returns a plan within the limits wins (but see
+#: COMPETING_WITH_BOXES).
 STRATEGIES = (CMOptimal(), RetimedPath(), SampledPathRetimed())
+#: With boxes, a plan of these strategies is not final: the next strategies run too (the sampled
+#: paths, shortened, often need less force than the fixed path near the CM-optimal one) and the
+#: lowest peak base force wins.
+COMPETING_WITH_BOXES = (RetimedPath.name,)
 #: A strategy failing with one of these lets the next one try; when all fail, the error of the
 #: last one tried (the most general) is raised. Input errors and timeouts end the call at once.
 FALLBACK_ERRORS = (GoalUnreachableError, InfeasibleError, NoCollisionFreePlanError)
@@ -291,6 +298,7 @@ def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOp
     timings, diagnostics = request.timings, request.diagnostics
     limits = joint_limits_of(request)
     failures = []
+    best = None
     for strategy in STRATEGIES:
         try:
             joint_plan = strategy(request)
@@ -300,10 +308,23 @@ def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOp
         except FALLBACK_ERRORS as exc:
             failures.append((strategy, exc))
             continue
-        break
-    else:
+        except PlanningTimeoutError:
+            if best is None:
+                raise
+            break  # the competing strategies ran out of time: the plan found stands
+        competing = bool(request.boxes) and strategy.name in COMPETING_WITH_BOXES
+        peak = 0.0
+        if competing or best is not None:
+            peak = base_wrench(robot, joint_plan.t, joint_plan.q, joint_plan.qd, joint_plan.qdd,
+                               request.gravity).peak_force
+        if best is None or peak < best[0]:
+            best = (peak, strategy, joint_plan)
+        if not competing:
+            break
+    if best is None:
         # the last strategy tried is the most general one: its reason is the answer
         raise failures[-1][1]
+    _, strategy, joint_plan = best
     diagnostics["failed_strategies"] = {s.name: str(exc) for s, exc in failures}
     t, q, qd, qdd = joint_plan.t, joint_plan.q, joint_plan.qd, joint_plan.qdd
     total = float(t[-1])

@@ -14,7 +14,7 @@ and so on), so that it hugs the collision-free polyline.
 With ``shorten_s`` > 0 (the planner's sampled strategy; the OMPL peer of the benchmarks keeps
 0, what a MoveIt user gets) the simplified path is then shortened further, towards the locally
 shortest path around the boxes: rounds of OMPL's partial (per-joint-subset) and rope
-shortcutting, vertex reduction and ``simplifyMax`` on the path densified to at least
+shortcutting and vertex reduction on the path densified to at least
 ``SHORTEN_STATES`` states, until a round gains less than ``SHORTEN_MIN_GAIN`` of the length or
 the time is up. Those shortcuts are checked against the boxes with ``clearance`` m on top of the
 checker's margin (against the robot itself with its own margin: neighbouring links of a robot at
@@ -293,7 +293,6 @@ def _shorten(simplifier, solution, deadline, waypoints):
         simplifier.partialShortcutPath(solution)
         simplifier.ropeShortcutPath(solution)
         simplifier.reduceVertices(solution)
-        simplifier.simplifyMax(solution)
         shorter = polyline_length(waypoints())
         gain = length - shorter
         length = shorter

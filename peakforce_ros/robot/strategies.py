@@ -64,7 +64,7 @@ SAMPLING_BUDGET_S = 5.0
 #: At most this many sampling-planner seeds (0, 1, ...) are tried within SAMPLING_BUDGET_S; each
 #: collision-free path is re-timed and the lowest peak base force wins (RRTConnect's path, and so the
 #: force, depends on its random draws).
-SAMPLING_SEEDS = 3
+SAMPLING_SEEDS = 5
 #: While every collision-free path sampled so far is too long for the duration under the joint
 #: limits, further seeds (up to this many in all) are tried within the sampling budget: RRTConnect's
 #: detours differ from draw to draw (on a UR5 box scene the first three need 3.4-5.1 s, the fifth 2.5 s).
@@ -73,7 +73,7 @@ SAMPLING_MAX_SEEDS = 12
 #: finding nothing in time (no further seed); a quicker one (no clear spline through its path) does not.
 SAMPLING_EXHAUSTED = 0.9
 #: Time (s) per sampled path for shortening it before the re-timing (see :mod:`.sampling`).
-SAMPLING_SHORTEN_S = 0.5
+SAMPLING_SHORTEN_S = 0.3
 #: A further seed is tried only with at least this much (s) of the sampling budget and of the call's left.
 SAMPLING_MIN_SHARE_S = 0.5
 #: The shortest duration a refusal offers lies this fraction above the time-optimal one.
@@ -462,6 +462,8 @@ class SampledPathRetimed:
             raise NotApplicable(f"{self.name}: nothing to collide with (no boxes, no self-collision pairs)")
         if request.too_short:
             raise NotApplicable(f"{self.name}: the duration is too short for collision-free joint paths already tried")
+        from peakforce_ros.robot.maneuver import _check_joint_limits  # the pipeline's check (imports this module)
+
         budget = request.budget
         budget.check("before sampling a collision-free joint path")
         started = time.perf_counter()
@@ -500,6 +502,13 @@ class SampledPathRetimed:
                 continue
             finally:
                 request.timings["retiming_s"] = request.timings.get("retiming_s", 0.0) + time.perf_counter() - tick
+            try:
+                # the pipeline checks the winner on the controller's interpolation: a candidate whose
+                # interpolation breaks a limit must not win over one that keeps them
+                _check_joint_limits(request.robot, limits, joint_plan)
+            except InfeasibleError as exc:
+                failures.append(exc)
+                continue
             peak = _peak_base_force(request, joint_plan)
             if best is None or peak < best[0]:
                 best = (peak, joint_plan)
