@@ -36,7 +36,10 @@ def roomy_sampling(monkeypatch):
     monkeypatch.setattr(strategies, "SAMPLING_BUDGET_S", 60.0)
 
 
-def test_further_seeds_are_sampled_while_every_path_is_too_long(ur5, roomy_sampling):
+def test_further_seeds_are_sampled_while_every_path_is_too_long(ur5, roomy_sampling, monkeypatch):
+    # OMPL's paths as they are (no shortening) and three seeds first, as described above
+    monkeypatch.setattr(strategies, "SAMPLING_SEEDS", 3)
+    monkeypatch.setattr(strategies, "SAMPLING_SHORTEN_S", 0.0)
     result = plan_maneuver(ur5, UR5_START, UR5_GOAL, 3.0, boxes=UR5_BOXES)
     assert result.strategy == "sampled_path"
     assert result.diagnostics["sampled_seeds"] > strategies.SAMPLING_SEEDS
