@@ -136,3 +136,18 @@ def test_in_collision_through_the_broad_phase_is_the_check_of_every_pair(name):
                 assert checker.in_collision(q) == every_pair
                 verdicts.append(every_pair)
     assert any(verdicts) and not all(verdicts)
+
+
+def test_position_hulls_hold_every_point_of_the_interpolated_motion():
+    """The per-segment ranges the certification starts from contain the quintic everywhere."""
+    from peakforce_ros.robot.interpolation import quintic_position_hulls
+
+    rng = np.random.default_rng(2)
+    t = np.cumsum(np.r_[0.0, rng.uniform(0.005, 0.02, 40)])
+    q, qd, qdd = rng.normal(size=(41, 3)), rng.normal(size=(41, 3)), rng.normal(0.0, 50.0, size=(41, 3))
+    lower, upper = quintic_position_hulls(t, q, qd, qdd)
+    t_fine, q_fine, _, _ = quintic_resample(t, q, qd, qdd, 20000.0)
+    segment = np.clip(np.searchsorted(t, t_fine, side="right") - 1, 0, len(t) - 2)
+    assert np.all(q_fine >= lower[segment] - 1e-12) and np.all(q_fine <= upper[segment] + 1e-12)
+    np.testing.assert_array_less(lower, np.minimum(q[:-1], q[1:]) + 1e-15)  # the ends are inside
+    np.testing.assert_array_less(np.maximum(q[:-1], q[1:]) - 1e-15, upper)

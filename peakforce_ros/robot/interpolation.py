@@ -85,11 +85,7 @@ def quintic_rate_bounds(t, q, qd, qdd):
     p1 - 2 V1/5 + A1/20, p1 - V1/5, p1``; the velocity's are ``5/h`` times their differences, the
     acceleration's ``20/h^2`` times their second differences. At the samples the bounds are exact.
     """
-    t = np.asarray(t, dtype=float).reshape(-1)
-    q, qd, qdd = (np.asarray(a, dtype=float).reshape(len(t), -1) for a in (q, qd, qdd))
-    h = np.diff(t)[:, None]
-    v0, v1 = qd[:-1] * h, qd[1:] * h
-    a0, a1 = qdd[:-1] * h**2, qdd[1:] * h**2
+    h, v0, v1, a0, a1, q = _scaled_segments(t, q, qd, qdd)
     # differences of the control points, (segment, joint) each
     d0 = v0 / 5.0
     d1 = v0 / 5.0 + a0 / 20.0
@@ -99,3 +95,24 @@ def quintic_rate_bounds(t, q, qd, qdd):
     velocity = 5.0 / h * np.max(np.abs([d0, d1, d2, d3, d4]), axis=0)
     acceleration = 20.0 / h**2 * np.max(np.abs([d1 - d0, d2 - d1, d3 - d2, d4 - d3]), axis=0)
     return velocity.max(axis=0), acceleration.max(axis=0)
+
+
+def quintic_position_hulls(t, q, qd, qdd):
+    """Lower and upper bounds (each (N-1, nq), rad) of every joint over each segment of the piecewise
+    quintic through the samples (as :func:`quintic_resample` interpolates them): the hull of the
+    segment's Bernstein control points (see :func:`quintic_rate_bounds`), which holds the whole
+    segment, not only its samples."""
+    h, v0, v1, a0, a1, q = _scaled_segments(t, q, qd, qdd)
+    p0, p1 = q[:-1], q[1:]
+    points = np.array([p0, p0 + v0 / 5.0, p0 + 2.0 * v0 / 5.0 + a0 / 20.0,
+                       p1 - 2.0 * v1 / 5.0 + a1 / 20.0, p1 - v1 / 5.0, p1])
+    return points.min(axis=0), points.max(axis=0)
+
+
+def _scaled_segments(t, q, qd, qdd):
+    """``(h, V0, V1, A0, A1, q)`` of the segments: durations (N-1, 1), the scaled end derivatives
+    ``V = qd h`` and ``A = qdd h^2`` at their starts and ends (N-1, nq), and q as (N, nq)."""
+    t = np.asarray(t, dtype=float).reshape(-1)
+    q, qd, qdd = (np.asarray(a, dtype=float).reshape(len(t), -1) for a in (q, qd, qdd))
+    h = np.diff(t)[:, None]
+    return h, qd[:-1] * h, qd[1:] * h, qdd[:-1] * h**2, qdd[1:] * h**2, q

@@ -184,7 +184,8 @@ class CollisionChecker:
         evaluated at ``rate_hz`` (fine samples). Pair by pair, a stretch of sample intervals
         [t_k, t_m+1] is certified collision-free when at t_k the pair is clear by its margin plus
         its sweep over the stretch, where ``sweep = 1.1 * sum_j R_j * max |q_j(t) - q_j(t_k)|``
-        (max over the fine samples and the samples of the stretch) bounds how far any point of the
+        (max over the whole stretch, from the Bernstein hulls of its quintic segments; the fine
+        samples are computed only where needed) bounds how far any point of the
         robot moves from where it was at t_k (``R_j``: see :func:`sweep_radii`); for two links of
         the robot the sum runs over the joints between them only. The clearance comes from coal's
         lower bound on the pair's distance, a by-product of one collision query at t_k, so one
@@ -196,22 +197,25 @@ class CollisionChecker:
         ``(t_fine, q_fine, first, last)`` (indices into the fine samples) of the first colliding
         run, or None.
         """
-        from peakforce_ros.robot.interpolation import quintic_resample
+        from peakforce_ros.robot.interpolation import quintic_position_hulls, quintic_resample
 
         if self.empty:
             return None
         t = np.asarray(t, dtype=float)
         q = np.asarray(q, dtype=float)
-        t_fine, q_fine, _, _ = quintic_resample(t, q, qd, qdd, rate_hz, derivatives=False)
         intervals = len(t) - 1
-        segment = np.clip(np.searchsorted(t, t_fine, side="right") - 1, 0, intervals - 1)
-        starts = np.searchsorted(segment, np.arange(intervals), side="left")
-        ends = np.searchsorted(segment, np.arange(intervals), side="right")
-        # per interval and joint, the range of q over its fine samples and both its samples
-        upper, lower = np.maximum(q[:-1], q[1:]), np.minimum(q[:-1], q[1:])
-        filled = np.flatnonzero(ends > starts)
-        upper[filled] = np.maximum(upper[filled], np.maximum.reduceat(q_fine, starts[filled], axis=0))
-        lower[filled] = np.minimum(lower[filled], np.minimum.reduceat(q_fine, starts[filled], axis=0))
+        # per interval and joint, the range of q over the whole interval (its quintic's Bernstein hull)
+        lower, upper = quintic_position_hulls(t, q, qd, qdd)
+        fine = []  # the fine samples, computed once an interval or a run needs them
+
+        def fine_samples():
+            if not fine:
+                t_fine, q_fine, _, _ = quintic_resample(t, q, qd, qdd, rate_hz, derivatives=False)
+                segment = np.clip(np.searchsorted(t, t_fine, side="right") - 1, 0, intervals - 1)
+                fine.extend((t_fine, q_fine, np.searchsorted(segment, np.arange(intervals), side="left"),
+                             np.searchsorted(segment, np.arange(intervals), side="right")))
+            return fine
+
         certified_until = np.zeros(len(self._requests), dtype=int)  # pair p is clear on intervals < this
         k, first, hit_pair = 0, -1, None
         while k < intervals:
@@ -223,6 +227,7 @@ class CollisionChecker:
             uncertified = (certified_until <= k).nonzero()[0]
             if uncertified.size == 0:
                 continue
+            _, q_fine, starts, ends = fine_samples()
             hit = self._first_contact_among(q_fine, starts[k], ends[k], uncertified)
             if hit is not None:
                 first, hit_pair = int(hit[0]), hit[1]
@@ -230,6 +235,7 @@ class CollisionChecker:
             k += 1
         if first < 0:
             return None
+        t_fine, q_fine, _, _ = fine_samples()
         last = first
         while last + 1 < len(t_fine):
             hit_pair = self._colliding_pair(q_fine[last + 1], None, hit_pair)
