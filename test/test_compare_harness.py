@@ -88,3 +88,23 @@ def test_progress_goes_to_stderr_only_when_it_is_a_terminal(capsys, monkeypatch)
     monkeypatch.setattr("sys.stderr", terminal)
     assert compare_cli.main(args) == 0
     assert "two_link (no box): peakforce" in terminal.text and "/2 [" in terminal.text
+
+
+def test_a_peer_that_failed_is_named_in_the_verdicts_not_left_out():
+    # TOPP-RA's search on its force bound can fail to match the duration (with gravity near the
+    # arm's weight, for instance): its row has no measurement, and a verdict of "lowest" must not
+    # read as if ours had beaten it.
+    from peakforce_ros.compare.harness import MethodResult
+    from peakforce_ros.compare.physics import PhysicsMeasurement, physics_verdicts
+
+    maneuver = maneuvers_from_scenario(scenario_folder() / "paper_two_link.yaml")[0]
+    results = run_maneuver(maneuver, methods=(OURS, "min-jerk"))
+    error = "InfeasibleError: TOPP-RA did not match the duration 5 s: closest 2.98 s at force bound 9.81 N"
+    results.append(MethodResult(maneuver.name, "toppra", None, float("nan"), error))
+    (verdict,) = target_verdicts(results)
+    assert verdict.startswith(f"{maneuver.name}: lowest of the methods that gave a motion")
+    assert f"FAILED, not compared: toppra ({error})" in verdict
+    physics = {(maneuver.name, r.method): PhysicsMeasurement(r.measurement.peak_base_force, 1e-5, 1e-6, 0.01)
+               for r in results if r.measurement is not None}
+    (line,) = physics_verdicts(results, physics, OURS)
+    assert line.endswith("not compared: toppra")

@@ -93,3 +93,20 @@ def test_toppra_retimes_a_given_path_through_its_samples(two_link):
     _assert_rest_to_rest(trajectory, Q0, Q1, PAPER_DURATION, 1e-4 * PAPER_DURATION, smooth_ends=False)
     mid = trajectory.positions[np.argmin(np.abs(trajectory.positions[:, 1] - 0.5 * (Q0[1] + Q1[1])))]
     assert mid[0] > 0.5 * (Q0[0] + Q1[0]) + 0.25
+
+
+@pytest.mark.parametrize("directions, radial_error", [(200, 0.0189), (300, 0.0125)])
+def test_force_polytope_circumscribes_the_ball_within_its_stated_radial_error(directions, radial_error):
+    # |F| <= F_max is replaced by {F : n_i . F <= F_max}; its farthest vertex is 1/d from the
+    # centre, d the smallest distance of a facet of the normals' convex hull (the polar polytope).
+    # README and robot/toppra_timing.py state these errors (the peer uses 200, the robot layer 300).
+    from scipy.spatial import ConvexHull
+
+    from peakforce_ros.compare.toppra_peer import force_directions
+
+    ur5 = RobotModel.from_example_robot_data("ur5")
+    normals = force_directions(ur5, (0.0, 0.0, 0.0), sphere_directions=directions)
+    assert normals.shape == (directions, 3)
+    np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-12)
+    hull = ConvexHull(normals)
+    assert 1.0 / (-hull.equations[:, 3]).min() - 1.0 == pytest.approx(radial_error, abs=5e-5)

@@ -146,7 +146,9 @@ def target_verdicts(results: list[MethodResult], min_jerk_margin: float = 0.25) 
     """The issue's targets per maneuver, one line each.
 
     ``lowest``: ours has the lowest peak among the methods whose motion is collision-free (a peer
-    that hits a box is not an alternative; it is named). ``min-jerk``: on maneuvers without
+    that hits a box is not an alternative; it is named). A peer that failed (no motion, e.g.
+    TOPP-RA's search on its force bound not matching the duration with gravity near the arm's
+    weight) is named with its error: the verdict does not cover it. ``min-jerk``: on maneuvers without
     boxes, ours at least ``min_jerk_margin`` below min-jerk.
     """
     lines = []
@@ -162,6 +164,7 @@ def target_verdicts(results: list[MethodResult], min_jerk_margin: float = 0.25) 
                      and not r.measurement.collision_free]
         lower = [r for r in free if r.measurement.peak_base_force < peak * (1.0 - TIE_TOLERANCE)]
         tied = [r for r in free if r not in lower and r.measurement.peak_base_force < peak]
+        failed = [r for r in rows if r.method != OURS and r.measurement is None]
         if lower:
             text = f"{maneuver}: NOT lowest, below ours ({peak:.4g} N): " + ", ".join(
                 f"{r.method} {r.measurement.peak_base_force:.4g} N" for r in lower)
@@ -171,9 +174,11 @@ def target_verdicts(results: list[MethodResult], min_jerk_margin: float = 0.25) 
                 f"({(1.0 - r.measurement.peak_base_force / peak) * 100:.2f} % lower, within the "
                 f"{TIE_TOLERANCE * 100:g} % tie tolerance)" for r in tied)
         else:
-            text = f"{maneuver}: lowest"
+            text = f"{maneuver}: lowest" + (" of the methods that gave a motion" if failed else "")
         if colliding:
             text += f" (colliding, not counted: {', '.join(colliding)})"
+        if failed:
+            text += "; FAILED, not compared: " + "; ".join(f"{r.method} ({r.error})" for r in failed)
         if not ours.measurement.collision_free:
             text += f"; OURS COLLIDES at t = {ours.measurement.first_collision_time:.3f} s"
         mj = next((r for r in rows if r.method == "min-jerk" and r.measurement is not None), None)

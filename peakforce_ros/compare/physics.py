@@ -122,7 +122,7 @@ def physics_verdicts(results, physics: dict, ours: str) -> list[str]:
     """Per maneuver: is ours the lowest sensor peak on the fixed mount among collision-free methods
     (a peer within the kinematic table's tie tolerance counts as tied, named), and (maneuvers
     without boxes) the smallest peak deflection on the compliant mount? Each line names the
-    methods below ours."""
+    methods below ours, and the peers without a physics run (they failed to give a motion)."""
     lines = []
     for maneuver in dict.fromkeys(r.maneuver for r in results):
         rows = [r for r in results if r.maneuver == maneuver and (maneuver, r.method) in physics]
@@ -145,5 +145,9 @@ def physics_verdicts(results, physics: dict, ours: str) -> list[str]:
             text += "; compliant mount, peak deflection " + (
                 "smallest" if not smaller else "NOT smallest, below ours ({:.4g} um): ".format(1e6 * mine.peak_deflection)
                 + ", ".join(f"{r.method} {1e6 * physics[(maneuver, r.method)].peak_deflection:.4g} um" for r in smaller))
+        failed = [r.method for r in results if r.maneuver == maneuver and r.method != ours
+                  and (maneuver, r.method) not in physics]
+        if failed:
+            text += f"; no motion to track, not compared: {', '.join(failed)}"
         lines.append(text)
     return lines
