@@ -103,6 +103,11 @@ def test_cli_dispatches_robot_scenarios(capsys):
         ({"maneuver": {"rate": 5}}, InvalidRequestError, "rate"),
         ({"robot": {"urdf_path": "config/urdf/two_link.urdf", "locked_joints": "joint2"}}, InvalidRequestError, "locked_joints"),
         ({"robot": {"urdf_path": "config/urdf/two_link.urdf", "locked_joints": ["elbow"]}}, InvalidRequestError, "'elbow'"),
+        ({"gravity": "down"}, InvalidRequestError, "'gravity' must be a list of 3 numbers (m/s^2, base frame), got 'down'"),
+        ({"gravity": [0.0, "g", 0.0]}, InvalidRequestError, "'gravity' must be a list of 3 numbers"),
+        ({"boxes": [{"id": "b", "center": 5, "size": [1, 1, 1]}]}, InvalidRequestError, "'center' must be a list of numbers, got 5"),
+        ({"boxes": [{"id": "b", "center": [7.6, -1, 0], "size": "big"}]}, InvalidRequestError, "'size' must be a list of numbers, got 'big'"),
+        ({"maneuver": "fast"}, InvalidRequestError, "'maneuver' must be a mapping of ManeuverOptions fields, got 'fast'"),
     ],
 )
 def test_scenario_errors(change, error, fragment):

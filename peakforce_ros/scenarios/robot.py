@@ -40,8 +40,6 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-import numpy as np
-
 from peakforce_ros.errors import (
     InfeasibleError,
     InvalidGoalError,
@@ -155,6 +153,19 @@ def _joints(robot, value, role):
     raise error(f"'{role}' must map joint names to positions (rad) or list them in joint order, got {value!r}")
 
 
+def _gravity(value) -> tuple:
+    """The scenario's ``gravity`` (m/s^2, base frame) as 3 floats; absent or null = zero. The
+    length and finiteness are :meth:`ManeuverOptions.validated`'s to check, naming the value."""
+    if value is None:
+        return (0.0, 0.0, 0.0)
+    if not isinstance(value, (list, tuple)):
+        raise InvalidRequestError(f"'gravity' must be a list of 3 numbers (m/s^2, base frame), got {value!r}")
+    try:
+        return tuple(float(g) for g in value)
+    except (TypeError, ValueError):
+        raise InvalidRequestError(f"'gravity' must be a list of 3 numbers (m/s^2, base frame), got {value!r}") from None
+
+
 class RobotScenario:
     """A loaded robot scenario: robot, start/goal (rad), duration (s), boxes, options."""
 
@@ -172,8 +183,7 @@ class RobotScenario:
         if "duration" not in data and self.peak_force_limit is None:
             raise InvalidRequestError("scenario needs 'duration' (s, > 0)")
         self.duration = data.get("duration")
-        gravity = data.get("gravity", [0.0, 0.0, 0.0])
-        self.gravity = tuple(float(g) for g in np.array(gravity, dtype=float).reshape(-1)) if gravity is not None else (0.0, 0.0, 0.0)
+        self.gravity = _gravity(data.get("gravity"))
         raw_boxes = data.get("boxes") or []
         if not isinstance(raw_boxes, list):
             raise InvalidRequestError(f"'boxes' must be a list of mappings, got {raw_boxes!r}")
@@ -183,13 +193,19 @@ class RobotScenario:
             for key in ("center", "size"):
                 if key not in raw:
                     raise InvalidRequestError(f"box {index} needs '{key}'")
+            for key in ("center", "size", "quaternion"):
+                if key in raw and not isinstance(raw[key], (list, tuple)):
+                    raise InvalidRequestError(f"box {index}: '{key}' must be a list of numbers, got {raw[key]!r}")
             boxes.append(ObstacleBox(str(raw.get("id", f"box{index}")), tuple(raw["center"]),
                                      tuple(raw.get("quaternion", (0.0, 0.0, 0.0, 1.0))), tuple(raw["size"]),
                                      str(raw.get("frame", "") or "")))
         self.boxes = tuple(boxes)
         raw_vias = data.get("cm_vias")
         self.cm_vias = None if raw_vias is None else via_constraints(raw_vias, "cm_vias", "cm via")
-        self.maneuver = dict(data.get("maneuver") or {})
+        maneuver = data.get("maneuver") or {}
+        if not isinstance(maneuver, dict):
+            raise InvalidRequestError(f"'maneuver' must be a mapping of ManeuverOptions fields, got {maneuver!r}")
+        self.maneuver = dict(maneuver)
         check_keys(self.maneuver, MANEUVER_KEYS, "'maneuver'")
         self.planner = check_planner_block(data.get("planner"), PLANNER_KEYS)
         self.options()  # validate now
