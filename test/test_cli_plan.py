@@ -120,6 +120,14 @@ def test_missing_file_exits_2(capsys, tmp_path):
     assert "cannot read scenario file" in capsys.readouterr().err
 
 
+def test_a_file_that_is_not_utf8_exits_2_with_one_line(capsys, tmp_path):
+    path = tmp_path / "latin1.yaml"
+    path.write_bytes("name: caf\xe9\nduration: 1\n".encode("latin-1"))
+    assert main([str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("peakforce-plan: error:") and "is not UTF-8 text" in err and "\n" not in err
+
+
 def test_infeasible_is_reported_with_exit_1(capsys, tmp_path):
     path = write(tmp_path, BASE + "duration: 1\njerk_limit: 0.001\nvias: [{position: [0.5, 0.5]}]\nplanner: {time_steps: 20, via_samples: 4}\n")
     code, result = run_json(capsys, path)

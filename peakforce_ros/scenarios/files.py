@@ -26,9 +26,12 @@ def load_scenario_file(path) -> dict:
     """The parsed YAML mapping of a scenario file; InvalidRequestError if unreadable or not a mapping."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise InvalidRequestError(f"cannot read scenario file {str(path)!r}: {exc.strerror or exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise InvalidRequestError(f"scenario file {str(path)!r} is not UTF-8 text (byte {exc.start}: "
+                                  f"{exc.object[exc.start:exc.start + 1]!r})") from exc
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
