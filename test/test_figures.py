@@ -149,3 +149,26 @@ def test_demo_draws_the_figures_of_the_returned_plan(tmp_path):
     for path in expected:
         assert_valid_png(path)
     assert f"peak {result.peak_base_force:.4f} N" in lines[0]
+
+
+def test_a_box_in_a_fixed_frame_is_drawn_where_it_is_in_the_root_frame(tmp_path, monkeypatch):
+    # The paper's arm on a table: the URDF root is ``world``, a fixed joint puts ``table`` at (1, 2, 0.5),
+    # turned 90 degrees about z. A scenario's box in the table frame is drawn where the planner put it.
+    from peakforce_ros.cli.plan import write_robot_figures
+    from peakforce_ros.scenarios.paper import PAPER_Q_GOAL, PAPER_Q_START
+    from test_robot_frames import table_urdf
+
+    urdf = tmp_path / "two_link_on_table.urdf"
+    urdf.write_text(table_urdf())
+    data = {"robot": {"urdf_path": str(urdf)}, "duration": 5.0,
+            "start": [float(q) for q in PAPER_Q_START], "goal": [float(q) for q in PAPER_Q_GOAL],
+            "boxes": [{"id": "crate", "center": [1.0, 0.0, 5.0], "size": [0.2, 0.4, 0.6], "frame": "table"}]}
+    scenario = RobotScenario(data, tmp_path / "on_table.yaml")
+    options = scenario.options()
+    result = scenario.plan(options)
+    drawn = []
+    original = robot_figures._box_outline
+    monkeypatch.setattr(robot_figures, "_box_outline", lambda box, projection: drawn.append(box) or original(box, projection))
+    write_robot_figures(result, scenario, options, tmp_path)
+    (box,) = drawn
+    np.testing.assert_allclose(box.center, [1.0, 3.0, 5.5], atol=1e-12)  # the table's x is the world's y

@@ -193,13 +193,16 @@ def run_robot(data: dict, args) -> int:
 
 def write_robot_figures(result, scenario, options, directory) -> list:
     """The figures of a planned robot scenario: the checked wrench (RNEA on the 1 kHz quintic
-    resampling) and the via curve on a fine grid are computed here, then drawn."""
+    resampling), the via curve on a fine grid and the boxes in the root frame (a box given in a frame
+    fixed to the root, ``frame: table``, where the planner placed it) are computed here, then drawn."""
     from peakforce_ros.robot import interpolated_base_wrench
+    from peakforce_ros.robot.obstacles import validate_boxes
     from peakforce_ros.robot.via_curve import maneuver_via_curve
     from peakforce_ros.viz.robot_figures import ManeuverFigureData, write_maneuver_figures
 
     _, checked = interpolated_base_wrench(scenario.robot, result.trajectory, CHECK_RATE_HZ, options.gravity)
-    data = ManeuverFigureData.from_result(result, scenario.robot, checked, scenario.boxes, options.gravity,
+    data = ManeuverFigureData.from_result(result, scenario.robot, checked, validate_boxes(scenario.boxes, scenario.robot),
+                                          options.gravity,
                                           maneuver_via_curve(result, scenario.robot, options))
     return write_maneuver_figures(data, directory, prefix=f"{scenario.name}_{options.method}")
 

@@ -94,7 +94,8 @@ def _box_outline(box, projection):
 def plot_arm_motion(robot, trajectory, boxes, path, instants=ARM_INSTANTS, cm_vias=(), title=None) -> Path:
     """The arm's links (m, base frame) at ``instants`` evenly spaced times, coloured by time, with
     the obstacle boxes, the CM path and the tip path (Fig 9). Planar arms are drawn in their plane,
-    spatial arms projected onto the two base axes of largest extent."""
+    spatial arms projected onto the two base axes of largest extent. ``boxes`` in the root frame (as
+    ``validate_boxes`` gives them; a box's own ``frame`` is not applied here)."""
     plt = pyplot()
     from matplotlib.patches import Polygon
 
