@@ -108,3 +108,15 @@ def test_a_peer_that_failed_is_named_in_the_verdicts_not_left_out():
                for r in results if r.measurement is not None}
     (line,) = physics_verdicts(results, physics, OURS)
     assert line.endswith("not compared: toppra")
+
+
+@pytest.mark.parametrize("option, value, words", [("--output-rate-hz", "-5", "--output-rate-hz (Hz) must be finite and >= 1, got '-5'"),
+                                                  ("--output-rate-hz", "nan", "got 'nan'"),
+                                                  ("--jerk-limit", "0", "--jerk-limit (m/s^3) must be finite and > 0, got '0'"),
+                                                  ("--jerk-limit", "stiff", "must be a number, got 'stiff'")])
+def test_cli_refuses_a_bad_rate_or_jerk_limit_before_planning(capsys, option, value, words):
+    with pytest.raises(SystemExit) as exit_info:
+        compare_cli.main(["--maneuver", "two_link (no box)", option, value])
+    assert exit_info.value.code == 2
+    captured = capsys.readouterr()
+    assert words in captured.err and captured.out == ""

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import datetime
+import math
 import os
 import platform
 import shlex
@@ -38,17 +39,31 @@ def machine_summary() -> str:
             f"Python {platform.python_version()}")
 
 
+def _finite_at_least(name: str, minimum: float, strict: bool = False):
+    """An argparse type: a finite float >= ``minimum`` (> with ``strict``), else an error naming the value."""
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        if not math.isfinite(value) or value < minimum or (strict and value == minimum):
+            raise argparse.ArgumentTypeError(f"{name} must be finite and {'>' if strict else '>='} {minimum:g}, got {text!r}")
+        return value
+
+    return parse
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="peakforce-compare", description=__doc__.splitlines()[0])
     parser.add_argument("--maneuver", action="append", default=None,
                         help="only this maneuver (repeatable); default: all")
     parser.add_argument("--method", action="append", default=None, choices=METHODS,
                         help=f"only this method (repeatable; '{OURS}' is always run); default: all")
-    parser.add_argument("--output-rate-hz", type=float, default=None,
+    parser.add_argument("--output-rate-hz", type=_finite_at_least("--output-rate-hz (Hz)", 1.0), default=None,
                         help="joint sample rate (Hz) of every method, the planner's output_rate_hz (default: "
                              "the planner's default, 100 Hz); the yardstick resamples at 1 kHz")
     parser.add_argument("--markdown", action="store_true", help="print the table as Markdown")
-    parser.add_argument("--jerk-limit", type=float, default=None,
+    parser.add_argument("--jerk-limit", type=_finite_at_least("--jerk-limit (m/s^3)", 0.0, strict=True), default=None,
                         help="the planner's CM jerk limit (m/s^3) on every maneuver (default: none)")
     parser.add_argument("--no-physics", action="store_true",
                         help="skip the physics table (every motion tracked by the MuJoCo arm on a fixed, a compliant "
