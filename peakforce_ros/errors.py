@@ -30,15 +30,19 @@ class GoalUnreachableError(PeakforceError):
 
 
 class StartInCollisionError(PeakforceError):
-    """The start configuration meets an obstacle box (with the safety margin)."""
+    """The start configuration meets an obstacle box (within the collision margin, m), the robot
+    itself (two links of an SRDF's pairs), or has a geometry wholly inside a link's closed mesh."""
 
 
 class GoalInCollisionError(PeakforceError):
-    """The goal configuration meets an obstacle box (with the safety margin)."""
+    """The goal configuration meets an obstacle box (within the collision margin, m), the robot
+    itself (two links of an SRDF's pairs), or has a geometry wholly inside a link's closed mesh."""
 
 
 class InfeasibleError(PeakforceError):
-    """The CM-space problem has no solution (for example a via that cannot be met)."""
+    """No plan meets the constraints: the CM-space problem has no solution (a via or jerk limit that
+    cannot be met), the duration is too short for the joint limits (the message gives the shortest
+    that fits, s), or a local solver on the CM-optimal path did not converge."""
 
 
 class NoCollisionFreePlanError(PeakforceError):
