@@ -113,11 +113,24 @@ def measure_sim_arm_drift(duration: float = 10.0) -> ClockDrift:
         rclpy.shutdown(context=context)
     finally:
         stop_nodes(processes)
-    arrivals_array, stamps_array = np.array(arrivals), np.array(stamps)
+    return clock_drift(arrivals, stamps, sent, duration, plans)
+
+
+def clock_drift(arrivals, stamps, sent: float, duration: float, plans: int) -> ClockDrift:
+    """The :class:`ClockDrift` of sensor messages stamped ``stamps`` (s, simulation time, which starts
+    on the wall clock) that arrived at ``arrivals`` (s, wall clock), for a maneuver sent at ``sent`` (s,
+    wall clock) lasting ``duration`` s. RuntimeError, saying how many arrived, when the first or the
+    last 0.5 s of the maneuver has no message (the drift cannot be measured then)."""
+    arrivals_array, stamps_array = np.asarray(arrivals, dtype=float), np.asarray(stamps, dtype=float)
     during = (stamps_array >= sent) & (stamps_array <= sent + duration)
     lag = arrivals_array[during] - stamps_array[during]
     t = stamps_array[during] - sent
     first, last = t < 0.5, t > duration - 0.5
+    if not first.any() or not last.any():
+        raise RuntimeError(
+            f"no sensor message in the {'first' if not first.any() else 'last'} 0.5 s of the {duration:g} s maneuver "
+            f"({int(np.count_nonzero(during))} of {len(stamps_array)} messages within it): cannot measure the drift"
+        )
     lag_start, lag_end = float(lag[first].min()), float(lag[last].min())
     median_growth = float(np.median(lag[last]) - np.median(lag[first]))
     return ClockDrift(duration=duration, messages=int(np.count_nonzero(during)), expected=int(round(duration * 1000)),
