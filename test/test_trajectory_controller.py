@@ -93,7 +93,9 @@ def test_the_stop_comes_to_rest_where_the_arm_is_without_a_jump_and_within_the_d
     np.testing.assert_allclose(q[0], moving.positions, atol=1e-12)
     np.testing.assert_allclose(qd[0], moving.velocities, atol=1e-12)
     np.testing.assert_allclose(qd[-1], 0.0, atol=1e-9)
-    assert np.max(np.abs(np.gradient(qd, t, axis=0))) <= 2.0 * (1 + 1e-3)
+    # sent on time, the fastest joint's deceleration peaks at 0.8 of the asked 2 rad/s^2 (3/2 v / T with
+    # T = 15/8 v / 2): the margin is what a stop joined late uses (see the next test)
+    assert np.max(np.abs(np.gradient(qd, t, axis=0))) == pytest.approx(0.8 * 2.0, rel=1e-3)
     # continuous, no jump: no step between samples longer than the starting speed allows
     assert np.max(np.abs(np.diff(q, axis=0))) <= np.max(np.abs(moving.velocities)) * (t[1] - t[0]) * (1 + 1e-6)
     # at rest the stop is the current position, one point

@@ -30,10 +30,13 @@ from peakforce_ros.errors import InvalidRequestError, StartNotCurrentError
 
 #: Default start tolerance (rad or m): largest distance of a trajectory's first point from the current state.
 DEFAULT_START_TOLERANCE = 0.01
-#: Default deceleration of a stop (rad/s^2 or m/s^2), the peak of its quintic velocity profile.
+#: Default deceleration of a stop (rad/s^2 or m/s^2), the bound on its peak (see _STOP_DURATION_FACTOR).
 DEFAULT_STOP_DECELERATION = 2.0
-#: A quintic stop from v to 0 over T with zero end accelerations peaks at 15/8 v / T.
-_QUINTIC_STOP_PEAK = 15.0 / 8.0
+#: The stop's duration over max|v| / deceleration. Its quintic from (q, v, 0) to (q + v T / 2, 0, 0) has the
+#: velocity v (1 - 3 tau^2 + 2 tau^3), tau = t / T (the quintic and quartic terms vanish), whose deceleration
+#: peaks at 3/2 v / T: sent on time, the stop decelerates at 0.8 of the asked one. The margin is for a stop
+#: that the controller joins late (:func:`joining_stop`): the same rest point from farther along, in the same time.
+_STOP_DURATION_FACTOR = 15.0 / 8.0
 
 
 @dataclass(frozen=True)
@@ -200,7 +203,9 @@ def stopping_trajectory(joint_names, positions, velocities, deceleration: float 
     deceleration at most ``deceleration`` (rad/s^2 or m/s^2), all joints coming to rest together.
 
     Each joint follows the quintic from (q, v, 0) to (q + v T / 2, 0, 0), whose velocity falls
-    smoothly from v to 0; T = 15/8 max|v| / deceleration. At rest it is the single point ``positions``.
+    smoothly from v to 0 (``v (1 - 3 tau^2 + 2 tau^3)``, tau = t / T); T = 15/8 max|v| / deceleration,
+    so the fastest joint decelerates at most 0.8 ``deceleration`` (at mid-stop), leaving room for a stop
+    joined late (:func:`joining_stop`). At rest it is the single point ``positions``.
     """
     if not deceleration > 0.0:
         raise InvalidRequestError(f"deceleration must be > 0, got {deceleration!r}")
@@ -214,7 +219,7 @@ def stopping_trajectory(joint_names, positions, velocities, deceleration: float 
     zeros = np.zeros_like(q)
     if speed == 0.0:
         return TrajectoryArrays(list(joint_names), np.zeros(1), q[None, :], zeros[None, :], zeros[None, :])
-    duration = _QUINTIC_STOP_PEAK * speed / deceleration
+    duration = _STOP_DURATION_FACTOR * speed / deceleration
     return TrajectoryArrays(
         list(joint_names), np.array([0.0, duration]), np.vstack([q, q + 0.5 * v * duration]),
         np.vstack([v, zeros]), np.vstack([zeros, zeros]),
