@@ -29,8 +29,20 @@ import time
 
 from peakforce_ros.ros.node_processes import reserve_domain_id  # no rclpy import: safe before ROS_DOMAIN_ID is set
 
-#: planning_timeout of config/planner.yaml (s); a response later than this plus --hang-margin is a hang.
-PLANNING_TIMEOUT_S = 10.0
+
+def configured_planning_timeout() -> float:
+    """``planning_timeout`` (s) of config/planner.yaml, the file the started planner reads (the node's
+    default, 10 s, if the file leaves it out); a response later than this plus --hang-margin is a hang."""
+    import yaml
+
+    from peakforce_ros.data_files import data_file
+
+    with open(data_file("config", "planner.yaml"), encoding="utf-8") as handle:
+        parameters = yaml.safe_load(handle)["peakforce_planner"]["ros__parameters"]
+    return float(parameters.get("planning_timeout", 10.0))
+
+
+PLANNING_TIMEOUT_S = configured_planning_timeout()
 
 
 # ------------------------------------------------------------------------------------------ mutations
