@@ -55,3 +55,23 @@ def test_bad_records_are_refused_by_name(measured_t, measured_force, match):
     t, force = planned_profile()
     with pytest.raises(InvalidRequestError, match=match):
         compare_sensor_wrench(t, force, measured_t, measured_force)
+
+
+def test_samples_lost_in_the_middle_lower_the_coverage():
+    t, force = planned_profile()
+    measured_t = np.arange(0.0, 2.0005, 0.001)
+    lost = (measured_t > 0.5) & (measured_t < 0.5 + 0.0035)  # 3 samples lost: a gap of 4 periods, accepted
+    kept = measured_t[~lost]
+    measured = np.column_stack([np.interp(kept, t, force[:, i]) for i in range(3)])
+    result = compare_sensor_wrench(t, force, kept, measured, max_shift=0.0)
+    assert result.samples == 2001 - 3
+    assert result.coverage == pytest.approx((2001 - 3) * 0.001 / 2.0, abs=1e-9)
+
+
+def test_a_record_with_a_gap_is_refused_naming_the_gap_and_where():
+    t, force = planned_profile()
+    measured_t = np.arange(0.0, 2.0005, 0.001)
+    kept = measured_t[(measured_t < 0.8) | (measured_t > 1.1)]  # the peak region of |F| lost: 0.3 s
+    measured = np.column_stack([np.interp(kept, t, force[:, i]) for i in range(3)])
+    with pytest.raises(InvalidRequestError, match=r"gap of 30\d\.\d ms .* from 0\.[78]\d\d\d s to 1\.10\d\d s"):
+        compare_sensor_wrench(t, force, kept, measured, max_shift=0.0)

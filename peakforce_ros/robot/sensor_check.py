@@ -9,7 +9,12 @@ difference from the planned force, and then compared over the planned maneuver:
 - ``measured_peak_force``: the largest measured |F| within the maneuver (N);
 - ``peak_error``: the largest |F_measured - F_planned| (vector difference, N) at the measured samples;
 - ``rms_error``: its root mean square (N);
-- ``coverage``: the fraction of the maneuver's duration that the measured samples span.
+- ``coverage``: the fraction of the maneuver's duration that the measured samples cover: the samples
+  within it times the sensor's nominal period (the median interval between its stamps), over the
+  duration, capped at 1, so samples lost anywhere in the record lower it.
+
+A record with a gap longer than ``MAX_GAP_PERIODS`` nominal periods between two samples within the
+maneuver is refused: a peak could hide in the gap.
 """
 
 from __future__ import annotations
@@ -25,6 +30,8 @@ from peakforce_ros.errors import InvalidRequestError
 DEFAULT_MAX_SHIFT = 0.25
 #: Step (s) of the coarse search for the delay; it is then refined to 1 % of this.
 SHIFT_STEP = 0.002
+#: Longest interval between two consecutive sensor samples within the maneuver, in nominal sample periods.
+MAX_GAP_PERIODS = 5.0
 
 
 @dataclass(frozen=True)
@@ -67,7 +74,8 @@ def compare_sensor_wrench(planned_t, planned_force, measured_t, measured_force, 
     ``measured_t`` (M,) s on the same time axis (the sensor stamps minus the plan's start time),
     ``measured_force`` (M, 3) N (base frame); ``max_shift`` (s): the largest start delay searched;
     ``bias`` (3,) N: subtracted from the measurement first (a sensor's tare). Raises
-    InvalidRequestError for mismatched shapes, non-finite values or no measured sample in the maneuver.
+    InvalidRequestError for mismatched shapes, non-finite values, no measured sample in the maneuver or a
+    gap of more than MAX_GAP_PERIODS sample periods between two samples within it (naming the gap and where).
     """
     planned_t = np.asarray(planned_t, dtype=float).reshape(-1)
     planned_force = np.asarray(planned_force, dtype=float).reshape(-1, 3)
@@ -104,6 +112,18 @@ def compare_sensor_wrench(planned_t, planned_force, measured_t, measured_force, 
     if not np.any(inside):
         raise InvalidRequestError(f"no sensor sample falls within the maneuver ({start:.3f} s to {end:.3f} s after its start)")
     t = measured_t[inside] - best
+    intervals = np.diff(measured_t)
+    intervals = intervals[intervals > 0.0]
+    period = float(np.median(intervals)) if len(intervals) else 0.0
+    if len(t) >= 2 and period > 0.0:
+        gaps = np.diff(t)
+        widest = int(np.argmax(gaps))
+        if gaps[widest] > MAX_GAP_PERIODS * period:
+            raise InvalidRequestError(
+                f"the sensor record has a gap of {1e3 * gaps[widest]:.1f} ms ({gaps[widest] / period:.1f} sample periods of "
+                f"{1e3 * period:.3f} ms) from {t[widest]:.4f} s to {t[widest + 1]:.4f} s after the maneuver's start; "
+                f"at most {MAX_GAP_PERIODS:g} periods are accepted")
+    coverage = min(1.0, len(t) * period / (end - start)) if end > start else 1.0
     difference = measured_force[inside] - _planned_at(planned_t, planned_force, t)
     return SensorComparison(
         planned_peak_force=float(np.linalg.norm(planned_force, axis=1).max()),
@@ -111,6 +131,6 @@ def compare_sensor_wrench(planned_t, planned_force, measured_t, measured_force, 
         peak_error=float(np.linalg.norm(difference, axis=1).max()),
         rms_error=rms,
         shift=best,
-        coverage=float((t[-1] - t[0]) / (end - start)) if end > start else 1.0,
+        coverage=float(coverage),
         samples=int(np.count_nonzero(inside)),
     )
