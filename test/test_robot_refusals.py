@@ -2,12 +2,13 @@
 solver's failure is neither GOAL_UNREACHABLE nor NO_COLLISION_FREE_PLAN."""
 
 import dataclasses
+import re
 
 import numpy as np
 import pytest
 
 from peakforce_ros.bench.random_maneuvers import Scene, _samples, load_robot, measure_motion, recheck_plan
-from peakforce_ros.errors import InfeasibleError
+from peakforce_ros.errors import InfeasibleError, InvalidRequestError
 from peakforce_ros.robot import ManeuverOptions, ObstacleBox, RobotModel, plan_maneuver
 from peakforce_ros.robot import strategies
 
@@ -106,3 +107,10 @@ def test_a_seed_without_a_clear_spline_lets_the_next_seed_try(roomy_sampling):
     assert result.strategy == "sampled_path" and result.diagnostics["sampled_seed"] > 0
     scene = Scene(78, start, goal, boxes, 0)
     assert recheck_plan(two_link, scene, result, measure_motion(two_link, _samples(result, 0.0), scene)) == ""
+
+
+@pytest.mark.parametrize("gravity", ["down", [[0.0, 0.0, -9.8]], (0.0, -9.8), (0.0, 0.0, float("inf")), None])
+def test_gravity_that_is_not_three_finite_numbers_is_refused_naming_it(gravity):
+    with pytest.raises(InvalidRequestError, match=r"gravity must be 3 finite numbers \(m/s\^2, base frame\), got "
+                       + re.escape(repr(gravity))):
+        ManeuverOptions(gravity=gravity).validated()

@@ -129,8 +129,11 @@ class ManeuverOptions:
         positive("timeout_s", self.timeout_s)
         if isinstance(self.max_iterations, bool) or not isinstance(self.max_iterations, int) or self.max_iterations < 0:
             raise InvalidRequestError(f"max_iterations must be an integer >= 0, got {self.max_iterations!r}")
-        gravity = np.array(self.gravity, dtype=float).reshape(-1)
-        if gravity.size != 3 or not np.all(np.isfinite(gravity)):
+        try:
+            gravity = np.array(self.gravity, dtype=float)
+        except (TypeError, ValueError):
+            gravity = None
+        if gravity is None or gravity.shape != (3,) or not np.all(np.isfinite(gravity)):
             raise InvalidRequestError(f"gravity must be 3 finite numbers (m/s^2, base frame), got {self.gravity!r}")
         if self.minimum_time:
             if self.peak_force_limit is None:
