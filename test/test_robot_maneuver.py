@@ -12,6 +12,7 @@ from peakforce_ros.errors import (
     GoalInCollisionError,
     GoalUnreachableError,
     InfeasibleError,
+    InvalidGoalError,
     InvalidObstacleError,
     InvalidRequestError,
     InvalidStartError,
@@ -131,16 +132,54 @@ def test_branch_is_kept_along_the_motion(two_link, over_the_table):
     assert branches == {mapping.branch(Q_START)}
 
 
-def test_goal_on_the_other_branch_is_refused_with_the_same_cm_alternative(two_link):
+def _other_branch_goal(two_link):
+    """The goal with Q_GOAL's CM on the other elbow branch (Q_START's branch is Q_GOAL's)."""
     mapping = TwoJointPlanarMapping(two_link)
     other = mapping.inverse(two_link.cm_position(Q_GOAL), -mapping.branch(Q_GOAL), Q_GOAL)
     np.testing.assert_allclose(two_link.cm_position(other), two_link.cm_position(Q_GOAL), atol=1e-12)
+    assert mapping.branch(other) == -mapping.branch(Q_START)
+    return other
+
+
+def test_goal_on_the_other_branch_is_planned_along_the_retimed_joint_line(two_link):
+    # no CM-optimal motion switches elbow branches; the straight joint line does, through the stretched arm
+    from peakforce_ros.bench.random_maneuvers import Scene, _samples, measure_motion, recheck_plan
+    from peakforce_ros.compare.min_jerk import min_jerk_trajectory
+
+    other = _other_branch_goal(two_link)
+    result = plan_maneuver(two_link, Q_START, other, 5.0)
+    assert result.strategy == "retimed_path" and result.diagnostics["retimed_path"] == "straight joint line"
+    failure = result.diagnostics["failed_strategies"]["cm_optimal"]
+    assert "different elbow branches" in failure and "0.5641" in failure  # names the same-CM goal on the start's branch
+    mapping = TwoJointPlanarMapping(two_link)
+    assert {mapping.branch(q) for q in result.trajectory.positions} == {-1.0, 1.0}
+    assert_rest_to_rest(result, Q_START, other)
+    scene = Scene(0, Q_START, other, (), 0)
+    assert recheck_plan(two_link, scene, result, measure_motion(two_link, _samples(result, 0.0), scene)) == ""
+    min_jerk = measure_motion(two_link, min_jerk_trajectory(two_link, Q_START, other, 5.0), scene)
+    assert result.peak_base_force <= min_jerk.peak_at_samples
+
+
+@pytest.mark.parametrize(
+    "options, excluded",
+    [
+        (ManeuverOptions(minimum_time=True, peak_force_limit=2.0), "minimum_time"),
+        (ManeuverOptions(cm_vias=(ViaConstraint((2.82, 1.3)),)), "CM vias"),
+        (ManeuverOptions(jerk_limit=100.0), "jerk limit"),
+    ],
+)
+def test_goal_on_the_other_branch_is_refused_when_only_the_cm_optimal_strategy_applies(two_link, options, excluded):
     with pytest.raises(GoalUnreachableError, match="different elbow branches") as info:
-        plan_maneuver(two_link, Q_START, other, 5.0)
-    # the message names the goal with the same CM on the start's branch, which then plans
-    assert "0.5641" in str(info.value)
-    result = plan_maneuver(two_link, Q_START, Q_GOAL, 5.0)
-    assert_rest_to_rest(result, Q_START, Q_GOAL)
+        plan_maneuver(two_link, Q_START, _other_branch_goal(two_link), 5.0, options=options)
+    message = str(info.value)
+    assert "0.5641" in message and "needs the joint-path strategies" in message and excluded in message
+
+
+def test_goal_on_the_other_branch_outside_the_joint_limits_is_invalid(two_link):
+    other = _other_branch_goal(two_link)
+    beyond = np.array([other[0], two_link.upper_limits[1] + 0.1])
+    with pytest.raises(InvalidGoalError, match="limit"):
+        plan_maneuver(two_link, Q_START, beyond, 5.0)
 
 
 def test_paper_cm_via_is_met_by_the_joint_trajectory(two_link):

@@ -181,10 +181,11 @@ def test_empty_start_uses_fresh_joint_states_and_refuses_stale_ones(client):
 # ---------------------------------------------------------------------------------------- goals
 
 
-def test_goal_on_the_other_elbow_branch_is_unreachable(client):
+def test_goal_on_the_other_elbow_branch_with_a_cm_via_is_unreachable(client):
+    # without CM vias the re-timed joint line plans it; the caller's CM via leaves only the CM-optimal strategy
     goal = (PAPER_Q_GOAL[0], -PAPER_Q_GOAL[1])
-    response = answer(client, paper_request(goal=goal, cm_via=None))
-    assert_refused(response, Response.GOAL_UNREACHABLE, "elbow branches", str(round(goal[1], 6)))
+    response = answer(client, paper_request(goal=goal))
+    assert_refused(response, Response.GOAL_UNREACHABLE, "elbow branches", str(round(goal[1], 6)), "CM vias")
 
 
 def test_cm_via_outside_the_reach_is_unreachable(client):

@@ -6,10 +6,10 @@ Two mappings, chosen by :func:`make_cm_mapping`:
   arm's plane ``c - o1 = R(q1) (u + R(q2) w)`` with constant vectors ``u`` and ``w`` read off the
   model, so ``|c - o1|`` fixes ``cos(q2 + beta)`` and the elbow branch picks the sign of
   ``sin(q2 + beta)``. Branch handling: the whole motion stays on the start configuration's
-  branch. A goal on the other branch raises GoalUnreachableError naming the goal configuration
-  with the same CM on the start's branch (switching branches means passing through the
-  stretched/folded singular boundary, where the CM cannot move radially; this project does not
-  plan that). A start or goal at the singularity itself (e.g. the folded elbow q2 = +-pi at its
+  branch. No CM-optimal motion reaches a goal on the other branch (switching branches means
+  passing through the stretched/folded singular boundary, where the CM cannot move radially); the
+  re-timed straight joint line plans it (:mod:`.strategies`), and a refusal names the goal with
+  the same CM on the start's branch. A start or goal at the singularity itself (e.g. the folded elbow q2 = +-pi at its
   limit) lies on both branches; no CM-optimal motion starts or ends there at rest, so the
   re-timed straight joint line plans it (:mod:`.strategies`). A CM path that leaves the reachable annulus (or gets within
   ``SINGULAR_MARGIN`` of its boundary) or a joint limit raises GoalUnreachableError.
@@ -112,21 +112,28 @@ class TwoJointPlanarMapping:
         return found
 
     def check_branches(self, q_start, q_goal):
-        """The branch used for the motion: the start's (the goal's when the start is at the
-        singularity, which lies on both; +1 when both are); GoalUnreachableError if start and goal
-        lie on different branches."""
+        """The branch used for a CM-optimal motion: the start's (the goal's when the start is at the
+        singularity, which lies on both; +1 when both are); None when start and goal lie on different
+        branches (:meth:`branch_switch` says why no CM-optimal motion joins them)."""
         singular = {role for role, *_ in self.singular_ends(q_start, q_goal)}
         b_start, b_goal = self.branch(q_start), self.branch(q_goal)
         if "goal" in singular or ("start" not in singular and b_start == b_goal):
             return b_start if "start" not in singular else 1.0
         if "start" in singular:
             return b_goal
+        return None
+
+    def branch_switch(self, q_start, q_goal) -> str:
+        """Why no CM-optimal motion joins a start and a goal on different elbow branches (the CM path
+        would cross the singular boundary, where the CM cannot move radially), with the goal of the
+        same CM on the start's branch; a joint path (the straight joint line) can cross it."""
+        b_start, b_goal = self.branch(q_start), self.branch(q_goal)
         alternative = self.other_branch_goal(q_goal, b_start)
         hint = "" if alternative is None else f"; the goal with the same CM on the start's branch is {np.round(alternative, 6).tolist()} rad"
-        raise GoalUnreachableError(
+        return (
             f"start {np.round(q_start, 6).tolist()} and goal {np.round(q_goal, 6).tolist()} rad lie on different "
-            f"elbow branches (sign of sin(q2 + {self.beta:.4g}): {b_start:+.0f} vs {b_goal:+.0f}); switching branches "
-            f"requires passing the singular boundary and is not planned{hint}"
+            f"elbow branches (sign of sin(q2 + {self.beta:.4g}): {b_start:+.0f} vs {b_goal:+.0f}); a CM-optimal "
+            f"motion keeps the start's branch (switching requires passing the singular boundary){hint}"
         )
 
     def joint_trajectory(self, t, c, cd, cdd, q_start, q_goal, branch):

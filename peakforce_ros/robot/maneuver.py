@@ -4,8 +4,9 @@
 
 1. Validate the input (joint vectors, duration, boxes, options); start or goal closer than the
    margin to a box, in self-collision, or with a geometry wholly inside a link's collision mesh
-   (:mod:`.enclosure`) -> StartInCollisionError / GoalInCollisionError; a goal a planar 2-joint arm
-   cannot reach on its start's elbow branch -> GoalUnreachableError.
+   (:mod:`.enclosure`) -> StartInCollisionError / GoalInCollisionError. A planar 2-joint arm's goal
+   on the other elbow branch is left to the joint-path strategies (no CM-optimal motion switches
+   branches); GoalUnreachableError when only the CM-optimal strategy may serve the request.
 2. Try the strategies of :data:`STRATEGIES` in order (see :mod:`.strategies`); the first that
    returns a joint plan wins, except that with boxes a re-timed fixed path competes with the
    sampled paths (:data:`COMPETING_WITH_BOXES`: the lower peak base force wins). The CM motion behind the CM-optimal plan is planned for ``T - w``

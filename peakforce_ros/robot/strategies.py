@@ -36,6 +36,7 @@ from scipy.interpolate import CubicSpline
 
 from peakforce_ros.cm_planner import CMProblem, minimum_time, plan
 from peakforce_ros.errors import (
+    GoalUnreachableError,
     InfeasibleError,
     InvalidGoalError,
     InvalidRequestError,
@@ -115,7 +116,8 @@ class ManeuverRequest:
     ``duration`` (s): the output duration (a first guess with ``options.minimum_time``);
     ``window`` (s): the CM averaging window 1/output rate; ``checker`` / ``strict_checker``: the
     boxes with the margin / with the extra clearance of derived configurations; ``mapping`` and
-    ``branch`` (planar 2-joint arms) from :func:`.cm_mapping.make_cm_mapping`; ``c_start``,
+    ``branch`` (planar 2-joint arms: the CM-optimal motion's elbow branch, None when start and goal
+    lie on different branches) from :func:`.cm_mapping.make_cm_mapping`; ``c_start``,
     ``c_goal`` (CM coordinates); ``gravity`` (3,) and ``gravity_cm`` (CM coordinates or None);
     ``user_vias``: the caller's CM vias in CM coordinates, or None; ``planner_options`` and
     ``cm_backend`` for every CM plan of the call; ``near_optimal_path``: way-points (K+1, nq) of
@@ -175,7 +177,7 @@ class CMOptimal:
         robot, options, mapping, budget = request.robot, request.options, request.mapping, request.budget
         timings, diagnostics = request.timings, request.diagnostics
         if isinstance(mapping, TwoJointPlanarMapping):
-            self._check_not_singular(request)
+            self._check_planar_ends(request)
         repair = CollisionRepair(robot, mapping, request.strict_checker, request.boxes, request.branch, budget,
                                  request.user_vias, diagnostics)
         cm_plan = trajectory = None
@@ -248,23 +250,33 @@ class CMOptimal:
         )
 
     @staticmethod
-    def _check_not_singular(request):
-        """A start or goal of a planar 2-joint arm at the elbow singularity: InfeasibleError for
-        the CM-optimal motion (the re-timing strategies plan a joint path from or to it), or, when they
-        do not apply to the request, InvalidStartError / InvalidGoalError (no strategy can plan it)."""
-        singular = request.mapping.singular_ends(request.q_start, request.q_goal)
-        if not singular:
+    def _check_planar_ends(request):
+        """A planar 2-joint arm's start or goal at the elbow singularity, or start and goal on different
+        elbow branches: no CM-optimal motion joins them, so InfeasibleError / GoalUnreachableError let
+        the re-timing strategies plan a joint path (it may cross the singular boundary); when those do
+        not apply to the request, InvalidStartError / InvalidGoalError / GoalUnreachableError saying why
+        (no strategy can plan it)."""
+        mapping = request.mapping
+        singular = mapping.singular_ends(request.q_start, request.q_goal)
+        if singular:
+            role, q, shape, kappa = singular[0]
+            reason = (f"{role} configuration {np.round(q, 6).tolist()} rad is at the elbow singularity (arm {shape}, "
+                      f"cos(q2 + {mapping.beta:.4g}) = {kappa:.9f}): the CM cannot move radially from there at "
+                      f"rest, so no CM-optimal motion {'starts' if role == 'start' else 'ends'} there")
+            fallback, refusal = InfeasibleError, InvalidStartError if role == "start" else InvalidGoalError
+            excluded = "and {}; choose a configuration with the elbow bent"
+        elif request.branch is None:
+            reason = mapping.branch_switch(request.q_start, request.q_goal)
+            fallback = refusal = GoalUnreachableError
+            excluded = ("and switching branches needs the joint-path strategies, which this request excludes ({}); "
+                        "use that goal, plan through an intermediate configuration, or drop the CM-only options")
+        else:
             return
-        role, q, shape, kappa = singular[0]
-        reason = (f"{role} configuration {np.round(q, 6).tolist()} rad is at the elbow singularity (arm {shape}, "
-                  f"cos(q2 + {request.mapping.beta:.4g}) = {kappa:.9f}): the CM cannot move radially from there at "
-                  f"rest, so no CM-optimal motion {'starts' if role == 'start' else 'ends'} there")
         try:
             _check_retiming_applies(request, "the joint-path strategies")
         except NotApplicable as exc:
-            error = InvalidStartError if role == "start" else InvalidGoalError
-            raise error(f"{reason}, and {exc}; choose a configuration with the elbow bent") from None
-        raise InfeasibleError(reason)
+            raise refusal(f"{reason}, {excluded.format(exc)}") from None
+        raise fallback(reason)
 
     @staticmethod
     def _global_reference(request, trajectory, waypoints, repair, last_path):
