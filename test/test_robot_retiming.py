@@ -212,6 +212,23 @@ def test_gravity_out_of_the_plane_of_a_planar_arm():
     assert result.peak_base_force == pytest.approx(math.hypot(weight, flat.peak_base_force), rel=1e-4)
 
 
+def test_a_slow_maneuver_with_gravity_is_timed_by_the_toppra_search_below_the_weight():
+    """Out-of-plane gravity: TOPP-RA's polytope (a sphere of normals) circumscribes the force ball, so a
+    slow maneuver needs a polytope bound below the weight; the search reaches it and matches the cone
+    program's optimum within the polytope's radial error (it used to stop at the weight, 4.3 s short of 5 s)."""
+    robot = RobotModel.paper_two_link()
+    q0, q1 = np.array([0.3, 1.2]), np.array([1.2, 0.6])
+    gravity = (0.0, 0.0, -9.81)
+    search = retime_min_peak_force(robot, [q0, q1], 5.0, gravity=gravity, output_rate_hz=RATE, method="toppra")
+    cone = retime_min_peak_force(robot, [q0, q1], 5.0, gravity=gravity, output_rate_hz=RATE, method="cone")
+    _check_samples(robot, search, q0, q1, 5.0, gravity=gravity)
+    weight = robot.total_mass * 9.81
+    sphere_error = POLYTOPE_ERROR["ur5"]  # the sphere of normals, as for the spatial arms
+    assert weight / (1.0 + sphere_error) <= search.force_bound < weight
+    assert cone.peak_base_force <= search.peak_base_force * (1.0 + 1e-4)
+    assert search.peak_base_force <= cone.peak_base_force * (1.0 + sphere_error)
+
+
 def test_shortest_duration_without_acceleration_limits_is_toppra_s(arms):
     """The closed form (the velocity bound at every inner grid point) against a TOPP-RA run."""
     q0 = np.array([0.2, -1.2, 1.0, -1.4, -1.5, 0.1])

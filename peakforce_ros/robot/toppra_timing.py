@@ -102,11 +102,12 @@ class _TimingProblem:
             constraints.append(toppra.constraint.JointAccelerationConstraint(
                 np.column_stack([-acceleration, acceleration]), discretization_scheme=scheme))
         self.force = None
+        self.directions = None
         if with_force:
             # SecondOrderConstraint's canonical form, F (A u + B x + C) <= 1 at every grid point, with
             # the coefficients from one CM pass per point
             force = path_force(robot, path, self.grid, self.gravity)
-            directions = force_directions(robot, self.gravity, polygon_edges, sphere_directions)
+            directions = self.directions = force_directions(robot, self.gravity, polygon_edges, sphere_directions)
             count = len(self.grid)
             params = (force.A, force.B, np.tile(force.C, (count, 1)), np.repeat(directions[None], count, axis=0),
                       np.ones((count, len(directions))), None, None)
@@ -180,6 +181,11 @@ def min_force_timing(robot, path, duration, gravity=(0.0, 0.0, 0.0), limits=None
     problem = _TimingProblem(robot, path, gravity, limits, gridpoints, discretization, velocity_scale,
                              acceleration_scale, polygon_edges, sphere_directions)
     weight = problem.mass * float(np.linalg.norm(problem.gravity))
+    # the smallest bound that holds the arm at rest: the polytope circumscribes the ball, so it lies below
+    # the weight, by at most the polytope's radial error (weight / (1 + error) <= rest_bound <= weight);
+    # slow maneuvers with gravity need bounds between the two
+    rest_bound = weight * float(np.max(problem.directions @ problem.gravity)) / float(np.linalg.norm(problem.gravity)) \
+        if weight > 0.0 else 0.0
     s0, s1 = path.path_interval
     model, data = robot.model, robot.model.createData()
     c_start = np.array(pin.centerOfMass(model, data, path(s0), False))
@@ -217,9 +223,9 @@ def min_force_timing(robot, path, duration, gravity=(0.0, 0.0, 0.0), limits=None
             continue
         if slow is None:
             # the scale rule, aimed slightly short of the target; at least halving the excess over the
-            # weight (T(F) is flat where a joint limit binds)
-            bound = weight + (fast[0] - weight) * min((fast[1] / duration) ** 2 * 0.98, 0.5)
-            if bound <= weight or bound < 1e-12 * guess:
+            # bound at rest (T(F) is flat where a joint limit binds)
+            bound = rest_bound + (fast[0] - rest_bound) * min((fast[1] / duration) ** 2 * 0.98, 0.5)
+            if bound <= rest_bound or bound < 1e-12 * guess:
                 break
             continue
         lo, hi = slow[0], fast[0]
