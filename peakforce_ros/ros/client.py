@@ -89,7 +89,10 @@ class PlannerClient:
             if key == "markers":
                 from rclpy.qos import DurabilityPolicy
 
-                qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+                # transient local to get the latched last one when joining late; the reader's own depth is
+                # the others' (100): with depth 1 a plan's markers, published just after its response, were
+                # replaced in the reader's cache by the next plan's before the spin thread took them
+                qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
             self.node.create_subscription(msg_type, topic, self._collector(key), qos)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
