@@ -11,11 +11,12 @@ from peakforce_interfaces.srv import PlanManeuver
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from peakforce_ros.demo import call_once_the_planner_sees_the_arm, wait_for_graph
-from peakforce_ros.ros.checker_node import SENSOR_STATUS
+from peakforce_ros.ros.checker_node import PLANNED_STATUS, SENSOR_STATUS
 from peakforce_ros.ros.client import PlannerClient, paper_request
 from peakforce_ros.ros.diagnostics import diagnostic_values
 from peakforce_ros.ros.node_processes import SIM_WRENCH_BATCH_TOPIC, start_nodes, stop_nodes
 from peakforce_ros.ros.sim_arm import REFUSED_STATUS
+from peakforce_ros.scenarios.paper import PAPER_Q_START
 
 
 @pytest.fixture(scope="module")
@@ -35,6 +36,11 @@ def test_executed_plan_is_checked_against_the_simulated_sensor(nodes):
         assert client.wait_for_service(60.0)
         assert client.wait_for("joint_states", timeout=30.0) is not None
         assert wait_for_graph(client.node, 60.0) == []
+        # the graph shows the endpoints before DDS has matched the planner's volatile plan topics to the
+        # checker: a plan published before that is lost to it (no verdict at all). As the demo does, plan a
+        # probe (not executed) until its verdict arrives, then execute.
+        probe = paper_request(goal=PAPER_Q_START, cm_via=None)
+        assert client.wait_for_checker(probe, PLANNED_STATUS, 60.0), nodes["checker_node"].output()
         response = call_once_the_planner_sees_the_arm(client, paper_request(start=None, execute=True), 60.0)
         assert response.error_code == PlanManeuver.Response.SUCCESS, response.message
         status = client.wait_for_status(SENSOR_STATUS, timeout=60.0, plan_id=response.plan_id)
