@@ -365,13 +365,13 @@ def test_no_collision_free_plan_within_the_sampling_budget_names_the_box(two_lin
 def test_the_sampled_strategy_keeps_the_lowest_peak_of_several_seeds(two_link):
     from peakforce_ros.robot.maneuver import _request
     from peakforce_ros.robot.sampling import sample_collision_free_path
-    from peakforce_ros.robot.strategies import SampledPathRetimed, _peak_base_force, _retimed_plan
+    from peakforce_ros.robot.strategies import SampledPathRetimed, peak_base_force, _retimed_plan
 
     request = _request(two_link, Q_START, Q_GOAL, 5.0, [TABLE], ManeuverOptions())
-    best = _peak_base_force(request, SampledPathRetimed()(request))
+    best = peak_base_force(request, SampledPathRetimed()(request))
     assert request.diagnostics["sampled_seeds"] >= 2
     first_seed_path = sample_collision_free_path(two_link, request.checker, Q_START, Q_GOAL, 5.0, seed=0).path
-    first_seed = _peak_base_force(request, _retimed_plan(request, first_seed_path, "seed 0"))
+    first_seed = peak_base_force(request, _retimed_plan(request, first_seed_path, "seed 0"))
     assert best <= first_seed * (1.0 + 1e-9)
 
 

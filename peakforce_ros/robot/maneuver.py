@@ -57,6 +57,7 @@ from peakforce_ros.robot.strategies import (
     RetimedPath,
     SampledPathRetimed,
     joint_limits_of,
+    peak_base_force,
 )
 from peakforce_ros.robot.wrench import WrenchProfile, base_wrench
 
@@ -319,8 +320,7 @@ def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOp
         competing = bool(request.boxes) and strategy.name in COMPETING_WITH_BOXES
         peak = 0.0
         if competing or best is not None:
-            peak = base_wrench(robot, joint_plan.t, joint_plan.q, joint_plan.qd, joint_plan.qdd,
-                               request.gravity).peak_force
+            peak = peak_base_force(request, joint_plan)
         if best is None or peak < best[0]:
             best = (peak, strategy, joint_plan)
         if not competing:

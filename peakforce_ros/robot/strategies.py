@@ -375,7 +375,7 @@ def _retimed_plan(request, waypoints, label):
                      empty)
 
 
-def _peak_base_force(request, joint_plan) -> float:
+def peak_base_force(request, joint_plan) -> float:
     """Peak base force (N, RNEA) of ``joint_plan`` at its samples."""
     return base_wrench(request.robot, joint_plan.t, joint_plan.q, joint_plan.qd, joint_plan.qdd,
                        request.gravity).peak_force
@@ -427,7 +427,7 @@ class RetimedPath:
             except InvalidRequestError as exc:  # the path's spline leaves the position limits
                 failures.append(NoCollisionFreePlanError(f"the {label} leaves the joint limits: {exc}"))
                 continue
-            peak = _peak_base_force(request, joint_plan)
+            peak = peak_base_force(request, joint_plan)
             if best is None or peak < best[0]:
                 best = (peak, joint_plan, label)
         request.timings["retiming_s"] = request.timings.get("retiming_s", 0.0) + time.perf_counter() - tick
@@ -521,7 +521,7 @@ class SampledPathRetimed:
             except InfeasibleError as exc:
                 failures.append(exc)
                 continue
-            peak = _peak_base_force(request, joint_plan)
+            peak = peak_base_force(request, joint_plan)
             if best is None or peak < best[0]:
                 best = (peak, joint_plan)
                 request.diagnostics["sampled_waypoints"] = len(sampled.waypoints)
