@@ -169,3 +169,29 @@ def test_requests_in_flight_when_the_node_stops_are_answered_interrupted(monkeyp
         release.set()
         planner.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+def test_the_execution_announcement_is_not_stamped_after_the_command_left(node, monkeypatch):
+    """~/execution's stamp is the time the command was sent, on which the checker aligns the sensor's record:
+    a controller may start on receipt while ``publish`` still runs (or before the planner's thread runs again
+    on a loaded machine), so the stamp must be read before the command is published, never after."""
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+    node._on_joint_state(joint_state(PAPER_JOINT_NAMES, PAPER_Q_START))
+    entered, announced = [], []
+    send = node.controller_publisher.publish
+
+    def slow_send(msg):
+        entered.append(node.get_clock().now().nanoseconds)
+        time.sleep(0.05)  # the controller has the message and starts; the planner's thread is not back yet
+        send(msg)
+
+    monkeypatch.setattr(node.controller_publisher, "publish", slow_send)
+    monkeypatch.setattr(node.execution_publisher, "publish", announced.append)
+    trajectory = JointTrajectory(joint_names=list(PAPER_JOINT_NAMES), points=[
+        JointTrajectoryPoint(positions=list(PAPER_Q_START)), JointTrajectoryPoint(positions=list(PAPER_Q_START))])
+    trajectory.points[1].time_from_start.sec = 1
+    sent_at = node.execute(trajectory, "probe", PAPER_Q_START)
+    stamp = announced[0].header.stamp
+    assert stamp.sec * 1_000_000_000 + stamp.nanosec == sent_at
+    assert sent_at <= entered[0]

@@ -499,15 +499,19 @@ class PlannerNode(Node):
     def execute(self, trajectory: JointTrajectory, plan_id: str, q_start) -> int:
         """Send ``trajectory`` to the controller with a zero stamp (start on receipt) once the arm is at
         its start; announce it on ~/execution; returns the ROS time (ns) of sending. StartNotCurrentError
-        (nothing sent) otherwise."""
+        (nothing sent) otherwise.
+
+        The time of sending is read before the command is published: the controller can receive it (and
+        start) while ``publish`` still runs, or before this thread runs again on a loaded machine, so a
+        time read afterwards can be later than the start it announces; read before, it never is."""
         self.check_start_is_current(q_start)
         command = JointTrajectory(joint_names=list(trajectory.joint_names), points=trajectory.points)
         command.header.frame_id = trajectory.header.frame_id
         points = trajectory.points
         duration = points[-1].time_from_start if points else messages.seconds_to_duration(0.0)
         with self._publish_lock:
-            self.controller_publisher.publish(command)
             sent_at = self.get_clock().now().nanoseconds
+            self.controller_publisher.publish(command)
             sent = PlanExecution(plan_id=plan_id, controller_topic=self.controller_topic, duration=duration)
             sent.header.stamp = Time(nanoseconds=sent_at).to_msg()
             sent.header.frame_id = self.base_frame
