@@ -29,6 +29,7 @@ from peakforce_ros.robot import (
     plan_maneuver,
     quintic_resample,
 )
+import peakforce_ros.robot.strategies as strategies
 from peakforce_ros.robot.cm_mapping import TwoJointPlanarMapping
 
 from shipped_robots import shipped_panda
@@ -369,10 +370,44 @@ def test_the_sampled_strategy_keeps_the_lowest_peak_of_several_seeds(two_link):
 
     request = _request(two_link, Q_START, Q_GOAL, 5.0, [TABLE], ManeuverOptions())
     best = peak_base_force(request, SampledPathRetimed()(request))
-    assert request.diagnostics["sampled_seeds"] >= 2
-    first_seed_path = sample_collision_free_path(two_link, request.checker, Q_START, Q_GOAL, 5.0, seed=0).path
-    first_seed = peak_base_force(request, _retimed_plan(request, first_seed_path, "seed 0"))
-    assert best <= first_seed * (1.0 + 1e-9)
+    seeds = request.diagnostics["sampled_seeds"]
+    assert seeds >= 2
+    # every seed's certified path, re-timed and checked: the lazy check (the lowest peak first) picks the
+    # lowest of the collision-free ones, and checked fewer candidates than there were seeds
+    eager = []
+    for seed in range(seeds):
+        path = sample_collision_free_path(two_link, request.checker, Q_START, Q_GOAL, 5.0, seed=seed,
+                                          shorten_s=strategies.SAMPLING_SHORTEN_S).path
+        try:
+            eager.append(peak_base_force(request, _retimed_plan(request, path, f"seed {seed}")))
+        except (NoCollisionFreePlanError, InfeasibleError):
+            continue
+    assert best == pytest.approx(min(eager), rel=1e-9)
+    assert request.diagnostics["sampled_candidates_checked"] < seeds
+
+
+def test_a_sampled_candidate_whose_motion_collides_is_replaced_by_its_certified_spline(two_link, monkeypatch):
+    # the first candidate checked (the lowest peak, its spline not yet certified) is made to collide:
+    # its seed's certified spline (here the same spline: it is clear) is re-timed and wins in its place
+    from peakforce_ros.robot.maneuver import _request
+    from peakforce_ros.robot.strategies import SampledPathRetimed, peak_base_force
+
+    plain = _request(two_link, Q_START, Q_GOAL, 5.0, [TABLE], ManeuverOptions())
+    plain_peak = peak_base_force(plain, SampledPathRetimed()(plain))
+    original, calls = strategies._collision_of, []
+
+    def first_collides(request, joint_plan, label):
+        calls.append(label)
+        if len(calls) == 1:
+            return NoCollisionFreePlanError(f"the re-timed {label} collides (made to)")
+        return original(request, joint_plan, label)
+
+    monkeypatch.setattr(strategies, "_collision_of", first_collides)
+    request = _request(two_link, Q_START, Q_GOAL, 5.0, [TABLE], ManeuverOptions())
+    plan = SampledPathRetimed()(request)
+    assert request.diagnostics["sampled_candidates_checked"] == plain.diagnostics["sampled_candidates_checked"] + 1
+    assert request.diagnostics["sampled_seed"] == plain.diagnostics["sampled_seed"]
+    assert peak_base_force(request, plan) == pytest.approx(plain_peak, rel=1e-9)
 
 
 def test_given_vias_that_do_not_clear_the_box(two_link):

@@ -32,6 +32,7 @@ not thread safe: one sampling call at a time per process).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -79,7 +80,10 @@ class SampledPath:
     shortened when ``shortened``. ``refits``: how often the pieces were refined. Times (s):
     ``solve_s``, ``simplify_s`` (including the shortening), ``total_s``; ``validity_checks``:
     states checked by OMPL. ``simplified_length`` / ``length`` (rad): Euclidean joint-space
-    length of OMPL's simplified polyline and of the polyline the spline follows.
+    length of OMPL's simplified polyline and of the polyline the spline follows. ``polylines``:
+    OMPL's simplified polyline, then the shortened one if any. ``certified`` False (from
+    ``certify=False``): ``path`` is the spline through the last polyline, not yet checked against
+    the limits and the boxes (:func:`certified_path` does that).
     """
 
     waypoints: np.ndarray
@@ -93,6 +97,8 @@ class SampledPath:
     shortened: bool = False
     simplified_length: float = 0.0
     length: float = 0.0
+    polylines: tuple = ()
+    certified: bool = True
 
 
 def path_collision(checker, path, samples_per_rad=PATH_CHECK_SAMPLES_PER_RAD):
@@ -139,7 +145,7 @@ def _contacts_in_the_way(checker, q_start, q_goal, samples=60):
 
 def sample_collision_free_path(robot, checker, q_start, q_goal, budget_s=5.0, seed=0, limits=None,
                                resolution=EDGE_RESOLUTION, simplify_s=1.0, refit_step=REFIT_STEP, shorten_s=0.0,
-                               clearance=SHORTEN_CLEARANCE) -> SampledPath:
+                               clearance=SHORTEN_CLEARANCE, certify=True) -> SampledPath:
     """A collision-free C2 joint path from ``q_start`` to ``q_goal`` (rad, ``robot.joint_names`` order).
 
     ``checker``: a :class:`.obstacles.CollisionChecker` (its margin counts as contact).
@@ -148,6 +154,9 @@ def sample_collision_free_path(robot, checker, q_start, q_goal, budget_s=5.0, se
     seed. ``limits``: :class:`JointLimits` (default: the URDF's) give the sampling bounds.
     ``shorten_s``: at most this much (s, and not past the budget) for the further shortening
     with ``clearance`` (m) described in the module docstring; 0 leaves OMPL's simplified path.
+    ``certify`` False skips the spline's check (the caller checks the timed motion instead, and
+    calls :func:`certified_path` only where that motion collides): ``path`` is then the spline
+    through the last polyline, which may leave the limits or clip a box.
 
     Raises InvalidRequestError for a start or goal outside the limits, NoCollisionFreePlanError
     (naming the boxes and self-colliding link pairs on the straight line) when no path is found within the budget or no
@@ -180,6 +189,26 @@ def sample_collision_free_path(robot, checker, q_start, q_goal, budget_s=5.0, se
             robot, checker, q_start, q_goal, lower, upper, budget_s, seed, resolution, simplify_s, started,
             shorten_s, clearance)
     polyline = polylines[-1]  # the shortened one, when there is one
+    sampled = SampledPath(polyline, straight if polyline is simplified else joint_path(polyline), polyline, 0,
+                          solve_s, simplify_s_used, time.perf_counter() - started, checks,
+                          shortened=polyline is not polylines[0], simplified_length=polyline_length(polylines[0]),
+                          length=polyline_length(polyline), polylines=tuple(polylines), certified=False)
+    if not certify:
+        return sampled
+    return certified_path(robot, checker, sampled, limits, refit_step, started)
+
+
+def certified_path(robot, checker, sampled, limits=None, refit_step=REFIT_STEP, started=None) -> SampledPath:
+    """``sampled`` (from :func:`sample_collision_free_path`) with a spline inside the position limits
+    and certified clear of the boxes: through its last polyline, or through its segments cut into
+    ever shorter pieces, else the same for OMPL's simplified polyline (when the last one is the
+    shortened one). ``started``: the ``time.perf_counter()`` the sampling started at (for
+    ``total_s``). NoCollisionFreePlanError when no such spline is found."""
+    if sampled.certified:
+        return sampled
+    limits = JointLimits.from_robot(robot) if limits is None else limits
+    polylines = sampled.polylines
+    polyline = polylines[-1]
     try:
         waypoints, path, refits = _clear_spline(robot, checker, polyline, limits, refit_step)
     except NoCollisionFreePlanError:
@@ -187,9 +216,10 @@ def sample_collision_free_path(robot, checker, q_start, q_goal, budget_s=5.0, se
             raise
         polyline = polylines[0]
         waypoints, path, refits = _clear_spline(robot, checker, polyline, limits, refit_step)
-    return SampledPath(waypoints, path, polyline, refits, solve_s, simplify_s_used, time.perf_counter() - started,
-                       checks, shortened=polyline is not polylines[0], simplified_length=polyline_length(polylines[0]),
-                       length=polyline_length(polyline))
+    total_s = sampled.total_s if started is None else time.perf_counter() - started
+    return dataclasses.replace(sampled, waypoints=waypoints, path=path, simplified_waypoints=polyline, refits=refits,
+                               total_s=total_s, shortened=polyline is not polylines[0],
+                               length=polyline_length(polyline), certified=True)
 
 
 def _clear_spline(robot, checker, simplified, limits, refit_step):

@@ -27,6 +27,7 @@ jerk limit or ``minimum_time``) raises :class:`NotApplicable`.
 
 from __future__ import annotations
 
+import heapq
 import math
 import time
 from dataclasses import dataclass, field
@@ -57,7 +58,7 @@ from peakforce_ros.robot.joint_path import (
 from peakforce_ros.robot.joint_limits import JointLimits
 from peakforce_ros.robot.repair import Collision, CollisionRepair, via_key
 from peakforce_ros.robot.retiming import retime_min_peak_force, shortest_duration
-from peakforce_ros.robot.sampling import sample_collision_free_path
+from peakforce_ros.robot.sampling import certified_path, sample_collision_free_path
 from peakforce_ros.robot.wrench import base_wrench
 
 #: Wall time (s) the sampling planner may take to find a collision-free joint path.
@@ -353,26 +354,38 @@ def joint_limits_of(request):
     return JointLimits.from_robot(request.robot) if limits is None else limits
 
 
-def _retimed_plan(request, waypoints, label):
+def _retimed_plan(request, waypoints, label, check=True):
     """``waypoints`` (K, nq) re-timed force-minimally and checked against the boxes: a JointPlan,
-    or NoCollisionFreePlanError naming the collision (InfeasibleError from the re-timing)."""
+    or NoCollisionFreePlanError naming the collision (InfeasibleError from the re-timing).
+    ``check`` False leaves the collision check to the caller (:func:`_collision_of`)."""
     options = request.options
     path = waypoints if hasattr(waypoints, "path_interval") else np.asarray(waypoints, dtype=float)
     retimed = retime_min_peak_force(request.robot, path, request.duration,
                                     request.gravity, joint_limits_of(request), options.output_rate_hz)
     samples = retimed.trajectory
-    run = request.checker.motion_collision_run(samples.t, samples.positions, samples.velocities,
-                                               samples.accelerations, options.collision_check_rate_hz)
-    if run is not None:
-        t_run, q_run, first, last = run
-        named = request.checker.describe_contacts(q_run[(first + last) // 2])
-        raise NoCollisionFreePlanError(
-            f"the re-timed {label} collides from t = {t_run[first]:.4g} s to {t_run[last]:.4g} s"
-            + (f": {named}" if named else "")
-        )
     empty = np.zeros(0)
-    return JointPlan(samples.t, samples.positions, samples.velocities, samples.accelerations, None, (), (), empty,
-                     empty)
+    joint_plan = JointPlan(samples.t, samples.positions, samples.velocities, samples.accelerations, None, (), (),
+                           empty, empty)
+    if check:
+        collision = _collision_of(request, joint_plan, label)
+        if collision is not None:
+            raise collision
+    return joint_plan
+
+
+def _collision_of(request, joint_plan, label):
+    """None if ``joint_plan`` (its controller interpolation, certified between the fine samples) is
+    clear of the boxes and the robot itself, else the NoCollisionFreePlanError naming the collision."""
+    run = request.checker.motion_collision_run(joint_plan.t, joint_plan.q, joint_plan.qd, joint_plan.qdd,
+                                               request.options.collision_check_rate_hz)
+    if run is None:
+        return None
+    t_run, q_run, first, last = run
+    named = request.checker.describe_contacts(q_run[(first + last) // 2])
+    return NoCollisionFreePlanError(
+        f"the re-timed {label} collides from t = {t_run[first]:.4g} s to {t_run[last]:.4g} s"
+        + (f": {named}" if named else "")
+    )
 
 
 def peak_base_force(request, joint_plan) -> float:
@@ -464,7 +477,14 @@ class RetimedPath:
 
 class SampledPathRetimed:
     """Collision-free joint paths from a sampling planner (OMPL RRTConnect, a few seeds), each shortened
-    (:data:`SAMPLING_SHORTEN_S`) and re-timed the same way; the lowest peak base force wins."""
+    (:data:`SAMPLING_SHORTEN_S`) and re-timed the same way; the lowest peak base force wins.
+
+    The candidates are checked lazily: each seed's spline through its shortened polyline is re-timed
+    first, and only the candidate with the lowest peak is checked against the boxes (its timed
+    motion, certified); where it collides, the seed's certified spline (:func:`.sampling.certified_path`:
+    refitted through shorter pieces, or through OMPL's simplified polyline) is re-timed instead and
+    competes again. The winner is the lowest peak among the collision-free candidates, as if every
+    candidate had been checked, at the price of checking about one."""
 
     name = "sampled_path"
 
@@ -474,16 +494,16 @@ class SampledPathRetimed:
             raise NotApplicable(f"{self.name}: nothing to collide with (no boxes, no self-collision pairs)")
         if request.too_short:
             raise NotApplicable(f"{self.name}: the duration is too short for collision-free joint paths already tried")
-        from peakforce_ros.robot.maneuver import _check_joint_limits  # the pipeline's check (imports this module)
 
         budget = request.budget
         budget.check("before sampling a collision-free joint path")
         started = time.perf_counter()
         limits = joint_limits_of(request)
-        best, failures, too_long = None, [], []
+        failures, too_long = [], []
+        pool = _CandidatePool(request, limits, failures, too_long)
         request.diagnostics["sampled_seeds"] = 0
         for seed in range(SAMPLING_MAX_SEEDS):
-            if seed >= SAMPLING_SEEDS and (best is not None or not too_long):
+            if seed >= SAMPLING_SEEDS and (pool.best() is not None or not too_long):
                 break  # further seeds only while every path found is too long for the duration
             # the first seed has the whole sampling budget; further ones only what it left over
             share = SAMPLING_BUDGET_S - (time.perf_counter() - started) if seed else SAMPLING_BUDGET_S
@@ -495,43 +515,28 @@ class SampledPathRetimed:
             tick = time.perf_counter()
             try:
                 sampled = sample_collision_free_path(request.robot, request.checker, request.q_start, request.q_goal,
-                                                     share, seed=seed, limits=limits, shorten_s=SAMPLING_SHORTEN_S)
+                                                     share, seed=seed, limits=limits, shorten_s=SAMPLING_SHORTEN_S,
+                                                     certify=False)
             except NoCollisionFreePlanError as exc:
                 failures.append(exc)
                 used_budget = time.perf_counter() - tick >= SAMPLING_EXHAUSTED * share
-                if used_budget and best is None and not any(isinstance(e, InfeasibleError) for e in failures):
+                if used_budget and not any(isinstance(e, InfeasibleError) for e in failures) and pool.best() is None:
                     break  # RRTConnect used its whole budget and found nothing: another seed would not either
-                continue  # e.g. no spline through this seed's path stays clear: another seed's may
+                continue
             finally:
                 request.timings["sampling_s"] = request.timings.get("sampling_s", 0.0) + time.perf_counter() - tick
-            tick = time.perf_counter()
-            try:
-                joint_plan = _retimed_plan(request, sampled.path, "sampled joint path")
-            except (NoCollisionFreePlanError, InfeasibleError) as exc:
-                failures.append(exc)  # too slow or clipping a box: another sampled path may not be
-                if isinstance(exc, InfeasibleError):
-                    too_long.append(sampled.path)
-                continue
-            finally:
-                request.timings["retiming_s"] = request.timings.get("retiming_s", 0.0) + time.perf_counter() - tick
-            try:
-                # the pipeline checks the winner on the controller's interpolation: a candidate whose
-                # interpolation breaks a limit must not win over one that keeps them
-                _check_joint_limits(request.robot, limits, joint_plan)
-            except InfeasibleError as exc:
-                failures.append(exc)
-                continue
-            peak = peak_base_force(request, joint_plan)
-            if best is None or peak < best[0]:
-                best = (peak, joint_plan)
-                request.diagnostics["sampled_waypoints"] = len(sampled.waypoints)
-                request.diagnostics["sampled_length"] = sampled.length  # rad, the shortened polyline
-                request.diagnostics["sampled_seed"] = seed
+            pool.add(seed, sampled)
+        best = pool.best()
         if best is None:
             if too_long:  # a collision-free path that is too slow says more than a sampling failure
                 raise self._too_long(request, too_long, limits)
             raise failures[0]
-        return best[1]
+        _, _, joint_plan, seed, sampled = best
+        request.diagnostics["sampled_waypoints"] = len(sampled.waypoints)
+        request.diagnostics["sampled_length"] = sampled.length  # rad, the polyline the spline follows
+        request.diagnostics["sampled_seed"] = seed
+        request.diagnostics["sampled_candidates_checked"] = pool.checked
+        return joint_plan
 
     @staticmethod
     def _too_long(request, paths, limits):
@@ -546,3 +551,80 @@ class SampledPathRetimed:
             f"straight joint line and the path nearest the CM-optimal one collide); the fastest of them fits in "
             f"{fastest:.3f} s ({100 * SHORTEST_DURATION_MARGIN:.0f} % above its time-optimal motion)"
         )
+
+
+class _CandidatePool:
+    """The sampled strategy's candidates (see :class:`SampledPathRetimed`): re-timed, limit-checked,
+    ordered by peak; checked against the boxes only when they could win (:meth:`best`)."""
+
+    LABEL = "sampled joint path"
+
+    def __init__(self, request, limits, failures, too_long):
+        self.request, self.limits, self.failures, self.too_long = request, limits, failures, too_long
+        self.pending = []  # heap of (peak, order, joint plan, seed, SampledPath)
+        self.winner = None  # the lowest collision-free candidate so far, same tuple
+        self.checked = 0
+        self._order = 0
+
+    def add(self, seed, sampled):
+        """Re-time ``sampled`` (a SampledPath, certified or not) and queue it: too long for the duration
+        or breaking a limit on the controller's interpolation, it is a failure; an uncertified spline
+        leaving the position limits is replaced by the certified one."""
+        from peakforce_ros.robot.maneuver import _check_joint_limits  # the pipeline's check (imports this module)
+
+        request = self.request
+        tick = time.perf_counter()
+        try:
+            joint_plan = _retimed_plan(request, sampled.path, self.LABEL, check=False)
+        except InfeasibleError as exc:
+            self.failures.append(exc)  # too slow for the duration: another sampled path may not be
+            self.too_long.append(sampled.path)
+            return
+        except InvalidRequestError as exc:  # the spline leaves the position limits
+            if sampled.certified:
+                self.failures.append(NoCollisionFreePlanError(f"the {self.LABEL} leaves the joint limits: {exc}"))
+            else:
+                self._certify(seed, sampled)
+            return
+        finally:
+            request.timings["retiming_s"] = request.timings.get("retiming_s", 0.0) + time.perf_counter() - tick
+        try:
+            # the pipeline checks the winner on the controller's interpolation: a candidate whose
+            # interpolation breaks a limit must not win over one that keeps them
+            _check_joint_limits(request.robot, self.limits, joint_plan)
+        except InfeasibleError as exc:
+            self.failures.append(exc)
+            return
+        heapq.heappush(self.pending, (peak_base_force(request, joint_plan), self._order, joint_plan, seed, sampled))
+        self._order += 1
+
+    def _certify(self, seed, sampled):
+        """Queue the certified spline of ``sampled`` instead (a failure when there is none)."""
+        tick = time.perf_counter()
+        try:
+            certified = certified_path(self.request.robot, self.request.checker, sampled, self.limits)
+        except NoCollisionFreePlanError as exc:
+            self.failures.append(exc)  # e.g. no spline through this seed's path stays clear: another seed's may
+            return
+        finally:
+            self.request.timings["sampling_s"] = self.request.timings.get("sampling_s", 0.0) + time.perf_counter() - tick
+        self.add(seed, certified)
+
+    def best(self):
+        """The collision-free candidate with the lowest peak of those added, or None: the queued ones
+        below the winner so far are checked in order of peak."""
+        while self.pending and (self.winner is None or self.pending[0][0] < self.winner[0]):
+            candidate = heapq.heappop(self.pending)
+            _, _, joint_plan, seed, sampled = candidate
+            tick = time.perf_counter()
+            self.checked += 1
+            collision = _collision_of(self.request, joint_plan, self.LABEL)
+            self.request.timings["retiming_s"] = (self.request.timings.get("retiming_s", 0.0)
+                                                  + time.perf_counter() - tick)
+            if collision is None:
+                self.winner = candidate
+                break
+            self.failures.append(collision)
+            if not sampled.certified:
+                self._certify(seed, sampled)
+        return self.winner
