@@ -62,3 +62,21 @@ def test_a_cm_path_out_of_reach_is_reported_not_met(panda):
     path = optimise_joint_path(panda, times, targets, straight_joint_line(times, PANDA_START, PANDA_GOAL), [0, 8])
     assert not path.on_cm_path
     assert path.cm_error[4] > 1.0
+
+
+def test_a_path_planned_after_others_of_its_shape_equals_one_planned_first(panda):
+    """The subproblem structure is built once per shape and shared: a plan of another CM path of the
+    same shape in between leaves no trace in the next one."""
+    from peakforce_ros.robot import joint_path
+
+    times = np.linspace(0.0, 3.0, 17)
+    targets = bang_bang_cm_path(panda, PANDA_START, PANDA_GOAL, times)
+    other_goal = PANDA_GOAL + np.array([-0.4, 0.1, 0.2, 0.0, 0.1, 0.0, 0.0])
+    other = bang_bang_cm_path(panda, PANDA_START, other_goal, times)
+    joint_path._subproblem_structure.cache_clear()
+    first = optimise_joint_path(panda, times, targets, straight_joint_line(times, PANDA_START, PANDA_GOAL), [0, 16])
+    optimise_joint_path(panda, times, other, straight_joint_line(times, PANDA_START, other_goal), [0, 16])
+    again = optimise_joint_path(panda, times, targets, straight_joint_line(times, PANDA_START, PANDA_GOAL), [0, 16])
+    assert joint_path._subproblem_structure.cache_info().hits >= 2
+    np.testing.assert_array_equal(again.q, first.q)
+    assert again.iterations == first.iterations

@@ -164,6 +164,23 @@ def test_base_wrench_is_minus_mass_times_cm_acceleration(name, two_link, ur5, pa
     assert with_g.frame == robot.base_frame
 
 
+@pytest.mark.parametrize("name", ["two_link", "ur5", "panda"])
+def test_batched_cm_jacobians_and_drifts_equal_the_per_configuration_ones(name, two_link, ur5, panda):
+    robot = {"two_link": two_link, "ur5": ur5, "panda": panda}[name]
+    rng = np.random.default_rng(4)
+    qs = rng.uniform(np.maximum(robot.lower_limits, -3.0), np.minimum(robot.upper_limits, 3.0), size=(5, robot.nq))
+    qds = rng.normal(size=(5, robot.nq))
+    com, jac = robot.cm_jacobians(qs)
+    drift = robot.cm_drifts(qs, qds)
+    assert com.shape == (5, robot.cm_dim) and jac.shape == (5, robot.cm_dim, robot.nq) and drift.shape == (5, robot.cm_dim)
+    for k in range(5):
+        expected_com, expected_jac = robot.cm_jacobian(qs[k])
+        np.testing.assert_allclose(com[k], expected_com, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(jac[k], expected_jac, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(drift[k], robot.cm_drift(qs[k], qds[k]), rtol=0, atol=1e-13)
+        np.testing.assert_allclose(com[k], robot.cm_position(qs[k]), rtol=0, atol=1e-14)
+
+
 def test_quintic_resample_reproduces_a_quintic():
     t = np.array([0.0, 0.13, 0.4, 0.41, 1.0])
     coeffs = np.array([1.0, 2.0, -1.0, 3.0, -1.0, 0.5])

@@ -278,40 +278,38 @@ class RedundantMapping:
 
     def _jacobians(self, q):
         """CM (n, d) and CM Jacobians (n, d, nq) at the rows of q."""
-        robot = self.robot
-        model, data, basis_t = robot.model, robot.data, robot.cm_basis.T
-        n = len(q)
-        jac = np.empty((n, 3, q.shape[1]))
-        com = np.empty((n, 3))
-        for k in range(n):
-            jac[k] = pin.jacobianCenterOfMass(model, data, q[k], False)
-            com[k] = data.com[0]
-        return com @ basis_t.T, np.einsum("ij,njk->nik", basis_t, jac)
+        return self.robot.cm_jacobians(q)
 
     def _project_all(self, c, q_ref, q_init=None):
         """Batched SQP projection of every sample (independent, started at q_init, default q_ref).
 
-        Returns (q, cm errors)."""
+        A sample leaves the iteration once its step is below 1e-9 rad and its CM error below
+        CM_TOLERANCE (further steps would move it by less than that); the others go on. Returns
+        (q, cm errors, CMs, CM Jacobians), the last three at the returned q."""
         lower, upper = self.lower, self.upper
         q = np.minimum(np.maximum(q_ref if q_init is None else q_init, lower), upper)
+        active = np.arange(len(q))
         for _ in range(self.iterations + 8):
-            com, jac = self._jacobians(q)
-            residual = c - com
-            toward = q_ref - q
+            q_active, ref_active = q[active], q_ref[active]
+            com, jac = self._jacobians(q_active)
+            residual = c[active] - com
+            toward = ref_active - q_active
             gram = np.einsum("nik,njk->nij", jac, jac)
             rhs = residual - np.einsum("nik,nk->ni", jac, toward)
             step = toward + np.einsum("nik,ni->nk", jac, np.linalg.solve(gram, rhs[..., None])[..., 0])
-            trial = q + step
+            trial = q_active + step
             limited = np.flatnonzero(np.any((trial < lower) | (trial > upper), axis=1))
             for k in limited:
-                step[k] = self._limited_step(q[k], jac[k], residual[k], toward[k])
+                step[k] = self._limited_step(q_active[k], jac[k], residual[k], toward[k])
             size = np.abs(step).max(axis=1)
             scale = np.minimum(1.0, self.max_step / np.maximum(size, 1e-300))
-            q = np.minimum(np.maximum(q + step * scale[:, None], lower), upper)
-            if size.max() < 1e-9 and np.sqrt((residual**2).sum(axis=1)).max() < CM_TOLERANCE:
+            q[active] = np.minimum(np.maximum(q_active + step * scale[:, None], lower), upper)
+            going_on = (size >= 1e-9) | (np.sqrt((residual**2).sum(axis=1)) >= CM_TOLERANCE)
+            active = active[going_on]
+            if active.size == 0:
                 break
-        com, _ = self._jacobians(q)
-        return q, np.sqrt(((c - com) ** 2).sum(axis=1))
+        com, jac = self._jacobians(q)
+        return q, np.sqrt(((c - com) ** 2).sum(axis=1)), com, jac
 
     def _project_sequential(self, t, c, q_ref, q_start):
         n = len(t)
@@ -342,11 +340,12 @@ class RedundantMapping:
         if last is not None and last[0].shape == t.shape and np.array_equal(last[0], t) and np.array_equal(last[1], c):
             # same CM path, new way-points: start from the last solution, moved with the reference
             q_init = last[3] + (q_ref - last[2])
-        q, errors = self._project_all(c, q_ref, q_init)
+        q, errors, _, jac = self._project_all(c, q_ref, q_init)
         jumps = np.abs(np.diff(q, axis=0)).max(axis=1)
         expected = np.abs(np.diff(q_ref, axis=0)).max(axis=1)
         if np.any(jumps > 0.05 + 5.0 * expected):
             q, errors = self._project_sequential(t, c, q_ref, q_start)
+            jac = None
         bad = np.flatnonzero(errors > CM_TOLERANCE)
         if bad.size:
             k = int(bad[0])
@@ -365,7 +364,10 @@ class RedundantMapping:
         spline = CubicSpline(t, q, axis=0, bc_type="clamped")
         qd_null = spline(t, 1)
         qdd_null = spline(t, 2)
-        _, jac = self._jacobians(q)
+        if jac is None:
+            _, jac = self._jacobians(q)
+        else:  # the projection's Jacobians, at the exact start and goal at the ends
+            jac[[0, -1]] = self._jacobians(q[[0, -1]])[1]
         gram = np.einsum("nik,njk->nij", jac, jac)
 
         def range_correction(target, null_part):
@@ -374,7 +376,7 @@ class RedundantMapping:
 
         qd = range_correction(np.asarray(cd, dtype=float), qd_null)
         qd[0] = qd[-1] = 0.0
-        drift = np.array([robot.cm_drift(q[k], qd[k]) for k in range(len(t))])
+        drift = robot.cm_drifts(q, qd)
         qdd = range_correction(np.asarray(cdd, dtype=float) - drift, qdd_null)
         return q, qd, qdd
 

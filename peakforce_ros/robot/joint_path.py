@@ -22,6 +22,7 @@ limits allow (in the L1 sense), the path the re-timing strategy times.
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass
 
@@ -74,15 +75,7 @@ def straight_joint_line(times, q_start, q_goal):
 
 
 def _cm_and_jacobians(robot, q):
-    model, data, basis_t = robot.model, robot.data, robot.cm_basis.T
-    n = len(q)
-    com = np.empty((n, robot.cm_dim))
-    jac = np.empty((n, robot.cm_dim, robot.nq))
-    for k in range(n):
-        j = pin.jacobianCenterOfMass(model, data, q[k], False)
-        com[k] = basis_t @ data.com[0]
-        jac[k] = basis_t @ j
-    return com, jac
+    return robot.cm_jacobians(q)
 
 
 def _cm(robot, q):
@@ -124,6 +117,35 @@ def _constraint_matrix(m, nq, d):
     return matrix, inverse[: len(slot)]
 
 
+@functools.lru_cache(maxsize=32)
+def _subproblem_structure(n_points, free, nq, d):
+    """What the SCP subproblems of a path with ``n_points`` way-points, the ``free`` ones (indices)
+    optimised, share whatever the data: the first-difference matrix of the whole path restricted
+    to the free way-points' steps, the upper triangle of the QP's Hessian, the constraint matrix
+    with zero CM-Jacobian entries and their places in its data (see :func:`_constraint_matrix`),
+    and the cones. Built once per shape and kept (read only: callers copy the constraint matrix)."""
+    m = len(free)
+    rows, cols, vals = [], [], []
+    position = {k: i for i, k in enumerate(free)}
+    for k in range(n_points - 1):
+        for sign, point in ((-1.0, k), (1.0, k + 1)):
+            if point in position:
+                for j in range(nq):
+                    rows.append(k * nq + j)
+                    cols.append(position[point] * nq + j)
+                    vals.append(sign)
+    difference = sp.csc_matrix((vals, (rows, cols)), shape=((n_points - 1) * nq, m * nq))
+    hessian = sp.block_diag([2.0 * (difference.T @ difference) + 1e-9 * sp.eye(m * nq),
+                             sp.csc_matrix((2 * m * d, 2 * m * d))], format="csc")
+    hessian_upper = sp.triu(hessian, format="csc")
+    constraints, jacobian_slots = _constraint_matrix(m, nq, d)
+    cones = [clarabel.ZeroConeT(m * d), clarabel.NonnegativeConeT(2 * m * nq + 2 * m * d)]
+    for matrix in (difference, hessian_upper, constraints):
+        for array in (matrix.data, matrix.indices, matrix.indptr):
+            array.flags.writeable = False
+    return difference, hessian_upper, constraints, jacobian_slots, cones
+
+
 def optimise_joint_path(robot, times, cm_targets, q_init, fixed, limit_margin=LIMIT_MARGIN,
                         max_iterations=40, deadline=None) -> JointPath:
     """The SCP joint path (see the module docstring).
@@ -148,23 +170,9 @@ def optimise_joint_path(robot, times, cm_targets, q_init, fixed, limit_margin=LI
         return JointPath(np.asarray(times, dtype=float), q, np.linalg.norm(_cm(robot, q) - targets, axis=1), 0,
                          time.perf_counter() - started)
     m = free.size
-    nx = m * nq + 2 * m * d  # steps, then positive and negative CM-error slacks
-    # first differences of the whole path, restricted to the free way-points' steps
-    rows, cols, vals = [], [], []
-    position = {k: i for i, k in enumerate(free)}
-    for k in range(n_points - 1):
-        for sign, point in ((-1.0, k), (1.0, k + 1)):
-            if point in position:
-                for j in range(nq):
-                    rows.append(k * nq + j)
-                    cols.append(position[point] * nq + j)
-                    vals.append(sign)
-    difference = sp.csc_matrix((vals, (rows, cols)), shape=((n_points - 1) * nq, m * nq))
-    hessian = sp.block_diag([2.0 * (difference.T @ difference) + 1e-9 * sp.eye(m * nq),
-                             sp.csc_matrix((2 * m * d, 2 * m * d))], format="csc")
-    hessian_upper = sp.triu(hessian, format="csc")
-    constraints, jacobian_slots = _constraint_matrix(m, nq, d)
-    cones = [clarabel.ZeroConeT(m * d), clarabel.NonnegativeConeT(2 * m * nq + 2 * m * d)]
+    difference, hessian_upper, constraint_template, jacobian_slots, cones = _subproblem_structure(
+        n_points, tuple(int(k) for k in free), nq, d)
+    constraints = constraint_template.copy()  # its Jacobian entries are filled in per iteration
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     settings.presolve_enable = False  # keeps the rows, so the data can be updated in place

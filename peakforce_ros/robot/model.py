@@ -476,6 +476,32 @@ class RobotModel:
         jac = pin.jacobianCenterOfMass(self.model, self.data, np.asarray(q, dtype=float), False)
         return self.cm_basis.T @ np.array(self.data.com[0]), self.cm_basis.T @ jac
 
+    def cm_jacobians(self, qs) -> tuple[np.ndarray, np.ndarray]:
+        """(CMs (n, cm_dim), their Jacobians (n, cm_dim, nq)) at the rows of ``qs`` (n, nq), in CM
+        coordinates: :meth:`cm_jacobian` for many configurations, one Pinocchio call per row."""
+        model, data, jacobian = self.model, self.data, pin.jacobianCenterOfMass
+        qs = np.asarray(qs, dtype=float)
+        n = len(qs)
+        com, jac = np.empty((n, 3)), np.empty((n, 3, self.nq))
+        for k in range(n):
+            jac[k] = jacobian(model, data, qs[k], False)
+            com[k] = data.com[0]
+        if self.cm_dim == 3:  # the basis is the identity
+            return com, jac
+        basis_t = self.cm_basis.T
+        return com @ basis_t.T, np.einsum("ij,njk->nik", basis_t, jac)
+
+    def cm_drifts(self, qs, qds) -> np.ndarray:
+        """:meth:`cm_drift` at the rows of ``qs`` and ``qds`` (n, nq): (n, cm_dim), m/s^2."""
+        model, data, center_of_mass = self.model, self.data, pin.centerOfMass
+        qs, qds = np.asarray(qs, dtype=float), np.asarray(qds, dtype=float)
+        zero = np.zeros(self.model.nv)
+        drift = np.empty((len(qs), 3))
+        for k in range(len(qs)):
+            center_of_mass(model, data, qs[k], qds[k], zero, False)
+            drift[k] = data.acom[0]
+        return drift if self.cm_dim == 3 else drift @ self.cm_basis
+
     def cm_drift(self, q, qd) -> np.ndarray:
         """``Jdot(q, qd) qd`` in CM coordinates (m/s^2): the CM acceleration at zero joint acceleration."""
         zero = np.zeros(self.model.nv)
