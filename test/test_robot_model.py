@@ -239,25 +239,56 @@ def test_sweep_radii_bound_the_motion_of_every_collision_geometry(name, two_link
         assert moved <= radii @ np.abs(q2 - q1) + 1e-12
 
 
+def _brute_force_run(checker, q_fine):
+    """(first, last) 1 kHz sample of the first colliding run, each sample checked, or None."""
+    first = checker.first_collision(q_fine)
+    if first < 0:
+        return None
+    last = first
+    while last + 1 < len(q_fine) and checker.in_collision(q_fine[last + 1]):
+        last += 1
+    return first, last
+
+
+def _check_runs_against_brute_force(robot, trajectory, boxes, margin=0.01):
+    """The certified check's first colliding run against a check of every 1 kHz sample, per box set;
+    returns the verdicts (True: clear)."""
+    t_fine, q_fine, _, _ = quintic_resample(trajectory.t, trajectory.positions, trajectory.velocities,
+                                            trajectory.accelerations, 1000.0)
+    verdicts = []
+    for box in boxes:
+        checker = CollisionChecker(robot, [box.validated(robot)], margin)
+        run = checker.motion_collision_run(trajectory.t, trajectory.positions, trajectory.velocities,
+                                           trajectory.accelerations, 1000.0)
+        brute = _brute_force_run(CollisionChecker(robot, [box.validated(robot)], margin), q_fine)
+        assert (run is None) == (brute is None)
+        if run is not None:
+            assert (run[2], run[3]) == brute  # the same first and last colliding 1 kHz samples
+        verdicts.append(run is None)
+    return verdicts
+
+
 def test_certified_motion_check_agrees_with_a_brute_force_1khz_check(two_link):
     from peakforce_ros.robot import plan_maneuver
 
     result = plan_maneuver(two_link, Q_START, Q_GOAL, 5.0)
-    trajectory = result.trajectory
-    t_fine, q_fine, _, _ = quintic_resample(trajectory.t, trajectory.positions, trajectory.velocities,
-                                            trajectory.accelerations, 1000.0)
-    verdicts = []
-    for height in np.linspace(-1.2, 0.2, 15):  # table tops from well below the sweep to into it
-        box = ObstacleBox("t", (7.6, height - 1.0, 0.0), size=(2.8, 2.0, 1.0)).validated(two_link)
-        checker = CollisionChecker(two_link, [box], 0.01)
-        run = checker.motion_collision_run(trajectory.t, trajectory.positions, trajectory.velocities,
-                                           trajectory.accelerations, 1000.0)
-        brute = CollisionChecker(two_link, [box], 0.01).first_collision(q_fine)
-        assert (run is None) == (brute < 0)
-        if run is not None:
-            assert run[2] == brute  # the same first colliding 1 kHz sample
-        verdicts.append(run is None)
+    # table tops from well below the sweep to into it
+    boxes = [ObstacleBox("t", (7.6, height - 1.0, 0.0), size=(2.8, 2.0, 1.0)) for height in np.linspace(-1.2, 0.2, 15)]
+    verdicts = _check_runs_against_brute_force(two_link, result.trajectory, boxes)
     assert any(verdicts) and not all(verdicts)
+
+
+def test_certified_motion_check_of_a_mesh_robot_agrees_with_a_brute_force_1khz_check(ur5):
+    """UR5 (mesh collision geometry): posts moved across its swing, the first colliding run's ends as
+    a check of every 1 kHz sample finds them (contact runs are skipped by their contacts' depth)."""
+    from peakforce_ros.robot import plan_maneuver
+
+    start, goal = np.array([0.0, -1.2, 1.4, -1.7, -1.57, 0.0]), np.array([1.5, -1.0, 1.0, -1.5, -1.57, 0.0])
+    result = plan_maneuver(ur5, start, goal, 3.0)
+    boxes = [ObstacleBox("post", (0.36 + dx, 0.33 + dy, 0.2), size=(0.15, 0.15, 0.3))
+             for dx, dy in ((0.0, 0.0), (0.05, -0.03), (-0.08, 0.04), (0.15, 0.1), (-0.2, -0.25), (0.3, 0.3))]
+    verdicts = _check_runs_against_brute_force(ur5, result.trajectory, boxes)
+    assert not all(verdicts)
 
 
 def test_robot_description_with_package_meshes_loads(ur5):

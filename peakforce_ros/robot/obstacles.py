@@ -193,7 +193,9 @@ class CollisionChecker:
         for even one interval, the pair is queried with its margin plus the one interval's sweep.
         In an interval some pair cannot certify, every fine sample is checked with the plain
         margins, on the uncertified pairs only (the certified ones are clear there). So the
-        first colliding fine sample is the one a check of every fine sample finds. Returns
+        first colliding fine sample is the one a check of every fine sample finds; so is the run's
+        last one (:meth:`_end_of_contact`: stretches where a contact's depth covers the sweep are not
+        queried sample by sample). Returns
         ``(t_fine, q_fine, first, last)`` (indices into the fine samples) of the first colliding
         run, or None.
         """
@@ -236,13 +238,46 @@ class CollisionChecker:
         if first < 0:
             return None
         t_fine, q_fine, _, _ = fine_samples()
-        last = first
-        while last + 1 < len(t_fine):
-            hit_pair = self._colliding_pair(q_fine[last + 1], None, hit_pair)
-            if hit_pair is None:
-                break
-            last += 1
-        return t_fine, q_fine, first, last
+        return t_fine, q_fine, first, self._end_of_contact(q_fine, first, hit_pair)
+
+    def _end_of_contact(self, q_fine, first, pair):
+        """Index of the last fine sample of the colliding run that starts at ``first``, where ``pair``
+        is in contact: the run ends before the first fine sample at which no pair is in contact
+        (plain margins). A pair in contact stays so while its sweep is below its margin minus the
+        signed distance of its contact: the signed distance of two convex pieces (coal's contact is
+        one between two convex pieces: shapes or mesh triangles) grows by at most the sweep, the
+        bound on how far any point moves; so such a stretch is not queried sample by sample. The
+        sweep from fine sample i to m is bounded by the sum of the pair's sweeps over the steps
+        between them (``1.1 * sum_j R_j |dq_j|`` per step, see :meth:`motion_collision_run`)."""
+        model, model_data, geometry, data = self.robot.model, self.model_data, self.geometry, self.geometry_data
+        results = data.collisionResults
+        steps = np.abs(np.diff(q_fine[first:], axis=0))
+        travelled = {}  # pair -> its summed sweep (m) from fine sample `first` to each later one
+
+        def travel(p):
+            column = travelled.get(p)
+            if column is None:
+                column = travelled[p] = np.concatenate(([0.0], np.cumsum(steps @ (SWEEP_FACTOR * self._pair_radii[p]))))
+            return column
+
+        pin.updateGeometryPlacements(model, model_data, geometry, data, q_fine[first])
+        if not pin.computeCollision(geometry, data, pair):
+            pair = self._colliding_pair(q_fine[first])
+        last, count = first, len(q_fine)
+        while pair is not None and last + 1 < count:
+            result = results[pair]
+            if result.numContacts() > 0:
+                room = float(self._base_margins[pair] - result.getContact(0).penetration_depth - CERTIFICATE_SLACK)
+                if room > 0.0:
+                    column = travel(pair)
+                    # the samples m > last whose summed sweep from `last` is below the room stay in contact
+                    last = max(last, first + int(column.searchsorted(column[last - first] + room)) - 1)
+                    if last + 1 >= count:
+                        break
+            pair = self._colliding_pair(q_fine[last + 1], None, pair)
+            if pair is not None:
+                last += 1
+        return last
 
     def _certify_from(self, k, pairs, q_k, upper, lower, certified_until):
         """Certify ``pairs`` (pair indices) clear from sample interval k on, as far as each one's
@@ -260,22 +295,23 @@ class CollisionChecker:
                                q_k - np.minimum.accumulate(lower[window], axis=0))  # from q_k over intervals k..m
         sweeps = SWEEP_FACTOR * deviation @ self._pair_radii[pairs].T  # (intervals from k, pairs), nondecreasing
         results, request, reaches = data.collisionResults, self._sweep_request, self._reach
+        collides, base_margins = pin.computeCollision, self._base_margins
         for j, pair in enumerate(pairs.tolist()):
-            if pin.computeCollision(geometry, data, pair):
+            if collides(geometry, data, pair):
                 return  # in contact at t_k: this interval is checked sample by sample
             column = sweeps[:, j]
-            covered = int(np.searchsorted(column, results[pair].distance_lower_bound - CERTIFICATE_SLACK))
+            covered = int(column.searchsorted(results[pair].distance_lower_bound - CERTIFICATE_SLACK))
             if covered == 0:
                 # the lower bound is too loose (it is, near contact): a query with the margin plus the
                 # sweep over as many intervals as the pair covered last time (doubled; sweeps up to
                 # SWEEP_QUERY_LIMIT: larger margins make coal's query slow), then over this one only
-                reach = max(1, min(int(reaches[pair]), int(np.searchsorted(column, SWEEP_QUERY_LIMIT, side="right"))))
+                reach = max(1, min(int(reaches[pair]), int(column.searchsorted(SWEEP_QUERY_LIMIT, side="right"))))
                 for attempt in (reach, 1) if reach > 1 else (1,):
-                    request.security_margin = float(self._base_margins[pair] + column[attempt - 1] + CERTIFICATE_SLACK)
-                    if not pin.computeCollision(geometry, data, pair, request):
+                    request.security_margin = float(base_margins[pair] + column[attempt - 1] + CERTIFICATE_SLACK)
+                    if not collides(geometry, data, pair, request):
                         # clear by that margin: its lower bound may certify further
                         bound = results[pair].distance_lower_bound + column[attempt - 1]
-                        covered = max(attempt, int(np.searchsorted(column, bound)))
+                        covered = max(attempt, int(column.searchsorted(bound)))
                         break
             certified_until[pair] = k + covered
             reaches[pair] = min(2 * covered, CERTIFY_WINDOW) if covered else 1
