@@ -75,3 +75,25 @@ def test_a_record_with_a_gap_is_refused_naming_the_gap_and_where():
     measured = np.column_stack([np.interp(kept, t, force[:, i]) for i in range(3)])
     with pytest.raises(InvalidRequestError, match=r"gap of 30\d\.\d ms .* from 0\.[78]\d\d\d s to 1\.10\d\d s"):
         compare_sensor_wrench(t, force, kept, measured, max_shift=0.0)
+
+
+def test_a_transient_at_the_start_does_not_pull_the_alignment():
+    """A sensor ringing for 0.1 s after the start (an impact, a loose mount) is part of every offset's score: no
+    offset can leave it out of the maneuver, so the record is aligned where it matches the plan, at zero delay."""
+    t, force = planned_profile()
+    measured_t = np.arange(-0.1, 2.5, 0.001)
+    measured = np.column_stack([np.interp(measured_t, t, force[:, i]) for i in range(3)])
+    ringing = (measured_t >= 0.0) & (measured_t < 0.1)
+    measured[ringing, 0] += 3.0 * np.sin(2 * np.pi * 50.0 * measured_t[ringing])
+    result = compare_sensor_wrench(t, force, measured_t, measured)
+    assert result.shift == pytest.approx(0.0, abs=2e-4)
+    assert result.peak_error == pytest.approx(3.0, rel=0.02)
+
+
+def test_a_record_that_starts_late_is_refused_naming_the_missing_start():
+    """A rest-to-rest plan's peak is often at its start: a record missing its first 0.3 s cannot confirm it."""
+    t, force = planned_profile()
+    measured_t = np.arange(0.3, 2.5, 0.001)
+    measured = np.column_stack([np.interp(measured_t, t, force[:, i]) for i in range(3)])
+    with pytest.raises(InvalidRequestError, match=r"gap of 30\d\.\d ms .* from 0\.0000 s to 0\.30\d\d s"):
+        compare_sensor_wrench(t, force, measured_t, measured, max_shift=0.0)

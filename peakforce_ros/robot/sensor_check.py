@@ -4,7 +4,11 @@ The sensor (MuJoCo's in ``sim_arm``, or a real one under the base) reports the f
 the base at its own rate, stamped on its own clock; the plan gives the profile from the trajectory's
 start. The controller starts the trajectory a little after it was sent, so the two are aligned first:
 the measured samples are shifted in time by the offset (within ``max_shift``) that minimises the RMS
-difference from the planned force, and then compared over the planned maneuver:
+difference from the planned force, and then compared over the planned maneuver. The alignment is scored
+on a fixed set of samples, every one that some searched offset maps into the maneuver, against the plan
+held at its first and last values outside the maneuver (the arm at rest at its start and at its goal): an
+offset cannot score better by pushing samples that match badly (a transient, a late start) out of the
+maneuver. The figures:
 
 - ``measured_peak_force``: the largest measured |F| within the maneuver (N);
 - ``peak_error``: the largest |F_measured - F_planned| (vector difference, N) at the measured samples;
@@ -14,7 +18,8 @@ difference from the planned force, and then compared over the planned maneuver:
   duration, capped at 1, so samples lost anywhere in the record lower it.
 
 A record with a gap longer than ``MAX_GAP_PERIODS`` nominal periods between two samples within the
-maneuver is refused: a peak could hide in the gap.
+maneuver, or between the maneuver's start and its first sample or its last sample and its end, is
+refused: a peak could hide in the gap (a rest-to-rest plan's peak is often at its start).
 """
 
 from __future__ import annotations
@@ -95,36 +100,38 @@ def compare_sensor_wrench(planned_t, planned_force, measured_t, measured_force, 
     order = np.argsort(measured_t, kind="stable")
     measured_t, measured_force = measured_t[order], measured_force[order]
 
-    def mismatch(shift):
-        t = measured_t - shift
-        inside = (t >= start) & (t <= end)
-        if not np.any(inside):
-            return math.inf, inside
-        difference = measured_force[inside] - _planned_at(planned_t, planned_force, t[inside])
-        return float(np.sqrt(np.mean(np.sum(difference**2, axis=1)))), inside
-
     shifts = np.arange(-SHIFT_STEP * 5, max_shift + SHIFT_STEP / 2, SHIFT_STEP)
-    errors = [mismatch(s)[0] for s in shifts]
-    best = float(shifts[int(np.argmin(errors))])
+    scored = (measured_t >= start + shifts[0] - SHIFT_STEP) & (measured_t <= end + shifts[-1] + SHIFT_STEP)
+    if not np.any(scored):
+        raise InvalidRequestError(f"no sensor sample falls within the maneuver ({start:.3f} s to {end:.3f} s after its start)")
+    scored_t, scored_force = measured_t[scored], measured_force[scored]
+
+    def alignment_error(shift):  # mean squared difference (N^2) over the fixed scored samples
+        difference = scored_force - _planned_at(planned_t, planned_force, scored_t - shift)
+        return float(np.mean(np.sum(difference**2, axis=1)))
+
+    best = float(shifts[int(np.argmin([alignment_error(s) for s in shifts]))])
     fine = np.linspace(best - SHIFT_STEP, best + SHIFT_STEP, 201)
-    best = float(fine[int(np.argmin([mismatch(s)[0] for s in fine]))])
-    rms, inside = mismatch(best)
+    best = float(fine[int(np.argmin([alignment_error(s) for s in fine]))])
+    inside = (measured_t - best >= start) & (measured_t - best <= end)
     if not np.any(inside):
         raise InvalidRequestError(f"no sensor sample falls within the maneuver ({start:.3f} s to {end:.3f} s after its start)")
     t = measured_t[inside] - best
     intervals = np.diff(measured_t)
     intervals = intervals[intervals > 0.0]
     period = float(np.median(intervals)) if len(intervals) else 0.0
-    if len(t) >= 2 and period > 0.0:
-        gaps = np.diff(t)
+    if period > 0.0:
+        edges = np.concatenate(([start], t, [end]))
+        gaps = np.diff(edges)
         widest = int(np.argmax(gaps))
         if gaps[widest] > MAX_GAP_PERIODS * period:
             raise InvalidRequestError(
                 f"the sensor record has a gap of {1e3 * gaps[widest]:.1f} ms ({gaps[widest] / period:.1f} sample periods of "
-                f"{1e3 * period:.3f} ms) from {t[widest]:.4f} s to {t[widest + 1]:.4f} s after the maneuver's start; "
+                f"{1e3 * period:.3f} ms) from {edges[widest]:.4f} s to {edges[widest + 1]:.4f} s after the maneuver's start; "
                 f"at most {MAX_GAP_PERIODS:g} periods are accepted")
     coverage = min(1.0, len(t) * period / (end - start)) if end > start else 1.0
     difference = measured_force[inside] - _planned_at(planned_t, planned_force, t)
+    rms = float(np.sqrt(np.mean(np.sum(difference**2, axis=1))))
     return SensorComparison(
         planned_peak_force=float(np.linalg.norm(planned_force, axis=1).max()),
         measured_peak_force=float(np.linalg.norm(measured_force[inside], axis=1).max()),
