@@ -17,6 +17,7 @@ from peakforce_interfaces.srv import PlanManeuver
 from visualization_msgs.msg import Marker
 
 from peakforce_ros.cm_planner import CMProblem, PlannerOptions, ViaConstraint, plan
+from peakforce_ros.demo import call_once_the_planner_sees_the_arm
 from peakforce_ros.robot import RobotModel
 from peakforce_ros.ros.client import SERVICE, TOPICS, PlannerClient, paper_request
 from peakforce_ros.scenarios.paper import PAPER_CM_VIA, PAPER_DURATION, PAPER_Q_GOAL, PAPER_Q_START
@@ -55,6 +56,10 @@ def client(nodes):
     try:
         assert planner_client.wait_for_service(30.0), "no /peakforce_planner/plan_maneuver"
         assert planner_client.wait_for("joint_states", timeout=20.0) is not None, "no /joint_states from the fake arm"
+        # The planner itself hears the arm (its reader can match the arm's writer after this client's): an
+        # empty start plans (a zero maneuver to where the arm starts, not executed).
+        seen = call_once_the_planner_sees_the_arm(planner_client, paper_request(start=None, goal=PAPER_Q_START, cm_via=None), 60.0)
+        assert seen.error_code == Response.SUCCESS, seen.message
         # The checker and the fake arm listen before the first plan is published (volatile topics drop
         # messages sent before a subscriber is discovered): this client and the checker, the fake arm.
         for key in ("trajectory", "base_wrench_profile", "execution", "controller"):

@@ -19,6 +19,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
 from peakforce_interfaces.srv import PlanManeuver
 
+from peakforce_ros.demo import call_once_the_planner_sees_the_arm
 from peakforce_ros.ros.client import PlannerClient, paper_request
 from peakforce_ros.scenarios.paper import PAPER_Q_GOAL, PAPER_Q_START
 from peakforce_ros.ros.checker_node import PLANNED_STATUS, stamp_key
@@ -72,6 +73,10 @@ def client(nodes):
     try:
         assert planner_client.wait_for_service(30.0), "no /peakforce_planner/plan_maneuver"
         assert planner_client.wait_for("joint_states", timeout=20.0) is not None, "no /joint_states from the fake arm"
+        # The planner itself hears the arm (its reader can match the arm's writer after this client's), so that
+        # an arm killed later leaves a stale state, not none: a zero maneuver from where the arm starts plans.
+        seen = call_once_the_planner_sees_the_arm(planner_client, short_request(start=None, goal=PAPER_Q_START), 60.0)
+        assert seen.error_code == Response.SUCCESS, seen.message
         yield planner_client
     finally:
         planner_client.close()

@@ -14,6 +14,7 @@ from peakforce_interfaces.action import PlanAndExecute
 from peakforce_interfaces.srv import PlanManeuver
 from rclpy.action import ActionClient
 
+from peakforce_ros.demo import call_once_the_planner_sees_the_arm
 from peakforce_ros.ros.client import PlannerClient, paper_request
 from peakforce_ros.ros.fake_arm import REFUSED_STATUS
 from peakforce_ros.scenarios.paper import PAPER_DURATION, PAPER_Q_GOAL, PAPER_Q_START
@@ -41,6 +42,10 @@ def client(nodes):
         assert action.wait_for_server(timeout_sec=30.0)
         assert connected(action, 30.0), "the action server never answered a goal"
         assert planner_client.wait_for("joint_states", timeout=20.0) is not None
+        # ... and the planner itself hears the arm (its reader can match the arm's writer after this client's):
+        # the goals below start where the arm is (empty start). A zero maneuver, planned and not executed.
+        seen = call_once_the_planner_sees_the_arm(planner_client, paper_request(start=None, goal=PAPER_Q_START, cm_via=None), 60.0)
+        assert seen.error_code == Response.SUCCESS, seen.message
         assert planner_client.wait_for_subscribers("controller", 2)
         yield planner_client, action
     finally:
