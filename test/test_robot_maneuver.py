@@ -410,6 +410,20 @@ def test_a_sampled_candidate_whose_motion_collides_is_replaced_by_its_certified_
     assert peak_base_force(request, plan) == pytest.approx(plain_peak, rel=1e-9)
 
 
+def test_a_fixed_joint_path_through_a_box_is_refused_before_it_is_re_timed(two_link, monkeypatch):
+    from peakforce_ros.robot.maneuver import _request
+    from peakforce_ros.robot.strategies import RetimedPath
+
+    def not_here(*args, **kwargs):
+        raise AssertionError("a joint path through the table was re-timed")
+
+    monkeypatch.setattr(strategies, "retime_min_peak_force", not_here)
+    request = _request(two_link, Q_START, Q_GOAL, 5.0, [TABLE], ManeuverOptions())
+    with pytest.raises(NoCollisionFreePlanError, match=r"the straight joint line is in collision at \d+ % of its "
+                                                       r"way-points: '.*' with box 'table'"):
+        RetimedPath()(request)
+
+
 def test_given_vias_that_do_not_clear_the_box(two_link):
     via = ViaConstraint((2.9, 0.4))
     with pytest.raises(NoCollisionFreePlanError, match="given by the caller"):

@@ -85,6 +85,9 @@ SHORTEST_DURATION_MARGIN = 0.01
 CM_SOLVER_FAILED = "(solver status: failed)"
 #: Pieces per segment of the optimised joint path handed to the re-timing (see :func:`_densified`).
 DENSIFY_PIECES = 4
+#: A fixed joint path is checked for collisions at this many points along it (at least) before it
+#: is re-timed (see :func:`_blocked_way_point`).
+SCREEN_POINTS = 60
 
 
 class NotApplicable(Exception):
@@ -404,6 +407,23 @@ def _densified(waypoints, pieces=DENSIFY_PIECES):
     return np.column_stack([np.interp(fine, index, waypoints[:, j]) for j in range(waypoints.shape[1])])
 
 
+def _blocked_way_point(request, waypoints, label):
+    """NoCollisionFreePlanError naming the contact where the polyline through ``waypoints`` (K, nq),
+    cut into at least :data:`SCREEN_POINTS` pieces, is in collision at one of their ends, else None.
+    The spline of the re-timing passes through every one of those points (and its timed motion
+    does, to the interpolation's precision), so such a path need not be re-timed to be refused."""
+    waypoints = np.asarray(waypoints, dtype=float)
+    points = _densified(waypoints, max(1, -(-SCREEN_POINTS // max(1, len(waypoints) - 1))))
+    index = request.checker.first_collision(points)
+    if index < 0:
+        return None
+    named = request.checker.describe_contacts(points[index])
+    return NoCollisionFreePlanError(
+        f"the {label} is in collision at {100.0 * index / (len(points) - 1):.0f} % of its way-points"
+        + (f": {named}" if named else "")
+    )
+
+
 def _check_retiming_applies(request, name):
     options = request.options
     if options.minimum_time:
@@ -432,6 +452,10 @@ class RetimedPath:
         best, failures = None, []
         for waypoints, label in candidates:
             request.budget.check("re-timing a joint path")
+            blocked = _blocked_way_point(request, waypoints, label)
+            if blocked is not None:  # the path itself meets a box: no timing of it is clear
+                failures.append(blocked)
+                continue
             try:
                 joint_plan = _retimed_plan(request, waypoints, label)
             except (NoCollisionFreePlanError, InfeasibleError) as exc:
