@@ -80,3 +80,18 @@ def test_closed_form_for_random_rest_to_rest_moves(dim, data, duration, mass):
     assert result.peak_accel == pytest.approx(expected, rel=1e-6)
     assert result.peak_force == pytest.approx(mass * expected, rel=1e-6)
     np.testing.assert_allclose(result.positions[-1], goal, atol=1e-6 * max(1.0, distance))
+
+
+def test_a_plan_after_other_plans_equals_the_same_plan_made_first():
+    """The stacked constraint structures are kept between plans (the solvers are not): a plan made
+    after plans of other problems of the same shape is the one made first, bit for bit."""
+    from peakforce_ros.cm_planner import backends
+
+    backends._STACKED_STRUCTURES.clear()
+    first = plan(general_problem())
+    for via in ([0.3, 0.6], [0.7, 0.2]):
+        plan(general_problem(vias=(ViaConstraint(via),)))
+    again = plan(general_problem())
+    assert backends._STACKED_STRUCTURES  # kept
+    assert again.via_times == first.via_times and again.peak_accel == first.peak_accel
+    np.testing.assert_array_equal(again.accelerations, first.accelerations)

@@ -59,6 +59,38 @@ def _same_pattern(a, b) -> bool:
     return np.array_equal(a, b)
 
 
+#: signature -> [(patterns, permutation, indices, indptr), ...]: the stacked constraint matrices'
+#: structures met so far (a fresh solver per maneuver, but the same few structures for all of them)
+_STACKED_STRUCTURES: dict = {}
+#: Structures kept per signature (programs of one shape but other patterns are rare).
+STRUCTURES_PER_SIGNATURE = 4
+
+
+def _stacked_structure(blocks, signature):
+    """``(patterns, permutation, indices, indptr)`` of the blocks stacked into one CSC matrix: the
+    blocks' patterns, for every entry of the stacked matrix its place in the blocks' concatenated
+    data, and the stacked matrix's row indices and column starts. Built once per structure and kept
+    (read only; :data:`_STACKED_STRUCTURES`)."""
+    known = _STACKED_STRUCTURES.get(signature, ())
+    for entry in known:
+        if all(_same_pattern(_block_pattern(block), pattern) for block, pattern in zip(blocks, entry[0])):
+            return entry
+    patterns = [_block_pattern(block) for block in blocks]
+    patterns = [p if isinstance(p, tuple) else p.copy() for p in patterns]
+    # stack once with entry numbers as values: the numbers give, for every entry of the
+    # stacked matrix, its place in the blocks' concatenated data (for in-place updates)
+    offsets = np.cumsum([0] + [block.shape[0] for block in blocks])
+    rows, cols = zip(*(_block_coordinates(block, offset) for block, offset in zip(blocks, offsets)))
+    rows, cols = np.concatenate(rows), np.concatenate(cols)
+    numbers = np.arange(1, rows.size + 1, dtype=np.float64)
+    stacked = sp.csc_matrix((numbers, (rows, cols)), shape=(offsets[-1], blocks[0].shape[1]))
+    entry = (patterns, stacked.data.astype(np.int64) - 1, stacked.indices, stacked.indptr)
+    for array in entry[1:] + tuple(p for p in patterns if not isinstance(p, tuple)):
+        array.flags.writeable = False
+    _STACKED_STRUCTURES[signature] = (tuple(known) + (entry,))[-STRUCTURES_PER_SIGNATURE:]
+    return entry
+
+
 class ClarabelBackend:
     """Clarabel (conic interior point). Finite variable bounds become inequality rows.
 
@@ -144,18 +176,9 @@ class ClarabelBackend:
                     cached[key] = values.copy()
             solver.update(**update, settings=self._settings(time_limit))
         else:
-            patterns = [_block_pattern(block) for block in blocks]
-            patterns = [p if isinstance(p, tuple) else p.copy() for p in patterns]
-            # stack once with entry numbers as values: the numbers give, for every entry of the
-            # stacked matrix, its place in the blocks' concatenated data (for in-place updates)
-            offsets = np.cumsum([0] + [block.shape[0] for block in blocks])
-            rows, cols = zip(*(_block_coordinates(block, offset) for block, offset in zip(blocks, offsets)))
-            rows, cols = np.concatenate(rows), np.concatenate(cols)
+            patterns, permutation, indices, indptr = _stacked_structure(blocks, signature)
             values = np.concatenate([_block_data(block) for block in blocks])
-            numbers = np.arange(1, values.size + 1, dtype=np.float64)
-            A = sp.csc_matrix((numbers, (rows, cols)), shape=(offsets[-1], n))
-            permutation = A.data.astype(np.int64) - 1
-            A.data = values[permutation]
+            A = sp.csc_matrix((values[permutation], indices, indptr), shape=(sum(block.shape[0] for block in blocks), n))
             cones = [clarabel.ZeroConeT(program.A_eq.shape[0])]
             if inequality_count:
                 cones.append(clarabel.NonnegativeConeT(inequality_count))

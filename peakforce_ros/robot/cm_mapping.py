@@ -227,17 +227,22 @@ class RedundantMapping:
         """
         robot = self.robot
         model, data, basis_t = robot.model, robot.data, robot.cm_basis.T
+        planar = robot.cm_dim != 3  # spatial arms: the CM basis is the identity
+        jacobian, solve = pin.jacobianCenterOfMass, np.linalg.solve
         lower, upper = self.lower, self.upper
         q = np.array(q_init, dtype=float)
         error = np.inf
         for _ in range(self.iterations):
-            jac = basis_t @ pin.jacobianCenterOfMass(model, data, q, False)
-            residual = target - basis_t @ data.com[0]
+            jac = jacobian(model, data, q, False)
+            com = data.com[0]
+            if planar:
+                jac, com = basis_t @ jac, basis_t @ com
+            residual = target - com
             error = float(np.sqrt(residual @ residual))
             toward = q_ref - q
-            step = toward + jac.T @ np.linalg.solve(jac @ jac.T, residual - jac @ toward)
+            step = toward + jac.T @ solve(jac @ jac.T, residual - jac @ toward)
             trial = q + step
-            if np.any(trial < lower) or np.any(trial > upper):
+            if (trial < lower).any() or (trial > upper).any():
                 step = self._limited_step(q, jac, residual, toward)
             norm = float(np.abs(step).max())
             if norm > self.max_step:
@@ -246,7 +251,8 @@ class RedundantMapping:
             if norm < tolerance and error < CM_TOLERANCE:
                 break
         q = np.minimum(np.maximum(q, lower), upper)
-        residual = target - basis_t @ pin.centerOfMass(model, data, q, False)
+        com = pin.centerOfMass(model, data, q, False)
+        residual = target - (basis_t @ com if planar else com)
         return q, float(np.sqrt(residual @ residual))
 
     def _limited_step(self, q, jac, residual, toward):
