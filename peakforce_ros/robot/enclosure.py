@@ -18,6 +18,8 @@ point of it is: a vertex of a mesh, the centre of a convex primitive (a box, a s
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 import pinocchio as pin
 
@@ -62,29 +64,48 @@ def _inner_point(shape):
     return np.asarray(shape.aabb_center, dtype=float)
 
 
+def _mesh_sides(checker):
+    """Per checked pair, its (outer, inner) orders whose outer geometry is a mesh: ``(outer index, inner
+    index, the outer mesh's triangles, a point of the inner geometry's solid (its frame), the outer
+    mesh's local bounding box min and max, inner name, outer name)``. Computed once per checker."""
+    sides = _SIDES.get(checker)
+    if sides is None:
+        objects = checker.geometry.geometryObjects
+        sides = []
+        for pair in checker.geometry.collisionPairs:
+            found = []
+            for outer, inner in ((pair.first, pair.second), (pair.second, pair.first)):
+                triangles = _mesh_triangles(objects[outer])
+                if triangles is None:
+                    continue  # coal sees into convex primitives itself
+                box = objects[outer].geometry.aabb_local  # computed by the mesh's loader
+                found.append((outer, inner, triangles, _inner_point(objects[inner].geometry),
+                              np.array(box.min_, dtype=float), np.array(box.max_, dtype=float),
+                              objects[inner].name.removeprefix("box:"), objects[outer].name.removeprefix("box:")))
+            sides.append(found)
+        _SIDES[checker] = sides
+    return sides
+
+
+_SIDES = weakref.WeakKeyDictionary()
+
+
 def enclosed_pairs(checker, q) -> list[tuple[str, str]]:
     """(inner, outer) names of the checked geometry pairs of ``checker`` (an
     :class:`.obstacles.CollisionChecker`) where, at configuration ``q`` (rad), one geometry lies
     wholly inside the other's closed mesh (boxes by their id, robot geometries by name)."""
     if checker.empty:
         return []
-    geometry = checker.geometry
     placements = checker.geometry_data.oMg
-    pin.updateGeometryPlacements(checker.robot.model, checker.model_data, geometry, checker.geometry_data,
+    pin.updateGeometryPlacements(checker.robot.model, checker.model_data, checker.geometry, checker.geometry_data,
                                  np.asarray(q, dtype=float))
     found = []
-    for pair in geometry.collisionPairs:
-        for outer, inner in ((pair.first, pair.second), (pair.second, pair.first)):
-            triangles = _mesh_triangles(geometry.geometryObjects[outer])
-            if triangles is None:
-                continue  # coal sees into convex primitives itself
-            point = placements[outer].actInv(
-                placements[inner].act(_inner_point(geometry.geometryObjects[inner].geometry)))
-            box = geometry.geometryObjects[outer].geometry.aabb_local  # computed by the mesh's loader
-            if np.any(point < box.min_) or np.any(point > box.max_):
+    for sides in _mesh_sides(checker):
+        for outer, inner, triangles, inner_point, box_min, box_max, inner_name, outer_name in sides:
+            point = placements[outer].actInv(placements[inner].act(inner_point))
+            if (point < box_min).any() or (point > box_max).any():
                 continue
             if winding_number(triangles, point) > INSIDE_WINDING:
-                found.append((geometry.geometryObjects[inner].name.removeprefix("box:"),
-                              geometry.geometryObjects[outer].name.removeprefix("box:")))
+                found.append((inner_name, outer_name))
                 break
     return found
