@@ -309,14 +309,17 @@ def format_tables(rows) -> str:
     return "\n".join(lines)
 
 
-def run(robots, box_counts, scenes, seed, duration=DURATION, ompl_budget_s=OMPL_BUDGET_S, progress=None):
-    """Every (robot, box count) row: ``[(row dict, [SceneResult, ...]), ...]``."""
+def run(robots, box_counts, scenes, seed, duration=DURATION, ompl_budget_s=OMPL_BUDGET_S, progress=None, only=None):
+    """Every (robot, box count) row: ``[(row dict, [SceneResult, ...]), ...]``. ``only``: scene
+    indices (as ``--verbose`` numbers them) to run, of the ``scenes`` drawn; None: all."""
     rows = []
     for name in robots:
         robot = load_robot(name)
         for boxes in box_counts:
             results = []
             for scene in make_scenes(robot, scenes, boxes, seed):
+                if only is not None and scene.index not in only:
+                    continue
                 results.append(run_scene(robot, scene, duration, ompl_budget_s))
                 if progress is not None:
                     progress(name, boxes, scene, results[-1])
@@ -333,6 +336,8 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=1, help="scene seed (default 1)")
     parser.add_argument("--quick", action="store_true", help="3 scenes per row, 1 s OMPL budget (a smoke run)")
     parser.add_argument("--verbose", action="store_true", help="one line per scene on stderr")
+    parser.add_argument("--only", nargs="+", type=int, metavar="INDEX",
+                        help="run only these scenes (indices as --verbose numbers them) of the --scenes drawn")
     args = parser.parse_args(argv)
     scenes = 3 if args.quick else args.scenes
     budget = 1.0 if args.quick else OMPL_BUDGET_S
@@ -346,11 +351,14 @@ def main(argv=None) -> int:
                   f"{peaks} {result.message[:160]} {result.recheck}", file=sys.stderr)
 
     started = time.time()
-    rows = run(args.robot, args.boxes, scenes, args.seed, ompl_budget_s=budget, progress=progress)
+    if args.only is not None and not all(0 <= index < scenes for index in args.only):
+        parser.error(f"--only: scene indices must lie in 0..{scenes - 1}, got {args.only}")
+    only = None if args.only is None else set(args.only)
+    rows = run(args.robot, args.boxes, scenes, args.seed, ompl_budget_s=budget, progress=progress, only=only)
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
     print(f"# peakforce-bench-random --robot {' '.join(args.robot)} --scenes {scenes} --boxes "
           f"{' '.join(r[0]['boxes'] for r in rows[:len(args.boxes)])} --seed {args.seed}"
-          f"{' --quick' if args.quick else ''}")
+          f"{' --quick' if args.quick else ''}{'' if only is None else ' --only ' + ' '.join(map(str, args.only))}")
     print(f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {machine_description()}, load average "
           f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f} at the end, {time.time() - started:.0f} s")
     print(format_tables([row for row, _ in rows]))

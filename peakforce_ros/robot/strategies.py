@@ -56,6 +56,7 @@ from peakforce_ros.robot.joint_path import (
     straight_joint_line,
 )
 from peakforce_ros.robot.joint_limits import JointLimits
+from peakforce_ros.robot.path_smoothing import smooth_for_peak_force
 from peakforce_ros.robot.repair import Collision, CollisionRepair, via_key
 from peakforce_ros.robot.retiming import retime_min_peak_force, shortest_duration
 from peakforce_ros.robot.sampling import certified_path, sample_collision_free_path
@@ -499,6 +500,33 @@ class RetimedPath:
         return path.q
 
 
+def _smoothed(request, peak, joint_plan, path, limits):
+    """The plan along ``path`` (a sampled joint path's spline) with the path reshaped for a lower
+    re-timed peak base force (:func:`.path_smoothing.smooth_for_peak_force`); each stepped path is
+    re-timed and checked as the sampled ones are, so the plan returned is never worse than ``joint_plan``."""
+    from peakforce_ros.robot.maneuver import _check_joint_limits  # the pipeline's check (imports this module)
+
+    def evaluate(path, below):
+        try:
+            plan = _retimed_plan(request, path, "smoothed joint path", check=False)
+            peak = peak_base_force(request, plan)
+            if peak >= below:
+                return None  # not worth the checks
+            _check_joint_limits(request.robot, limits, plan)
+        except (InfeasibleError, InvalidRequestError):
+            return None
+        return None if _collision_of(request, plan, "smoothed joint path") is not None else (peak, plan)
+
+    tick = time.perf_counter()
+    smoothed = smooth_for_peak_force(request.robot, request.checker, path, joint_plan, peak, request.gravity,
+                                     limits, evaluate, deadline=request.budget.deadline)
+    request.timings["smoothing_s"] = time.perf_counter() - tick
+    request.diagnostics["smoothing"] = {"initial_peak": smoothed.initial_peak, "peak": smoothed.peak,
+                                        "evaluations": smoothed.evaluations, "accepted": smoothed.accepted,
+                                        "cpu_s": smoothed.cpu_s, "stopped": smoothed.stopped}
+    return smoothed.plan
+
+
 class SampledPathRetimed:
     """Collision-free joint paths from a sampling planner (OMPL RRTConnect, a few seeds), each shortened
     (:data:`SAMPLING_SHORTEN_S`) and re-timed the same way; the lowest peak base force wins.
@@ -560,7 +588,7 @@ class SampledPathRetimed:
         request.diagnostics["sampled_length"] = sampled.length  # rad, the polyline the spline follows
         request.diagnostics["sampled_seed"] = seed
         request.diagnostics["sampled_candidates_checked"] = pool.checked
-        return joint_plan
+        return _smoothed(request, best[0], joint_plan, sampled.path, limits)
 
     @staticmethod
     def _too_long(request, paths, limits):

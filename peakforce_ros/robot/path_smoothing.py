@@ -1,0 +1,427 @@
+"""A collision-free joint path reshaped for a lower re-timed peak base force.
+
+The re-timing (:mod:`.retiming`) finds the force-minimal timing along a *fixed* joint path; which
+path it is given decides most of the peak. Without gravity the force is ``-m a_cm``, and along a
+timed path the CM acceleration ``a(t) = d^2/dt^2 c(q(t))`` depends on the path's shape. This
+module moves the path's way-points so that the peak drops, by sequential convex programming
+alternating with the re-timing:
+
+1. Along the current plan (the path ``q(s)``, a natural cubic spline through way-points ``W``
+   at fixed path parameters, those of the first path's chord lengths, and its force-minimal
+   timing ``s(t)``), a change ``dW`` of the free way-points changes the joint motion by
+   ``dq(t) = B(s(t)) dW`` exactly (``B``: the spline's cardinal functions) and the CM by
+   ``J_cm(q(t)) dq(t)`` to first order (``pin.jacobianCenterOfMass``), so the CM acceleration by
+   the second time difference of that at the samples (``h`` apart, rest at both ends). One
+   second-order cone program (Clarabel)
+
+       minimise    F + w |dW|^2
+       subject to  |m (a_i + da_i(dW) - g)| <= F                 at the samples i,
+                   joint velocities (and accelerations) within the limits at the same timing,
+                   positions within the limits less :data:`.joint_path.LIMIT_MARGIN`,
+                   d_p(q_k) + grad d_p . dq_k >= min(d_p(q_k), margin_p + CLEARANCE)
+                                                  for the robot/box and self-collision pairs p
+                                                  that a step can bring that close, at twice
+                                                  the force samples' density,
+                   |dW|_inf <= rho  (trust region)
+
+   gives the step: a path along which the *same* timing would run with peak ``F``. The
+   distances ``d_p`` and their gradients come from coal (nearest points on the two geometries,
+   their velocities from Pinocchio's joint Jacobians), for the pairs of the plan's
+   :class:`.obstacles.CollisionChecker`: on the links' convex hulls (fast, and never farther
+   than the meshes), on the meshes where the hulls come near; a bounding-sphere test skips the
+   pairs far apart, and rows that no step within the trust region can reach are left out.
+2. The stepped path is re-timed and checked by the caller's ``evaluate`` (the same re-timing,
+   the certified collision check and the limit check as any candidate plan); it is accepted
+   only when it is collision-free and within the limits and its re-timed peak (RNEA on the
+   output samples, the real objective) is lower. Then the trust region grows and the next
+   step is linearised along the new timing; otherwise it shrinks.
+
+It stops after :data:`MAX_EVALUATIONS` re-timings, once ``cpu_budget_s`` of this thread's CPU
+time is spent (checked before each step), at a deadline, or when no step within the smallest
+trust region predicts a gain. The result is never worse than
+the plan it started from (which it returns unchanged when no step is accepted).
+"""
+
+from __future__ import annotations
+
+import time
+import weakref
+from dataclasses import dataclass
+
+import clarabel
+import coal
+import numpy as np
+import pinocchio as pin
+import scipy.sparse as sp
+import toppra
+from scipy.interpolate import CubicSpline
+
+from peakforce_ros.robot.geometric_path import as_joint_path
+from peakforce_ros.robot.joint_path import LIMIT_MARGIN
+from peakforce_ros.robot.path_dynamics import LIMIT_SAFETY
+
+#: Samples of the plan (equally spaced in time) at which the cone program bounds the force.
+FORCE_SAMPLES = 30
+#: Pairs whose distance is within what a step can move them (at most this fraction of the robot's
+#: size, ``RobotModel.reach_scale``) of their margin plus CLEARANCE get a linearised distance row.
+ACTIVATION = 0.2
+#: m: the clearance (on top of a pair's margin) the rows ask of a pair that has it; the spline
+#: between the samples and the re-timed samples between them need some room.
+CLEARANCE = 0.01
+#: m: where a pair's convex hulls come closer than this (above its margin), the distance is the meshes'.
+MESH_DISTANCE = 2 * CLEARANCE
+#: rad: the trust region on every way-point coordinate: first, largest, smallest.
+TRUST_FIRST, TRUST_MAX, TRUST_MIN = 0.1, 0.4, 0.01
+#: Weight of the squared step (per rad^2) as a fraction of the current peak (N).
+STEP_WEIGHT = 1e-3
+#: A step is tried only if the cone program predicts at least this relative gain, and accepted
+#: only if the re-timed peak drops by at least this fraction.
+MIN_GAIN = 2e-3
+#: At most this many stepped paths are re-timed (each costs a re-timing and a collision check).
+MAX_EVALUATIONS = 4
+#: Default CPU budget (s, this thread) of one smoothing.
+CPU_BUDGET_S = 0.15
+
+
+@dataclass(frozen=True)
+class SmoothedPath:
+    """Result of :func:`smooth_for_peak_force`.
+
+    ``path`` (toppra spline, rad) the plan follows, ``plan`` (what ``evaluate`` returned, or the
+    plan given), ``peak`` (N, its re-timed peak), ``initial_peak`` (N),
+    ``evaluations`` (stepped paths re-timed), ``accepted`` (steps kept), ``cpu_s`` (this
+    thread's CPU time, s), ``stopped`` (why it ended).
+    """
+
+    path: object
+    plan: object
+    peak: float
+    initial_peak: float
+    evaluations: int
+    accepted: int
+    cpu_s: float
+    stopped: str
+
+
+def smooth_for_peak_force(robot, checker, path, plan, peak, gravity, limits, evaluate,
+                          cpu_budget_s=CPU_BUDGET_S, deadline=None, max_evaluations=MAX_EVALUATIONS) -> SmoothedPath:
+    """Reshape the joint ``path`` for a lower re-timed peak base force.
+
+    ``path``: way-points (K, nq; rad, start to goal) joined by :func:`.geometric_path.joint_path`,
+    or such a spline itself (a natural cubic toppra spline). ``plan``: the current timing of that
+    path (``t``, ``q``, ``qd``, ``qdd``: samples from rest to rest, s, rad, rad/s, rad/s^2) and
+    ``peak`` (N) its peak base force. ``checker``: the :class:`.obstacles.CollisionChecker` the plan must
+    stay clear with. ``gravity`` (3,) m/s^2 (base frame); ``limits``: :class:`.joint_limits.JointLimits`.
+    ``evaluate(path, below)`` re-times a stepped ``path`` (a toppra spline) and returns
+    ``(peak, plan)``, or None when the plan is not acceptable (collides, breaks a limit, no
+    timing fits) or its peak is not below ``below`` (N; it may skip the checks then). ``cpu_budget_s``: this
+    thread's CPU time (s) after which no further step starts; ``deadline``: a ``time.monotonic()``
+    value with the same effect. See the module docstring.
+    """
+    started = time.thread_time()
+    path = as_joint_path(path)
+    knots = np.array(path.ss_waypoints, dtype=float)  # kept: a step moves the way-points, not their parameters
+    current = (np.array(path.waypoints[1], dtype=float), plan, float(peak))  # duplicates dropped
+    initial = float(peak)
+    rho = TRUST_FIRST
+    evaluations = accepted = 0
+    stopped = "evaluations"
+    linearised = None
+    while evaluations < max_evaluations:
+        if time.thread_time() - started > cpu_budget_s:
+            stopped = "cpu budget"
+            break
+        if deadline is not None and time.monotonic() > deadline:
+            stopped = "deadline"
+            break
+        W, plan_now, peak_now = current
+        if linearised is None:
+            linearised = _ConeStep(robot, checker, knots, W, plan_now, gravity, limits, peak_now, rho)
+        step, predicted = linearised.solve(rho)
+        if step is None or predicted > peak_now * (1.0 - MIN_GAIN):
+            rho *= 0.5
+            if rho < TRUST_MIN:
+                stopped = "no predicted gain" if step is not None else "no cone solution"
+                break
+            continue
+        trial = W + step
+        evaluations += 1
+        result = evaluate(_spline(knots, trial), peak_now * (1.0 - MIN_GAIN))
+        if result is not None and result[0] < peak_now * (1.0 - MIN_GAIN):
+            current = (trial, result[1], float(result[0]))
+            linearised = None
+            accepted += 1
+            rho = min(TRUST_MAX, 2.0 * rho)
+        else:
+            rho *= 0.5
+            if rho < TRUST_MIN:
+                stopped = "trust region"
+                break
+    W, plan_now, peak_now = current
+    return SmoothedPath(_spline(knots, W), plan_now, peak_now, initial, evaluations, accepted, time.thread_time() - started, stopped)
+
+
+def _spline(knots, waypoints):
+    """The natural cubic spline through ``waypoints`` (K, nq) at path parameters ``knots`` (K,): the
+    :func:`.geometric_path.joint_path` of the first iterate, its way-points moved."""
+    return toppra.SplineInterpolator(knots, waypoints, bc_type="natural")
+
+
+def _path_parameters(path, q):
+    """Path parameters (M,) of configurations ``q`` (M, nq) that lie on ``path``, in order: the
+    samples' arc length matched to the path's, then one projection step."""
+    s0, s1 = path.path_interval
+    fine = np.linspace(s0, s1, 2001)
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path(fine), axis=0), axis=1))])
+    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))])
+    s = np.interp(along * (arc[-1] / max(along[-1], 1e-300)), arc, fine)
+    tangent = path(s, 1)
+    s = s + np.einsum("ij,ij->i", q - path(s), tangent) / np.maximum(np.einsum("ij,ij->i", tangent, tangent), 1e-300)
+    return np.clip(s, s0, s1)
+
+
+def _resampled(plan, path, count):
+    """The plan at ``count + 1`` equally spaced times: (s (count+1,) path parameters, q, qd, qdd, h s);
+    between the plan's samples the path parameter and the rates are interpolated linearly."""
+    s_plan = _path_parameters(path, plan.q)
+    t = np.linspace(plan.t[0], plan.t[-1], count + 1)
+    s = np.interp(t, plan.t, s_plan)
+    qd = np.column_stack([np.interp(t, plan.t, column) for column in plan.qd.T])
+    qdd = np.column_stack([np.interp(t, plan.t, column) for column in plan.qdd.T])
+    return s, path(s), qd, qdd, float(t[1] - t[0])
+
+
+class _ConeStep:
+    """The cone program of one iterate (see the module docstring), for trust regions up to ``rho`` (rad):
+    the limit and distance rows that no step within ``rho`` can reach are left out.
+
+    The plan is resampled at ``2 FORCE_SAMPLES + 1`` equally spaced times (the path between two
+    force samples can swing closer to a box: the limit and distance rows are at all of them, the
+    force cones at every second one). Variables ``x = (dW, dq, F)``: the free way-points' steps
+    (free * nq), the joint changes at the samples (tied to dW by ``dq_k = B_k dW``, so that the
+    distance and force rows stay sparse) and the peak F (N)."""
+
+    def __init__(self, robot, checker, knots, W, plan, gravity, limits, peak, rho):
+        self.shape = W.shape
+        K, nq = W.shape
+        free = K - 2
+        self.ready = free >= 1  # else nothing to move
+        if not self.ready:
+            return
+        path = _spline(knots, W)
+        s, q, qd, qdd, h = _resampled(plan, path, 2 * FORCE_SAMPLES)
+        spline = CubicSpline(knots, np.eye(K), bc_type="natural")
+        basis = [spline(s, order)[:, 1:-1] for order in (0, 1, 2)]  # (M, free): dq, dq/ds, d2q/ds2 per dW
+        tangent, curvature = path(s, 1), path(s, 2)
+        norm2 = np.maximum(np.einsum("ij,ij->i", tangent, tangent), 1e-300)
+        sd = np.einsum("ij,ij->i", qd, tangent) / norm2
+        sdd = np.einsum("ij,ij->i", qdd - curvature * (sd**2)[:, None], tangent) / norm2
+        M = len(s)
+        n_w, n_q = free * nq, M * nq
+        self.n_w, self.col_f = n_w, n_w + n_q
+        rows, cols, values, rhs = [], [], [], []
+
+        def entries(local_rows, columns, coefficients):
+            """Entries (broadcast together) of the rows about to be closed by :func:`close`."""
+            local_rows, columns, coefficients = np.broadcast_arrays(local_rows, columns, coefficients)
+            rows.append(local_rows.reshape(-1) + sum(len(r) for r in rhs))
+            cols.append(columns.reshape(-1))
+            values.append(coefficients.reshape(-1))
+
+        def close(right):
+            rhs.append(np.asarray(right, dtype=float).reshape(-1))
+
+        w_col = np.arange(n_w).reshape(free, nq)  # column of dW[f, j]
+        q_col = n_w + np.arange(n_q).reshape(M, nq)  # column of dq[k, j]
+        # zero cone: dq_kj - sum_f B_kf dW_fj = 0
+        tie = np.arange(n_q).reshape(M, nq)
+        entries(tie, q_col, 1.0)
+        entries(tie[:, :, None], w_col.T[None, :, :], -basis[0][:, None, :])
+        close(np.zeros(n_q))
+        # linear rows (s = b - A x >= 0): a value beyond its bound already may not go further; only
+        # the rows that a step within rho can reach
+        velocity = limits.velocity * LIMIT_SAFETY
+        acceleration = limits.acceleration * LIMIT_SAFETY
+        lower, upper = limits.lower + LIMIT_MARGIN, limits.upper - LIMIT_MARGIN
+        reach_q = rho * np.abs(basis[0]).sum(axis=1)  # (M,) the largest joint change at each sample
+        for j in range(nq):
+            for sign, room in ((1.0, upper[j] - q[:, j]), (-1.0, q[:, j] - lower[j])):
+                near = np.flatnonzero(room <= reach_q)
+                entries(np.arange(near.size), q_col[near, j], sign)
+                close(np.maximum(room[near], 0.0))
+            rates = []
+            if np.isfinite(velocity[j]):
+                rates.append((basis[1] * sd[:, None], qd[:, j], velocity[j]))
+            if np.isfinite(acceleration[j]):
+                rates.append((basis[2] * (sd**2)[:, None] + basis[1] * sdd[:, None], qdd[:, j], acceleration[j]))
+            for block, value, bound in rates:
+                change = rho * np.abs(block).sum(axis=1)
+                for sign, room in ((1.0, bound - value), (-1.0, bound + value)):
+                    near = np.flatnonzero(room <= change)
+                    entries(np.arange(near.size)[:, None], w_col[:, j][None, :], sign * block[near])
+                    close(np.maximum(room[near], 0.0))
+        self.trust_start = sum(len(r) for r in rhs)
+        for sign in (1.0, -1.0):  # trust region |dW| <= rho
+            entries(np.arange(n_w), np.arange(n_w), sign)
+            close(np.full(n_w, rho))
+        if not checker.empty:
+            samples, gradients, slack = _distance_rows(robot, checker, q, basis[0], rho)
+            entries(np.arange(len(samples))[:, None], q_col[samples], -gradients)
+            close(slack)
+        linear_rows = sum(len(r) for r in rhs) - n_q
+        # force cones at every second sample: (F, m (a_i - g) + m (J dq)''_i), the CM change's second
+        # differences (rest at both ends: even reflection)
+        model, data = robot.model, robot.data
+        mass = float(robot.total_mass)
+        gravity = np.asarray(gravity, dtype=float).reshape(3)
+        force_at = np.arange(0, M, 2)
+        for i in force_at:
+            pin.centerOfMass(model, data, q[i], qd[i], qdd[i], False)
+            entries(0, self.col_f, -1.0)
+            for k, weight in ((2 if i == 0 else i - 2, 1.0), (i, -2.0), (M - 3 if i == M - 1 else i + 2, 1.0)):
+                jacobian = pin.jacobianCenterOfMass(model, data, q[k], False)
+                entries(np.arange(1, 4)[:, None], q_col[k][None, :], -mass * weight / (2.0 * h) ** 2 * jacobian)
+            close(np.concatenate([[0.0], mass * (np.array(data.acom[0]) - gravity)]))
+        total = sum(len(r) for r in rhs)
+        self.A = sp.csc_matrix((np.concatenate(values), (np.concatenate(rows), np.concatenate(cols))),
+                               shape=(total, self.col_f + 1))
+        self.b = np.concatenate(rhs)
+        self.cones = ([clarabel.ZeroConeT(n_q), clarabel.NonnegativeConeT(linear_rows)]
+                      + [clarabel.SecondOrderConeT(4)] * len(force_at))
+        weight = STEP_WEIGHT * max(peak, 1e-9)
+        self.P = sp.diags(np.concatenate([np.full(n_w, 2.0 * weight), np.zeros(n_q + 1)]), format="csc")
+        self.c = np.zeros(self.col_f + 1)
+        self.c[self.col_f] = 1.0
+        self.rho = float(rho)
+
+    def solve(self, rho):
+        """(dW (K, nq), zero rows at start and goal; predicted peak N) for the trust region ``rho`` (rad,
+        at most the one the rows were chosen for), or (None, inf)."""
+        if not self.ready:
+            return None, np.inf
+        b = self.b.copy()
+        b[self.trust_start:self.trust_start + 2 * self.n_w] = min(float(rho), self.rho)
+        for fast in (True, False):
+            settings = clarabel.DefaultSettings()
+            settings.verbose = False
+            settings.iterative_refinement_enable = not fast  # a third less time; the default settings next
+            solution = clarabel.DefaultSolver(self.P, self.c, self.A, b, self.cones, settings).solve()
+            if str(solution.status) in ("Solved", "AlmostSolved"):
+                break
+        else:
+            return None, np.inf
+        x = np.asarray(solution.x)
+        step = np.zeros(self.shape)
+        step[1:-1] = x[:self.n_w].reshape(self.shape[0] - 2, self.shape[1])
+        return step, float(x[self.col_f])
+
+
+def _distance_rows(robot, checker, q, basis, rho):
+    """Linearised distance rows ``-grad d_p(q_k) . dq_k <= d_p(q_k) - min(d_p(q_k), margin_p + CLEARANCE)``
+    at the configurations ``q`` (M, nq) of the path, for the pairs within what a step within the
+    trust region ``rho`` (rad) can move them (the joints' sweep radii times the largest joint
+    change, at most ACTIVATION of the robot's size) of their margin plus CLEARANCE, and of those only the rows that
+    the linearised distance can reach within ``rho``. Returns (index into q (R,), gradient (R, nq) m/rad,
+    right-hand side (R,) m). ``basis`` (M, free): where its row is zero (start, goal) nothing moves.
+    The distances are the convex hulls' (:func:`_hull_geometry`: no more than the meshes', and GJK
+    is fast on them), the meshes' where the hulls are within MESH_DISTANCE of the margin."""
+    geometry = _hull_geometry(robot, checker)
+    gdata = geometry.createData()
+    model, mdata = robot.model, checker.model_data
+    objects = geometry.geometryObjects
+    first = [int(p.first) for p in geometry.collisionPairs]
+    second = [int(p.second) for p in geometry.collisionPairs]
+    is_box = np.array([objects[b].name.startswith("box:") for b in second])
+    margins = np.where(is_box, checker.margin, checker.self_margin)
+    centres_local, radii = _bounding_spheres(geometry)
+    radius = radii[first] + radii[second]
+    M, pairs = len(q), len(first)
+    joint_change = rho * np.abs(basis).sum(axis=1)  # (M,) the largest change of any joint at each configuration
+    reach = joint_change * float(np.sum(checker.sweep_radii))
+    slack = np.full((M, pairs), np.inf)  # distance above margin + CLEARANCE, where the pair is near
+    gradients = np.zeros((M, pairs, robot.nq))
+    for k in range(M):
+        if not np.any(basis[k]):
+            continue
+        pin.forwardKinematics(model, mdata, q[k])
+        pin.updateGeometryPlacements(model, mdata, geometry, gdata)
+        centres = np.array([placement.act(c) for placement, c in zip(gdata.oMg, centres_local)])
+        bound = np.linalg.norm(centres[first] - centres[second], axis=1) - radius
+        active = margins + CLEARANCE + min(ACTIVATION * robot.reach_scale, reach[k])
+        jacobians_ready = meshes_placed = False
+        for p in np.flatnonzero(bound < active).tolist():
+            result = pin.computeDistance(geometry, gdata, p)
+            distance = float(result.min_distance)
+            if distance > active[p]:
+                continue
+            if distance < margins[p] + MESH_DISTANCE:  # near: the hull can be well off a concave mesh
+                if not meshes_placed:
+                    pin.updateGeometryPlacements(model, mdata, checker.geometry, checker.geometry_data)
+                    meshes_placed = True
+                result = pin.computeDistance(checker.geometry, checker.geometry_data, p)
+                distance = float(result.min_distance)
+            if not jacobians_ready:
+                pin.computeJointJacobians(model, mdata, q[k])
+                jacobians_ready = True
+            p1, p2 = np.array(result.getNearestPoint1()), np.array(result.getNearestPoint2())
+            normal = p2 - p1
+            length = float(np.linalg.norm(normal))
+            normal = normal / length if length > 1e-9 else np.array(result.normal)
+            gradient = -normal @ _point_jacobian(model, mdata, objects[first[p]].parentJoint, p1)
+            if not is_box[p]:
+                gradient += normal @ _point_jacobian(model, mdata, objects[second[p]].parentJoint, p2)
+            slack[k, p] = distance - (margins[p] + CLEARANCE)
+            gradients[k, p] = gradient
+    # a row binds only if the linearised distance can fall by its slack within the trust region
+    reachable = np.abs(gradients).sum(axis=2) * joint_change[:, None]
+    rows, columns = np.nonzero(np.isfinite(slack) & (slack <= reachable))
+    return rows, gradients[rows, columns], np.maximum(slack[rows, columns], 0.0)
+
+
+_HULLS = weakref.WeakKeyDictionary()
+
+
+def _hull_geometry(robot, checker):
+    """A geometry model with the checker's objects and pairs, the robot's meshes replaced by their
+    convex hulls (computed once per robot, on copies: the robot's own shapes are left as they are)."""
+    hulls = _HULLS.get(robot)
+    if hulls is None:
+        hulls = []
+        for obj in robot.collision_model.geometryObjects:
+            shape = obj.geometry
+            if isinstance(shape, coal.BVHModelBase):
+                shape = shape.clone()
+                shape.buildConvexHull(False, "Qt")
+                shape = shape.convex
+            hulls.append(shape)
+        _HULLS[robot] = hulls
+    geometry = pin.GeometryModel()
+    for k, obj in enumerate(checker.geometry.geometryObjects):
+        copy = obj.copy()
+        if k < len(hulls):
+            copy.geometry = hulls[k]
+        geometry.addGeometryObject(copy)
+    for pair in checker.geometry.collisionPairs:
+        geometry.addCollisionPair(pin.CollisionPair(pair.first, pair.second))
+    return geometry
+
+
+def _point_jacobian(model, data, joint, point):
+    """(3, nq) Jacobian of the base-frame velocity of ``point`` (base frame) fixed to ``joint`` (0: the base)."""
+    if joint == 0:
+        return np.zeros((3, model.nv))
+    jac = pin.getJointJacobian(model, data, joint, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+    r = point - data.oMi[joint].translation
+    skew = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+    return jac[:3] - skew @ jac[3:]
+
+
+def _bounding_spheres(geometry):
+    """Per geometry object, the centre (its own frame) and radius (m) of a sphere holding it: ((G, 3), (G,))."""
+    centres, radii = [], []
+    for obj in geometry.geometryObjects:
+        shape = obj.geometry
+        shape.computeLocalAABB()
+        centres.append(np.array(shape.aabb_center))
+        radii.append(float(shape.aabb_radius))
+    return np.array(centres), np.array(radii)

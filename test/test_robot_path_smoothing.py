@@ -1,0 +1,124 @@
+"""Path smoothing for the re-timed peak force: lower peaks, the boxes kept out, never worse."""
+
+import numpy as np
+import pytest
+
+from peakforce_ros.errors import InfeasibleError, InvalidRequestError
+from peakforce_ros.robot import CollisionChecker, ObstacleBox, RobotModel
+from peakforce_ros.robot.joint_limits import JointLimits
+from peakforce_ros.robot.obstacles import validate_boxes
+from peakforce_ros.robot.path_smoothing import smooth_for_peak_force
+from peakforce_ros.robot.retiming import retime_min_peak_force
+from peakforce_ros.robot.sampling import sample_collision_free_path
+from peakforce_ros.robot.wrench import base_wrench
+
+# The two-link paper arm over its table (config/scenarios/paper_two_link.yaml), 5 s.
+START = np.array([0.2389, -2.2374])
+GOAL = np.array([0.5641, -0.9799])
+TABLE = ObstacleBox("table", (7.6, -1.0, 0.0), size=(2.8, 2.0, 1.0))
+MARGIN = 0.01
+DURATION = 5.0
+RATE_HZ = 100.0
+GRAVITY = np.zeros(3)
+
+
+@pytest.fixture(scope="module")
+def two_link():
+    return RobotModel.paper_two_link()
+
+
+class Samples:
+    def __init__(self, trajectory):
+        self.t, self.q = trajectory.t, trajectory.positions
+        self.qd, self.qdd = trajectory.velocities, trajectory.accelerations
+
+
+class Evaluator:
+    """Re-times a stepped path as the planner does and accepts it only when clear of ``checker``'s boxes;
+    records every path it was given."""
+
+    def __init__(self, robot, checker, limits):
+        self.robot, self.checker, self.limits = robot, checker, limits
+        self.paths = []
+
+    def __call__(self, path, below):
+        self.paths.append(path)
+        try:
+            retimed = retime_min_peak_force(self.robot, path, DURATION, GRAVITY, self.limits, RATE_HZ)
+        except (InfeasibleError, InvalidRequestError):
+            return None
+        plan = Samples(retimed.trajectory)
+        if retimed.peak_base_force >= below or self.checker.motion_collision_run(
+                plan.t, plan.q, plan.qd, plan.qdd, 1000.0) is not None:
+            return None
+        return retimed.peak_base_force, plan
+
+
+def _sampled_plan(robot, checker, limits):
+    sampled = sample_collision_free_path(robot, checker, START, GOAL, budget_s=2.0, seed=3, limits=limits)
+    retimed = retime_min_peak_force(robot, sampled.path, DURATION, GRAVITY, limits, RATE_HZ)
+    return sampled.waypoints, Samples(retimed.trajectory), retimed.peak_base_force
+
+
+def _table_distance(robot, path, samples=2001):
+    """Smallest distance (m) of the arm from the table along the geometric ``path`` (plain coal distances)."""
+    checker = CollisionChecker(robot, validate_boxes([TABLE], robot), 0.0)
+    import pinocchio as pin
+
+    s = np.linspace(*path.path_interval, samples)
+    smallest = np.inf
+    for q in path(s):
+        pin.updateGeometryPlacements(robot.model, checker.model_data, checker.geometry, checker.geometry_data, q)
+        for pair in range(len(checker.geometry.collisionPairs)):
+            smallest = min(smallest, pin.computeDistance(checker.geometry, checker.geometry_data, pair).min_distance)
+    return smallest
+
+
+def test_smoothing_lowers_the_re_timed_peak_and_the_plan_stays_clear(two_link):
+    limits = JointLimits.from_robot(two_link)
+    checker = CollisionChecker(two_link, validate_boxes([TABLE], two_link), MARGIN)
+    waypoints, plan, peak = _sampled_plan(two_link, checker, limits)
+    evaluate = Evaluator(two_link, checker, limits)
+    smoothed = smooth_for_peak_force(two_link, checker, waypoints, plan, peak, GRAVITY, limits, evaluate,
+                                     cpu_budget_s=10.0, max_evaluations=6)
+    assert smoothed.initial_peak == peak
+    assert smoothed.accepted >= 1
+    assert smoothed.peak < 0.9 * peak  # measured: 0.62 N -> 0.53 N
+    # the plan returned is the re-timed smoothed path: its peak is RNEA's, it is clear, within the limits, rest to rest
+    result = smoothed.plan
+    wrench = base_wrench(two_link, result.t, result.q, result.qd, result.qdd, GRAVITY)
+    assert wrench.peak_force == pytest.approx(smoothed.peak, rel=1e-12)
+    assert checker.motion_collision_run(result.t, result.q, result.qd, result.qdd, 1000.0) is None
+    assert np.all(np.abs(result.qd) <= limits.velocity)
+    np.testing.assert_allclose(result.q[0], START, atol=1e-12)
+    np.testing.assert_allclose(result.q[-1], GOAL, atol=1e-12)
+    np.testing.assert_allclose(result.qd[[0, -1]], 0.0, atol=1e-12)
+    np.testing.assert_allclose(smoothed.path(smoothed.path.path_interval[1]), GOAL, atol=1e-12)
+
+
+def test_the_table_keeps_every_step_out_and_without_it_the_path_would_enter(two_link):
+    limits = JointLimits.from_robot(two_link)
+    checker = CollisionChecker(two_link, validate_boxes([TABLE], two_link), MARGIN)
+    waypoints, plan, peak = _sampled_plan(two_link, checker, limits)
+    evaluate = Evaluator(two_link, checker, limits)
+    smooth_for_peak_force(two_link, checker, waypoints, plan, peak, GRAVITY, limits, evaluate, cpu_budget_s=10.0,
+                          max_evaluations=6)
+    assert evaluate.paths
+    # the linearised distance rows keep each stepped path out of the table, not just the acceptance test
+    assert min(_table_distance(two_link, path) for path in evaluate.paths) > 0.0
+    # with nothing to collide with, the same smoothing takes the path into the table
+    nothing = CollisionChecker(two_link, (), MARGIN)
+    free = smooth_for_peak_force(two_link, nothing, waypoints, plan, peak, GRAVITY, limits,
+                                 Evaluator(two_link, nothing, limits), cpu_budget_s=10.0, max_evaluations=6)
+    assert free.accepted >= 1
+    assert _table_distance(two_link, free.path) < 0.0
+
+
+def test_no_acceptable_step_returns_the_plan_it_was_given(two_link):
+    limits = JointLimits.from_robot(two_link)
+    checker = CollisionChecker(two_link, validate_boxes([TABLE], two_link), MARGIN)
+    waypoints, plan, peak = _sampled_plan(two_link, checker, limits)
+    smoothed = smooth_for_peak_force(two_link, checker, waypoints, plan, peak, GRAVITY, limits,
+                                     lambda path, below: None, cpu_budget_s=10.0, max_evaluations=3)
+    assert smoothed.plan is plan and smoothed.peak == peak and smoothed.accepted == 0
+    assert smoothed.evaluations == 3
