@@ -61,7 +61,7 @@ from peakforce_ros.robot.joint_path import LIMIT_MARGIN
 from peakforce_ros.robot.path_dynamics import LIMIT_SAFETY
 
 #: Samples of the plan (equally spaced in time) at which the cone program bounds the force.
-FORCE_SAMPLES = 30
+FORCE_SAMPLES = 24
 #: Pairs whose distance is within what a step can move them (at most this fraction of the robot's
 #: size, ``RobotModel.reach_scale``) of their margin plus CLEARANCE get a linearised distance row.
 ACTIVATION = 0.2
@@ -80,7 +80,7 @@ MIN_GAIN = 2e-3
 #: At most this many stepped paths are re-timed (each costs a re-timing and a collision check).
 MAX_EVALUATIONS = 4
 #: Default CPU budget (s, this thread) of one smoothing.
-CPU_BUDGET_S = 0.15
+CPU_BUDGET_S = 0.12
 
 
 @dataclass(frozen=True)
@@ -323,6 +323,7 @@ def _distance_rows(robot, checker, q, basis, rho):
     change, at most ACTIVATION of the robot's size) of their margin plus CLEARANCE, and of those only the rows that
     the linearised distance can reach within ``rho``. Returns (index into q (R,), gradient (R, nq) m/rad,
     right-hand side (R,) m). ``basis`` (M, free): where its row is zero (start, goal) nothing moves.
+    M is odd: a pair is looked at on an odd configuration only when it is near on a neighbour.
     The distances are the convex hulls' (:func:`_hull_geometry`: no more than the meshes', and GJK
     is fast on them), the meshes' where the hulls are within MESH_DISTANCE of the margin."""
     geometry = _hull_geometry(robot, checker)
@@ -340,18 +341,34 @@ def _distance_rows(robot, checker, q, basis, rho):
     reach = joint_change * float(np.sum(checker.sweep_radii))
     slack = np.full((M, pairs), np.inf)  # distance above margin + CLEARANCE, where the pair is near
     gradients = np.zeros((M, pairs, robot.nq))
-    for k in range(M):
-        if not np.any(basis[k]):
+    # the even configurations first, each pair skipped while a lower bound on its distance (the last
+    # one found less the sweep since: radii times the joint motion) keeps it away; an odd
+    # configuration only for the pairs near at a neighbour
+    known = np.full(pairs, -np.inf)  # lower bound (m) on each pair's distance at the last even configuration
+    previous = q[0]
+    for k in list(range(0, M, 2)) + list(range(1, M, 2)):
+        active = margins + CLEARANCE + min(ACTIVATION * robot.reach_scale, reach[k])
+        if k % 2 == 0:
+            known = known - float(np.abs(q[k] - previous) @ checker.sweep_radii)
+            previous = q[k]
+            candidates = known < active
+        else:
+            candidates = np.isfinite(slack[k - 1]) | np.isfinite(slack[min(k + 1, M - 1)])
+        if not np.any(basis[k]) or not candidates.any():
             continue
         pin.forwardKinematics(model, mdata, q[k])
         pin.updateGeometryPlacements(model, mdata, geometry, gdata)
         centres = np.array([placement.act(c) for placement, c in zip(gdata.oMg, centres_local)])
-        bound = np.linalg.norm(centres[first] - centres[second], axis=1) - radius
-        active = margins + CLEARANCE + min(ACTIVATION * robot.reach_scale, reach[k])
-        jacobians_ready = meshes_placed = False
-        for p in np.flatnonzero(bound < active).tolist():
+        spheres = np.linalg.norm(centres[first] - centres[second], axis=1) - radius
+        if k % 2 == 0:
+            known = np.where(candidates, spheres, known)
+        jacobians = None
+        meshes_placed = False
+        for p in np.flatnonzero(candidates & (spheres < active)).tolist():
             result = pin.computeDistance(geometry, gdata, p)
             distance = float(result.min_distance)
+            if k % 2 == 0:
+                known[p] = distance
             if distance > active[p]:
                 continue
             if distance < margins[p] + MESH_DISTANCE:  # near: the hull can be well off a concave mesh
@@ -360,16 +377,16 @@ def _distance_rows(robot, checker, q, basis, rho):
                     meshes_placed = True
                 result = pin.computeDistance(checker.geometry, checker.geometry_data, p)
                 distance = float(result.min_distance)
-            if not jacobians_ready:
+            if jacobians is None:
                 pin.computeJointJacobians(model, mdata, q[k])
-                jacobians_ready = True
+                jacobians = {}
             p1, p2 = np.array(result.getNearestPoint1()), np.array(result.getNearestPoint2())
             normal = p2 - p1
             length = float(np.linalg.norm(normal))
             normal = normal / length if length > 1e-9 else np.array(result.normal)
-            gradient = -normal @ _point_jacobian(model, mdata, objects[first[p]].parentJoint, p1)
+            gradient = -_approach_rate(model, mdata, jacobians, objects[first[p]].parentJoint, p1, normal)
             if not is_box[p]:
-                gradient += normal @ _point_jacobian(model, mdata, objects[second[p]].parentJoint, p2)
+                gradient += _approach_rate(model, mdata, jacobians, objects[second[p]].parentJoint, p2, normal)
             slack[k, p] = distance - (margins[p] + CLEARANCE)
             gradients[k, p] = gradient
     # a row binds only if the linearised distance can fall by its slack within the trust region
@@ -406,14 +423,18 @@ def _hull_geometry(robot, checker):
     return geometry
 
 
-def _point_jacobian(model, data, joint, point):
-    """(3, nq) Jacobian of the base-frame velocity of ``point`` (base frame) fixed to ``joint`` (0: the base)."""
+def _approach_rate(model, data, jacobians, joint, point, direction):
+    """(nq,) rate of ``direction . point`` (base frame) for ``point`` fixed to ``joint`` (0: the base):
+    ``direction . (v_o + w x r) = direction . v_o + (r x direction) . w`` with the joint's Jacobian
+    (``jacobians``: a cache per configuration, after ``pin.computeJointJacobians``)."""
     if joint == 0:
-        return np.zeros((3, model.nv))
-    jac = pin.getJointJacobian(model, data, joint, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-    r = point - data.oMi[joint].translation
-    skew = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
-    return jac[:3] - skew @ jac[3:]
+        return np.zeros(model.nv)
+    jac = jacobians.get(joint)
+    if jac is None:
+        jac = jacobians[joint] = pin.getJointJacobian(model, data, joint, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+    r, d = point - data.oMi[joint].translation, direction
+    moment = np.array([r[1] * d[2] - r[2] * d[1], r[2] * d[0] - r[0] * d[2], r[0] * d[1] - r[1] * d[0]])
+    return d @ jac[:3] + moment @ jac[3:]
 
 
 def _bounding_spheres(geometry):
