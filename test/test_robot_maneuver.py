@@ -382,7 +382,10 @@ def test_the_sampled_strategy_keeps_the_lowest_peak_of_several_seeds(two_link):
             eager.append(peak_base_force(request, _retimed_plan(request, path, f"seed {seed}")))
         except (NoCollisionFreePlanError, InfeasibleError):
             continue
-    assert best == pytest.approx(min(eager), rel=1e-9)
+    # the winner is the one the path smoothing starts from; what it returns is never worse
+    assert request.diagnostics["smoothing"]["initial_peak"] == pytest.approx(min(eager), rel=1e-9)
+    assert best == pytest.approx(request.diagnostics["smoothing"]["peak"], rel=1e-12)
+    assert best <= min(eager)
     assert request.diagnostics["sampled_candidates_checked"] < seeds
 
 
