@@ -83,7 +83,7 @@ def test_smoothing_lowers_the_re_timed_peak_and_the_plan_stays_clear(two_link):
                                      cpu_budget_s=10.0, max_evaluations=6)
     assert smoothed.initial_peak == peak
     assert smoothed.accepted >= 1
-    assert smoothed.peak < 0.9 * peak  # measured: 0.62 N -> 0.53 N
+    assert smoothed.peak < 0.5 * peak  # measured: 1.82 N -> 0.46 N in 6 steps
     # the plan returned is the re-timed smoothed path: its peak is RNEA's, it is clear, within the limits, rest to rest
     result = smoothed.plan
     wrench = base_wrench(two_link, result.t, result.q, result.qd, result.qdd, GRAVITY)
