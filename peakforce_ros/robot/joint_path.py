@@ -176,6 +176,9 @@ def optimise_joint_path(robot, times, cm_targets, q_init, fixed, limit_margin=LI
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     settings.presolve_enable = False  # keeps the rows, so the data can be updated in place
+    # as for the CM plans (cm_planner.backends): these small, well-scaled subproblems meet the stopping
+    # tolerances without it, and it costs a third of the solve time (the path moves by 1e-12 rad at most)
+    settings.iterative_refinement_enable = False
     solver = None
 
     def merit(qq, com):
