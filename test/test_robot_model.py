@@ -208,10 +208,13 @@ def test_quintic_rate_bounds_hold_between_the_samples_and_are_exact_on_a_smooth_
 
 @pytest.mark.parametrize("name", ["two_link", "ur5", "panda"])
 def test_sweep_radii_bound_the_motion_of_every_collision_geometry(name, two_link, ur5, panda):
-    from peakforce_ros.robot.obstacles import sweep_radii
+    from peakforce_ros.robot.obstacles import geometry_sweep_radii, sweep_radii
 
     robot = {"two_link": two_link, "ur5": ur5, "panda": panda}[name]
     radii = sweep_radii(robot)
+    per_geometry = geometry_sweep_radii(robot)
+    assert per_geometry.shape == (len(robot.collision_model.geometryObjects), robot.nq)
+    np.testing.assert_array_equal(per_geometry.max(axis=0), radii)
     model = robot.model
     geometry = robot.collision_model
     data, geometry_data = model.createData(), geometry.createData()
@@ -230,13 +233,18 @@ def test_sweep_radii_bound_the_motion_of_every_collision_geometry(name, two_link
                 np.array(shape.aabb_local.max_) - np.array(shape.aabb_local.min_))
             placement = geometry_data.oMg[index]
             out.append(local @ np.array(placement.rotation).T + np.array(placement.translation))
-        return np.vstack(out)
+        return np.array(out)  # (geometries, corners, 3)
 
+    tight = 0
     for _ in range(20):
         q1 = rng.uniform(lower, upper)
         q2 = np.clip(q1 + rng.normal(0.0, 0.05, robot.nq), lower, upper)
-        moved = np.linalg.norm(points(q2) - points(q1), axis=1).max()
-        assert moved <= radii @ np.abs(q2 - q1) + 1e-12
+        moved = np.linalg.norm(points(q2) - points(q1), axis=2).max(axis=1)  # per geometry
+        assert moved.max() <= radii @ np.abs(q2 - q1) + 1e-12
+        bounds = per_geometry @ np.abs(q2 - q1)
+        assert np.all(moved <= bounds + 1e-12)
+        tight += int(np.any(bounds < radii @ np.abs(q2 - q1) - 1e-9))
+    assert tight > 0  # the geometries' own bounds are tighter than the robot's for some geometry
 
 
 def _brute_force_run(checker, q_fine):

@@ -143,7 +143,7 @@ class CollisionChecker:
             for b in box_ids:
                 geometry.addCollisionPair(pin.CollisionPair(r, b))
         box_pair_count = len(geometry.collisionPairs)
-        radii, self_pairs, self_radii = _collision_geometry_of(robot)
+        geometry_radii, self_pairs, self_radii = _collision_geometry_of(robot)
         if self_collision:
             for first, second in self_pairs:
                 geometry.addCollisionPair(pin.CollisionPair(robot_ids[first], robot_ids[second]))
@@ -153,11 +153,12 @@ class CollisionChecker:
         self._is_box_pair = np.arange(count) < box_pair_count
         self._box_pair_count = box_pair_count
         self._base_margins = np.where(self._is_box_pair, self.margin, self.self_margin)
-        self.sweep_radii = radii
-        # per pair, the radii (m/rad) of the joints whose motion can change its distance: all
-        # joints for a robot/box pair; for two links, only the joints between them (a motion of
-        # their common ancestors moves both rigidly)
-        self._pair_radii = np.vstack([np.tile(radii, (box_pair_count, 1))] + ([self_radii] if self_collision else []))
+        # per pair, the radii (m/rad) of the joints whose motion can change its distance: for a
+        # robot/box pair, the robot geometry's (:func:`geometry_sweep_radii`: the joints that carry
+        # it); for two links, those of the joints between them (a motion of their common ancestors
+        # moves both rigidly)
+        box_radii = np.array([geometry_radii[r] for r in range(len(robot_ids)) for _ in box_ids]).reshape(-1, robot.nq)
+        self._pair_radii = np.vstack([box_radii] + ([self_radii] if self_collision else []))
         for request, base in zip(self.geometry_data.collisionRequests, self._base_margins):
             request.security_margin = float(base)
             request.break_distance = 0.0
@@ -185,9 +186,9 @@ class CollisionChecker:
         [t_k, t_m+1] is certified collision-free when at t_k the pair is clear by its margin plus
         its sweep over the stretch, where ``sweep = 1.1 * sum_j R_j * max |q_j(t) - q_j(t_k)|``
         (max over the whole stretch, from the Bernstein hulls of its quintic segments; the fine
-        samples are computed only where needed) bounds how far any point of the
-        robot moves from where it was at t_k (``R_j``: see :func:`sweep_radii`); for two links of
-        the robot the sum runs over the joints between them only. The clearance comes from coal's
+        samples are computed only where needed) bounds how far any point of the robot geometry
+        moves from where it was at t_k (``R_j``: that geometry's, see :func:`geometry_sweep_radii`);
+        for two links of the robot the sum runs over the joints between them only. The clearance comes from coal's
         lower bound on the pair's distance, a by-product of one collision query at t_k, so one
         query can certify many intervals (block certification); where that bound is too loose
         for even one interval, the pair is queried with its margin plus the one interval's sweep.
@@ -453,16 +454,18 @@ _COLLISION_GEOMETRY = weakref.WeakKeyDictionary()
 
 
 def _collision_geometry_of(robot):
-    """(sweep radii (nq,), self-collision pairs, their radii (pairs, nq)) of ``robot``, computed once
+    """(per-geometry sweep radii (n_geometries, nq), self-collision pairs, their radii (pairs, nq)) of ``robot``, computed once
     per robot (a checker is made per request; the SRDF and the chains do not change)."""
     cached = _COLLISION_GEOMETRY.get(robot)
     if cached is None:
-        radii = sweep_radii(robot)
+        per_geometry = geometry_sweep_radii(robot)
         pairs = self_collision_pairs(robot)
         objects = robot.collision_model.geometryObjects
-        rows = [np.where(_joints_between(robot.model, objects[a].parentJoint, objects[b].parentJoint), radii, 0.0)
-                for a, b in pairs]
-        cached = (radii, pairs, np.array(rows, dtype=float).reshape(len(pairs), robot.nq))
+        # a joint between two links moves one of them only (the other is 0 in its row); their common
+        # ancestors move both rigidly
+        rows = [np.where(_joints_between(robot.model, objects[a].parentJoint, objects[b].parentJoint),
+                         per_geometry[a] + per_geometry[b], 0.0) for a, b in pairs]
+        cached = (per_geometry, pairs, np.array(rows, dtype=float).reshape(len(pairs), robot.nq))
         _COLLISION_GEOMETRY[robot] = cached
     return cached
 
@@ -483,17 +486,17 @@ def _joints_between(model, joint_a, joint_b) -> np.ndarray:
     return mask
 
 
-def sweep_radii(robot) -> np.ndarray:
-    """R_j (m per rad, or 1 for prismatic joints): no point of the robot's collision geometry
-    moves more than ``sum_j R_j |dq_j|`` when the joints move by dq (a bound for any
+def geometry_sweep_radii(robot) -> np.ndarray:
+    """R_gj (n_geometries, nq; m per rad, or 1 for prismatic joints): no point of the robot's collision
+    geometry g moves more than ``sum_j R_gj |dq_j|`` when the joints move by dq (a bound for any
     configuration: joint-origin distances are bounded by the sums of the joint offsets along the
-    chain, geometries by their bounding spheres)."""
+    chain, the geometry by its bounding sphere); R_gj is 0 for the joints that do not move g."""
     model = robot.model
-    njoints = model.njoints
     parents = list(model.parents)
-    offset = [float(np.linalg.norm(model.jointPlacements[j].translation)) for j in range(njoints)]
-    radii = np.zeros(robot.nq)
-    for geom in robot.collision_model.geometryObjects:
+    offset = [float(np.linalg.norm(model.jointPlacements[j].translation)) for j in range(model.njoints)]
+    objects = robot.collision_model.geometryObjects
+    radii = np.zeros((len(objects), robot.nq))
+    for row, geom in enumerate(objects):
         shape = geom.geometry
         shape.computeLocalAABB()
         extent = float(np.linalg.norm(geom.placement.translation) + np.linalg.norm(shape.aabb_center) + shape.aabb_radius)
@@ -502,7 +505,15 @@ def sweep_radii(robot) -> np.ndarray:
         while joint > 0:
             index = model.joints[joint].idx_q
             prismatic = model.joints[joint].shortname().startswith("JointModelP")
-            radii[index] = max(radii[index], 1.0 if prismatic else distance + extent)
+            radii[row, index] = 1.0 if prismatic else distance + extent
             distance += offset[joint]
             joint = parents[joint]
     return radii
+
+
+def sweep_radii(robot) -> np.ndarray:
+    """R_j (m per rad, or 1 for prismatic joints): no point of the robot's collision geometry
+    moves more than ``sum_j R_j |dq_j|`` when the joints move by dq: the largest
+    :func:`geometry_sweep_radii` of each joint."""
+    per_geometry = geometry_sweep_radii(robot)
+    return per_geometry.max(axis=0) if len(per_geometry) else np.zeros(robot.nq)
