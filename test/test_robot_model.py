@@ -181,6 +181,19 @@ def test_batched_cm_jacobians_and_drifts_equal_the_per_configuration_ones(name, 
         np.testing.assert_allclose(com[k], robot.cm_position(qs[k]), rtol=0, atol=1e-14)
 
 
+@pytest.mark.parametrize("name", ["ur5", "panda"])
+def test_cm_null_space_projector_is_the_pseudo_inverse_one(name, ur5, panda):
+    from peakforce_ros.robot.repair import _cm_null_space_projector
+
+    robot = {"ur5": ur5, "panda": panda}[name]
+    rng = np.random.default_rng(11)
+    for q in rng.uniform(np.maximum(robot.lower_limits, -3.0), np.minimum(robot.upper_limits, 3.0), size=(5, robot.nq)):
+        _, jac = robot.cm_jacobian(q)
+        projector = _cm_null_space_projector(robot, q)
+        np.testing.assert_allclose(projector, np.eye(robot.nq) - np.linalg.pinv(jac) @ jac, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(jac @ projector, 0.0, atol=1e-12)  # moves that leave the CM where it is
+
+
 def test_quintic_resample_reproduces_a_quintic():
     t = np.array([0.0, 0.13, 0.4, 0.41, 1.0])
     coeffs = np.array([1.0, 2.0, -1.0, 3.0, -1.0, 0.5])

@@ -228,9 +228,13 @@ def _skew(v):
 
 
 def _cm_null_space_projector(robot, q):
-    """Projector onto the joint motions at ``q`` that leave the CM where it is (I - J^+ J)."""
+    """Projector onto the joint motions at ``q`` that leave the CM where it is (I - J^+ J, with
+    J^+ = J^T (J J^T)^-1 for a CM Jacobian of full rank; the SVD's pseudo-inverse otherwise)."""
     _, jac = robot.cm_jacobian(q)
-    return np.eye(robot.nq) - np.linalg.pinv(jac) @ jac
+    try:
+        return np.eye(robot.nq) - jac.T @ np.linalg.solve(jac @ jac.T, jac)
+    except np.linalg.LinAlgError:  # rank-deficient: no inverse of J J^T
+        return np.eye(robot.nq) - np.linalg.pinv(jac) @ jac
 
 
 def _projected_step(mapping, cm_target, q, direction, step, shortest):
