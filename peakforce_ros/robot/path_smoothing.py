@@ -36,9 +36,10 @@ alternating with the re-timing:
    output samples, the real objective) is lower. Then the trust region grows and the next
    step is linearised along the new timing; otherwise it shrinks.
 
-It stops after :data:`MAX_EVALUATIONS` re-timings, once ``cpu_budget_s`` of this thread's CPU
-time is spent (checked before each step), at a deadline, or when no step within the smallest
-trust region predicts a gain. The result is never worse than
+It stops after :data:`MAX_EVALUATIONS` re-timings (a count, so the result does not depend on the
+machine's speed), when no step within the smallest trust region predicts a gain, or, as safety
+nets, once ``cpu_budget_s`` of this thread's CPU time is spent or at a deadline (checked before
+each step). The result is never worse than
 the plan it started from (which it returns unchanged when no step is accepted).
 """
 
@@ -77,10 +78,13 @@ STEP_WEIGHT = 1e-3
 #: A step is tried only if the cone program predicts at least this relative gain, and accepted
 #: only if the re-timed peak drops by at least this fraction.
 MIN_GAIN = 2e-3
-#: At most this many stepped paths are re-timed (each costs a re-timing and a collision check).
-MAX_EVALUATIONS = 4
-#: Default CPU budget (s, this thread) of one smoothing.
-CPU_BUDGET_S = 0.12
+#: At most this many stepped paths are re-timed (each costs a cone program, a re-timing and a
+#: collision check: 40-90 ms of CPU on a UR5 or Panda box scene). A count, not a time, so that the
+#: plan does not depend on the machine's speed or load.
+MAX_EVALUATIONS = 3
+#: CPU time (s, this thread) after which no further step starts: a safety net, above what
+#: MAX_EVALUATIONS steps take.
+CPU_BUDGET_S = 0.5
 
 
 @dataclass(frozen=True)
