@@ -59,6 +59,7 @@ from scipy.interpolate import CubicSpline
 
 from peakforce_ros.robot.geometric_path import as_joint_path
 from peakforce_ros.robot.joint_path import LIMIT_MARGIN
+from peakforce_ros.robot.obstacles import geometry_sweep_radii
 from peakforce_ros.robot.path_dynamics import LIMIT_SAFETY
 
 #: Samples of the plan (equally spaced in time) at which the cone program bounds the force.
@@ -323,8 +324,9 @@ class _ConeStep:
 def _distance_rows(robot, checker, q, basis, rho):
     """Linearised distance rows ``-grad d_p(q_k) . dq_k <= d_p(q_k) - min(d_p(q_k), margin_p + CLEARANCE)``
     at the configurations ``q`` (M, nq) of the path, for the pairs within what a step within the
-    trust region ``rho`` (rad) can move them (the joints' sweep radii times the largest joint
-    change, at most ACTIVATION of the robot's size) of their margin plus CLEARANCE, and of those only the rows that
+    trust region ``rho`` (rad) can move them (their geometries' sweep radii,
+    :func:`.obstacles.geometry_sweep_radii`, times the largest joint change, at most ACTIVATION
+    of the robot's size) of their margin plus CLEARANCE, and of those only the rows that
     the linearised distance can reach within ``rho``. Returns (index into q (R,), gradient (R, nq) m/rad,
     right-hand side (R,) m). ``basis`` (M, free): where its row is zero (start, goal) nothing moves.
     M is odd: a pair is looked at on an odd configuration only when it is near on a neighbour.
@@ -342,7 +344,10 @@ def _distance_rows(robot, checker, q, basis, rho):
     radius = radii[first] + radii[second]
     M, pairs = len(q), len(first)
     joint_change = rho * np.abs(basis).sum(axis=1)  # (M,) the largest change of any joint at each configuration
-    reach = joint_change * float(np.sum(checker.sweep_radii))
+    # per pair, how far (m per rad of each joint) its two geometries can approach (the boxes do not move)
+    carried = geometry_sweep_radii(robot)
+    pair_radii = np.array([carried[a] + (carried[b] if b < len(carried) else 0.0) for a, b in zip(first, second)])
+    reach = np.minimum(joint_change[:, None] * pair_radii.sum(axis=1)[None, :], ACTIVATION * robot.reach_scale)
     slack = np.full((M, pairs), np.inf)  # distance above margin + CLEARANCE, where the pair is near
     gradients = np.zeros((M, pairs, robot.nq))
     # the even configurations first, each pair skipped while a lower bound on its distance (the last
@@ -351,9 +356,9 @@ def _distance_rows(robot, checker, q, basis, rho):
     known = np.full(pairs, -np.inf)  # lower bound (m) on each pair's distance at the last even configuration
     previous = q[0]
     for k in list(range(0, M, 2)) + list(range(1, M, 2)):
-        active = margins + CLEARANCE + min(ACTIVATION * robot.reach_scale, reach[k])
+        active = margins + CLEARANCE + reach[k]
         if k % 2 == 0:
-            known = known - float(np.abs(q[k] - previous) @ checker.sweep_radii)
+            known = known - pair_radii @ np.abs(q[k] - previous)
             previous = q[k]
             candidates = known < active
         else:
