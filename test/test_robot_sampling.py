@@ -139,3 +139,31 @@ def test_with_boxes_a_shortened_sampled_path_beats_the_fixed_path_and_the_ompl_p
                                            budget_s=5.0, seed=scene.seed).path
     peer = retime_min_peak_force(robot, peer_path, 3.0).peak_base_force
     assert result.peak_base_force < 0.75 * peer
+
+
+def test_shortening_stops_after_the_first_round_that_gains_less_than_its_threshold():
+    from peakforce_ros.robot import sampling
+
+    lengths = [10.0, 8.0, 7.0, 6.9, 6.0]  # rad after each round: gains 20 %, 14 %, 1.4 % (below 3 %), 15 %
+    state = {"round": 0}
+
+    class Solution:
+        def getStateCount(self):
+            return 2
+
+        def interpolate(self, count):
+            assert count >= sampling.SHORTEN_STATES
+
+    class Simplifier:
+        def partialShortcutPath(self, solution):
+            state["round"] += 1
+
+        def ropeShortcutPath(self, solution):
+            pass
+
+        def reduceVertices(self, solution):
+            pass
+
+    shortened = sampling._shorten(Simplifier(), Solution(), float("inf"),
+                                  lambda: np.array([[0.0], [lengths[state["round"]]]]))
+    assert state["round"] == 3 and shortened[-1, 0] == pytest.approx(6.9)

@@ -60,9 +60,13 @@ PATH_CHECK_SAMPLES_PER_RAD = 50.0
 #: Shortening (``shorten_s`` > 0): states the path is densified to before each round, a round's
 #: smallest relative length gain to go on, at most this many rounds, and the extra clearance (m)
 #: of its shortcuts from the boxes on top of the checker's margin (start and goal keep more than
-#: that: the benchmarks' scenes keep them 3 cm clear at the default margin of 1 cm).
+#: that: the benchmarks' scenes keep them 3 cm clear at the default margin of 1 cm). The rounds
+#: after one gaining under 3 % gain little (on 80 UR5 and 80 Panda box scenes of the random
+#: benchmark, going on down to 1 % cost 10-15 % more planning CPU and gave no lower peaks against the
+#: OMPL peer: as many scenes above it, median ours/peer 0.29-0.31 vs 0.28-0.29 (UR5), 0.52-0.60 vs
+#: 0.50-0.56 (Panda)).
 SHORTEN_STATES = 20
-SHORTEN_MIN_GAIN = 0.01
+SHORTEN_MIN_GAIN = 0.03
 SHORTEN_ROUNDS = 6
 SHORTEN_CLEARANCE = 0.015
 #: Joints without position limits (continuous joints, equal URDF limits) get finite sampling bounds
@@ -288,7 +292,7 @@ def _rrt_connect(robot, checker, q_start, q_goal, lower, upper, budget_s, seed, 
             f"(the straight joint line meets: {', '.join(contacts) or 'nothing at its samples'})")
     left = max(0.0, float(budget_s) - (time.perf_counter() - started))
     tick = time.perf_counter()
-    if left > 0.0:
+    if left > 0.0 and simplify_s > 0.0:  # (OMPL's simplifySolution(0) has no time limit)
         setup.simplifySolution(min(float(simplify_s), left))
     solution = setup.getSolutionPath()
     polylines = [_waypoints(solution, q_start, q_goal)]
