@@ -427,6 +427,28 @@ def test_a_fixed_joint_path_through_a_box_is_refused_before_it_is_re_timed(two_l
         RetimedPath()(request)
 
 
+def test_with_boxes_the_cm_optimal_strategy_repairs_at_most_four_times_while_a_re_timing_can_take_over():
+    from peakforce_ros.bench.random_maneuvers import load_robot, make_scenes
+    from peakforce_ros.robot.maneuver import _request
+    from peakforce_ros.robot.strategies import CMOptimal
+
+    robot = load_robot("ur5")
+    scene = make_scenes(robot, 12, (1, 3), 1)[11]  # the benchmark's UR5 box scene 11: every repair collides again
+
+    def request(**options):
+        return _request(robot, scene.q_start, scene.q_goal, 3.0, scene.boxes, ManeuverOptions(**options))
+
+    cut = request()
+    with pytest.raises(NoCollisionFreePlanError, match=r"within 4 repair iterations \(of max_iterations 8: 4 while "
+                                                       r"the re-timing strategies can take over\)"):
+        CMOptimal()(cut)
+    assert cut.diagnostics["iterations"] == 5
+    # no fallback (a CM jerk limit is for the CM-optimal strategy only), or fewer asked for: max_iterations holds
+    assert CMOptimal._repair_budget(request(jerk_limit=1e6)) == 8
+    assert CMOptimal._repair_budget(request(max_iterations=2)) == 2
+    assert CMOptimal._repair_budget(_request(robot, scene.q_start, scene.q_goal, 3.0, (), ManeuverOptions())) == 8
+
+
 def test_given_vias_that_do_not_clear_the_box(two_link):
     via = ViaConstraint((2.9, 0.4))
     with pytest.raises(NoCollisionFreePlanError, match="given by the caller"):

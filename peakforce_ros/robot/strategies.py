@@ -84,6 +84,11 @@ SHORTEST_DURATION_MARGIN = 0.01
 #: How an infeasible CM plan's ``reason`` ends when its solver did not converge (neither an infeasible
 #: problem nor a solution: never reported as unreachable or without collision-free plan).
 CM_SOLVER_FAILED = "(solver status: failed)"
+#: With boxes, the CM-optimal strategy repairs at most this many collisions (fewer if ``max_iterations``
+#: says so) while the re-timing strategies can take over: on the random benchmark's 100 UR5 and 100
+#: Panda box scenes, 3 of the 55 CM-optimal plans needed more (5-6), and the 12 repairs that ran
+#: through all 8 iterations without a plan cost 330-450 ms CPU each before the fallback (the slowest scenes).
+CM_REPAIRS_BEFORE_FALLBACK = 4
 #: Pieces per segment of the optimised joint path handed to the re-timing (see :func:`_densified`).
 DENSIFY_PIECES = 4
 #: A fixed joint path is checked for collisions at this many points along it (at least) before it
@@ -190,7 +195,8 @@ class CMOptimal:
         last_path = None
         last_problem = ""
         timings.setdefault("joint_path_s", 0.0)
-        for iteration in range(options.max_iterations + 1):
+        repairs = self._repair_budget(request)
+        for iteration in range(repairs + 1):
             diagnostics["iterations"] = iteration + 1
             budget.check("before planning the CM motion")
             vias = repair.constraints()
@@ -239,7 +245,7 @@ class CMOptimal:
                     np.asarray(cm_plan.via_curve_peak_accel, dtype=float), trajectory.correction,
                 )
             last_problem = collision.description
-            if iteration == options.max_iterations:
+            if iteration == repairs:
                 break
             budget.check("before repairing a collision")
             tick = time.perf_counter()
@@ -250,9 +256,24 @@ class CMOptimal:
                     f"no collision-free maneuver: {last_problem}, and no clear configuration was found nearby "
                     f"({'via search exhausted' if repair.derive else 'CM vias are given by the caller, so none is derived'})"
                 )
+        shortened = (f" (of max_iterations {options.max_iterations}: {CM_REPAIRS_BEFORE_FALLBACK} while the "
+                     f"re-timing strategies can take over)") if repairs < options.max_iterations else ""
         raise NoCollisionFreePlanError(
-            f"no collision-free maneuver within {options.max_iterations} repair iterations: {last_problem}"
+            f"no collision-free maneuver within {repairs} repair iterations{shortened}: {last_problem}"
         )
+
+    @staticmethod
+    def _repair_budget(request) -> int:
+        """Collision repairs allowed: ``max_iterations``, at most :data:`CM_REPAIRS_BEFORE_FALLBACK`
+        with boxes while the re-timing strategies apply to the request (they plan what is left)."""
+        repairs = request.options.max_iterations
+        if not request.boxes:
+            return repairs
+        try:
+            _check_retiming_applies(request, "the re-timing strategies")
+        except NotApplicable:
+            return repairs
+        return min(repairs, CM_REPAIRS_BEFORE_FALLBACK)
 
     @staticmethod
     def _check_planar_ends(request):
