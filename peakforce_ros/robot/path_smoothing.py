@@ -329,7 +329,7 @@ def _distance_rows(robot, checker, q, basis, rho):
     of the robot's size) of their margin plus CLEARANCE, and of those only the rows that
     the linearised distance can reach within ``rho``. Returns (index into q (R,), gradient (R, nq) m/rad,
     right-hand side (R,) m). ``basis`` (M, free): where its row is zero (start, goal) nothing moves.
-    M is odd: a pair is looked at on an odd configuration only when it is near on a neighbour.
+    M is odd: a pair is looked at on an odd configuration only when its row binds on a neighbour.
     The distances are the convex hulls' (:func:`_hull_geometry`: no more than the meshes', and GJK
     is fast on them), the meshes' where the hulls are within MESH_DISTANCE of the margin."""
     geometry = _hull_geometry(robot, checker)
@@ -362,7 +362,10 @@ def _distance_rows(robot, checker, q, basis, rho):
             previous = q[k]
             candidates = known < active
         else:
-            candidates = np.isfinite(slack[k - 1]) | np.isfinite(slack[min(k + 1, M - 1)])
+            # only where a neighbour's row binds (its linearised distance can use up its slack)
+            binds = [np.isfinite(slack[n]) & (slack[n] <= np.abs(gradients[n]).sum(axis=1) * joint_change[n])
+                     for n in (k - 1, min(k + 1, M - 1))]
+            candidates = binds[0] | binds[1]
         if not np.any(basis[k]) or not candidates.any():
             continue
         pin.forwardKinematics(model, mdata, q[k])
