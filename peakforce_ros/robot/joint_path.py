@@ -120,8 +120,8 @@ def _constraint_matrix(m, nq, d):
 @functools.lru_cache(maxsize=32)
 def _subproblem_structure(n_points, free, nq, d):
     """What the SCP subproblems of a path with ``n_points`` way-points, the ``free`` ones (indices)
-    optimised, share whatever the data: the first-difference matrix of the whole path restricted
-    to the free way-points' steps, the upper triangle of the QP's Hessian, the constraint matrix
+    optimised, share whatever the data: the transpose of the first-difference matrix of the whole
+    path restricted to the free way-points' steps, the upper triangle of the QP's Hessian, the constraint matrix
     with zero CM-Jacobian entries and their places in its data (see :func:`_constraint_matrix`),
     and the cones. Built once per shape and kept (read only: callers copy the constraint matrix)."""
     m = len(free)
@@ -143,7 +143,7 @@ def _subproblem_structure(n_points, free, nq, d):
     for matrix in (difference, hessian_upper, constraints):
         for array in (matrix.data, matrix.indices, matrix.indptr):
             array.flags.writeable = False
-    return difference, hessian_upper, constraints, jacobian_slots, cones
+    return difference.T, hessian_upper, constraints, jacobian_slots, cones
 
 
 def optimise_joint_path(robot, times, cm_targets, q_init, fixed, limit_margin=LIMIT_MARGIN,
@@ -170,7 +170,7 @@ def optimise_joint_path(robot, times, cm_targets, q_init, fixed, limit_margin=LI
         return JointPath(np.asarray(times, dtype=float), q, np.linalg.norm(_cm(robot, q) - targets, axis=1), 0,
                          time.perf_counter() - started)
     m = free.size
-    difference, hessian_upper, constraint_template, jacobian_slots, cones = _subproblem_structure(
+    difference_t, hessian_upper, constraint_template, jacobian_slots, cones = _subproblem_structure(
         n_points, tuple(int(k) for k in free), nq, d)
     constraints = constraint_template.copy()  # its Jacobian entries are filled in per iteration
     settings = clarabel.DefaultSettings()
@@ -197,7 +197,7 @@ def optimise_joint_path(robot, times, cm_targets, q_init, fixed, limit_margin=LI
                             np.maximum(np.minimum(upper[None, :] - q[free], rho), 0.0).reshape(-1),
                             np.maximum(np.minimum(q[free] - lower[None, :], rho), 0.0).reshape(-1),
                             np.zeros(2 * m * d)])
-        linear = np.concatenate([2.0 * (difference.T @ (np.diff(q, axis=0).reshape(-1))), np.full(2 * m * d, CM_ERROR_WEIGHT)])
+        linear = np.concatenate([2.0 * (difference_t @ (np.diff(q, axis=0).reshape(-1))), np.full(2 * m * d, CM_ERROR_WEIGHT)])
         if solver is None:
             solver = clarabel.DefaultSolver(hessian_upper, linear, constraints, b, cones, settings)
         else:
