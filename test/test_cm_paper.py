@@ -86,6 +86,35 @@ def test_paper_method_stops_at_the_deadline_inside_a_long_lp():
     assert time.monotonic() - started < 5.0
 
 
+class CancelledInsideTheSolver:
+    """A cancellation that is set from the moment the solver first checks it: the planner checks it once before
+    the solver call, then the solver at each of its interrupt checks. Counts the checks."""
+
+    def __init__(self):
+        self.checks = 0
+
+    def is_set(self) -> bool:
+        self.checks += 1
+        return self.checks >= 2
+
+
+@pytest.mark.parametrize("backend, time_steps", [("highs", 500), ("clarabel", 2000)])
+def test_a_cancel_stops_the_solver_inside_one_long_program(backend, time_steps):
+    """A cancelled run stops inside the solver call it is in (HiGHS's interrupt callback, Clarabel's termination
+    callback), not after it: one large program (tens of seconds with HiGHS, seconds with Clarabel, one solver
+    call each) cannot keep a cancelled request planning. The solver stops at its first check after the cancel:
+    three checks in all (before the call, the solver's first, after the call), where an ignored cancel would be
+    checked at every further iteration."""
+    from peakforce_ros.cm_planner.backends import ClarabelBackend, HighsBackend
+    from peakforce_ros.errors import PlanningInterruptedError
+
+    cancelled = CancelledInsideTheSolver()
+    options = PlannerOptions(method="lp", circle_segments=64, time_steps=time_steps, via_samples=1, cancelled=cancelled)
+    with pytest.raises(PlanningInterruptedError, match=r"cancelled \(during CM solver call 1\)"):
+        plan(GENERAL, options, backend={"highs": HighsBackend, "clarabel": ClarabelBackend}[backend]())
+    assert cancelled.checks == 3
+
+
 def test_table_1_decreases_with_segments(paper_rows):
     values = [paper_rows[n].peak_accel for n in sorted(TABLE_1)]
     assert all(a > b for a, b in zip(values, values[1:]))

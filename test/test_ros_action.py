@@ -138,7 +138,7 @@ def test_a_cancel_while_planning_ends_the_goal_at_once_and_sends_nothing(client,
     time.sleep(0.3)
     assert planner_client.received("controller", since) == []
     np.testing.assert_allclose(planner_client.received("joint_states")[-1].position, PAPER_Q_GOAL, atol=1e-6)
-    # the worker stops too, at its next budget check (after the CM solve it is in), rather than planning on for nothing
+    # the worker stops too, inside the CM solve it is in (the solver's interrupt check), rather than planning on for nothing
     planner = nodes["planner_node"]
     assert planner.wait_for_output("ended after its answer: planning was cancelled", timeout=60.0), planner.output()[-3000:]
 

@@ -148,8 +148,9 @@ class ClarabelBackend:
         """``program`` for repeated solves with changed variable bounds (each an in-place update)."""
         return ProgramModel(self, program)
 
-    def solve(self, program: ConvexProgram, time_limit: float | None = None) -> BackendSolution:
-        """Solve ``program``; Clarabel stops after ``time_limit`` seconds (None: no limit)."""
+    def solve(self, program: ConvexProgram, time_limit: float | None = None, interrupt=None) -> BackendSolution:
+        """Solve ``program``; Clarabel stops after ``time_limit`` seconds (None: no limit), or at the
+        first iteration at which ``interrupt()`` (a callable, or None) returns True."""
         import clarabel
 
         n = program.num_variables
@@ -193,6 +194,10 @@ class ClarabelBackend:
                     "data": A.data.copy(),
                     "b": b.copy(),
                 }
+        if interrupt is None:
+            solver.unset_termination_callback()
+        else:
+            solver.set_termination_callback(lambda _info: bool(interrupt()))
         result = solver.solve()
         status = str(result.status)
         if status in ("Solved", "AlmostSolved"):
@@ -250,8 +255,8 @@ class ProgramModel:
         self.program.lower[index] = lower
         self.program.upper[index] = upper
 
-    def solve(self, time_limit: float | None = None) -> BackendSolution:
-        return self.backend.solve(self.program, time_limit=time_limit)
+    def solve(self, time_limit: float | None = None, interrupt=None) -> BackendSolution:
+        return self.backend.solve(self.program, time_limit=time_limit, interrupt=interrupt)
 
 
 class HighsModel:
@@ -265,19 +270,35 @@ class HighsModel:
     def set_variable_bounds(self, index: int, lower: float, upper: float) -> None:
         self._highs.changeColBounds(int(index), float(lower), float(upper))
 
-    def solve(self, time_limit: float | None = None) -> BackendSolution:
-        """Solve from the current basis; HiGHS stops after ``time_limit`` seconds (None: no limit)."""
+    def solve(self, time_limit: float | None = None, interrupt=None) -> BackendSolution:
+        """Solve from the current basis; HiGHS stops after ``time_limit`` seconds (None: no limit), or
+        at the first simplex or interior-point interrupt check at which ``interrupt()`` (a callable, or
+        None) returns True."""
         import highspy
 
         highs = self._highs
         highs.setOptionValue("time_limit", np.inf if time_limit is None else float(time_limit))
-        highs.run()
-        status = highs.getModelStatus()
-        if status == highspy.HighsModelStatus.kUnboundedOrInfeasible and highs.getOptionValue("presolve") != "off":
-            # presolve cannot tell which; the simplex on the unreduced program can
-            highs.setOptionValue("presolve", "off")
+        kinds = highspy.cb.HighsCallbackType
+        interrupts = (kinds.kCallbackSimplexInterrupt, kinds.kCallbackIpmInterrupt) if interrupt is not None else ()
+        if interrupt is not None:
+            def check(_kind, _message, _data_out, data_in, _user_data):
+                if interrupt():
+                    data_in.user_interrupt = True
+
+            highs.setCallback(check, None)
+            for kind in interrupts:
+                highs.startCallback(kind)
+        try:
             highs.run()
             status = highs.getModelStatus()
+            if status == highspy.HighsModelStatus.kUnboundedOrInfeasible and highs.getOptionValue("presolve") != "off":
+                # presolve cannot tell which; the simplex on the unreduced program can
+                highs.setOptionValue("presolve", "off")
+                highs.run()
+                status = highs.getModelStatus()
+        finally:
+            for kind in interrupts:
+                highs.stopCallback(kind)
         message = highs.modelStatusToString(status)
         if status == highspy.HighsModelStatus.kOptimal:
             x = np.asarray(highs.getSolution().col_value)
@@ -339,6 +360,7 @@ class HighsBackend:
             highs.setBasis(basis)
         return HighsModel(highs, n)
 
-    def solve(self, program: ConvexProgram, time_limit: float | None = None) -> BackendSolution:
-        """Solve ``program`` once; HiGHS stops after ``time_limit`` seconds (None: no limit)."""
-        return self.load(program).solve(time_limit)
+    def solve(self, program: ConvexProgram, time_limit: float | None = None, interrupt=None) -> BackendSolution:
+        """Solve ``program`` once; HiGHS stops after ``time_limit`` seconds (None: no limit) or when
+        ``interrupt()`` returns True (see :meth:`HighsModel.solve`)."""
+        return self.load(program).solve(time_limit, interrupt)

@@ -19,7 +19,7 @@ import numpy as np
 
 from peakforce_ros.cm_planner.backends import ClarabelBackend, HighsBackend
 from peakforce_ros.cm_planner.peak_bounds import ConeBound, PolygonBound
-from peakforce_ros.errors import PlanningTimeoutError
+from peakforce_ros.errors import PlanningInterruptedError, PlanningTimeoutError
 
 # Relative width of the final bisection bracket on M in the paper method.
 BISECTION_RELATIVE_TOLERANCE = 1e-6
@@ -28,23 +28,36 @@ BISECTION_MAX_DOUBLINGS = 60
 
 
 class SolverCallBudget:
-    """The solver calls of one planning run against its deadline (``time.monotonic()``, or None):
+    """The solver calls of one planning run against its deadline (``time.monotonic()``, or None) and
+    its cancellation (``cancelled``: anything with ``is_set()``, e.g. a threading.Event, or None):
     counts the calls, refuses one that would start past the deadline, hands the solver the time
-    left, and turns a solve that ends past the deadline into a PlanningTimeoutError."""
+    left, and turns a solve that ends past the deadline into a PlanningTimeoutError. Once
+    ``cancelled`` is set the solver stops at its next iteration (its interrupt check) and the call
+    raises PlanningInterruptedError: one large program cannot keep a cancelled request running."""
 
-    def __init__(self, deadline: float | None):
+    def __init__(self, deadline: float | None, cancelled=None):
         self.deadline = deadline
+        self.cancelled = cancelled
         self.count = 0
 
     def solve(self, backend, program):
         """``backend.solve(program)``, counted and within the deadline."""
-        return self.run(lambda time_limit: backend.solve(program, time_limit=time_limit))
+        return self.run(lambda time_limit, interrupt: backend.solve(program, time_limit=time_limit, interrupt=interrupt))
+
+    def _check_cancelled(self, when: str) -> None:
+        if self.cancelled is not None and self.cancelled.is_set():
+            raise PlanningInterruptedError(f"planning was cancelled ({when} CM solver call {self.count})")
 
     def run(self, solve):
-        """``solve(time_limit)`` (seconds left, None without a deadline), counted as one solver call."""
+        """``solve(time_limit, interrupt)`` (seconds left, None without a deadline; a callable that
+        returns True once the run is cancelled, None without a cancellation), counted as one solver call."""
+        self._check_cancelled("before")
+        interrupt = None if self.cancelled is None else self.cancelled.is_set
         if self.deadline is None:
             self.count += 1
-            return solve(None)
+            solution = solve(None, interrupt)
+            self._check_cancelled("during")
+            return solution
         remaining = self.deadline - time.monotonic()
         if remaining <= 0.0:
             raise PlanningTimeoutError(
@@ -53,7 +66,8 @@ class SolverCallBudget:
         self.count += 1
         # One large LP can run for minutes: the solver itself stops at the deadline, and a solve that
         # ended past it (stopped or not) is a timeout, not an infeasible problem.
-        solution = solve(remaining)
+        solution = solve(remaining, interrupt)
+        self._check_cancelled("during")
         if time.monotonic() > self.deadline:
             raise PlanningTimeoutError(
                 f"CM planning passed its deadline during solver call {self.count} (time limit {remaining:.3g} s)"

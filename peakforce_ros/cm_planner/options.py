@@ -5,7 +5,7 @@ Resolutions are validated before anything is allocated, so an absurd request is 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from peakforce_ros.errors import InvalidRequestError
 
@@ -68,6 +68,9 @@ class PlannerOptions:
       (default ``min(time_steps, 20)``).
     - ``deadline``: absolute ``time.monotonic()`` value; past it planning raises
       :class:`peakforce_ros.errors.PlanningTimeoutError` (checked before every solver call).
+    - ``cancelled``: anything with ``is_set()`` (e.g. a threading.Event), or None; once it is set the
+      solver stops at its next iteration and planning raises
+      :class:`peakforce_ros.errors.PlanningInterruptedError`.
     """
 
     method: str = "exact"
@@ -77,6 +80,7 @@ class PlannerOptions:
     discretisation: str | None = None
     deadline: float | None = None
     coarse_time_steps: int | None = None
+    cancelled: object = field(default=None, compare=False, repr=False)
 
     def __post_init__(self):
         if self.method not in METHODS:

@@ -130,7 +130,7 @@ def plan(problem: CMProblem, options: PlannerOptions | None = None, backend=None
     share between plans, e.g. the re-plans of one maneuver (not between threads); default a new one.
     """
     options = _check_inputs(problem, options)
-    return _plan(problem, options, SolverCallBudget(options.deadline), backend)
+    return _plan(problem, options, SolverCallBudget(options.deadline, options.cancelled), backend)
 
 
 def via_time_curve(problem: CMProblem, options: PlannerOptions | None, times, other_via_times=()) -> np.ndarray:
@@ -148,7 +148,7 @@ def via_time_curve(problem: CMProblem, options: PlannerOptions | None, times, ot
         raise InvalidRequestError(f"need {len(problem.vias) - 1} other via times, got {len(other)}")
     transcription = Transcription(problem, options.resolved_time_steps, options.resolved_discretisation)
     method = make_method(options)
-    calls = SolverCallBudget(options.deadline)
+    calls = SolverCallBudget(options.deadline, options.cancelled)
     return np.array([method.solve(transcription, (float(t),) + other, calls).peak_accel for t in np.atleast_1d(times)])
 
 
@@ -184,7 +184,7 @@ def minimum_time(
     options = _check_inputs(problem, options)
     limit = as_positive_float(peak_force_limit, "peak force limit (N)")
     started = time.perf_counter()
-    calls = SolverCallBudget(options.deadline)
+    calls = SolverCallBudget(options.deadline, options.cancelled)
     backend = make_backend(options) if backend is None else backend
     target = limit / problem.mass
     plans = {}

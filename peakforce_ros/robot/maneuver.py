@@ -92,7 +92,8 @@ class ManeuverOptions:
     peak_force)`` (repair iteration from 1, the peak base force of that iteration's CM plan in N)
     from the planning thread after each CM plan, e.g. to report progress; it must be quick.
     ``cancelled``: anything with ``is_set()`` (e.g. a threading.Event), or None; once it is set the call
-    ends at its next budget check (between CM plans, mappings, repairs and re-timings) with
+    ends at its next budget check (between CM plans, mappings, repairs and re-timings; inside a CM
+    solver call at the solver's next iteration) with
     PlanningInterruptedError, so a cancelled request stops using the CPU.
     """
 
@@ -269,7 +270,7 @@ def _request(robot, q_start, q_goal, duration, boxes, options) -> ManeuverReques
     # behind its velocities). The result and the service response report it (``discretisation``).
     planner_options = PlannerOptions(
         method=options.method, circle_segments=options.circle_segments, time_steps=options.time_steps,
-        via_samples=options.via_samples, discretisation="zoh", deadline=budget.deadline,
+        via_samples=options.via_samples, discretisation="zoh", deadline=budget.deadline, cancelled=options.cancelled,
     )
     checker.checks = strict_checker.checks = 0
     return ManeuverRequest(
