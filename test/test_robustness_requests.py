@@ -412,11 +412,12 @@ def test_a_valid_parameter_change_takes_effect_and_the_planner_still_plans(clien
 def test_requests_that_overrun_the_timeout_do_not_block_the_ones_after_them(client, parameter_clients, planner):
     """With planning_timeout 2 s, two lp requests at 500 time steps x 64 segments (one LP of 128000 rows:
     about 11 s of HiGHS alone on this machine) occupy both planning workers. Both are answered TIMED_OUT,
-    and the solver gives up at its deadline too (the planner logs that each abandoned plan ended in its
-    deadline, not a finished solve): a valid request sent after them is planned, not TIMED_OUT in turn.
+    and the solver gives up too, inside its solve (the planner logs that each abandoned plan ended by its
+    deadline or by the cancel that its answer sets, not by a finished solve): a valid request sent after
+    them is planned, not TIMED_OUT in turn.
 
-    Proved by events, not by a wall-clock bound: HiGHS checks its time limit between phases, so on a loaded
-    machine an abandoned solve may end seconds after its limit while still ending by it."""
+    Proved by events, not by a wall-clock bound: on a loaded machine an abandoned solve may end seconds
+    after its limit while still ending by it."""
     assert set_parameter(parameter_clients, "planning_timeout", 2.0).successful
     try:
         heavy = paper_request()
@@ -429,10 +430,12 @@ def test_requests_that_overrun_the_timeout_do_not_block_the_ones_after_them(clie
         light = client.call_async(paper_request())
         light_response = client.wait_all([light], timeout=6 * PLANNING_TIMEOUT)[0]
         assert light_response.error_code == Response.SUCCESS, light_response.message
-        # Each abandoned solve ends by its deadline: its plan id's last log line (answered by the planner's timer
-        # first, "ended after its answer", or by the worker itself, "refused (TIMED_OUT)") names the CM deadline.
+        # Each abandoned solve is stopped inside its solver call: its plan id's last log line (answered by the
+        # planner's timer first, "ended after its answer", or by the worker itself, "refused (TIMED_OUT)") names
+        # the CM deadline or the cancel that the timer's answer sets.
         def ended_by_deadline(plan_id):
-            return any(f"plan_maneuver {plan_id} " in line and "CM planning passed its deadline" in line
+            return any(f"plan_maneuver {plan_id} " in line and ("CM planning passed its deadline" in line
+                                                                or "planning was cancelled (during CM solver call" in line)
                        for line in planner.output().splitlines())
 
         assert wait_until(lambda: all(ended_by_deadline(r.plan_id) for r in heavy_responses), 6 * PLANNING_TIMEOUT), \
