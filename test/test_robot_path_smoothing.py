@@ -122,3 +122,18 @@ def test_no_acceptable_step_returns_the_plan_it_was_given(two_link):
                                      lambda path, below: None, cpu_budget_s=10.0, max_evaluations=3)
     assert smoothed.plan is plan and smoothed.peak == peak and smoothed.accepted == 0
     assert smoothed.evaluations == 3
+
+
+def test_a_cancelled_smoothing_starts_no_step(two_link):
+    import threading
+
+    limits = JointLimits.from_robot(two_link)
+    checker = CollisionChecker(two_link, validate_boxes([TABLE], two_link), MARGIN)
+    waypoints, plan, peak = _sampled_plan(two_link, checker, limits)
+    cancelled = threading.Event()
+    cancelled.set()
+    evaluate = Evaluator(two_link, checker, limits)
+    smoothed = smooth_for_peak_force(two_link, checker, waypoints, plan, peak, GRAVITY, limits, evaluate,
+                                     cancelled=cancelled)
+    assert smoothed.stopped == "cancelled" and smoothed.evaluations == 0 and not evaluate.paths
+    assert smoothed.plan is plan

@@ -109,7 +109,8 @@ class SmoothedPath:
 
 
 def smooth_for_peak_force(robot, checker, path, plan, peak, gravity, limits, evaluate,
-                          cpu_budget_s=CPU_BUDGET_S, deadline=None, max_evaluations=MAX_EVALUATIONS) -> SmoothedPath:
+                          cpu_budget_s=CPU_BUDGET_S, deadline=None, max_evaluations=MAX_EVALUATIONS,
+                          cancelled=None) -> SmoothedPath:
     """Reshape the joint ``path`` for a lower re-timed peak base force.
 
     ``path``: way-points (K, nq; rad, start to goal) joined by :func:`.geometric_path.joint_path`,
@@ -121,7 +122,8 @@ def smooth_for_peak_force(robot, checker, path, plan, peak, gravity, limits, eva
     ``(peak, plan)``, or None when the plan is not acceptable (collides, breaks a limit, no
     timing fits) or its peak is not below ``below`` (N; it may skip the checks then). ``cpu_budget_s``: this
     thread's CPU time (s) after which no further step starts; ``deadline``: a ``time.monotonic()``
-    value with the same effect. See the module docstring.
+    value, and ``cancelled`` (anything with ``is_set()``, e.g. a threading.Event), with the same
+    effect. See the module docstring.
     """
     started = time.thread_time()
     path = as_joint_path(path)
@@ -138,6 +140,9 @@ def smooth_for_peak_force(robot, checker, path, plan, peak, gravity, limits, eva
             break
         if deadline is not None and time.monotonic() > deadline:
             stopped = "deadline"
+            break
+        if cancelled is not None and cancelled.is_set():
+            stopped = "cancelled"
             break
         W, plan_now, peak_now = current
         if linearised is None:
@@ -280,17 +285,19 @@ class _ConeStep:
         mass = float(robot.total_mass)
         gravity = np.asarray(gravity, dtype=float).reshape(3)
         force_at = np.arange(0, M, 2)
+        jacobians = {k: np.array(pin.jacobianCenterOfMass(model, data, q[k], False)) for k in force_at}
         for i in force_at:
             pin.centerOfMass(model, data, q[i], qd[i], qdd[i], False)
             entries(0, self.col_f, -1.0)
             for k, weight in ((2 if i == 0 else i - 2, 1.0), (i, -2.0), (M - 3 if i == M - 1 else i + 2, 1.0)):
-                jacobian = pin.jacobianCenterOfMass(model, data, q[k], False)
-                entries(np.arange(1, 4)[:, None], q_col[k][None, :], -mass * weight / (2.0 * h) ** 2 * jacobian)
+                entries(np.arange(1, 4)[:, None], q_col[k][None, :], -mass * weight / (2.0 * h) ** 2 * jacobians[k])
             close(np.concatenate([[0.0], mass * (np.array(data.acom[0]) - gravity)]))
         total = sum(len(r) for r in rhs)
         self.A = sp.csc_matrix((np.concatenate(values), (np.concatenate(rows), np.concatenate(cols))),
                                shape=(total, self.col_f + 1))
         self.b = np.concatenate(rhs)
+        # a non-finite coefficient (a degenerate sample) would stop the solver: no step from this iterate
+        self.ready = bool(np.all(np.isfinite(self.A.data)) and np.all(np.isfinite(self.b)))
         self.cones = ([clarabel.ZeroConeT(n_q), clarabel.NonnegativeConeT(linear_rows)]
                       + [clarabel.SecondOrderConeT(4)] * len(force_at))
         weight = STEP_WEIGHT * max(peak, 1e-9)

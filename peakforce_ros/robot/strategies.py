@@ -540,7 +540,8 @@ def _smoothed(request, peak, joint_plan, path, limits):
 
     tick = time.perf_counter()
     smoothed = smooth_for_peak_force(request.robot, request.checker, path, joint_plan, peak, request.gravity,
-                                     limits, evaluate, deadline=request.budget.deadline)
+                                     limits, evaluate, deadline=request.budget.deadline,
+                                     cancelled=request.budget.cancelled)
     request.timings["smoothing_s"] = time.perf_counter() - tick
     request.diagnostics["smoothing"] = {"initial_peak": smoothed.initial_peak, "peak": smoothed.peak,
                                         "evaluations": smoothed.evaluations, "accepted": smoothed.accepted,
