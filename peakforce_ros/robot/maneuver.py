@@ -82,7 +82,8 @@ class ManeuverOptions:
     ``output_rate_hz``: at least this many joint samples per second (>= 1; also sets the
     averaging window 1/rate). ``collision_margin`` (m, >= 0). ``collision_check_rate_hz``:
     rate of the dense check of the interpolated motion. ``timeout_s``: wall-time budget of the
-    whole call. ``max_iterations``: collision-repair iterations. ``cm_vias``: expert CM vias
+    whole call. ``max_iterations``: collision-repair iterations of the CM-optimal strategy (with boxes,
+    while the re-timing strategies can take over, at most ``strategies.CM_REPAIRS_BEFORE_FALLBACK``). ``cm_vias``: expert CM vias
     (``ViaConstraint``, base frame; planar arms accept CM coordinates or 3-D points) instead of
     derived ones. ``minimum_time`` with ``peak_force_limit`` (N): shortest maneuver within the
     limit (``duration`` is then a first guess). ``joint_limits``: a ``JointLimits`` (see
