@@ -142,6 +142,31 @@ def test_an_execute_without_an_arm_is_refused_start_not_current(node):
     assert "execution refused" in response.message and "stale" in response.message
 
 
+def test_an_empty_start_from_a_moving_arm_names_joint_states_and_with_execute_is_start_not_current(node):
+    """The caller gave no start: a refusal of the arm's state says it came from /joint_states, and with
+    execute a moving arm is START_NOT_CURRENT (the arm moving), as it is for a given start."""
+    moving = joint_state(PAPER_JOINT_NAMES, PAPER_Q_START)
+    moving.velocity = [0.0, 0.3]
+    node._on_joint_state(moving)
+    response = call(node, paper_request(start=None))
+    assert response.error_code == Response.INVALID_START
+    assert "start is empty" in response.message and "/joint_states" in response.message
+    assert "'joint2'" in response.message and "0.3" in response.message
+    node._on_joint_state(moving)
+    response = call(node, paper_request(start=None, execute=True))
+    assert response.error_code == Response.START_NOT_CURRENT and not response.executed
+    assert "execution refused" in response.message and "the arm is moving" in response.message
+    assert "'joint2'" in response.message and "start_velocity_tolerance 0.01" in response.message
+
+
+def test_a_start_away_from_the_arm_names_which_value_is_the_plan_and_which_the_arm(node):
+    node._on_joint_state(joint_state(PAPER_JOINT_NAMES, PAPER_Q_START))
+    response = call(node, paper_request(start=(PAPER_Q_START[0] + 0.1, PAPER_Q_START[1]), execute=True))
+    assert response.error_code == Response.START_NOT_CURRENT and not response.executed
+    assert "'joint1'" in response.message
+    assert f"plan start {PAPER_Q_START[0] + 0.1:.6g}, arm {PAPER_Q_START[0]:.6g}" in response.message
+
+
 def test_requests_in_flight_when_the_node_stops_are_answered_interrupted(monkeypatch):
     import peakforce_ros.robot
 

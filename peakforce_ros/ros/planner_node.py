@@ -398,8 +398,11 @@ class PlannerNode(Node):
         tolerances = self.tolerances()
         deadline = received + defaults.planning_timeout
         duration = requests.request_duration(request, defaults.output_rate_hz)
-        start = self.latest_start() if _is_empty(request.start) else request.start
-        q_start = requests.joint_state_vector(self.robot, start, "start", tolerances)
+        execute = bool(getattr(request, "execute", False)) if execute is None else bool(execute)
+        if _is_empty(request.start):
+            q_start = self.start_from_arm(tolerances, execute)
+        else:
+            q_start = requests.joint_state_vector(self.robot, request.start, "start", tolerances)
         q_goal = requests.joint_state_vector(self.robot, request.goal, "goal", tolerances)
         boxes = requests.obstacle_boxes_from_request(request, self.base_frame, self.robot)
         options = requests.maneuver_options(request, defaults, self.robot, base_frame=self.base_frame)
@@ -407,7 +410,6 @@ class PlannerNode(Node):
             options = dataclasses.replace(options, progress=progress)
         if pending is not None:  # answered by anyone else (cancel, timeout, stop): the worker stops at its next check
             options = dataclasses.replace(options, cancelled=pending.answered)
-        execute = bool(getattr(request, "execute", False)) if execute is None else bool(execute)
         if execute:
             try:
                 self.check_start_is_current(q_start)
@@ -470,6 +472,22 @@ class PlannerNode(Node):
         """``result`` (robot layer: root frame) with its base wrench expressed in ``base_frame``."""
         return dataclasses.replace(result, base_wrench=result.base_wrench.expressed_in(self.base_placement, self.base_frame))
 
+    def start_from_arm(self, tolerances, execute: bool) -> np.ndarray:
+        """The start of a request with an empty start: the arm's latest /joint_states, validated (rad or m).
+
+        An arm that moves is START_NOT_CURRENT when the request executes (as for a given start), else
+        INVALID_START; either message says that the start came from /joint_states."""
+        start = self.latest_start()
+        if execute:
+            try:
+                self.check_start_is_current(requests.positions_by_name(start, self.robot.joint_names))
+            except StartNotCurrentError as exc:
+                raise StartNotCurrentError(f"execution refused, nothing planned: {exc}") from None
+        try:
+            return requests.joint_state_vector(self.robot, start, "start", tolerances)
+        except InvalidStartError as exc:
+            raise InvalidStartError(f"the request's start is empty and the arm's latest /joint_states is no valid start: {exc}") from None
+
     def check_start_is_current(self, q_start) -> None:
         """StartNotCurrentError unless the arm (/joint_states) is at ``q_start`` within ``start_tolerance``
         and at rest within ``start_velocity_tolerance``."""
@@ -485,7 +503,7 @@ class PlannerNode(Node):
             name = self.robot.joint_names[worst]
             raise StartNotCurrentError(
                 f"the plan starts {offsets[worst]:.4g} rad from the arm's current state at joint {name!r} "
-                f"({q_start[worst]:.6g} vs {q_arm[worst]:.6g}), more than start_tolerance {tolerance:g}"
+                f"(plan start {q_start[worst]:.6g}, arm {q_arm[worst]:.6g}), more than start_tolerance {tolerance:g}"
             )
         speeds = np.abs(requests.velocities_by_name(arm, self.robot.joint_names))
         velocity_tolerance = float(self.value("start_velocity_tolerance"))
