@@ -124,6 +124,16 @@ def test_minimum_time_needs_a_positive_force_limit(limit):
         requests.request_duration(request, 100.0)
 
 
+@pytest.mark.parametrize("limit", [2.0, -1.0, float("nan")])
+def test_a_force_limit_without_minimum_time_is_refused_not_ignored(limit):
+    """A fixed-duration plan does not keep peak_force_limit: given alone it is refused, naming the value."""
+    request = paper_request()
+    request.peak_force_limit = limit
+    with pytest.raises(errors.InvalidRequestError, match="peak_force_limit is used only with minimum_time") as excinfo:
+        requests.request_duration(request, 100.0)
+    assert repr(limit) in str(excinfo.value) and code_of(excinfo) == Response.INVALID_REQUEST
+
+
 # ------------------------------------------------------------------------------------------ obstacles
 
 

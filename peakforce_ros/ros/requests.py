@@ -89,8 +89,9 @@ def select_robot_joints(msg: JointState, joint_names) -> JointState:
 def request_duration(request, output_rate_hz: float) -> float:
     """The requested maneuver duration (s), validated; in minimum-time mode the field is ignored (0 returned).
 
-    Refuses a duration that is not finite and > 0, and one that would need more than
-    MAX_TRAJECTORY_POINTS output samples at ``output_rate_hz``.
+    Refuses a duration that is not finite and > 0, one that would need more than
+    MAX_TRAJECTORY_POINTS output samples at ``output_rate_hz``, and a ``peak_force_limit`` without
+    ``minimum_time`` (a fixed-duration plan does not keep it: the caller would read it as a bound).
     """
     if request.minimum_time:
         limit = float(request.peak_force_limit)
@@ -99,6 +100,12 @@ def request_duration(request, output_rate_hz: float) -> float:
                 f"minimum_time needs peak_force_limit finite and > 0 N, got {request.peak_force_limit!r}"
             )
         return 0.0
+    if request.peak_force_limit != 0.0:
+        raise InvalidRequestError(
+            f"peak_force_limit is used only with minimum_time true (the shortest maneuver within it), got "
+            f"{request.peak_force_limit!r} N with minimum_time false: a fixed-duration plan minimises the peak "
+            f"base force without a limit; set minimum_time, or leave peak_force_limit 0"
+        )
     duration = duration_to_seconds(request.duration)
     if not math.isfinite(duration) or duration <= 0.0:
         raise InvalidRequestError(f"duration must be > 0 s, got {duration!r} s")
