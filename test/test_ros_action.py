@@ -171,7 +171,12 @@ def test_a_cancel_while_executing_stops_the_arm_smoothly_where_it_is(client):
     assert rest is not None
     states = planner_client.received("joint_states", since)
     q = np.array([s.position for s in states])
-    # stopped between start and goal, not at the goal, with no jump: every 10 ms step within the plan's speed
+    t = np.array([s.header.stamp.sec + 1e-9 * s.header.stamp.nanosec for s in states])
+    # stopped between start and goal, not at the goal, with no jump: between any two states received (the
+    # fake arm stamps each with the time its position is for; this client's sensor-data reader may drop some
+    # under load) every joint moved no faster than 1.5x the plan's fastest joint speed
     assert not np.allclose(rest.position, PAPER_Q_START, atol=1e-3)
-    assert np.max(np.abs(np.diff(q, axis=0))) < 0.02
+    plan_speed = np.max(np.abs([p.velocities for p in commands[0].points]))
+    assert np.all(np.diff(t) > 0.0)
+    assert np.max(np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]) < 1.5 * plan_speed
     assert planner_client.wait_for_status(REFUSED_STATUS, timeout=0.5, since=since) is None
