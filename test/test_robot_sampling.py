@@ -93,6 +93,29 @@ def test_no_path_is_refused_naming_the_box(two_link):
         sample_collision_free_path(two_link, checker, start, goal, budget_s=0.3, seed=0)
 
 
+def test_a_cancel_ends_the_draw_at_once_not_at_the_end_of_its_budget(two_link):
+    """The same unsolvable wall with a 30 s budget: a cancel 0.3 s in ends RRTConnect at its next iteration."""
+    import threading
+    import time
+
+    from peakforce_ros.errors import PlanningInterruptedError
+
+    wall = ObstacleBox("wall", (0.0, 4.5, 0.0), size=(0.2, 7.0, 1.0))
+    checker = _checker(two_link, [wall])
+    cancelled = threading.Event()
+    cancelled_at = []
+    timer = threading.Timer(0.3, lambda: (cancelled_at.append(time.monotonic()), cancelled.set()))
+    timer.start()
+    try:
+        with pytest.raises(PlanningInterruptedError, match="cancelled"):
+            sample_collision_free_path(two_link, checker, np.array([0.3, 0.5]), np.array([2.8, 0.5]), budget_s=30.0,
+                                       seed=0, cancelled=cancelled)
+        stopped = time.monotonic()
+    finally:
+        timer.cancel()
+    assert stopped - cancelled_at[0] < 2.0
+
+
 def _ur5_box_scene(index):
     """Scene ``index`` of peakforce-bench-random's UR5 1-3 box row (seed 1)."""
     from peakforce_ros.bench.random_maneuvers import load_robot, make_scenes

@@ -42,7 +42,7 @@ from ompl import base as ob
 from ompl import geometric as og
 from ompl import util as ou
 
-from peakforce_ros.errors import InvalidRequestError, NoCollisionFreePlanError
+from peakforce_ros.errors import InvalidRequestError, NoCollisionFreePlanError, PlanningInterruptedError
 from peakforce_ros.robot.joint_limits import JointLimits
 from peakforce_ros.robot.obstacles import CollisionChecker
 from peakforce_ros.robot.retiming import joint_path, path_limit_violation
@@ -149,7 +149,7 @@ def _contacts_in_the_way(checker, q_start, q_goal, samples=60):
 
 def sample_collision_free_path(robot, checker, q_start, q_goal, budget_s=5.0, seed=0, limits=None,
                                resolution=EDGE_RESOLUTION, simplify_s=1.0, refit_step=REFIT_STEP, shorten_s=0.0,
-                               clearance=SHORTEN_CLEARANCE, certify=True) -> SampledPath:
+                               clearance=SHORTEN_CLEARANCE, certify=True, cancelled=None) -> SampledPath:
     """A collision-free C2 joint path from ``q_start`` to ``q_goal`` (rad, ``robot.joint_names`` order).
 
     ``checker``: a :class:`.obstacles.CollisionChecker` (its margin counts as contact).
@@ -160,7 +160,9 @@ def sample_collision_free_path(robot, checker, q_start, q_goal, budget_s=5.0, se
     with ``clearance`` (m) described in the module docstring; 0 leaves OMPL's simplified path.
     ``certify`` False skips the spline's check (the caller checks the timed motion instead, and
     calls :func:`certified_path` only where that motion collides): ``path`` is then the spline
-    through the last polyline, which may leave the limits or clip a box.
+    through the last polyline, which may leave the limits or clip a box. ``cancelled``: anything
+    with ``is_set()`` (e.g. a threading.Event), or None; once it is set RRTConnect stops at its next
+    iteration and the call raises PlanningInterruptedError.
 
     Raises InvalidRequestError for a start or goal outside the limits, NoCollisionFreePlanError
     (naming the boxes and self-colliding link pairs on the straight line) when no path is found within the budget or no
@@ -191,7 +193,7 @@ def sample_collision_free_path(robot, checker, q_start, q_goal, budget_s=5.0, se
     if path_collision(checker, straight) is not None:
         polylines, checks, solve_s, simplify_s_used = _rrt_connect(
             robot, checker, q_start, q_goal, lower, upper, budget_s, seed, resolution, simplify_s, started,
-            shorten_s, clearance)
+            shorten_s, clearance, cancelled)
     polyline = polylines[-1]  # the shortened one, when there is one
     sampled = SampledPath(polyline, straight if polyline is simplified else joint_path(polyline), polyline, 0,
                           solve_s, simplify_s_used, time.perf_counter() - started, checks,
@@ -246,7 +248,7 @@ def _clear_spline(robot, checker, simplified, limits, refit_step):
 
 
 def _rrt_connect(robot, checker, q_start, q_goal, lower, upper, budget_s, seed, resolution, simplify_s, started,
-                 shorten_s=0.0, clearance=SHORTEN_CLEARANCE):
+                 shorten_s=0.0, clearance=SHORTEN_CLEARANCE, cancelled=None):
     """OMPL RRTConnect + simplification (+ shortening with ``shorten_s`` > 0): ([simplified
     waypoints (K, nq), shortened waypoints if any], validity checks, solve s, simplify s)."""
     n = robot.nq
@@ -283,7 +285,13 @@ def _rrt_connect(robot, checker, q_start, q_goal, lower, upper, budget_s, seed, 
     finally:
         ou.setLogLevel(ou.LogLevel.LOG_WARN)
     tick = time.perf_counter()
-    setup.solve(float(budget_s))
+    if cancelled is None:
+        setup.solve(float(budget_s))
+    else:  # the same time budget, and a cancel ends the draw at RRTConnect's next iteration
+        end = tick + float(budget_s)
+        setup.solve(ob.PlannerTerminationCondition(lambda: cancelled.is_set() or time.perf_counter() >= end))
+        if cancelled.is_set():
+            raise PlanningInterruptedError("planning was cancelled (while sampling a collision-free joint path)")
     solve_s = time.perf_counter() - tick
     if not setup.haveExactSolutionPath():
         contacts = _contacts_in_the_way(checker, q_start, q_goal)

@@ -590,7 +590,7 @@ class SampledPathRetimed:
             try:
                 sampled = sample_collision_free_path(request.robot, request.checker, request.q_start, request.q_goal,
                                                      share, seed=seed, limits=limits, shorten_s=SAMPLING_SHORTEN_S,
-                                                     certify=False)
+                                                     certify=False, cancelled=budget.cancelled)
             except NoCollisionFreePlanError as exc:
                 failures.append(exc)
                 used_budget = time.perf_counter() - tick >= SAMPLING_EXHAUSTED * share
