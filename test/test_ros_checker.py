@@ -107,3 +107,41 @@ def test_every_warn_or_error_verdict_names_the_figure_over_its_limit():
     assert ok_level == DiagnosticStatus.OK and ok_reasons == []
     level, reasons = executed_verdict(ExecutedCheck(1.0, 1.0, 0.0, 0.03, 100, None), 0.05, 0.15, 1e-2)
     assert level == DiagnosticStatus.WARN and reasons == ["final position error 0.03 rad > warn limit 0.01 rad"]
+
+
+def test_the_executed_check_compares_the_motion_with_the_plan_differentiated_alike():
+    """A fast UR5 maneuver replayed exactly (the fake arm's controller at 100 Hz): its twice-differentiated peak
+    is 6 % above the plan's, as the plan's own positions at those stamps differentiated alike are, so against
+    them the error is the motion's alone; a motion 5 % slower than planned is still seen."""
+    from builtin_interfaces.msg import Time as TimeMsg
+
+    from peakforce_ros.control.trajectory_controller import TrajectoryController
+    from peakforce_ros.robot import plan_maneuver
+    from peakforce_ros.scenarios.robot import shipped_robot
+
+    ur5 = shipped_robot("ur5")
+    goal = np.array([0.128394, 1.189201, 0.702389, 0.293230, 1.173504, -0.683259])
+    result = plan_maneuver(ur5, np.zeros(6), goal, 3.0)
+    msg = messages.trajectory_to_msg(ur5.joint_names, result.trajectory, TimeMsg(), "base_link")
+    plan = messages.trajectory_from_msg(msg)
+
+    def replay(delay, slower=1.0):
+        controller = TrajectoryController(ur5.joint_names, np.zeros(6), 1.0)
+        slowed = messages.TrajectoryArrays(plan.joint_names, plan.t * slower, plan.positions, plan.velocities / slower,
+                                           plan.accelerations / slower**2)
+        controller.accept(slowed, now=delay)
+        stamps = np.arange(0.0, delay + 3.0 * slower + 0.3, 0.01)
+        return stamps, np.array([controller.state(t).positions for t in stamps])
+
+    t, q = replay(0.2137)
+    blind = check_executed(ur5, t, q, ur5.joint_names, result.peak_base_force, goal, (0.0, 0.0, 0.0))
+    assert blind.relative_error > 0.05  # the estimator's own error
+    check = check_executed(ur5, t, q, ur5.joint_names, result.peak_base_force, goal, (0.0, 0.0, 0.0),
+                           plan=plan.in_joint_order(ur5.joint_names))
+    assert check.reference_peak_force == pytest.approx(blind.measured_peak_force, rel=0.01)
+    assert check.relative_error < 0.005
+    assert executed_level(check, 0.05, 0.15, 1e-2) == DiagnosticStatus.OK
+    t, q = replay(0.2137, slower=1.05)  # about 1/1.05^2 of the force
+    slow = check_executed(ur5, t, q, ur5.joint_names, result.peak_base_force, goal, (0.0, 0.0, 0.0),
+                          plan=plan.in_joint_order(ur5.joint_names))
+    assert slow.relative_error > 0.05 and executed_level(slow, 0.05, 0.15, 1e-2) != DiagnosticStatus.OK

@@ -172,21 +172,31 @@ def peak_force_report(level, reasons: list, subject: str, check, ids: dict, deta
     crossed their limits (``reasons``, for WARN and ERROR), the ``subject`` ("measured", "executed") peak
     against the planned one (N), the relative error, then ``detail``; values: ``ids`` (plan id, stamp),
     the peaks and the error, ``extra`` and ``out_of_tolerance``."""
+    reference = getattr(check, "reference_peak_force", None)
+    error = f"relative error {100 * check.relative_error:.3f} %"
+    if reference is not None:
+        error = f"the plan at the same stamps, differentiated alike: {reference:.4f} N; {error} against it"
     message = verdict_message(level, reasons, (
         f"{subject} peak base force {check.measured_peak_force:.4f} N vs planned "
-        f"{check.planned_peak_force:.4f} N (relative error {100 * check.relative_error:.3f} %), {detail}"
+        f"{check.planned_peak_force:.4f} N ({error}), {detail}"
     ))
     values = {
         **ids, "planned_peak_force": check.planned_peak_force,
         "measured_peak_force": check.measured_peak_force, "relative_error": check.relative_error, **extra,
         "out_of_tolerance": ", ".join(reasons) or "none",
     }
+    if reference is not None:
+        values["reference_peak_force"] = reference
     return message, values
 
 
 @dataclass(frozen=True)
 class ExecutedCheck:
-    """Result of checking an executed motion (N, rad or m, s)."""
+    """Result of checking an executed motion (N, rad or m, s).
+
+    ``reference_peak_force``: the peak of the plan itself sampled at the executed stamps and
+    differentiated alike (None when the plan's trajectory was not given); ``relative_error`` is
+    against it when given, against ``planned_peak_force`` otherwise."""
 
     planned_peak_force: float
     measured_peak_force: float
@@ -194,25 +204,76 @@ class ExecutedCheck:
     final_position_error: float
     samples: int
     profile: object
+    reference_peak_force: float | None = None
 
 
-def check_executed(robot, t, positions, joint_names, planned_peak: float, goal_positions, gravity) -> ExecutedCheck:
-    """Differentiate executed positions (``t`` (N,) s, ``positions`` (N, len(joint_names))) twice
-    (second-order finite differences), recompute the base wrench and compare its peak with ``planned_peak``."""
+#: Rate (Hz) of the plan's quintic resampling from which its positions at the executed stamps are read.
+PLAN_AT_STAMPS_RATE = 10000.0
+#: Step (s) of the coarse search for the executed motion's start delay; it is then refined to 1 % of this.
+START_DELAY_STEP = 0.002
+
+
+def differentiated_wrench(robot, t, q, gravity):
+    """The base wrench (WrenchProfile) of positions ``q`` (N, nq, ``robot.joint_names`` order) at stamps
+    ``t`` (N,) s, differentiated twice by second-order finite differences (``np.gradient``)."""
     from peakforce_ros.robot import base_wrench
 
+    qd = np.gradient(q, t, axis=0, edge_order=2)
+    qdd = np.gradient(qd, t, axis=0, edge_order=2)
+    return base_wrench(robot, t - t[0], q, qd, qdd, gravity)
+
+
+def plan_at_stamps(plan, t, q) -> tuple[np.ndarray, float]:
+    """The planned positions (N, nq) at the executed stamps ``t`` (N,) s, and the start delay (s after
+    ``t[0]``) at which the plan was placed: the one that matches the executed positions ``q`` (N, nq)
+    best in least squares, the plan held at its first and last points outside it. ``plan``: samples
+    (``t``, ``positions``, ``velocities``, ``accelerations``) in the columns of ``q``, interpolated as
+    the controller does (piecewise quintic)."""
+    from peakforce_ros.robot.interpolation import quintic_resample
+
+    t_plan, q_plan, _, _ = quintic_resample(plan.t, plan.positions, plan.velocities, plan.accelerations,
+                                            PLAN_AT_STAMPS_RATE, derivatives=False)
+    t_plan = t_plan - t_plan[0]
+    local = t - t[0]
+
+    def placed(delay):
+        return np.column_stack([np.interp(local - delay, t_plan, q_plan[:, j]) for j in range(q_plan.shape[1])])
+
+    def mismatch(delay):
+        return float(np.sum((placed(delay) - q) ** 2))
+
+    latest = max(local[-1] - t_plan[-1], 0.0) + START_DELAY_STEP
+    delays = np.arange(-5 * START_DELAY_STEP, latest + START_DELAY_STEP / 2, START_DELAY_STEP)
+    best = float(delays[int(np.argmin([mismatch(d) for d in delays]))])
+    fine = np.linspace(best - START_DELAY_STEP, best + START_DELAY_STEP, 201)
+    best = float(fine[int(np.argmin([mismatch(d) for d in fine]))])
+    return placed(best), best
+
+
+def check_executed(robot, t, positions, joint_names, planned_peak: float, goal_positions, gravity,
+                   plan=None) -> ExecutedCheck:
+    """Differentiate executed positions (``t`` (N,) s, ``positions`` (N, len(joint_names))) twice
+    (second-order finite differences), recompute the base wrench and compare its peak.
+
+    With ``plan`` (the planned trajectory's samples in ``robot.joint_names`` order) the peak is
+    compared with the plan's own positions at the same stamps, differentiated alike
+    (:func:`plan_at_stamps`): finite differences of 100 Hz positions misjudge the peak by a few per
+    cent when large joint accelerations cancel in the CM (6 % on a fast UR5 maneuver), and the same
+    estimate of the plan bears the same error, so only the difference between motion and plan remains.
+    Without ``plan``, against ``planned_peak``."""
     t = np.asarray(t, dtype=float)
     if len(t) < 5:
         raise InvalidRequestError(f"the executed motion has only {len(t)} /joint_states samples; need at least 5")
     q = messages.reorder_columns(np.asarray(positions, dtype=float), joint_names, robot.joint_names)
-    qd = np.gradient(q, t, axis=0, edge_order=2)
-    qdd = np.gradient(qd, t, axis=0, edge_order=2)
-    profile = base_wrench(robot, t - t[0], q, qd, qdd, gravity)
+    profile = differentiated_wrench(robot, t, q, gravity)
+    reference = None
+    if plan is not None:
+        reference = differentiated_wrench(robot, t, plan_at_stamps(plan, t, q)[0], gravity).peak_force
     final_error = float(np.max(np.abs(q[-1] - np.asarray(goal_positions, dtype=float))))
     return ExecutedCheck(
         planned_peak_force=planned_peak, measured_peak_force=profile.peak_force,
-        relative_error=relative_error(profile.peak_force, planned_peak), final_position_error=final_error,
-        samples=len(t), profile=profile,
+        relative_error=relative_error(profile.peak_force, planned_peak if reference is None else reference),
+        final_position_error=final_error, samples=len(t), profile=profile, reference_peak_force=reference,
     )
 
 
@@ -518,7 +579,8 @@ class ReactionChecker(Node):
                 raise InvalidRequestError("no /joint_states of the robot's joints arrived during the motion")
             t = (np.array(times, dtype=np.int64) - times[0]) * 1e-9
             goal = messages.reorder_columns(trajectory.positions[-1:], trajectory.joint_names, self.robot.joint_names)[0]
-            check = check_executed(self.robot, t, rows, self.robot.joint_names, planned_peak, goal, self.gravity())
+            check = check_executed(self.robot, t, rows, self.robot.joint_names, planned_peak, goal, self.gravity(),
+                                   plan=trajectory.in_joint_order(self.robot.joint_names))
             tolerance = 10.0 * float(self.value("drift_tolerance"))
             level, reasons = executed_verdict(check, self.value("executed_warn_tolerance"), self.value("executed_error_tolerance"), tolerance)
             message, values = peak_force_report(
