@@ -71,6 +71,15 @@ def _planned_at(planned_t, planned_force, t) -> np.ndarray:
     return np.column_stack([np.interp(t, planned_t, planned_force[:, axis]) for axis in range(3)])
 
 
+def best_shift(score, lowest: float, highest: float, step: float) -> float:
+    """The shift (s) in [``lowest``, ``highest``] that minimises ``score(shift)``: the best of a grid of
+    ``step`` (s), then refined to 1 % of the step around it."""
+    shifts = np.arange(lowest, highest + step / 2, step)
+    best = float(shifts[int(np.argmin([score(s) for s in shifts]))])
+    fine = np.linspace(best - step, best + step, 201)
+    return float(fine[int(np.argmin([score(s) for s in fine]))])
+
+
 def compare_sensor_wrench(planned_t, planned_force, measured_t, measured_force, max_shift: float = DEFAULT_MAX_SHIFT,
                           bias=(0.0, 0.0, 0.0)) -> SensorComparison:
     """Compare a measured force record with the planned profile.
@@ -100,8 +109,8 @@ def compare_sensor_wrench(planned_t, planned_force, measured_t, measured_force, 
     order = np.argsort(measured_t, kind="stable")
     measured_t, measured_force = measured_t[order], measured_force[order]
 
-    shifts = np.arange(-SHIFT_STEP * 5, max_shift + SHIFT_STEP / 2, SHIFT_STEP)
-    scored = (measured_t >= start + shifts[0] - SHIFT_STEP) & (measured_t <= end + shifts[-1] + SHIFT_STEP)
+    lowest = -SHIFT_STEP * 5
+    scored = (measured_t >= start + lowest - SHIFT_STEP) & (measured_t <= end + max_shift + SHIFT_STEP)
     if not np.any(scored):
         raise InvalidRequestError(f"no sensor sample falls within the maneuver ({start:.3f} s to {end:.3f} s after its start)")
     scored_t, scored_force = measured_t[scored], measured_force[scored]
@@ -110,9 +119,7 @@ def compare_sensor_wrench(planned_t, planned_force, measured_t, measured_force, 
         difference = scored_force - _planned_at(planned_t, planned_force, scored_t - shift)
         return float(np.mean(np.sum(difference**2, axis=1)))
 
-    best = float(shifts[int(np.argmin([alignment_error(s) for s in shifts]))])
-    fine = np.linspace(best - SHIFT_STEP, best + SHIFT_STEP, 201)
-    best = float(fine[int(np.argmin([alignment_error(s) for s in fine]))])
+    best = best_shift(alignment_error, lowest, max_shift, SHIFT_STEP)
     inside = (measured_t - best >= start) & (measured_t - best <= end)
     if not np.any(inside):
         raise InvalidRequestError(f"no sensor sample falls within the maneuver ({start:.3f} s to {end:.3f} s after its start)")

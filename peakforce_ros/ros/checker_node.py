@@ -63,7 +63,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from peakforce_ros.errors import InvalidRequestError
-from peakforce_ros.robot.sensor_check import compare_sensor_wrench
+from peakforce_ros.robot.sensor_check import best_shift, compare_sensor_wrench
 from peakforce_ros.ros import messages
 from peakforce_ros.ros.diagnostics import LEVEL_NAMES, diagnostic_status
 from peakforce_ros.ros.spinning import run_node
@@ -243,10 +243,7 @@ def plan_at_stamps(plan, t, q) -> tuple[np.ndarray, float]:
         return float(np.sum((placed(delay) - q) ** 2))
 
     latest = max(local[-1] - t_plan[-1], 0.0) + START_DELAY_STEP
-    delays = np.arange(-5 * START_DELAY_STEP, latest + START_DELAY_STEP / 2, START_DELAY_STEP)
-    best = float(delays[int(np.argmin([mismatch(d) for d in delays]))])
-    fine = np.linspace(best - START_DELAY_STEP, best + START_DELAY_STEP, 201)
-    best = float(fine[int(np.argmin([mismatch(d) for d in fine]))])
+    best = best_shift(mismatch, -5 * START_DELAY_STEP, latest, START_DELAY_STEP)
     return placed(best), best
 
 
