@@ -46,7 +46,8 @@ def test_executable_resolves_like_ros2_run(executable):
 
 @pytest.mark.parametrize("executable", sorted(NODES))
 def test_node_starts_joins_graph_and_stops_on_sigint(executable):
-    """The node appears in the ROS graph under its name, then exits with 0 on SIGINT."""
+    """The node appears in the ROS graph under its name, then exits with 0 on SIGINT, quietly (no
+    traceback, no leak report of a library's bindings at the interpreter's exit)."""
     process = NodeProcess(executable)
     rclpy.init()
     observer = rclpy.create_node("foundation_observer")
@@ -61,6 +62,7 @@ def test_node_starts_joins_graph_and_stops_on_sigint(executable):
         process.process.send_signal(signal.SIGINT)
         assert process.process.wait(15) == 0, process.output()
         assert "Traceback" not in process.output(), process.output()
+        assert "leaked" not in process.output(), process.output()
     finally:
         process.stop()
         observer.destroy_node()

@@ -660,6 +660,10 @@ def started_planner() -> PlannerNode:
 
 def main(args=None):
     code = run_node("peakforce_planner", started_planner, args=args)
+    # Give the frozen start-up objects back to the collector, so the interpreter's shutdown frees them:
+    # left frozen, OMPL's bindings (nanobind) find their module objects alive at exit and print ~30
+    # lines of "leaked instances/types/functions" after every Ctrl-C.
+    gc.unfreeze()
     if any(thread.is_alive() for thread in threading.enumerate() if thread.name.startswith("planning")):
         # A plan still computing after the node answered it INTERRUPTED: do not wait for it.
         sys.stdout.flush()
