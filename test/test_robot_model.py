@@ -62,6 +62,10 @@ def test_no_joint_is_locked_unless_named():
     assert {"panda_finger_joint1", "panda_finger_joint2"} <= set(free.joint_names)
     with pytest.raises(InvalidRequestError, match="cannot lock joint 'gripper'"):
         RobotModel.from_example_robot_data("panda", locked_joints=["gripper"])
+    # a goal for the seven arm joints (MoveIt's panda_arm group) says which joints lack and how to hold them
+    arm = [n for n in free.joint_names if "finger" not in n]
+    with pytest.raises(InvalidGoalError, match=r"missing joints \['panda_finger_joint1', 'panda_finger_joint2'\].*locked_joints"):
+        free.joint_vector(arm, np.zeros(len(arm)), role="goal")
 
 
 def test_spatial_arms_and_panda_fingers_locked(ur5, panda):

@@ -439,7 +439,8 @@ class RobotModel:
                 raise error(f"{role} joint {name!r} is not a joint of robot '{self.name}' (joints: {self.joint_names})")
         missing = [n for n in self.joint_names if n not in seen]
         if missing:
-            raise error(f"{role} is missing joints {missing} of robot '{self.name}'")
+            raise error(f"{role} is missing joints {missing} of robot '{self.name}' (joints the maneuver must not "
+                        f"move, e.g. a gripper's, can be held fixed with locked_joints)")
         index = {name: i for i, name in enumerate(names)}
         q = np.empty(len(self.joint_names))
         for k, name in enumerate(self.joint_names):
