@@ -28,9 +28,12 @@ Two mappings, chosen by :func:`make_cm_mapping`:
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
 from scipy.interpolate import CubicSpline
+from scipy.linalg import lapack
 
 from peakforce_ros.errors import GoalUnreachableError, InfeasibleError, InvalidRequestError
 
@@ -38,6 +41,16 @@ from peakforce_ros.errors import GoalUnreachableError, InfeasibleError, InvalidR
 SINGULAR_MARGIN = 1e-6
 #: Largest CM error (m) of a redundant-arm configuration accepted as on the CM path.
 CM_TOLERANCE = 1e-8
+
+
+def solve_small(matrix, rhs):
+    """``matrix^-1 rhs`` for one small square system (a CM Jacobian's Gram matrix): LAPACK's gesv, as
+    ``numpy.linalg.solve`` calls it, without numpy's per-call checks (a few microseconds for a 3 x 3
+    system, a quarter of numpy's). Raises numpy.linalg.LinAlgError for a singular matrix."""
+    _, _, solution, info = lapack.dgesv(matrix, rhs)
+    if info > 0:
+        raise np.linalg.LinAlgError("Singular matrix")
+    return solution
 
 
 def _rot(angle):
@@ -228,26 +241,29 @@ class RedundantMapping:
         robot = self.robot
         model, data, basis_t = robot.model, robot.data, robot.cm_basis.T
         planar = robot.cm_dim != 3  # spatial arms: the CM basis is the identity
-        jacobian, solve = pin.jacobianCenterOfMass, np.linalg.solve
-        lower, upper = self.lower, self.upper
+        jacobian, solve = pin.jacobianCenterOfMass, solve_small
+        lower, upper, max_step = self.lower, self.upper, self.max_step
+        centers = data.com  # the subtree CMs, updated in place by each Jacobian call
         q = np.array(q_init, dtype=float)
         error = np.inf
         for _ in range(self.iterations):
             jac = jacobian(model, data, q, False)
-            com = data.com[0]
+            com = centers[0]
             if planar:
                 jac, com = basis_t @ jac, basis_t @ com
             residual = target - com
-            error = float(np.sqrt(residual @ residual))
+            error = math.sqrt(residual @ residual)
             toward = q_ref - q
             step = toward + jac.T @ solve(jac @ jac.T, residual - jac @ toward)
             trial = q + step
-            if (trial < lower).any() or (trial > upper).any():
+            if ((trial < lower) | (trial > upper)).any():
                 step = self._limited_step(q, jac, residual, toward)
+                trial = None
             norm = float(np.abs(step).max())
-            if norm > self.max_step:
-                step *= self.max_step / norm
-            q = q + step
+            if norm > max_step:
+                step *= max_step / norm
+                trial = None
+            q = q + step if trial is None else trial
             if norm < tolerance and error < CM_TOLERANCE:
                 break
         q = np.minimum(np.maximum(q, lower), upper)
@@ -266,7 +282,7 @@ class RedundantMapping:
             jf = jac[:, free]
             rhs = residual - jac[:, fixed] @ step[fixed] - jf @ toward[free]
             gram = jf @ jf.T + 1e-12 * np.eye(len(residual))
-            step[free] = toward[free] + jf.T @ np.linalg.solve(gram, rhs)
+            step[free] = toward[free] + jf.T @ solve_small(gram, rhs)
             trial = q + step
             over = free & ((trial < lower) | (trial > upper))
             if not np.any(over):

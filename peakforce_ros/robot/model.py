@@ -475,6 +475,8 @@ class RobotModel:
     def cm_jacobian(self, q) -> tuple[np.ndarray, np.ndarray]:
         """(CM in CM coordinates, its Jacobian ``cm_dim x nq``)."""
         jac = pin.jacobianCenterOfMass(self.model, self.data, np.asarray(q, dtype=float), False)
+        if self.cm_dim == 3:  # the basis is the identity
+            return np.array(self.data.com[0]), jac
         return self.cm_basis.T @ np.array(self.data.com[0]), self.cm_basis.T @ jac
 
     def cm_jacobians(self, qs) -> tuple[np.ndarray, np.ndarray]:
@@ -484,9 +486,10 @@ class RobotModel:
         qs = np.asarray(qs, dtype=float)
         n = len(qs)
         com, jac = np.empty((n, 3)), np.empty((n, 3, self.nq))
-        for k in range(n):
-            jac[k] = jacobian(model, data, qs[k], False)
-            com[k] = data.com[0]
+        centers = data.com  # the subtree CMs, updated in place by each call
+        for k, q in enumerate(qs):
+            jac[k] = jacobian(model, data, q, False)
+            com[k] = centers[0]
         if self.cm_dim == 3:  # the basis is the identity
             return com, jac
         basis_t = self.cm_basis.T
@@ -498,9 +501,10 @@ class RobotModel:
         qs, qds = np.asarray(qs, dtype=float), np.asarray(qds, dtype=float)
         zero = np.zeros(self.model.nv)
         drift = np.empty((len(qs), 3))
-        for k in range(len(qs)):
-            center_of_mass(model, data, qs[k], qds[k], zero, False)
-            drift[k] = data.acom[0]
+        accelerations = data.acom  # the subtree CM accelerations, updated in place by each call
+        for k, (q, qd) in enumerate(zip(qs, qds)):
+            center_of_mass(model, data, q, qd, zero, False)
+            drift[k] = accelerations[0]
         return drift if self.cm_dim == 3 else drift @ self.cm_basis
 
     def cm_drift(self, q, qd) -> np.ndarray:

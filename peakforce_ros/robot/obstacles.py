@@ -143,6 +143,9 @@ class CollisionChecker:
             for b in box_ids:
                 geometry.addCollisionPair(pin.CollisionPair(r, b))
         box_pair_count = len(geometry.collisionPairs)
+        # per robot/box pair: the robot geometry's joint and the box id (for contacts)
+        self._box_pair_ends = [(geom.parentJoint, box.id) for geom in robot.collision_model.geometryObjects
+                               for box in self.boxes]
         geometry_radii, self_pairs, self_radii = _collision_geometry_of(robot)
         if self_collision:
             for first, second in self_pairs:
@@ -170,6 +173,9 @@ class CollisionChecker:
         self._broad_phase = (pin.BroadPhaseManager_NaiveCollisionManager(robot.model, geometry, self.geometry_data)
                              if count >= BROAD_PHASE_PAIRS else None)
         self._requests = list(self.geometry_data.collisionRequests)
+        self._results = list(self.geometry_data.collisionResults)  # each pair's result, updated in place by coal
+        # per pair, SWEEP_FACTOR R_j: its sweep bound per rad of each joint's deviation
+        self._sweep_radii = SWEEP_FACTOR * self._pair_radii
         self._sweep_request = coal.CollisionRequest()  # one pair's margin plus a sweep (motion_collision_run)
         self._sweep_request.break_distance = 0.0
         self._reach = np.full(count, 4)  # per pair, intervals its last margin-plus-sweep query certified
@@ -207,6 +213,8 @@ class CollisionChecker:
         t = np.asarray(t, dtype=float)
         q = np.asarray(q, dtype=float)
         intervals = len(t) - 1
+        if intervals < 1:
+            return None
         # per interval and joint, the range of q over the whole interval (its quintic's Bernstein hull)
         lower, upper = quintic_position_hulls(t, q, qd, qdd)
         fine = []  # the fine samples, computed once an interval or a run needs them
@@ -221,21 +229,20 @@ class CollisionChecker:
 
         certified_until = np.zeros(len(self._requests), dtype=int)  # pair p is clear on intervals < this
         k, first, hit_pair = 0, -1, None
-        while k < intervals:
-            lowest = int(certified_until.min())
-            if lowest > k:
-                k = lowest
-                continue
-            self._certify_from(k, (certified_until <= k).nonzero()[0], q[k], upper, lower, certified_until)
-            uncertified = (certified_until <= k).nonzero()[0]
-            if uncertified.size == 0:
-                continue
-            _, q_fine, starts, ends = fine_samples()
-            hit = self._first_contact_among(q_fine, starts[k], ends[k], uncertified)
-            if hit is not None:
-                first, hit_pair = int(hit[0]), hit[1]
+        due = np.arange(len(self._requests))  # the pairs not certified on interval k
+        while True:
+            uncertified = self._certify_from(k, due, q[k], upper, lower, certified_until)
+            if uncertified:
+                _, q_fine, starts, ends = fine_samples()
+                hit = self._first_contact_among(q_fine, starts[k], ends[k], uncertified)
+                if hit is not None:
+                    first, hit_pair = int(hit[0]), hit[1]
+                    break
+                certified_until[uncertified] = k + 1  # clear at every fine sample of interval k
+            k = int(certified_until.min())
+            if k >= intervals:
                 break
-            k += 1
+            due = (certified_until == k).nonzero()[0]
         if first < 0:
             return None
         t_fine, q_fine, _, _ = fine_samples()
@@ -258,7 +265,7 @@ class CollisionChecker:
         def travel(p):
             column = travelled.get(p)
             if column is None:
-                column = travelled[p] = np.concatenate(([0.0], np.cumsum(steps @ (SWEEP_FACTOR * self._pair_radii[p]))))
+                column = travelled[p] = np.concatenate(([0.0], np.cumsum(steps @ self._sweep_radii[p])))
             return column
 
         pin.updateGeometryPlacements(model, model_data, geometry, data, q_fine[first])
@@ -281,26 +288,29 @@ class CollisionChecker:
         return last
 
     def _certify_from(self, k, pairs, q_k, upper, lower, certified_until):
-        """Certify ``pairs`` (pair indices) clear from sample interval k on, as far as each one's
-        clearance at ``q_k`` covers its sweep; updates ``certified_until`` (see motion_collision_run).
+        """Certify ``pairs`` (pair indices, ascending) clear from sample interval k on, as far as each
+        one's clearance at ``q_k`` covers its sweep; updates ``certified_until`` (see motion_collision_run)
+        and returns the pairs (a list, ascending) not certified on interval k.
 
         Per pair, a query with the plain margin (in contact: the interval is checked sample by
-        sample) gives coal's lower bound on the distance to certify from; where that bound is too
-        loose (near contact), a query with the margin plus the sweep over the intervals the pair
-        covered last time (doubled), then over this interval only."""
+        sample, for this pair and the ones after it) gives coal's lower bound on the distance to
+        certify from; where that bound is too loose (near contact), a query with the margin plus the
+        sweep over the intervals the pair covered last time (doubled), then over this interval only."""
         self.checks += 1
         geometry, data = self.geometry, self.geometry_data
         pin.updateGeometryPlacements(self.robot.model, self.model_data, geometry, data, q_k)
-        window = slice(k, k + CERTIFY_WINDOW)
-        deviation = np.maximum(np.maximum.accumulate(upper[window], axis=0) - q_k,
-                               q_k - np.minimum.accumulate(lower[window], axis=0))  # from q_k over intervals k..m
-        sweeps = SWEEP_FACTOR * deviation @ self._pair_radii[pairs].T  # (intervals from k, pairs), nondecreasing
-        results, request, reaches = data.collisionResults, self._sweep_request, self._reach
+        stop = k + CERTIFY_WINDOW
+        # largest deviation of each joint from q_k over intervals k..m (m = k .. stop - 1), from the hulls
+        deviation = np.maximum.accumulate(np.maximum(upper[k:stop] - q_k, q_k - lower[k:stop]), axis=0)
+        sweeps = self._sweep_radii[pairs] @ deviation.T  # (pairs, intervals from k), each row nondecreasing
+        results, request, reaches = self._results, self._sweep_request, self._reach
         collides, base_margins = pin.computeCollision, self._base_margins
-        for j, pair in enumerate(pairs.tolist()):
+        pairs = pairs.tolist()
+        uncertified = []
+        for j, pair in enumerate(pairs):
             if collides(geometry, data, pair):
-                return  # in contact at t_k: this interval is checked sample by sample
-            column = sweeps[:, j]
+                return uncertified + pairs[j:]  # in contact at t_k: this interval is checked sample by sample
+            column = sweeps[j]
             covered = int(column.searchsorted(results[pair].distance_lower_bound - CERTIFICATE_SLACK))
             if covered == 0:
                 # the lower bound is too loose (it is, near contact): a query with the margin plus the
@@ -314,8 +324,13 @@ class CollisionChecker:
                         bound = results[pair].distance_lower_bound + column[attempt - 1]
                         covered = max(attempt, int(column.searchsorted(bound)))
                         break
+                else:
+                    uncertified.append(pair)
+                    reaches[pair] = 1
+                    continue
             certified_until[pair] = k + covered
-            reaches[pair] = min(2 * covered, CERTIFY_WINDOW) if covered else 1
+            reaches[pair] = min(2 * covered, CERTIFY_WINDOW)
+        return uncertified
 
     def _first_contact_among(self, q_fine, begin, end, pairs):
         """(index, pair) of the first fine sample in [begin, end) where one of ``pairs`` is in contact
@@ -323,22 +338,26 @@ class CollisionChecker:
         clear at its first sample by its margin plus its sweep over the run (as in motion_collision_run)."""
         found = None
         request = self._sweep_request
-        for pair in (int(p) for p in pairs):
-            radii = SWEEP_FACTOR * self._pair_radii[pair]
+        model, model_data, geometry, data = self.robot.model, self.model_data, self.geometry, self.geometry_data
+        update, collides = pin.updateGeometryPlacements, pin.computeCollision
+        for pair in pairs:
+            radii = self._sweep_radii[pair]
             i, run = begin, 1
             stop = end if found is None else found[0]
             while i < stop:
                 self.checks += 1
-                pin.updateGeometryPlacements(self.robot.model, self.model_data, self.geometry, self.geometry_data, q_fine[i])
+                q_i = q_fine[i]
+                update(model, model_data, geometry, data, q_i)
                 if run > 1:
-                    sweeps = np.maximum.accumulate(np.abs(q_fine[i:min(i + run, stop)] - q_fine[i]), axis=0) @ radii
-                    request.security_margin = float(self._base_margins[pair] + sweeps[-1] + CERTIFICATE_SLACK)
-                    if not pin.computeCollision(self.geometry, self.geometry_data, pair, request):
-                        i += len(sweeps)
+                    block = q_fine[i:min(i + run, stop)]
+                    sweep = float(np.abs(block - q_i).max(axis=0) @ radii)
+                    request.security_margin = float(self._base_margins[pair] + sweep + CERTIFICATE_SLACK)
+                    if not collides(geometry, data, pair, request):
+                        i += len(block)
                         run *= 2
                         continue
                     run = 1
-                if pin.computeCollision(self.geometry, self.geometry_data, pair):
+                if collides(geometry, data, pair):
                     found = (i, pair)
                     break
                 i += 1
@@ -430,7 +449,8 @@ class CollisionChecker:
         self.checks += 1
         pin.updateGeometryPlacements(self.robot.model, self.model_data, self.geometry, self.geometry_data, q)
         indices = range(self._box_pair_count) if boxes else range(self._box_pair_count, len(self._requests))
-        return [index for index in indices if pin.computeCollision(self.geometry, self.geometry_data, index)]
+        geometry, data, collides = self.geometry, self.geometry_data, pin.computeCollision
+        return [index for index in indices if collides(geometry, data, index)]
 
     def contacts(self, q) -> list[tuple[int, str, np.ndarray, np.ndarray]]:
         """Robot/box contacts closer than the margin at q: (robot joint id, box id, point (3,), normal (3,)).
@@ -440,12 +460,10 @@ class CollisionChecker:
         """
         found = []
         for index in self._contacts_among(q, boxes=True):
-            result = self.geometry_data.collisionResults[index]
+            result = self._results[index]
             if result.numContacts() > 0:
-                pair = self.geometry.collisionPairs[index]
                 contact = result.getContact(0)
-                joint = self.geometry.geometryObjects[pair.first].parentJoint
-                box = self.geometry.geometryObjects[pair.second].name.removeprefix("box:")
+                joint, box = self._box_pair_ends[index]
                 found.append((joint, box, np.array(contact.pos), np.array(contact.normal)))
         return found
 

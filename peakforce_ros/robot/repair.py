@@ -29,7 +29,7 @@ import numpy as np
 import pinocchio as pin
 
 from peakforce_ros.cm_planner import ViaConstraint
-from peakforce_ros.robot.cm_mapping import RedundantMapping
+from peakforce_ros.robot.cm_mapping import RedundantMapping, solve_small
 
 #: Extra clearance (m, added to the margin) demanded of configurations derived for vias and
 #: way-points, as a fraction of the robot's size (``RobotModel.reach_scale``).
@@ -232,7 +232,7 @@ def _cm_null_space_projector(robot, q):
     J^+ = J^T (J J^T)^-1 for a CM Jacobian of full rank; the SVD's pseudo-inverse otherwise)."""
     _, jac = robot.cm_jacobian(q)
     try:
-        return np.eye(robot.nq) - jac.T @ np.linalg.solve(jac @ jac.T, jac)
+        return np.eye(robot.nq) - jac.T @ solve_small(jac @ jac.T, jac)
     except np.linalg.LinAlgError:  # rank-deficient: no inverse of J J^T
         return np.eye(robot.nq) - np.linalg.pinv(jac) @ jac
 
