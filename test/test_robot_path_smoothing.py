@@ -37,6 +37,8 @@ class Evaluator:
     """Re-times a stepped path as the planner does and accepts it only when clear of ``checker``'s boxes;
     records every path it was given."""
 
+    checks_collisions = True
+
     def __init__(self, robot, checker, limits):
         self.robot, self.checker, self.limits = robot, checker, limits
         self.paths = []
@@ -48,7 +50,7 @@ class Evaluator:
         except (InfeasibleError, InvalidRequestError):
             return None
         plan = Samples(retimed.trajectory)
-        if retimed.peak_base_force >= below or self.checker.motion_collision_run(
+        if retimed.peak_base_force >= below or self.checks_collisions and self.checker.motion_collision_run(
                 plan.t, plan.q, plan.qd, plan.qdd, 1000.0) is not None:
             return None
         return retimed.peak_base_force, plan
@@ -137,3 +139,46 @@ def test_a_cancelled_smoothing_starts_no_step(two_link):
                                      cancelled=cancelled)
     assert smoothed.stopped == "cancelled" and smoothed.evaluations == 0 and not evaluate.paths
     assert smoothed.plan is plan
+
+
+class PeakOnly(Evaluator):
+    """Re-times a stepped path and accepts it on its peak alone (the collisions are checked lazily)."""
+
+    checks_collisions = False
+
+
+def test_lazily_checked_steps_end_on_the_last_clear_plan(two_link):
+    limits = JointLimits.from_robot(two_link)
+    checker = CollisionChecker(two_link, validate_boxes([TABLE], two_link), MARGIN)
+    waypoints, plan, peak = _sampled_plan(two_link, checker, limits)
+    checked = []
+
+    def clear(result):
+        checked.append(result)
+        return checker.motion_collision_run(result.t, result.q, result.qd, result.qdd, 1000.0) is None
+
+    # the same steps as with the collision check in evaluate, one certified check at the end
+    lazy = smooth_for_peak_force(two_link, checker, waypoints, plan, peak, GRAVITY, limits,
+                                 PeakOnly(two_link, checker, limits), cpu_budget_s=10.0, max_evaluations=6,
+                                 collision_free=clear)
+    eager = smooth_for_peak_force(two_link, checker, waypoints, plan, peak, GRAVITY, limits,
+                                  Evaluator(two_link, checker, limits), cpu_budget_s=10.0, max_evaluations=6)
+    assert lazy.accepted >= 2 and len(checked) == 1
+    assert lazy.peak == eager.peak and lazy.accepted == eager.accepted
+    # a last step found colliding is dropped: the plan before it is the answer, and it is checked too
+    rejected = []
+
+    def all_but_first(result):
+        rejected.append(result)
+        return len(rejected) > 1
+
+    backed = smooth_for_peak_force(two_link, checker, waypoints, plan, peak, GRAVITY, limits,
+                                   PeakOnly(two_link, checker, limits), cpu_budget_s=10.0, max_evaluations=6,
+                                   collision_free=all_but_first)
+    assert backed.accepted == lazy.accepted - 1 and backed.plan is rejected[1] and backed.stopped.endswith("collided")
+    assert peak > backed.peak > lazy.peak
+    # every step colliding: the plan given (clear) comes back unchecked
+    none = smooth_for_peak_force(two_link, checker, waypoints, plan, peak, GRAVITY, limits,
+                                 PeakOnly(two_link, checker, limits), cpu_budget_s=10.0, max_evaluations=6,
+                                 collision_free=lambda result: False)
+    assert none.plan is plan and none.peak == peak and none.accepted == 0

@@ -190,3 +190,16 @@ def test_shortening_stops_after_the_first_round_that_gains_less_than_its_thresho
     shortened = sampling._shorten(Simplifier(), Solution(), float("inf"),
                                   lambda: np.array([[0.0], [lengths[state["round"]]]]))
     assert state["round"] == 3 and shortened[-1, 0] == pytest.approx(6.9)
+
+
+def test_the_straight_line_is_looked_at_once_for_all_seeds(two_link):
+    from peakforce_ros.robot.sampling import straight_line_blocked
+
+    table = _checker(two_link, [TABLE])
+    assert straight_line_blocked(table, TWO_LINK_START, TWO_LINK_GOAL)
+    assert not straight_line_blocked(_checker(two_link, []), TWO_LINK_START, TWO_LINK_GOAL)
+    # told that the line is blocked, the sampler plans around it without looking again; the same path
+    told = sample_collision_free_path(two_link, table, TWO_LINK_START, TWO_LINK_GOAL, budget_s=2.0, seed=7,
+                                      straight_blocked=True)
+    looked = sample_collision_free_path(two_link, table, TWO_LINK_START, TWO_LINK_GOAL, budget_s=2.0, seed=7)
+    np.testing.assert_array_equal(told.waypoints, looked.waypoints)

@@ -34,7 +34,14 @@ alternating with the re-timing:
    the certified collision check and the limit check as any candidate plan); it is accepted
    only when it is collision-free and within the limits and its re-timed peak (RNEA on the
    output samples, the real objective) is lower. Then the trust region grows and the next
-   step is linearised along the new timing; otherwise it shrinks.
+   step is linearised along the new timing; otherwise it shrinks. With a separate
+   ``collision_free`` check (the caller's ``evaluate`` then leaves the collisions out), the
+   collision check is made lazily: the steps are accepted on their peak and limits, and at the
+   end the last accepted plan is checked, then, where it collides, the one before, and so on
+   (the plan given is clear). The distance rows keep the stepped paths clear (to first order,
+   with CLEARANCE to spare), so the last one almost always is: on 40 UR5 box scenes of the
+   random benchmark 3 of 90 stepped paths collided. One certified check per maneuver instead of
+   one per accepted step (each 15-30 ms of CPU on a UR5 or Panda box scene).
 
 It stops after :data:`MAX_EVALUATIONS` re-timings (a count, so the result does not depend on the
 machine's speed), when no step within the smallest trust region predicts a gain, or, as safety
@@ -110,7 +117,7 @@ class SmoothedPath:
 
 def smooth_for_peak_force(robot, checker, path, plan, peak, gravity, limits, evaluate,
                           cpu_budget_s=CPU_BUDGET_S, deadline=None, max_evaluations=MAX_EVALUATIONS,
-                          cancelled=None) -> SmoothedPath:
+                          cancelled=None, collision_free=None) -> SmoothedPath:
     """Reshape the joint ``path`` for a lower re-timed peak base force.
 
     ``path``: way-points (K, nq; rad, start to goal) joined by :func:`.geometric_path.joint_path`,
@@ -123,7 +130,9 @@ def smooth_for_peak_force(robot, checker, path, plan, peak, gravity, limits, eva
     timing fits) or its peak is not below ``below`` (N; it may skip the checks then). ``cpu_budget_s``: this
     thread's CPU time (s) after which no further step starts; ``deadline``: a ``time.monotonic()``
     value, and ``cancelled`` (anything with ``is_set()``, e.g. a threading.Event), with the same
-    effect. See the module docstring.
+    effect. ``collision_free(plan)``: True when a plan that ``evaluate`` returned is clear of the
+    boxes and the robot itself; given, ``evaluate`` need not check collisions and the accepted
+    plans are checked lazily (see the module docstring). See the module docstring.
     """
     started = time.thread_time()
     path = as_joint_path(path)
@@ -132,6 +141,7 @@ def smooth_for_peak_force(robot, checker, path, plan, peak, gravity, limits, eva
     initial = float(peak)
     rho = TRUST_FIRST
     evaluations = accepted = 0
+    chain = []  # the iterates before the current one, in order, with the accepted steps
     stopped = "evaluations"
     linearised = None
     while evaluations < max_evaluations:
@@ -158,6 +168,7 @@ def smooth_for_peak_force(robot, checker, path, plan, peak, gravity, limits, eva
         evaluations += 1
         result = evaluate(_spline(knots, trial), peak_now * (1.0 - MIN_GAIN))
         if result is not None and result[0] < peak_now * (1.0 - MIN_GAIN):
+            chain.append(current)
             current = (trial, result[1], float(result[0]))
             linearised = None
             accepted += 1
@@ -167,6 +178,11 @@ def smooth_for_peak_force(robot, checker, path, plan, peak, gravity, limits, eva
             if rho < TRUST_MIN:
                 stopped = "trust region"
                 break
+    if collision_free is not None:
+        while chain and not collision_free(current[1]):  # the last clear one (chain[0]: the plan given)
+            current = chain.pop()
+            accepted -= 1
+            stopped += ", collided"
     W, plan_now, peak_now = current
     return SmoothedPath(_spline(knots, W), plan_now, peak_now, initial, evaluations, accepted, time.thread_time() - started, stopped)
 

@@ -69,6 +69,10 @@ SHORTEN_STATES = 20
 SHORTEN_MIN_GAIN = 0.03
 SHORTEN_ROUNDS = 6
 SHORTEN_CLEARANCE = 0.015
+SHORTEN_RESOLUTION = None
+#: The straight joint line is first looked at in this many configurations (one in contact: blocked,
+#: no certified check needed) by :func:`straight_line_blocked`.
+STRAIGHT_SCREEN_POINTS = 60
 #: Joints without position limits (continuous joints, equal URDF limits) get finite sampling bounds
 #: this far (rad) below the lower and above the higher of start and goal.
 UNLIMITED_SPAN = 2.0 * math.pi
@@ -147,9 +151,24 @@ def _contacts_in_the_way(checker, q_start, q_goal, samples=60):
     return names
 
 
+def straight_line_blocked(checker, q_start, q_goal, screen_points=STRAIGHT_SCREEN_POINTS) -> bool:
+    """True if the straight joint line from ``q_start`` to ``q_goal`` (rad) meets the checker's boxes
+    or the robot itself: one of ``screen_points`` configurations along it in contact, else its
+    certified check (:func:`path_collision`, as :func:`sample_collision_free_path` checks it)."""
+    if checker.empty:
+        return False
+    q_start = np.asarray(q_start, dtype=float).reshape(-1)
+    q_goal = np.asarray(q_goal, dtype=float).reshape(-1)
+    fractions = np.linspace(0.0, 1.0, max(2, int(screen_points)))
+    if checker.first_collision(q_start[None, :] + fractions[:, None] * (q_goal - q_start)[None, :]) >= 0:
+        return True
+    return path_collision(checker, joint_path(np.array([q_start, q_goal]))) is not None
+
+
 def sample_collision_free_path(robot, checker, q_start, q_goal, budget_s=5.0, seed=0, limits=None,
                                resolution=EDGE_RESOLUTION, simplify_s=1.0, refit_step=REFIT_STEP, shorten_s=0.0,
-                               clearance=SHORTEN_CLEARANCE, certify=True, cancelled=None) -> SampledPath:
+                               clearance=SHORTEN_CLEARANCE, certify=True, cancelled=None,
+                               straight_blocked=None) -> SampledPath:
     """A collision-free C2 joint path from ``q_start`` to ``q_goal`` (rad, ``robot.joint_names`` order).
 
     ``checker``: a :class:`.obstacles.CollisionChecker` (its margin counts as contact).
@@ -162,7 +181,10 @@ def sample_collision_free_path(robot, checker, q_start, q_goal, budget_s=5.0, se
     calls :func:`certified_path` only where that motion collides): ``path`` is then the spline
     through the last polyline, which may leave the limits or clip a box. ``cancelled``: anything
     with ``is_set()`` (e.g. a threading.Event), or None; once it is set RRTConnect stops at its next
-    iteration and the call raises PlanningInterruptedError.
+    iteration and the call raises PlanningInterruptedError. ``straight_blocked``: whether the straight
+    joint line from start to goal meets a box or the robot (:func:`straight_line_blocked`; the
+    caller knows it when it samples several seeds), None: checked here. Where it is clear, it is
+    the path.
 
     Raises InvalidRequestError for a start or goal outside the limits, NoCollisionFreePlanError
     (naming the boxes and self-colliding link pairs on the straight line) when no path is found within the budget or no
@@ -190,7 +212,9 @@ def sample_collision_free_path(robot, checker, q_start, q_goal, budget_s=5.0, se
     solve_s = simplify_s_used = 0.0
     straight = joint_path(simplified)
     polylines = [simplified]
-    if path_collision(checker, straight) is not None:
+    if straight_blocked is None:
+        straight_blocked = path_collision(checker, straight) is not None
+    if straight_blocked:
         polylines, checks, solve_s, simplify_s_used = _rrt_connect(
             robot, checker, q_start, q_goal, lower, upper, budget_s, seed, resolution, simplify_s, started,
             shorten_s, clearance, cancelled)
@@ -308,6 +332,8 @@ def _rrt_connect(robot, checker, q_start, q_goal, lower, upper, budget_s, seed, 
     if left > 0.0:
         active[0] = CollisionChecker(robot, checker.boxes, checker.margin + clearance,
                                      self_collision=checker.self_pair_count > 0, self_margin=checker.self_margin)
+        if SHORTEN_RESOLUTION is not None:
+            info.setStateValidityCheckingResolution(float(SHORTEN_RESOLUTION))
         shortened = _shorten(og.PathSimplifier(info), solution, time.perf_counter() + left,
                              lambda: _waypoints(solution, q_start, q_goal))
         if polyline_length(shortened) < polyline_length(polylines[0]) * (1.0 - 1e-9):

@@ -59,7 +59,7 @@ from peakforce_ros.robot.joint_limits import JointLimits
 from peakforce_ros.robot.path_smoothing import smooth_for_peak_force
 from peakforce_ros.robot.repair import Collision, CollisionRepair, via_key
 from peakforce_ros.robot.retiming import retime_min_peak_force, shortest_duration
-from peakforce_ros.robot.sampling import certified_path, sample_collision_free_path
+from peakforce_ros.robot.sampling import certified_path, sample_collision_free_path, straight_line_blocked
 from peakforce_ros.robot.wrench import base_wrench
 
 #: Wall time (s) the sampling planner may take to find a collision-free joint path.
@@ -524,28 +524,40 @@ class RetimedPath:
 def _smoothed(request, peak, joint_plan, path, limits):
     """The plan along ``path`` (a sampled joint path's spline) with the path reshaped for a lower
     re-timed peak base force (:func:`.path_smoothing.smooth_for_peak_force`); each stepped path is
-    re-timed and checked as the sampled ones are, so the plan returned is never worse than ``joint_plan``."""
+    re-timed and limit-checked as the sampled ones are, and the plan returned is certified clear of
+    the boxes (lazily: the last accepted step first), so it is never worse than ``joint_plan``."""
     from peakforce_ros.robot.maneuver import _check_joint_limits  # the pipeline's check (imports this module)
+
+    rejected = {"peak": 0, "timing": 0, "collision": 0}
 
     def evaluate(path, below):
         try:
             plan = _retimed_plan(request, path, "smoothed joint path", check=False)
             peak = peak_base_force(request, plan)
             if peak >= below:
+                rejected["peak"] += 1
                 return None  # not worth the checks
             _check_joint_limits(request.robot, limits, plan)
         except (InfeasibleError, InvalidRequestError):
+            rejected["timing"] += 1
             return None
-        return None if _collision_of(request, plan, "smoothed joint path") is not None else (peak, plan)
+        return peak, plan
+
+    def collision_free(plan):
+        if _collision_of(request, plan, "smoothed joint path") is None:
+            return True
+        rejected["collision"] += 1
+        return False
 
     tick = time.perf_counter()
     smoothed = smooth_for_peak_force(request.robot, request.checker, path, joint_plan, peak, request.gravity,
                                      limits, evaluate, deadline=request.budget.deadline,
-                                     cancelled=request.budget.cancelled)
+                                     cancelled=request.budget.cancelled, collision_free=collision_free)
     request.timings["smoothing_s"] = time.perf_counter() - tick
     request.diagnostics["smoothing"] = {"initial_peak": smoothed.initial_peak, "peak": smoothed.peak,
                                         "evaluations": smoothed.evaluations, "accepted": smoothed.accepted,
-                                        "cpu_s": smoothed.cpu_s, "stopped": smoothed.stopped}
+                                        "cpu_s": smoothed.cpu_s, "stopped": smoothed.stopped,
+                                        "rejected": rejected}
     return smoothed.plan
 
 
@@ -576,9 +588,13 @@ class SampledPathRetimed:
         failures, too_long = [], []
         pool = _CandidatePool(request, limits, failures, too_long)
         request.diagnostics["sampled_seeds"] = 0
+        # one look at the straight joint line for all seeds (where it is clear, it is every seed's path)
+        straight_blocked = straight_line_blocked(request.checker, request.q_start, request.q_goal)
         for seed in range(SAMPLING_MAX_SEEDS):
             if seed >= SAMPLING_SEEDS and (pool.best() is not None or not too_long):
                 break  # further seeds only while every path found is too long for the duration
+            if seed and not straight_blocked:
+                break  # every seed's path is the clear straight joint line
             # the first seed has the whole sampling budget; further ones only what it left over
             share = SAMPLING_BUDGET_S - (time.perf_counter() - started) if seed else SAMPLING_BUDGET_S
             share = min(share, budget.remaining())
@@ -590,7 +606,8 @@ class SampledPathRetimed:
             try:
                 sampled = sample_collision_free_path(request.robot, request.checker, request.q_start, request.q_goal,
                                                      share, seed=seed, limits=limits, shorten_s=SAMPLING_SHORTEN_S,
-                                                     certify=False, cancelled=budget.cancelled)
+                                                     certify=False, cancelled=budget.cancelled,
+                                                     straight_blocked=straight_blocked)
             except NoCollisionFreePlanError as exc:
                 failures.append(exc)
                 used_budget = time.perf_counter() - tick >= SAMPLING_EXHAUSTED * share
@@ -669,7 +686,9 @@ class _CandidatePool:
         except InfeasibleError as exc:
             self.failures.append(exc)
             return
-        heapq.heappush(self.pending, (peak_base_force(request, joint_plan), self._order, joint_plan, seed, sampled))
+        peak = peak_base_force(request, joint_plan)
+        request.diagnostics.setdefault("sampled_peaks", []).append((seed, peak))
+        heapq.heappush(self.pending, (peak, self._order, joint_plan, seed, sampled))
         self._order += 1
 
     def _certify(self, seed, sampled):
