@@ -28,7 +28,7 @@ def test_the_breakdown_prints_each_step_per_case(capsys):
             for line in out.splitlines() if re.match(r"\| (paper CM via|table box) \|", line)}
     assert set(rows) == {"paper CM via", "table box"}
     for steps in rows.values():
-        assert len(steps) == 7 and all(value > 0.0 for value in steps[1:])
-        # the critical path: every step but the display topics, which come after the answer
-        assert steps[-1] == pytest.approx(sum(steps[:5]), abs=0.031)  # each printed to 0.01 ms
+        assert len(steps) == 8 and all(value > 0.0 for value in steps[1:])
+        # the critical path: every step but the plan's log line and display topics, which come after the answer
+        assert steps[-1] == pytest.approx(sum(steps[:6]), abs=0.036)  # each printed to 0.01 ms
     assert re.search(r"after gc\.freeze\(\), as the planner node does: [0-9.]+ ms", out)

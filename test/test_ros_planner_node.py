@@ -111,6 +111,48 @@ def test_a_plan_that_overruns_the_timeout_is_answered_timed_out(node, monkeypatc
     assert "planning_timeout 0.2 s" in response.message
 
 
+def test_deadlines_call_each_function_at_its_time_never_when_cancelled_and_survive_a_failing_one():
+    """The planner's one deadline thread (its planning_timeout answers): functions run in time order, at or
+    after their time; a cancelled one never runs and its arguments are released at once; one that raises
+    does not stop the later ones."""
+    import weakref
+
+    from peakforce_ros.ros.planner_node import Deadlines
+
+    class Request:  # stands for the request and response a deadline holds
+        pass
+
+    deadlines = Deadlines("test-deadlines")
+    try:
+        calls, done = [], threading.Event()
+        start = time.monotonic()
+
+        def record(name):
+            calls.append((name, time.monotonic() - start))
+            if name == "last":
+                done.set()
+
+        def broken():
+            raise RuntimeError("a failing deadline")
+
+        held = Request()
+        released = weakref.ref(held)
+        deadlines.call_at(start + 0.15, record, "last")
+        deadlines.call_at(start + 0.05, record, "first")
+        deadlines.call_at(start + 0.07, broken)
+        cancelled = deadlines.call_at(start + 0.02, record, held)
+        cancelled.cancel()
+        del held
+        assert released() is None  # released at the cancel, not when its time comes
+        for _ in range(200):
+            deadlines.call_at(start + 0.1, record, "never").cancel()
+        assert done.wait(5.0)
+        assert [name for name, _ in calls] == ["first", "last"]
+        assert calls[0][1] >= 0.05 and calls[1][1] >= 0.15
+    finally:
+        deadlines.close()
+
+
 def test_a_real_driver_at_rest_counts_as_rest_and_a_moving_start_is_refused(node):
     """Real /joint_states at rest carry noise: below start_velocity_tolerance (0.01 rad/s) it is rest;
     a position within joint_limit_tolerance (1e-3 rad) past a limit counts as on the limit."""

@@ -157,8 +157,8 @@ def measure(calls: int, warmup: int) -> list[dict]:
 
 #: The steps of ``--breakdown``, in the order a round trip goes through them (True: on the critical path).
 BREAKDOWN_STEPS = {
-    "parse, checks, log": True, "plan_maneuver": True, "response messages": True, "serialise response": True,
-    "deserialise response": True, "display topics": False,
+    "parse, checks": True, "received log line": True, "plan_maneuver": True, "response messages": True,
+    "serialise response": True, "deserialise response": True, "plan log line, display topics": False,
 }
 
 
@@ -212,14 +212,16 @@ def breakdown(calls: int) -> list[str]:
                 if response.error_code != PlanManeuver.Response.SUCCESS:
                     raise RuntimeError(f"{case}: {response.message}")
                 steps.setdefault("whole plan()", []).append(whole)
+                # the line the node logs when it takes a request from the middleware, before any work
+                timed("received log line", node.get_logger().info)(f"plan_maneuver {index:012d}: received")
                 serialised = timed("serialise response", serialize_message)(response)
                 timed("deserialise response", deserialize_message)(serialised, PlanManeuver.Response)
                 started = time.process_time()
+                node.log_plan(f"{index:012d}", response)
                 display()
-                steps.setdefault("display topics", []).append(time.process_time() - started)
+                steps.setdefault("plan log line, display topics", []).append(time.process_time() - started)
             medians = {name: 1e3 * float(np.median(values[2:])) for name, values in steps.items()}
-            medians["parse, checks, log"] = (medians["whole plan()"] - medians["plan_maneuver"]
-                                             - medians["response messages"])
+            medians["parse, checks"] = medians["whole plan()"] - medians["plan_maneuver"] - medians["response messages"]
             critical = sum(medians[name] for name, on_path in BREAKDOWN_STEPS.items() if on_path)
             lines.append(f"| {case} | " + " | ".join(f"{medians[name]:.2f}" for name in BREAKDOWN_STEPS)
                          + f" | {critical:.2f} |")

@@ -17,9 +17,10 @@ Threading: one single-threaded executor serves /joint_states, the service and th
 multi-threaded executor costs 5x the CPU per message when idle). Requests are planned in a pool
 of ``max_concurrent_plans`` worker threads; the service callback is a coroutine that waits for its
 worker without holding the executor, so a request that overruns ``planning_timeout`` is answered
-TIMED_OUT on time. The answer goes first: a plan's display topics (``~/trajectory``,
-``~/base_wrench_profile``, ``~/markers``) are built and published by its worker once the service has
-sent the response (a plan sent to the controller is sent before the answer, as before). After start-up
+TIMED_OUT on time (by one deadline thread for all requests, :class:`Deadlines`). The answer goes first: a
+plan's log line and its display topics (``~/trajectory``, ``~/base_wrench_profile``, ``~/markers``) are
+built and published by its worker once the service has sent the response (a plan sent to the controller
+is sent before the answer, as before; the "received" line is logged before any work). After start-up
 the node's objects are frozen out of the garbage collector (``gc.freeze``), so that a full collection
 walks only what the requests created (under a millisecond) instead of the ~120k objects of the loaded
 libraries. Every request gets a response: project errors map to their code, anything else to
@@ -32,6 +33,8 @@ from __future__ import annotations
 import concurrent.futures
 import dataclasses
 import gc
+import heapq
+import itertools
 import os
 import sys
 import threading
@@ -104,6 +107,81 @@ class TakenOnDemand(CallbackGroup):
 
     def ending_execution(self, entity) -> None:
         pass
+
+
+class Deadlines:
+    """One thread that calls each scheduled function at its time (``time.monotonic``) unless it is cancelled
+    first: the requests' ``planning_timeout`` answers, without starting a thread per request (a
+    ``threading.Timer`` per request cost its worker a thread start, about 2 ms of wall time on a loaded
+    machine, before it could plan)."""
+
+    def __init__(self, name: str = "deadlines"):
+        self._condition = threading.Condition()
+        self._heap: list = []  # (when, sequence, Deadline)
+        self._sequence = itertools.count()
+        self._prune_at = 64  # heap size at which cancelled deadlines are dropped (doubles with the live ones)
+        self._closed = False
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self._thread.start()
+
+    def call_at(self, when: float, function, *args) -> "Deadline":
+        """Call ``function(*args)`` in this object's thread at ``when`` (time.monotonic() s) unless cancelled."""
+        deadline = Deadline(function, args)
+        with self._condition:
+            if len(self._heap) >= self._prune_at:
+                self._heap = [entry for entry in self._heap if not entry[2].cancelled]
+                heapq.heapify(self._heap)
+                self._prune_at = max(64, 2 * len(self._heap))
+            heapq.heappush(self._heap, (when, next(self._sequence), deadline))
+            if self._heap[0][2] is deadline:
+                self._condition.notify()
+        return deadline
+
+    def close(self) -> None:
+        """Stop the thread; deadlines not yet due are dropped."""
+        with self._condition:
+            self._closed = True
+            self._heap.clear()
+            self._condition.notify()
+
+    def _run(self) -> None:
+        while True:
+            with self._condition:
+                while not self._closed:
+                    while self._heap and self._heap[0][2].cancelled:
+                        heapq.heappop(self._heap)
+                    wait = self._heap[0][0] - time.monotonic() if self._heap else None
+                    if wait is not None and wait <= 0.0:
+                        break
+                    self._condition.wait(wait)
+                if self._closed:
+                    return
+                due = heapq.heappop(self._heap)[2]
+            try:
+                due.run()
+            except Exception:  # one failing function must not end the deadlines of the others
+                traceback.print_exc()
+
+
+class Deadline:
+    """A function scheduled on :class:`Deadlines`; :meth:`cancel` before it is due and it is never called."""
+
+    __slots__ = ("cancelled", "_function", "_args")
+
+    def __init__(self, function, args):
+        self.cancelled = False
+        self._function = function
+        self._args = args
+
+    def cancel(self) -> None:
+        """Never call the function; its arguments (a request and its response) are released at once."""
+        self.cancelled = True
+        self._function = self._args = None
+
+    def run(self) -> None:
+        function, args = self._function, self._args
+        if not self.cancelled and function is not None:
+            function(*args)
 
 
 def _is_empty(joint_state: JointState) -> bool:
@@ -181,6 +259,7 @@ class PlannerNode(Node):
         self._pending_lock = threading.Lock()
         self._stopping = False
         self._planning_pool = concurrent.futures.ThreadPoolExecutor(self.max_concurrent_plans, thread_name_prefix="planning")
+        self._deadlines = Deadlines("plan-deadlines")
 
         # /joint_states is read when a request needs it, never by the executor: 100 Hz cost no wake-up.
         self._joint_state_subscription = self.create_subscription(
@@ -292,9 +371,7 @@ class PlannerNode(Node):
         def job():
             started = time.monotonic()
             timeout = float(self.value("planning_timeout"))
-            deadline_timer = threading.Timer(timeout + TIMEOUT_GRACE_S, self._time_out, (pending, timeout))
-            deadline_timer.daemon = True
-            deadline_timer.start()
+            deadline = self._deadlines.call_at(started + timeout + TIMEOUT_GRACE_S, self._time_out, pending, timeout)
             display = None
             try:
                 response, display = self.plan(request, started, pending, execute, progress)
@@ -309,7 +386,7 @@ class PlannerNode(Node):
                         f"plan_maneuver {pending.plan_id} failed with an internal error:\n{traceback.format_exc()}"
                     )
             finally:
-                deadline_timer.cancel()
+                deadline.cancel()
             if self._finish(pending, response, display) and display is not None:
                 self.publish_display(pending)
 
@@ -332,13 +409,18 @@ class PlannerNode(Node):
             self.get_logger().warning(f"plan_maneuver {pending.plan_id} refused ({code_name(exc)}): {exc}")
 
     def publish_display(self, pending: PendingRequest) -> None:
-        """Publish ``pending``'s display topics once its answer has left (see :class:`PendingRequest`), then
-        set ``displayed``. Called by the thread that answered, never by the executor."""
+        """Once the answer of a plan has left (see :class:`PendingRequest`), log the plan's line and publish its
+        display topics, then set ``displayed``. Called by the thread that answered, never by the executor.
+
+        The line is logged after the answer, not before: rclpy's logger takes about 0.3 ms of Python a line
+        (it looks up its caller's source file), and before the answer it delayed every response by that much.
+        """
         try:
             if not pending.delivered.wait(DISPLAY_AFTER_ANSWER_WAIT_S):
                 self.get_logger().warning(
                     f"plan_maneuver {pending.plan_id}: the response was not sent within {DISPLAY_AFTER_ANSWER_WAIT_S:g} s; "
                     "publishing the plan's topics anyway")
+            self.log_plan(pending.plan_id, pending.response)
             pending.display()
         except Exception as exc:  # the node is going away: the answer stands
             self.get_logger().error(f"plan_maneuver {pending.plan_id}: publishing the plan's topics failed: {exc}")
@@ -448,10 +530,14 @@ class PlannerNode(Node):
             except StartNotCurrentError as exc:
                 response.error_code = PlanManeuver.Response.START_NOT_CURRENT
                 response.message = f"execution refused: {exc} (the plan: {response.message})"
-                self.get_logger().warning(f"plan_maneuver {plan_id}: {response.message}")
-                return response, display
-        self.get_logger().info(f"plan_maneuver {plan_id}: {response.message}")
         return response, display
+
+    def log_plan(self, plan_id: str, response) -> None:
+        """The log line of a plan its worker answered: the plan's message (info), or its refused execution (warning)."""
+        if response.error_code == PlanManeuver.Response.SUCCESS:
+            self.get_logger().info(f"plan_maneuver {plan_id}: {response.message}")
+        else:
+            self.get_logger().warning(f"plan_maneuver {plan_id}: {response.message}")
 
     def publish_plan(self, trajectory: JointTrajectory, profile: BaseWrenchProfile, boxes, result, stamp) -> None:
         """Publish a plan on ``~/trajectory`` and ``~/base_wrench_profile`` (the response's own messages) and its
@@ -642,6 +728,7 @@ class PlannerNode(Node):
 
     def destroy_node(self):
         self.interrupt_pending()
+        self._deadlines.close()
         self.action_server.destroy()
         return super().destroy_node()
 
