@@ -209,6 +209,22 @@ def test_quintic_resample_reproduces_a_quintic():
     np.testing.assert_allclose(qdd[:, 0], poly.deriv(2)(t_new), atol=1e-8)
 
 
+def test_quintic_at_gives_each_sample_itself_and_the_quintic_between():
+    from peakforce_ros.robot.interpolation import quintic_at
+
+    rng = np.random.default_rng(5)
+    t = np.cumsum(rng.uniform(0.005, 0.01, 30))
+    q, qd, qdd = rng.normal(size=(3, 30, 2))  # samples of no one smooth motion: each segment its own quintic
+    _, *at = quintic_at(t, q, qd, qdd, t[::-1])
+    for value, sample in zip(at, (q, qd, qdd)):
+        np.testing.assert_allclose(value[1:], sample[-2::-1], rtol=1e-12, atol=1e-15)  # as the start of its segment
+        # the last one as the end of the last segment, to rounding (acceleration: eps / h^2 of the coefficients)
+        np.testing.assert_allclose(value[0], sample[-1], rtol=1e-7)
+    t_uniform, *uniform = quintic_resample(t, q, qd, qdd, 1000.0)
+    for a, b in zip(quintic_at(t, q, qd, qdd, t_uniform)[1:], uniform):
+        np.testing.assert_array_equal(a, b)
+
+
 def test_quintic_rate_bounds_hold_between_the_samples_and_are_exact_on_a_smooth_motion():
     rng = np.random.default_rng(3)
     t = np.cumsum(rng.uniform(0.01, 0.1, 40))

@@ -145,3 +145,22 @@ def test_the_executed_check_compares_the_motion_with_the_plan_differentiated_ali
     slow = check_executed(ur5, t, q, ur5.joint_names, result.peak_base_force, goal, (0.0, 0.0, 0.0),
                           plan=plan.in_joint_order(ur5.joint_names))
     assert slow.relative_error > 0.05 and executed_level(slow, 0.05, 0.15, 1e-2) != DiagnosticStatus.OK
+
+
+def test_planned_check_of_a_minimum_time_plan_finds_no_deviation(robot):
+    """A minimum-time plan's force reverses at its switching time, where one of its output samples lies off
+    the 1 ms grid of the recomputation: compared at the plan's own sample times, a correct plan deviates
+    from its recomputed profile by rounding only (interpolating the 1 kHz profile across the reversal
+    read it as several per cent off, a WARN on every minimum-time plan)."""
+    from peakforce_ros.robot import ManeuverOptions, plan_maneuver
+
+    result = plan_maneuver(robot, Q0, Q1, None, options=ManeuverOptions(minimum_time=True, peak_force_limit=0.5))
+    t = result.trajectory.t
+    assert np.any(np.abs(t * 1000.0 - np.round(t * 1000.0)) > 1e-6), "the plan's samples should leave the 1 ms grid"
+    trajectory = arrays(t, result.trajectory.positions, result.trajectory.velocities, result.trajectory.accelerations)
+    planned = messages.wrench_profile_from_msg(messages.wrench_profile_to_msg(result.base_wrench, messages.seconds_to_time(0.0)))
+    check = check_planned(robot, trajectory, planned, 1000.0, (0.0, 0.0, 0.0))
+    assert check.planned_peak_force == pytest.approx(0.5, rel=1e-6)
+    assert check.relative_error < 1e-3
+    assert check.profile_max_deviation < 1e-6 * check.planned_peak_force
+    assert planned_level(check, 0.01, 0.05, 1e-3) == DiagnosticStatus.OK

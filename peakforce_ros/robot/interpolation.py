@@ -39,14 +39,7 @@ def quintic_resample(t, q, qd, qdd, rate_hz, derivatives: bool = True):
     (the last sample included, the final step may be shorter). Arrays (N, nq); t strictly increasing.
     ``derivatives=False`` skips the velocities and accelerations (returned as None).
     """
-    t = np.asarray(t, dtype=float).reshape(-1)
-    q = np.asarray(q, dtype=float)
-    qd = np.asarray(qd, dtype=float)
-    qdd = np.asarray(qdd, dtype=float)
-    if q.ndim == 1:
-        q, qd, qdd = q[:, None], qd[:, None], qdd[:, None]
-    if len(t) < 2 or np.any(np.diff(t) <= 0.0):
-        raise InvalidRequestError("quintic_resample needs at least two samples with strictly increasing times")
+    t = _sample_times(t)
     if not rate_hz > 0.0:
         raise InvalidRequestError(f"rate_hz must be > 0, got {rate_hz}")
     step = 1.0 / float(rate_hz)
@@ -56,6 +49,27 @@ def quintic_resample(t, q, qd, qdd, rate_hz, derivatives: bool = True):
         t_new = np.append(t_new, t[-1])
     else:
         t_new[-1] = t[-1]
+    return quintic_at(t, q, qd, qdd, t_new, derivatives)
+
+
+def _sample_times(t) -> np.ndarray:
+    t = np.asarray(t, dtype=float).reshape(-1)
+    if len(t) < 2 or np.any(np.diff(t) <= 0.0):
+        raise InvalidRequestError("quintic interpolation needs at least two samples with strictly increasing times")
+    return t
+
+
+def quintic_at(t, q, qd, qdd, t_new, derivatives: bool = True):
+    """The piecewise quintic of :func:`quintic_resample` evaluated at the times ``t_new`` (s, any order;
+    clamped onto the first and last segment outside [t[0], t[-1]]): ``(t_new, q_new, qd_new, qdd_new)``.
+    At a sample's own time it gives that sample's q, qd and qdd."""
+    t = _sample_times(t)
+    t_new = np.asarray(t_new, dtype=float).reshape(-1)
+    q = np.asarray(q, dtype=float)
+    qd = np.asarray(qd, dtype=float)
+    qdd = np.asarray(qdd, dtype=float)
+    if q.ndim == 1:
+        q, qd, qdd = q[:, None], qd[:, None], qdd[:, None]
     seg = np.clip(np.searchsorted(t, t_new, side="right") - 1, 0, len(t) - 2)
     h = (t[seg + 1] - t[seg])[:, None]
     s = (t_new - t[seg])[:, None] / h

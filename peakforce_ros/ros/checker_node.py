@@ -147,18 +147,34 @@ def check_planned(robot, trajectory: messages.TrajectoryArrays, planned: message
                   rate_hz: float, gravity, frame: str = "") -> PlannedCheck:
     """Recompute the base wrench of ``trajectory`` at ``rate_hz`` (quintic interpolation), expressed in
     ``frame`` (a frame fixed to the robot's root; empty: the root), and compare with ``planned``.
-    ``gravity`` (3,) m/s^2 in the root frame."""
-    from peakforce_ros.robot import interpolated_base_wrench
+    ``gravity`` (3,) m/s^2 in the root frame.
 
-    resampled, profile = interpolated_base_wrench(robot, trajectory.in_joint_order(robot.joint_names), rate_hz, gravity)
+    The peak is the recomputed one at ``rate_hz``; the profile deviation compares ``planned`` at its own
+    sample times with the wrench of the same interpolation evaluated there (RNEA at the trajectory's
+    sample itself where the times coincide), not with the ``rate_hz`` profile interpolated linearly: a
+    zero-order-hold CM plan's force reverses at its switching times, which a minimum-time plan's samples
+    fall on off the 1 ms grid, and interpolating across the reversal read a correct plan as 3-5 % off."""
+    from peakforce_ros.robot import base_wrench, interpolated_base_wrench
+    from peakforce_ros.robot.interpolation import quintic_at
+
+    ordered = trajectory.in_joint_order(robot.joint_names)
+    resampled, profile = interpolated_base_wrench(robot, ordered, rate_hz, gravity)
     t_fine = resampled.t
+    placement = robot.frame_placement(frame) if frame else None
     if frame:
-        profile = profile.expressed_in(robot.frame_placement(frame), frame)
+        profile = profile.expressed_in(placement, frame)
     measured_peak = profile.peak_force
     planned_peak = float(np.max(np.linalg.norm(planned.force, axis=1))) if len(planned.t) else 0.0
     deviation = 0.0
     if len(planned.t):
-        measured_at_planned = np.column_stack([np.interp(planned.t, t_fine, profile.force[:, i]) for i in range(3)])
+        if len(ordered.t) >= 2:
+            at_planned = base_wrench(robot, *quintic_at(ordered.t, ordered.positions, ordered.velocities,
+                                                        ordered.accelerations, planned.t), gravity)
+            if frame:
+                at_planned = at_planned.expressed_in(placement, frame)
+            measured_at_planned = at_planned.force
+        else:
+            measured_at_planned = np.column_stack([np.interp(planned.t, t_fine, profile.force[:, i]) for i in range(3)])
         deviation = float(np.max(np.linalg.norm(measured_at_planned - planned.force, axis=1)))
     return PlannedCheck(
         planned_peak_force=planned_peak, measured_peak_force=measured_peak,
