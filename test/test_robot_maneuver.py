@@ -164,7 +164,6 @@ def test_goal_on_the_other_branch_is_planned_along_the_retimed_joint_line(two_li
 @pytest.mark.parametrize(
     "options, excluded",
     [
-        (ManeuverOptions(minimum_time=True, peak_force_limit=2.0), "minimum_time"),
         (ManeuverOptions(cm_vias=(ViaConstraint((2.82, 1.3)),)), "CM vias"),
         (ManeuverOptions(jerk_limit=100.0), "jerk limit"),
     ],
@@ -234,6 +233,19 @@ def test_gravity_base_force_is_minus_m_times_a_minus_g(ur5):
     assert_rnea_agrees(ur5, result, gravity)
     # at rest the base carries the weight
     np.testing.assert_allclose(result.base_wrench.force[0], ur5.total_mass * np.array(gravity), atol=1e-9)
+
+
+def test_a_minimum_time_goal_on_the_other_branch_is_timed_along_the_joint_line(two_link):
+    # no CM-optimal motion switches branches: the shortest timing of the straight joint line within the limit
+    other = _other_branch_goal(two_link)
+    result = plan_maneuver(two_link, Q_START, other, None,
+                           options=ManeuverOptions(minimum_time=True, peak_force_limit=0.5))
+    assert result.strategy == "retimed_path" and result.diagnostics["retimed_path"] == "straight joint line"
+    assert 0.495 < result.peak_base_force <= 0.5 * (1 + 1e-9)
+    assert result.duration > result.diagnostics["minimum_duration_lower_bound_s"]
+    mapping = TwoJointPlanarMapping(two_link)
+    assert {mapping.branch(q) for q in result.trajectory.positions} == {-1.0, 1.0}
+    assert_rest_to_rest(result, Q_START, other)
 
 
 def test_minimum_time_respects_the_force_limit(two_link):
@@ -546,10 +558,13 @@ def test_a_goal_at_the_folded_elbow_limit_is_planned_along_the_joint_line(two_li
 
 
 def test_start_at_the_elbow_singularity_is_refused_when_only_the_cm_optimal_strategy_applies(two_link):
-    options = ManeuverOptions(minimum_time=True, peak_force_limit=2.0)
-    with pytest.raises(InvalidStartError, match=r"singularity \(arm stretched.*minimum_time"):
+    options = ManeuverOptions(jerk_limit=100.0)
+    with pytest.raises(InvalidStartError, match=r"singularity \(arm stretched.*jerk limit"):
         plan_maneuver(two_link, [0.3, 0.0], Q_GOAL, 5.0, options=options)
     assert plan_maneuver(two_link, [0.3, 0.0], Q_GOAL, 5.0).strategy == "retimed_path"
+    minimum_time = plan_maneuver(two_link, [0.3, 0.0], Q_GOAL, None,
+                                 options=ManeuverOptions(minimum_time=True, peak_force_limit=2.0))
+    assert minimum_time.strategy == "retimed_path" and minimum_time.peak_base_force <= 2.0 * (1 + 1e-9)
 
 
 @pytest.mark.parametrize("method", ["paper", "lp"])

@@ -69,14 +69,38 @@ UR5_AXIS_GOAL = [-1.478456920707599, -3.7721629085421675, -1.205394446154537, -2
 
 
 def test_a_cm_path_the_local_joint_path_solver_does_not_follow_is_not_called_unreachable(ur5):
-    # minimum_time is served by the CM-optimal strategy alone, so its failure is the answer
-    options = ManeuverOptions(minimum_time=True, peak_force_limit=5.0)
+    # a CM jerk limit is served by the CM-optimal strategy alone, so its failure is the answer
+    options = ManeuverOptions(jerk_limit=1e3)
     with pytest.raises(InfeasibleError, match=r"no joint path .* whose CM follows the CM path: .*a local method"):
         plan_maneuver(ur5, UR5_AXIS_START, UR5_AXIS_GOAL, 3.0, options=options)
     result = plan_maneuver(ur5, UR5_AXIS_START, UR5_AXIS_GOAL, 3.0)  # the goal is reachable
     assert result.strategy == "retimed_path"
     scene = Scene(9, np.array(UR5_AXIS_START), np.array(UR5_AXIS_GOAL), (), 0)
     assert recheck_plan(ur5, scene, result, measure_motion(ur5, _samples(result, 0.0), scene)) == ""
+
+
+def test_a_minimum_time_maneuver_the_cm_optimal_strategy_cannot_map_is_timed_along_a_fixed_joint_path(ur5):
+    """Where no joint path follows the minimum-time CM path, the shortest timing of a fixed joint path within
+    the force limit answers: at most the limit, no shorter than the CM-space minimum time, and the same
+    path 0.2 % faster would break the limit (the search's tolerance is 0.1 %)."""
+    from peakforce_ros.robot.retiming import retime_min_peak_force
+
+    limit = 5.0
+    options = ManeuverOptions(minimum_time=True, peak_force_limit=limit)
+    result = plan_maneuver(ur5, UR5_AXIS_START, UR5_AXIS_GOAL, None, options=options)
+    assert result.strategy == "retimed_path"
+    assert "whose CM follows the CM path" in result.diagnostics["failed_strategies"]["cm_optimal"]
+    assert limit * 0.99 < result.peak_base_force <= limit * (1 + 1e-9)
+    assert result.peak_force_lower_bound == result.peak_base_force
+    bound = result.diagnostics["minimum_duration_lower_bound_s"]
+    assert bound < result.duration < 1.3 * bound
+    scene = Scene(9, np.array(UR5_AXIS_START), np.array(UR5_AXIS_GOAL), (), 0)
+    assert recheck_plan(ur5, scene, result, measure_motion(ur5, _samples(result, 0.0), scene)) == ""
+    label = result.diagnostics["retimed_path"]
+    assert label in ("straight joint line", "joint path nearest the CM-optimal one")
+    if label == "straight joint line":
+        faster = retime_min_peak_force(ur5, np.array([UR5_AXIS_START, UR5_AXIS_GOAL]), 0.998 * result.duration)
+        assert faster.peak_base_force > limit
 
 
 def test_a_cm_solver_that_did_not_converge_is_not_a_missing_collision_free_plan(monkeypatch):

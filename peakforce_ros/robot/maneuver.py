@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from peakforce_ros.cm_planner import CMProblem, PlannerOptions, ViaConstraint, plan
+from peakforce_ros.cm_planner import CMProblem, PlannerOptions, ViaConstraint, minimum_time, plan
 from peakforce_ros.cm_planner.methods import make_backend
 from peakforce_ros.cm_planner.problem import as_positive_float
 from peakforce_ros.errors import (
@@ -345,7 +345,14 @@ def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOp
     diagnostics["averaging_window_s"] = request.window
     diagnostics["cm_control_correction"] = joint_plan.cm_control_correction
     cm_plan = joint_plan.cm_plan
-    if cm_plan is None:  # a re-timed path: report the CM-space optimum it was measured against
+    if cm_plan is None and request.options.minimum_time:
+        # a path re-timed for minimum time: the CM-space minimum-time optimum (no joint constraints) gives
+        # the shortest duration any plan within the limit can have; the force bound is the limit itself
+        cm_plan = _unconstrained_cm_plan(request, minimum_time_limit=request.options.peak_force_limit)
+        lower_bound = float(wrench.peak_force)
+        diagnostics["minimum_duration_lower_bound_s"] = float(cm_plan.duration)
+        diagnostics["peak_cm_acceleration"] = _peak_cm_acceleration(robot, q, qd, qdd)
+    elif cm_plan is None:  # a re-timed path: report the CM-space optimum it was measured against
         cm_plan = _unconstrained_cm_plan(request)
         lower_bound = float(cm_plan.peak_force)
         diagnostics["peak_cm_acceleration"] = _peak_cm_acceleration(robot, q, qd, qdd)
@@ -418,10 +425,11 @@ def _peak_cm_acceleration(robot, q, qd, qdd) -> float:
     return peak
 
 
-def _unconstrained_cm_plan(request):
+def _unconstrained_cm_plan(request, minimum_time_limit=None):
     """The CM-space optimum without joint constraints (the caller's CM vias only, no derived
     vias, no joint limits) for the whole duration: a CMPlan whose ``peak_force`` (N) bounds the
-    peak base force of any plan from below."""
+    peak base force of any plan from below. With ``minimum_time_limit`` (N): the shortest CM
+    maneuver within that peak force instead, whose ``duration`` bounds any plan's from below."""
     options = request.options
     problem = CMProblem(
         start=request.c_start, goal=request.c_goal, duration=request.duration, vias=tuple(request.user_vias or ()),
@@ -429,7 +437,11 @@ def _unconstrained_cm_plan(request):
     )
     tick = time.perf_counter()
     # no deadline: the plan is made by then, and the bound is reported with it
-    lower = plan(problem, dataclasses.replace(request.planner_options, deadline=None), request.cm_backend)
+    unbounded = dataclasses.replace(request.planner_options, deadline=None)
+    if minimum_time_limit is not None:
+        lower = minimum_time(problem, minimum_time_limit, unbounded, request.cm_backend)
+    else:
+        lower = plan(problem, unbounded, request.cm_backend)
     request.timings["lower_bound_s"] = time.perf_counter() - tick
     return lower
 

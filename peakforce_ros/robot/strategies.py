@@ -21,8 +21,10 @@ strategy that won.
   path around the boxes, which the force-minimal timing runs with less force) and timed the same way;
   the lowest peak base force wins.
 
-A strategy that does not apply to a request (the re-timing ones with caller-given CM vias, a CM
-jerk limit or ``minimum_time``) raises :class:`NotApplicable`.
+A strategy that does not apply to a request (the re-timing ones with caller-given CM vias or a CM
+jerk limit; the sampled one with ``minimum_time``) raises :class:`NotApplicable`. With ``minimum_time``
+:class:`RetimedPath` times its paths for the shortest duration within the force limit
+(:func:`.path_minimum_time.minimum_time_retiming`) and the shortest wins.
 """
 
 from __future__ import annotations
@@ -56,6 +58,7 @@ from peakforce_ros.robot.joint_path import (
     straight_joint_line,
 )
 from peakforce_ros.robot.joint_limits import JointLimits
+from peakforce_ros.robot.path_minimum_time import minimum_time_retiming
 from peakforce_ros.robot.path_smoothing import smooth_for_peak_force
 from peakforce_ros.robot.repair import Collision, CollisionRepair, via_key
 from peakforce_ros.robot.retiming import retime_min_peak_force, shortest_duration
@@ -299,7 +302,7 @@ class CMOptimal:
         else:
             return
         try:
-            _check_retiming_applies(request, "the joint-path strategies")
+            _check_retiming_applies(request, "the joint-path strategies", minimum_time=True)
         except NotApplicable as exc:
             raise refusal(f"{reason}, {excluded.format(exc)}") from None
         raise fallback(reason)
@@ -385,8 +388,13 @@ def _retimed_plan(request, waypoints, label, check=True):
     ``check`` False leaves the collision check to the caller (:func:`_collision_of`)."""
     options = request.options
     path = waypoints if hasattr(waypoints, "path_interval") else np.asarray(waypoints, dtype=float)
-    retimed = retime_min_peak_force(request.robot, path, request.duration,
-                                    request.gravity, joint_limits_of(request), options.output_rate_hz)
+    if options.minimum_time:  # the shortest timing within the force limit (RetimedPath only)
+        retimed = minimum_time_retiming(request.robot, path, options.peak_force_limit, request.gravity,
+                                        joint_limits_of(request), options.output_rate_hz,
+                                        check=lambda: request.budget.check("re-timing a joint path for minimum time"))
+    else:
+        retimed = retime_min_peak_force(request.robot, path, request.duration,
+                                        request.gravity, joint_limits_of(request), options.output_rate_hz)
     samples = retimed.trajectory
     empty = np.zeros(0)
     joint_plan = JointPlan(samples.t, samples.positions, samples.velocities, samples.accelerations, None, (), (),
@@ -446,10 +454,12 @@ def _blocked_way_point(request, waypoints, label):
     )
 
 
-def _check_retiming_applies(request, name):
+def _check_retiming_applies(request, name, minimum_time=False):
+    """NotApplicable for requests that constrain the CM plan itself; ``minimum_time`` True: the
+    strategy also serves minimum-time requests (the shortest timing of its path within the force limit)."""
     options = request.options
-    if options.minimum_time:
-        raise NotApplicable(f"{name}: minimum_time maneuvers are CM-optimal only")
+    if options.minimum_time and not minimum_time:
+        raise NotApplicable(f"{name}: minimum_time maneuvers are CM-optimal or along a fixed joint path only")
     if request.user_vias is not None:
         raise NotApplicable(f"{name}: the caller's CM vias constrain the CM plan only")
     if options.jerk_limit is not None:
@@ -462,7 +472,7 @@ class RetimedPath:
     name = "retimed_path"
 
     def __call__(self, request: ManeuverRequest) -> JointPlan:
-        _check_retiming_applies(request, self.name)
+        _check_retiming_applies(request, self.name, minimum_time=True)
         request.budget.check("before re-timing a joint path")
         tick = time.perf_counter()
         candidates = []
@@ -486,11 +496,14 @@ class RetimedPath:
             except InvalidRequestError as exc:  # the path's spline leaves the position limits
                 failures.append(NoCollisionFreePlanError(f"the {label} leaves the joint limits: {exc}"))
                 continue
-            peak = peak_base_force(request, joint_plan)
+            # minimum time: the shortest within the force limit wins, else the lowest peak
+            peak = float(joint_plan.t[-1]) if request.options.minimum_time else peak_base_force(request, joint_plan)
             if best is None or peak < best[0]:
                 best = (peak, joint_plan, label)
         request.timings["retiming_s"] = request.timings.get("retiming_s", 0.0) + time.perf_counter() - tick
         if best is None:
+            if request.options.minimum_time and any(isinstance(exc, InfeasibleError) for exc in failures):
+                raise next(exc for exc in failures if isinstance(exc, InfeasibleError))  # the limit is out of reach
             if all(isinstance(exc, InfeasibleError) for exc in failures):
                 options = request.options
                 fastest = min(shortest_duration(request.robot, waypoints, joint_limits_of(request), options.output_rate_hz)
