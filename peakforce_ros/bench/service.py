@@ -17,8 +17,8 @@ missed. Needs ROS_DOMAIN_ID (source scripts/env.sh).
 ``--breakdown`` instead plans the same requests in-process (a PlannerNode of this process, no
 service, no hand-offs) and prints the median CPU time (``time.process_time``, which other jobs
 inflate less than wall time) of each step a round trip goes through, with the time a full garbage
-collection of this process takes before and after ``gc.freeze()`` (the steps run frozen, as in the
-planner node's process).
+collection of this process takes before and after ``gc.freeze()`` (the planner's steps run with the
+collector set up as in the planner node's process, the client's deserialisation with Python's defaults).
 """
 
 from __future__ import annotations
@@ -169,7 +169,7 @@ def breakdown(calls: int) -> list[str]:
 
     import peakforce_ros.robot
     from peakforce_ros.ros import responses
-    from peakforce_ros.ros.planner_node import PlannerNode
+    from peakforce_ros.ros.planner_node import GC_YOUNG_THRESHOLD, PlannerNode, settle_garbage_collector
 
     steps = {}
 
@@ -189,7 +189,8 @@ def breakdown(calls: int) -> list[str]:
     started = time.process_time()
     gc.collect()
     unfrozen = time.process_time() - started
-    gc.freeze()  # as the planner node's process does after start-up
+    threshold = gc.get_threshold()
+    settle_garbage_collector()  # as the planner node's process does after start-up
     started = time.process_time()
     gc.collect()
     frozen = time.process_time() - started
@@ -215,7 +216,9 @@ def breakdown(calls: int) -> list[str]:
                 # the line the node logs when it takes a request from the middleware, before any work
                 timed("received log line", node.get_logger().info)(f"plan_maneuver {index:012d}: received")
                 serialised = timed("serialise response", serialize_message)(response)
+                gc.set_threshold(*threshold)  # a client's process keeps Python's collector settings
                 timed("deserialise response", deserialize_message)(serialised, PlanManeuver.Response)
+                settle_garbage_collector()
                 started = time.process_time()
                 node.log_plan(f"{index:012d}", response)
                 display()
@@ -227,12 +230,13 @@ def breakdown(calls: int) -> list[str]:
                          + f" | {critical:.2f} |")
     finally:
         gc.unfreeze()
+        gc.set_threshold(*threshold)
         peakforce_ros.robot.plan_maneuver, responses.success_response = originals
         node.destroy_node()
         rclpy.try_shutdown(context=context)
     lines += ["", f"A full garbage collection of this process with a planner node ({objects} objects): "
               f"{1e3 * unfrozen:.1f} ms CPU; after gc.freeze(), as the planner node does: {1e3 * frozen:.2f} ms "
-              "(the steps above ran frozen)."]
+              f"(the steps above ran frozen, with the young generation's threshold at {GC_YOUNG_THRESHOLD}, as there)."]
     return lines
 
 

@@ -23,7 +23,7 @@ built and published by its worker once the service has sent the response (a plan
 is sent before the answer, as before; the "received" line is logged before any work). After start-up
 the node's objects are frozen out of the garbage collector (``gc.freeze``), so that a full collection
 walks only what the requests created (under a millisecond) instead of the ~120k objects of the loaded
-libraries. Every request gets a response: project errors map to their code, anything else to
+libraries, and the young generation's threshold is raised (:func:`settle_garbage_collector`). Every request gets a response: project errors map to their code, anything else to
 INTERNAL_ERROR (logged with its traceback), and a node stopped by SIGINT or SIGTERM answers the
 requests still planning INTERRUPTED before it exits.
 """
@@ -733,15 +733,31 @@ class PlannerNode(Node):
         return super().destroy_node()
 
 
-def started_planner() -> PlannerNode:
-    """The planner node, its start-up objects then frozen out of the garbage collector (``gc.freeze``).
+#: Threshold of the garbage collector's youngest generation in the planner's process (Python's default: 700).
+GC_YOUNG_THRESHOLD = 20_000
 
-    The loaded libraries (Pinocchio, coal, OMPL, SciPy, rclpy, the robot model) leave ~120k objects
-    that a full collection walks in 40-120 ms; a plan's messages promote enough objects for one every
-    ~10-20 requests, which was the service's p99. Frozen, a full collection takes well under 1 ms.
+
+def settle_garbage_collector() -> None:
+    """Set the planner process's garbage collector up for serving requests, once its node is built.
+
+    - Freeze the start-up objects (``gc.freeze``): the loaded libraries (Pinocchio, coal, OMPL, SciPy,
+      rclpy, the robot model) leave ~120k objects that a full collection walks in 40-120 ms; a plan's
+      messages promote enough objects for one every ~10-20 requests, which was the service's p99.
+      Frozen, a full collection takes well under 1 ms.
+    - Raise the youngest generation's threshold from 700 to GC_YOUNG_THRESHOLD tracked objects: a request
+      leaves no reference cycles (measured: none found after 20 paper or table-box requests), reference
+      counting frees its objects, yet the default threshold ran about 10 collections per request (0.33 ms
+      of CPU for the paper maneuver's plan, response and display topics), walking the response's
+      messages while they were still alive. Cycles, if any, are still collected, after 20k objects.
     """
-    node = PlannerNode()
     gc.freeze()
+    gc.set_threshold(GC_YOUNG_THRESHOLD, *gc.get_threshold()[1:])
+
+
+def started_planner() -> PlannerNode:
+    """The planner node, then its process's garbage collector set up (:func:`settle_garbage_collector`)."""
+    node = PlannerNode()
+    settle_garbage_collector()
     return node
 
 
