@@ -87,9 +87,9 @@ class SmoothedCMTrajectory:
         """Executed CM position, velocity, acceleration at output times t (s, from the start)."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
         w = self.window
-        c1, v1, p1 = self._raw(t)
-        c0, v0, p0 = self._raw(t - w)
-        return (p1 - p0) / w, (c1 - c0) / w, (v1 - v0) / w
+        n = len(t)
+        c, v, p = self._raw(np.concatenate([t, t - w]))  # the window's ends in one pass
+        return (p[:n] - p[n:]) / w, (c[:n] - c[n:]) / w, (v[:n] - v[n:]) / w
 
     def output_times(self, rate_hz: float) -> np.ndarray:
         """Sample times (s): every knot, and uniform subdivision so no gap exceeds 1/rate_hz."""

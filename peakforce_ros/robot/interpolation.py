@@ -40,6 +40,13 @@ def quintic_resample(t, q, qd, qdd, rate_hz, derivatives: bool = True):
     ``derivatives=False`` skips the velocities and accelerations (returned as None).
     """
     t = _sample_times(t)
+    return quintic_at(t, q, qd, qdd, quintic_sample_times(t, rate_hz), derivatives)
+
+
+def quintic_sample_times(t, rate_hz) -> np.ndarray:
+    """The times (s) :func:`quintic_resample` evaluates at: uniform at ``rate_hz`` from t[0] (s,
+    strictly increasing), the last sample's time included."""
+    t = _sample_times(t)
     if not rate_hz > 0.0:
         raise InvalidRequestError(f"rate_hz must be > 0, got {rate_hz}")
     step = 1.0 / float(rate_hz)
@@ -49,7 +56,7 @@ def quintic_resample(t, q, qd, qdd, rate_hz, derivatives: bool = True):
         t_new = np.append(t_new, t[-1])
     else:
         t_new[-1] = t[-1]
-    return quintic_at(t, q, qd, qdd, t_new, derivatives)
+    return t_new
 
 
 def _sample_times(t) -> np.ndarray:

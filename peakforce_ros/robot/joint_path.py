@@ -165,7 +165,7 @@ def optimise_joint_path(robot, times, cm_targets, q_init, fixed, limit_margin=LI
     held = q[fixed]
     lower = np.minimum(robot.lower_limits + limit_margin, held.min(axis=0))
     upper = np.maximum(robot.upper_limits - limit_margin, held.max(axis=0))
-    q[free] = np.clip(q[free], lower, upper)
+    q[free] = np.minimum(np.maximum(q[free], lower), upper)
     if free.size == 0:
         return JointPath(np.asarray(times, dtype=float), q, np.linalg.norm(_cm(robot, q) - targets, axis=1), 0,
                          time.perf_counter() - started)
@@ -210,7 +210,7 @@ def optimise_joint_path(robot, times, cm_targets, q_init, fixed, limit_margin=LI
             continue
         step = np.array(solution.x[: m * nq]).reshape(m, nq)
         trial = q.copy()
-        trial[free] = np.clip(q[free] + step, lower, upper)
+        trial[free] = np.minimum(np.maximum(q[free] + step, lower), upper)
         trial_com, trial_jac = _cm_and_jacobians(robot, trial)
         trial_merit = merit(trial, trial_com)
         size = float(np.abs(step).max())

@@ -461,7 +461,7 @@ class RobotModel:
         return q
 
     def within_limits(self, q) -> bool:
-        return bool(np.all(q >= self.lower_limits - LIMIT_TOLERANCE) and np.all(q <= self.upper_limits + LIMIT_TOLERANCE))
+        return bool(((q >= self.lower_limits - LIMIT_TOLERANCE) & (q <= self.upper_limits + LIMIT_TOLERANCE)).all())
 
     # ----------------------------------------------------------------- CM functions
     def cm_position_3d(self, q) -> np.ndarray:

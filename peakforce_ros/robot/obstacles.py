@@ -30,6 +30,8 @@ CERTIFY_WINDOW = 32
 SWEEP_QUERY_LIMIT = 0.05
 #: From this many collision pairs on, ``in_collision`` uses a broad phase.
 BROAD_PHASE_PAIRS = 8
+#: The fine samples of a motion check are computed this many sample intervals at a time (where needed).
+FINE_CHUNK = 16
 
 
 @dataclass(frozen=True)
@@ -206,7 +208,7 @@ class CollisionChecker:
         ``(t_fine, q_fine, first, last)`` (indices into the fine samples) of the first colliding
         run, or None.
         """
-        from peakforce_ros.robot.interpolation import quintic_position_hulls, quintic_resample
+        from peakforce_ros.robot.interpolation import quintic_position_hulls
 
         if self.empty:
             return None
@@ -217,26 +219,17 @@ class CollisionChecker:
             return None
         # per interval and joint, the range of q over the whole interval (its quintic's Bernstein hull)
         lower, upper = quintic_position_hulls(t, q, qd, qdd)
-        fine = []  # the fine samples, computed once an interval or a run needs them
-
-        def fine_samples():
-            if not fine:
-                t_fine, q_fine, _, _ = quintic_resample(t, q, qd, qdd, rate_hz, derivatives=False)
-                segment = np.clip(np.searchsorted(t, t_fine, side="right") - 1, 0, intervals - 1)
-                fine.extend((t_fine, q_fine, np.searchsorted(segment, np.arange(intervals), side="left"),
-                             np.searchsorted(segment, np.arange(intervals), side="right")))
-            return fine
-
+        fine = _FineSamples(t, q, qd, qdd, rate_hz)  # computed where an interval or a run needs them
         certified_until = np.zeros(len(self._requests), dtype=int)  # pair p is clear on intervals < this
         k, first, hit_pair = 0, -1, None
         due = np.arange(len(self._requests))  # the pairs not certified on interval k
         while True:
             uncertified = self._certify_from(k, due, q[k], upper, lower, certified_until)
             if uncertified:
-                _, q_fine, starts, ends = fine_samples()
-                hit = self._first_contact_among(q_fine, starts[k], ends[k], uncertified)
+                begin, block = fine.interval(k)
+                hit = self._first_contact_among(block, 0, len(block), uncertified)
                 if hit is not None:
-                    first, hit_pair = int(hit[0]), hit[1]
+                    first, hit_pair = begin + int(hit[0]), hit[1]
                     break
                 certified_until[uncertified] = k + 1  # clear at every fine sample of interval k
             k = int(certified_until.min())
@@ -245,8 +238,8 @@ class CollisionChecker:
             due = (certified_until == k).nonzero()[0]
         if first < 0:
             return None
-        t_fine, q_fine, _, _ = fine_samples()
-        return t_fine, q_fine, first, self._end_of_contact(q_fine, first, hit_pair)
+        q_fine = fine.positions()
+        return fine.times, q_fine, first, self._end_of_contact(q_fine, first, hit_pair)
 
     def _end_of_contact(self, q_fine, first, pair):
         """Index of the last fine sample of the colliding run that starts at ``first``, where ``pair``
@@ -466,6 +459,58 @@ class CollisionChecker:
                 joint, box = self._box_pair_ends[index]
                 found.append((joint, box, np.array(contact.pos), np.array(contact.normal)))
         return found
+
+
+class _FineSamples:
+    """The fine samples of :meth:`CollisionChecker.motion_collision_run`: the quintic interpolation of
+    the samples (t, q, qd, qdd) at ``rate_hz`` (:func:`.interpolation.quintic_resample`'s times and
+    values), evaluated :data:`FINE_CHUNK` sample intervals at a time where an interval needs them, or
+    all at once (:meth:`positions`)."""
+
+    def __init__(self, t, q, qd, qdd, rate_hz):
+        self._arguments = (t, q, qd, qdd, rate_hz)
+        self._samples = None
+        self._chunks = {}
+        self._positions = None
+
+    def _prepare(self):
+        from peakforce_ros.robot.interpolation import quintic_sample_times
+
+        if self._samples is None:
+            t, q, qd, qdd, rate_hz = self._arguments
+            self.times = quintic_sample_times(t, rate_hz)
+            self._samples = (t, q, qd, qdd)
+            intervals = np.arange(len(t) - 1)
+            segment = np.clip(np.searchsorted(t, self.times, side="right") - 1, 0, len(t) - 2)
+            # fine samples starts[k]:ends[k] lie in sample interval k
+            self.starts = np.searchsorted(segment, intervals, side="left")
+            self.ends = np.searchsorted(segment, intervals, side="right")
+        return self._samples
+
+    def interval(self, k):
+        """(index of its first fine sample, its fine positions (m, nq)) of sample interval k."""
+        from peakforce_ros.robot.interpolation import quintic_at
+
+        samples = self._prepare()
+        begin, end = int(self.starts[k]), int(self.ends[k])
+        if self._positions is not None:
+            return begin, self._positions[begin:end]
+        chunk = k // FINE_CHUNK
+        block = self._chunks.get(chunk)
+        if block is None:
+            low = int(self.starts[chunk * FINE_CHUNK])
+            high = int(self.ends[min((chunk + 1) * FINE_CHUNK, len(self.starts)) - 1])
+            block = self._chunks[chunk] = (low, quintic_at(*samples, self.times[low:high], derivatives=False)[1])
+        low, rows = block
+        return begin, rows[begin - low:end - low]
+
+    def positions(self) -> np.ndarray:
+        """Every fine sample's positions (rad, (M, nq))."""
+        from peakforce_ros.robot.interpolation import quintic_at
+
+        if self._positions is None:
+            self._positions = quintic_at(*self._prepare(), self.times, derivatives=False)[1]
+        return self._positions
 
 
 _COLLISION_GEOMETRY = weakref.WeakKeyDictionary()

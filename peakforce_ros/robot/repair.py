@@ -245,7 +245,7 @@ def _projected_step(mapping, cm_target, q, direction, step, shortest):
     size = float(np.abs(direction).max())
     if size < shortest:
         return None
-    seed_q = np.clip(q + direction * (step / size), robot.lower_limits, robot.upper_limits)
+    seed_q = np.minimum(np.maximum(q + direction * (step / size), robot.lower_limits), robot.upper_limits)
     projected, error = mapping.project(cm_target, seed_q, seed_q)
     if error > 1e-8 or not robot.within_limits(projected):
         return None

@@ -72,12 +72,16 @@ def base_wrench(robot, t, q, qd, qdd, gravity=(0.0, 0.0, 0.0)) -> WrenchProfile:
     qdd = np.atleast_2d(np.asarray(qdd, dtype=float))
     gravity = np.asarray(gravity, dtype=float).reshape(3)
     n = len(t)
+    if not len(q) == len(qd) == len(qdd) == n:
+        raise ValueError(f"base_wrench needs one q, qd and qdd row per time, got {n} times and "
+                         f"{len(q)}, {len(qd)}, {len(qdd)} rows")
     momentum_rate = np.empty((n, 6))  # linear, angular (about the CM), base frame
     com = np.empty((n, 3))
     centroidal_rate = pin.computeCentroidalMomentumTimeVariation
-    for k in range(n):
-        momentum_rate[k] = centroidal_rate(model, data, q[k], qd[k], qdd[k]).vector
-        com[k] = data.com[0]
+    centers = data.com  # the subtree CMs, updated in place by each call
+    for k, (q_k, qd_k, qdd_k) in enumerate(zip(q, qd, qdd)):
+        momentum_rate[k] = centroidal_rate(model, data, q_k, qd_k, qdd_k).vector
+        com[k] = centers[0]
     linear = momentum_rate[:, :3]
     force = -linear
     torque = -(momentum_rate[:, 3:] + np.cross(com, linear))
