@@ -321,8 +321,8 @@ def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOp
             break  # the competing strategies ran out of time: the plan found stands
         competing = bool(request.boxes) and strategy.name in COMPETING_WITH_BOXES
         peak = 0.0
-        if competing or best is not None:
-            peak = peak_base_force(request, joint_plan)
+        if competing or best is not None:  # minimum time: the shorter plan within the limit wins
+            peak = float(joint_plan.t[-1]) if request.options.minimum_time else peak_base_force(request, joint_plan)
         if best is None or peak < best[0]:
             best = (peak, strategy, joint_plan)
         if not competing:

@@ -22,9 +22,9 @@ strategy that won.
   the lowest peak base force wins.
 
 A strategy that does not apply to a request (the re-timing ones with caller-given CM vias or a CM
-jerk limit; the sampled one with ``minimum_time``) raises :class:`NotApplicable`. With ``minimum_time``
-:class:`RetimedPath` times its paths for the shortest duration within the force limit
-(:func:`.path_minimum_time.minimum_time_retiming`) and the shortest wins.
+jerk limit) raises :class:`NotApplicable`. With ``minimum_time`` the re-timing strategies time their
+paths for the shortest duration within the force limit (:func:`.path_minimum_time.minimum_time_retiming`)
+and the shortest wins (no smoothing of the sampled path: it lowers the peak at a fixed duration).
 """
 
 from __future__ import annotations
@@ -355,7 +355,12 @@ class CMOptimal:
             vias=tuple(vias), mass=request.robot.total_mass, gravity=request.gravity_cm, jerk_limit=options.jerk_limit,
         )
         if options.minimum_time:
-            return minimum_time(problem, options.peak_force_limit, request.planner_options, request.cm_backend)
+            cm_plan = minimum_time(problem, options.peak_force_limit, request.planner_options, request.cm_backend)
+            if cm_plan.feasible:
+                # the next plan's first guess: the vias a repair derives from this plan have their
+                # windows on its time line (a window past the first guess is an invalid problem)
+                request.duration = float(cm_plan.duration)
+            return cm_plan
         return plan(problem, request.planner_options, request.cm_backend)
 
     @staticmethod
@@ -588,7 +593,7 @@ class SampledPathRetimed:
     name = "sampled_path"
 
     def __call__(self, request: ManeuverRequest) -> JointPlan:
-        _check_retiming_applies(request, self.name)
+        _check_retiming_applies(request, self.name, minimum_time=True)
         if request.checker.empty:
             raise NotApplicable(f"{self.name}: nothing to collide with (no boxes, no self-collision pairs)")
         if request.too_short:
@@ -640,6 +645,8 @@ class SampledPathRetimed:
         request.diagnostics["sampled_length"] = sampled.length  # rad, the polyline the spline follows
         request.diagnostics["sampled_seed"] = seed
         request.diagnostics["sampled_candidates_checked"] = pool.checked
+        if request.options.minimum_time:  # the smoothing lowers the peak at a fixed duration
+            return joint_plan
         return _smoothed(request, best[0], joint_plan, sampled.path, limits)
 
     @staticmethod
@@ -682,7 +689,8 @@ class _CandidatePool:
             joint_plan = _retimed_plan(request, sampled.path, self.LABEL, check=False)
         except InfeasibleError as exc:
             self.failures.append(exc)  # too slow for the duration: another sampled path may not be
-            self.too_long.append(sampled.path)
+            if not request.options.minimum_time:  # (minimum time: the force limit is out of reach on this path)
+                self.too_long.append(sampled.path)
             return
         except InvalidRequestError as exc:  # the spline leaves the position limits
             if sampled.certified:
@@ -701,7 +709,9 @@ class _CandidatePool:
             return
         peak = peak_base_force(request, joint_plan)
         request.diagnostics.setdefault("sampled_peaks", []).append((seed, peak))
-        heapq.heappush(self.pending, (peak, self._order, joint_plan, seed, sampled))
+        # minimum time: the shortest within the force limit wins, else the lowest peak
+        key = float(joint_plan.t[-1]) if request.options.minimum_time else peak
+        heapq.heappush(self.pending, (key, self._order, joint_plan, seed, sampled))
         self._order += 1
 
     def _certify(self, seed, sampled):
