@@ -400,6 +400,26 @@ class CollisionChecker:
             pin.computeCollisions(self.robot.model, self.model_data, self.geometry, self.geometry_data, q, True)
         )
 
+    def collision_test(self):
+        """``in_collision`` for many queries (a sampling planner's validity checks): a function of q
+        (nq,) that is True in collision, the same answer with less Python per call (about 2 us of
+        the 5-25 us a query takes on a UR5 or Panda among boxes)."""
+        if self.empty:
+            return lambda q: False
+        model, data, compute = self.robot.model, self.model_data, pin.computeCollisions
+        manager = self._broad_phase
+        if manager is None:
+            geometry, geometry_data = self.geometry, self.geometry_data
+
+            def test(q):
+                self.checks += 1
+                return compute(model, data, geometry, geometry_data, q, True)
+        else:
+            def test(q):
+                self.checks += 1
+                return compute(model, data, manager, q, True)
+        return test
+
     def first_collision(self, qs) -> int:
         """Index of the first configuration (rows of qs) in collision, or -1."""
         if self.empty:

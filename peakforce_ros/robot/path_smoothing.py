@@ -35,13 +35,17 @@ alternating with the re-timing:
    only when it is collision-free and within the limits and its re-timed peak (RNEA on the
    output samples, the real objective) is lower. Then the trust region grows and the next
    step is linearised along the new timing; otherwise it shrinks. With a separate
-   ``collision_free`` check (the caller's ``evaluate`` then leaves the collisions out), the
-   collision check is made lazily: the steps are accepted on their peak and limits, and at the
+   ``collision_free`` check (the caller's ``evaluate`` then leaves the certified collision check
+   out, and looks at the output samples only), the certified check is made lazily: the steps are accepted on their peak and limits, and at the
    end the last accepted plan is checked, then, where it collides, the one before, and so on
    (the plan given is clear). The distance rows keep the stepped paths clear (to first order,
-   with CLEARANCE to spare), so the last one almost always is: on 40 UR5 box scenes of the
-   random benchmark 3 of 90 stepped paths collided. One certified check per maneuver instead of
-   one per accepted step (each 15-30 ms of CPU on a UR5 or Panda box scene).
+   with CLEARANCE to spare), and a step in contact at an output sample is rejected by
+   ``evaluate`` at once (the paper arm's steps often reach into its table: taken lazily, the
+   next steps build on a colliding path and all are dropped in the end, which put one more
+   two-link box scene of the random benchmark above the OMPL peer), so the last accepted plan is
+   almost always clear. One certified check per maneuver instead of one per accepted step (each
+   15-30 ms of CPU on a UR5 or Panda box scene); the same plans on 40 UR5 and 40 Panda box
+   scenes and on the 33 two-link box scenes that RRTConnect solves in 0.5 s.
 
 It stops after :data:`MAX_EVALUATIONS` re-timings (a count, so the result does not depend on the
 machine's speed), when no step within the smallest trust region predicts a gain, or, as safety

@@ -69,7 +69,6 @@ SHORTEN_STATES = 20
 SHORTEN_MIN_GAIN = 0.03
 SHORTEN_ROUNDS = 6
 SHORTEN_CLEARANCE = 0.015
-SHORTEN_RESOLUTION = None
 #: The straight joint line is first looked at in this many configurations (one in contact: blocked,
 #: no certified check needed) by :func:`straight_line_blocked`.
 STRAIGHT_SCREEN_POINTS = 60
@@ -285,12 +284,12 @@ def _rrt_connect(robot, checker, q_start, q_goal, lower, upper, budget_s, seed, 
     setup = og.SimpleSetup(space)
     counter = [0]
     joints = range(n)
-    active = [checker]  # the shortening swaps in a checker with the extra clearance
+    active = [checker.collision_test()]  # the shortening swaps in a checker with the extra clearance
+    array = np.array
 
     def valid(state):
         counter[0] += 1
-        q = np.array([state[j] for j in joints])  # a list first: 3x quicker than np.fromiter here
-        return not active[0].in_collision(q)
+        return not active[0](array([state[j] for j in joints]))  # a list first: 3x quicker than np.fromiter here
 
     setup.setStateValidityChecker(valid)
     info = setup.getSpaceInformation()
@@ -331,9 +330,8 @@ def _rrt_connect(robot, checker, q_start, q_goal, lower, upper, budget_s, seed, 
     left = min(float(shorten_s), max(0.0, float(budget_s) - (time.perf_counter() - started)))
     if left > 0.0:
         active[0] = CollisionChecker(robot, checker.boxes, checker.margin + clearance,
-                                     self_collision=checker.self_pair_count > 0, self_margin=checker.self_margin)
-        if SHORTEN_RESOLUTION is not None:
-            info.setStateValidityCheckingResolution(float(SHORTEN_RESOLUTION))
+                                     self_collision=checker.self_pair_count > 0,
+                                     self_margin=checker.self_margin).collision_test()
         shortened = _shorten(og.PathSimplifier(info), solution, time.perf_counter() + left,
                              lambda: _waypoints(solution, q_start, q_goal))
         if polyline_length(shortened) < polyline_length(polylines[0]) * (1.0 - 1e-9):

@@ -179,6 +179,7 @@ class JointPlan:
     via_curve_times: np.ndarray
     via_curve_peak_accel: np.ndarray
     cm_control_correction: float = 0.0
+    peak_force: float | None = None  # N, RNEA at the samples with the request's gravity, where known
 
 
 class CMOptimal:
@@ -403,7 +404,7 @@ def _retimed_plan(request, waypoints, label, check=True):
     samples = retimed.trajectory
     empty = np.zeros(0)
     joint_plan = JointPlan(samples.t, samples.positions, samples.velocities, samples.accelerations, None, (), (),
-                           empty, empty)
+                           empty, empty, peak_force=retimed.peak_base_force)  # RNEA on these samples
     if check:
         collision = _collision_of(request, joint_plan, label)
         if collision is not None:
@@ -427,7 +428,9 @@ def _collision_of(request, joint_plan, label):
 
 
 def peak_base_force(request, joint_plan) -> float:
-    """Peak base force (N, RNEA) of ``joint_plan`` at its samples."""
+    """Peak base force (N, RNEA) of ``joint_plan`` at its samples (the re-timing's, where it computed it)."""
+    if joint_plan.peak_force is not None:
+        return float(joint_plan.peak_force)
     return base_wrench(request.robot, joint_plan.t, joint_plan.q, joint_plan.qd, joint_plan.qdd,
                        request.gravity).peak_force
 
@@ -558,6 +561,11 @@ def _smoothed(request, peak, joint_plan, path, limits):
             _check_joint_limits(request.robot, limits, plan)
         except (InfeasibleError, InvalidRequestError):
             rejected["timing"] += 1
+            return None
+        if request.checker.first_collision(plan.q) >= 0:
+            # in contact at an output sample (a quick look; the certified check is made lazily): a
+            # step into a box is rejected here, so that the trust region shrinks as for any collision
+            rejected["collision"] += 1
             return None
         return peak, plan
 
