@@ -1,4 +1,4 @@
-"""PlannerClient's record of the planner's topics: every plan's markers, not only the latest.
+"""PlannerClient's record of the planner's topics: every plan's markers, not only the latest, up to PLAN_HISTORY.
 
 The planner publishes a plan's markers latched (transient local, depth 1) just after it answers, so a
 caller that plans twice in a row gets two marker arrays a few milliseconds apart. The client must record
@@ -13,7 +13,7 @@ from builtin_interfaces.msg import Time
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from visualization_msgs.msg import Marker, MarkerArray
 
-from peakforce_ros.ros.client import TOPICS, PlannerClient
+from peakforce_ros.ros.client import PLAN_HISTORY, TOPICS, PlannerClient
 
 BURST = 20
 
@@ -46,6 +46,13 @@ def test_a_burst_of_latched_marker_arrays_is_recorded_whole():
         with client._condition:
             seen = [msg.markers[0].header.stamp.nanosec for _, msg in client.messages["markers"]]
         assert seen[-BURST:] == list(range(1, BURST + 1)), f"marker arrays recorded: {seen}"
+        # bounded: the latest PLAN_HISTORY plans' markers are kept (a plan topic's message is thousands of objects)
+        for index in range(BURST + 1, BURST + PLAN_HISTORY + 1):
+            publisher.publish(_marker_array(index))
+        assert client.wait_for("markers", lambda m: m.markers[0].header.stamp.nanosec == BURST + PLAN_HISTORY, timeout=20.0)
+        with client._condition:
+            seen = [msg.markers[0].header.stamp.nanosec for _, msg in client.messages["markers"]]
+        assert seen == list(range(BURST + 1, BURST + PLAN_HISTORY + 1)), f"marker arrays recorded: {seen}"
     finally:
         client.close()
         node.destroy_node()

@@ -41,6 +41,12 @@ TOPICS = {
 }
 #: Messages kept per topic.
 HISTORY = 2000
+#: Messages kept per topic for the topics that carry a whole plan (its trajectory, wrench profile, markers, the
+#: command sent to the controller, the checker's measured profile: thousands of Python objects each). Kept
+#: HISTORY deep, a client subscribed to the plan topics grew to 1.2 million objects over 220 plans, and each of
+#: its process's full garbage collections walked them all (210 ms by then): the p99 of the benchmark's subscribed rows.
+PLAN_HISTORY = 32
+PLAN_TOPICS = frozenset({"trajectory", "base_wrench_profile", "markers", "controller", "measured_profile"})
 #: A connection probe of wait_for_service not answered within this many seconds is resent.
 PROBE_RESEND_S = 1.0
 #: A plan of wait_for_checker's probe whose verdict has not arrived within this many seconds is followed by another.
@@ -73,7 +79,8 @@ class PlannerClient:
     """Client node ``name`` in its own context; ``close()`` it (or use it as a context manager).
 
     :meth:`wait_for_service` retries a probe request until the planner answers it, so that the first
-    real request is not lost to a connection DDS has not finished matching.
+    real request is not lost to a connection DDS has not finished matching. Of each topic in ``topics`` it
+    keeps the latest HISTORY messages (:meth:`received`, :meth:`wait_for`), of the plan topics PLAN_HISTORY.
     """
 
     def __init__(self, name: str = "peakforce_client", topics=tuple(TOPICS)):
@@ -82,7 +89,7 @@ class PlannerClient:
         self.node = rclpy.create_node(name, context=self.context)
         self.client = self.node.create_client(PlanManeuver, SERVICE, qos_profile=QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
         self._condition = threading.Condition()
-        self.messages = {key: collections.deque(maxlen=HISTORY) for key in topics}
+        self.messages = {key: collections.deque(maxlen=PLAN_HISTORY if key in PLAN_TOPICS else HISTORY) for key in topics}
         for key in topics:
             topic, msg_type = TOPICS[key]
             qos = qos_profile_sensor_data if key == "joint_states" else QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
