@@ -43,6 +43,7 @@ setup(
             "peakforce-bench-random = peakforce_ros.bench.random_maneuvers:main",
             "peakforce-bench-idle = peakforce_ros.bench.idle:main",
             "peakforce-bench-retiming = peakforce_ros.bench.retiming:main",
+            "peakforce-bench-minimum-time = peakforce_ros.bench.minimum_time:main",
         ],
     },
 )
