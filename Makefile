@@ -13,7 +13,7 @@ BUILD_INPUTS := requirements.txt setup.py setup.cfg package.xml $(wildcard peakf
 # Every ROS process started from here stays on loopback, in its own domain.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
-.PHONY: help setup demo test bench bench-random compare clean
+.PHONY: help setup demo test bench bench-random bench-minimum-time compare clean
 
 help:
 	@echo "make setup    create .venv from requirements.txt, build peakforce_interfaces and peakforce_ros with colcon"
@@ -21,6 +21,7 @@ help:
 	@echo "make test     run the whole test suite (sets up first)"
 	@echo "make bench    benchmarks in one run: planner (peakforce-bench), pipeline, service round trip and its breakdown, idle CPU"
 	@echo "make bench-random  random UR5/Panda/two-link maneuvers against min-jerk, TOPP-RA, OMPL+TOPP-RA (peakforce-bench-random)"
+	@echo "make bench-minimum-time  minimum-time requests on the random UR5/Panda scenes (peakforce-bench-minimum-time)"
 	@echo "make compare  comparison against min-jerk, ruckig, TOPP-RA (peakforce-compare)"
 
 setup: $(BUILD_STAMP)
@@ -57,6 +58,9 @@ bench: setup
 
 bench-random: setup
 	source scripts/env.sh && peakforce-bench-random --robot ur5 panda two_link --scenes 100 --boxes 0 1-3 --seed 1
+
+bench-minimum-time: setup
+	source scripts/env.sh && peakforce-bench-minimum-time --robot ur5 panda --scenes 30 --boxes 0 1-3 --seed 1 --limit 3
 
 compare: setup
 	source scripts/env.sh && peakforce-compare
