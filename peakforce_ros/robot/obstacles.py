@@ -251,7 +251,7 @@ class CollisionChecker:
         sweep from fine sample i to m is bounded by the sum of the pair's sweeps over the steps
         between them (``1.1 * sum_j R_j |dq_j|`` per step, see :meth:`motion_collision_run`)."""
         model, model_data, geometry, data = self.robot.model, self.model_data, self.geometry, self.geometry_data
-        results = data.collisionResults
+        results = self._results
         steps = np.abs(np.diff(q_fine[first:], axis=0))
         travelled = {}  # pair -> its summed sweep (m) from fine sample `first` to each later one
 
@@ -261,21 +261,26 @@ class CollisionChecker:
                 column = travelled[p] = np.concatenate(([0.0], np.cumsum(steps @ self._sweep_radii[p])))
             return column
 
-        pin.updateGeometryPlacements(model, model_data, geometry, data, q_fine[first])
-        if not pin.computeCollision(geometry, data, pair):
+        update, collides, margins = pin.updateGeometryPlacements, pin.computeCollision, self._base_margins
+        update(model, model_data, geometry, data, q_fine[first])
+        if not collides(geometry, data, pair):
             pair = self._colliding_pair(q_fine[first])
         last, count = first, len(q_fine)
         while pair is not None and last + 1 < count:
             result = results[pair]
             if result.numContacts() > 0:
-                room = float(self._base_margins[pair] - result.getContact(0).penetration_depth - CERTIFICATE_SLACK)
+                room = float(margins[pair]) - result.getContact(0).penetration_depth - CERTIFICATE_SLACK
                 if room > 0.0:
                     column = travel(pair)
                     # the samples m > last whose summed sweep from `last` is below the room stay in contact
                     last = max(last, first + int(column.searchsorted(column[last - first] + room)) - 1)
                     if last + 1 >= count:
                         break
-            pair = self._colliding_pair(q_fine[last + 1], None, pair)
+            # the next fine sample: the pair in contact so far first, then all pairs (as _colliding_pair)
+            self.checks += 1
+            update(model, model_data, geometry, data, q_fine[last + 1])
+            if not collides(geometry, data, pair):
+                pair = self._first_pair_in_contact() if pin.computeCollisions(geometry, data, True) else None
             if pair is not None:
                 last += 1
         return last
@@ -379,7 +384,7 @@ class CollisionChecker:
 
     def _first_pair_in_contact(self):
         """After a query that stopped at its first contact: that pair (the ones before it were just found clear)."""
-        for index, result in enumerate(self.geometry_data.collisionResults):
+        for index, result in enumerate(self._results):
             if result.isCollision():
                 return index
         raise AssertionError("a collision query reported a contact that no pair holds")
