@@ -412,3 +412,25 @@ def test_bulk_built_messages_equal_constructor_built_ones(robot, monkeypatch):
     last, expected = bulk[0].points[-1].time_from_start, messages.seconds_to_duration(samples.t[-1])
     assert (last.sec, last.nanosec) == (expected.sec, expected.nanosec)
     assert len(bulk[1].wrench) == len(profile.t) and bulk[1].wrench[5].force.x == profile.force[5, 0]
+
+
+@pytest.mark.parametrize("strategy, diagnostics, expected, absent", [
+    ("cm_optimal", {}, ["(cm_optimal)", "no CM vias", "(exact method, zero-order hold)"], ["[]"]),
+    ("sampled_path", {}, ["(sampled_path: a joint path re-timed for the least peak force)",
+                          "lower bound 0.4000 N by the CM-space optimum, exact method, zero-order hold"], ["via times"]),
+    ("retimed_path", {"minimum_duration_lower_bound_s": 1.75},
+     ["(retimed_path: the shortest timing of a joint path within the force limit; the CM-space minimum is 1.750 s"],
+     ["via times", "lower bound"]),
+])
+def test_the_message_says_how_the_plan_was_made(robot, strategy, diagnostics, expected, absent):
+    samples, profile = rest_to_rest_samples(robot)
+    result = SimpleNamespace(
+        joint_names=robot.joint_names, trajectory=samples, base_wrench=profile, peak_base_force=profile.peak_force,
+        cm_plan=SimpleNamespace(peak_accel=profile.peak_force / robot.total_mass, discretisation="zoh"), via_times=(),
+        cm_vias=(), duration=2.0, strategy=strategy, peak_force_lower_bound=0.4, diagnostics=diagnostics,
+    )
+    response, _, _ = responses.success_response(result, robot, "exact", Time(sec=9), "base_link", 0.042)
+    for text in expected:
+        assert text in response.message
+    for text in absent:
+        assert text not in response.message

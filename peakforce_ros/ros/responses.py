@@ -60,11 +60,25 @@ def success_response(result, robot, method: str, stamp: Time, frame_id: str, pla
     response.strategy = str(getattr(result, "strategy", ""))
     response.peak_force_lower_bound = float(getattr(result, "peak_force_lower_bound", float("nan")))
     response.planning_time = float(planning_time)
-    via_text = ", ".join(f"{v:.3f}" for v in response.via_times) or "none"
-    response.message = (
-        f"planned {result.duration:.3f} s ({response.strategy}), peak base force {response.peak_base_force:.4f} N "
-        f"(lower bound {response.peak_force_lower_bound:.4f} N), "
-        f"via times [{via_text}] s, {planning_time * 1000:.1f} ms ({method} method, "
-        f"{DISCRETISATION_NAMES.get(response.discretisation, response.discretisation or 'unknown')})"
-    )
+    cm_method = f"{method} method, {DISCRETISATION_NAMES.get(response.discretisation, response.discretisation or 'unknown')}"
+    via_text = ", ".join(f"{v:.3f}" for v in response.via_times)
+    vias = f"via times [{via_text}] s" if via_text else "no CM vias"
+    if response.strategy in ("", "cm_optimal"):
+        response.message = (
+            f"planned {result.duration:.3f} s ({response.strategy or 'cm_optimal'}), peak base force "
+            f"{response.peak_base_force:.4f} N (lower bound {response.peak_force_lower_bound:.4f} N), {vias}, "
+            f"{planning_time * 1000:.1f} ms ({cm_method})"
+        )
+    elif "minimum_duration_lower_bound_s" in getattr(result, "diagnostics", {}):  # minimum time along a joint path
+        response.message = (
+            f"planned {result.duration:.3f} s ({response.strategy}: the shortest timing of a joint path within the "
+            f"force limit; the CM-space minimum is {result.diagnostics['minimum_duration_lower_bound_s']:.3f} s, "
+            f"{cm_method}), peak base force {response.peak_base_force:.4f} N, {planning_time * 1000:.1f} ms"
+        )
+    else:  # a fixed joint path re-timed: the CM method computed the lower bound only
+        response.message = (
+            f"planned {result.duration:.3f} s ({response.strategy}: a joint path re-timed for the least peak force), "
+            f"peak base force {response.peak_base_force:.4f} N (lower bound {response.peak_force_lower_bound:.4f} N "
+            f"by the CM-space optimum, {cm_method}), {planning_time * 1000:.1f} ms"
+        )
     return response, trajectory, profile
