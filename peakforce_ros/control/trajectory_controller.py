@@ -24,7 +24,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import BPoly
 
 from peakforce_ros.errors import InvalidRequestError, StartNotCurrentError
 
@@ -88,6 +87,9 @@ class _Running:
         self.t0 = float(t[0])
         self.curve = None
         if len(t) >= 2:
+            # imported here: a process that only converts trajectory messages (a ROS client) need not load scipy
+            from scipy.interpolate import BPoly
+
             knots = np.stack([positions, velocities, accelerations], axis=1)
             self.curve = BPoly.from_derivatives(t, knots)
 
