@@ -21,8 +21,8 @@ import time
 from dataclasses import dataclass
 
 from peakforce_ros.bench.planner import machine_description
-from peakforce_ros.bench.random_maneuvers import (ROBOTS, _percentile, _samples, load_robot, make_scenes,
-                                                  measure_motion, parse_box_counts, recheck_plan)
+from peakforce_ros.bench.random_maneuvers import (_percentile, _samples, add_scene_arguments, counted, load_robot, make_scenes,
+                                                  markdown_table, measure_motion, recheck_plan)
 from peakforce_ros.cm_planner import CMProblem, minimum_time
 from peakforce_ros.errors import PeakforceError
 from peakforce_ros.robot import ManeuverOptions, plan_maneuver
@@ -96,25 +96,18 @@ def summarise(robot_name, boxes, results) -> dict:
 
 
 def format_table(rows) -> str:
-    lines = ["| robot | boxes | scenes | planned | refusals | strategies | median ms | p95 ms "
-             "| duration / CM-space minimum (median, max) | max peak / limit | re-check failures |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for row in rows:
-        refusals = ", ".join(f"{code} {n}" for code, n in sorted(row["refusals"].items())) or "none"
-        strategies = ", ".join(f"{name} {n}" for name, n in sorted(row["strategies"].items()))
-        lines.append(f"| {row['robot']} | {row['boxes']} | {row['scenes']} | {row['planned']} | {refusals} | {strategies} "
-                     f"| {row['median_ms']:.1f} | {row['p95_ms']:.1f} | {row['median_duration_ratio']:.3f}, "
-                     f"{row['max_duration_ratio']:.3f} | {row['max_peak_ratio']:.6f} | {len(row['recheck_failures'])} |")
-    return "\n".join(lines)
+    return "\n".join(markdown_table(
+        ["robot", "boxes", "scenes", "planned", "refusals", "strategies", "median ms", "p95 ms",
+         "duration / CM-space minimum (median, max)", "max peak / limit", "re-check failures"],
+        [[row["robot"], row["boxes"], row["scenes"], row["planned"], counted(row["refusals"], "none"),
+          counted(row["strategies"]), f"{row['median_ms']:.1f}", f"{row['p95_ms']:.1f}",
+          f"{row['median_duration_ratio']:.3f}, {row['max_duration_ratio']:.3f}", f"{row['max_peak_ratio']:.6f}",
+          len(row["recheck_failures"])] for row in rows]))
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="peakforce-bench-minimum-time", description=__doc__.splitlines()[0])
-    parser.add_argument("--robot", nargs="+", default=["ur5", "panda"], choices=ROBOTS, help="robots (default ur5 panda)")
-    parser.add_argument("--scenes", type=int, default=30, help="scenes per row (default 30)")
-    parser.add_argument("--boxes", nargs="+", type=parse_box_counts, default=[(0, 0), (1, 3)],
-                        help="box counts, one row each: K or K1-K2 (default: 0 1-3)")
-    parser.add_argument("--seed", type=int, default=1, help="scene seed (default 1, as peakforce-bench-random)")
+    add_scene_arguments(parser, 30)
     parser.add_argument("--limit", type=float, default=DEFAULT_LIMIT, help=f"peak force limit, N (default {DEFAULT_LIMIT})")
     parser.add_argument("--verbose", action="store_true", help="one line per scene on stderr")
     args = parser.parse_args(argv)

@@ -287,26 +287,33 @@ def summarise(robot_name, boxes, results: list[SceneResult]) -> dict:
     return row
 
 
+def counted(counts: dict, empty: str = "") -> str:
+    """``{"a": 2, "b": 1}`` as "a 2, b 1" (sorted by name) for a table cell; ``empty`` when there are none."""
+    return ", ".join(f"{name} {n}" for name, n in sorted(counts.items())) or empty
+
+
+def markdown_table(columns, rows) -> list:
+    """The lines of a Markdown table: the header of ``columns`` (names), its rule, then one line per row
+    (each a sequence of cell texts)."""
+    return ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)] + [
+        "| " + " | ".join(str(cell) for cell in row) + " |" for row in rows]
+
+
 def format_tables(rows) -> str:
     """Two Markdown tables: planning (counts, refusals, times), peak base force against the peers."""
-    lines = ["| robot | boxes | scenes | planned | refusals | OMPL-solvable, not planned | median ms | p95 ms "
-             "| re-check failures | strategies |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
-    for row in rows:
-        refusals = ", ".join(f"{code} {n}" for code, n in sorted(row["refusals"].items())) or "none"
-        strategies = ", ".join(f"{name} {n}" for name, n in sorted(row["strategies"].items()))
-        lines.append(f"| {row['robot']} | {row['boxes']} | {row['scenes']} | {row['planned']} | {refusals} "
-                     f"| {row['ompl_solvable_not_planned']} | {row['median_ms']:.1f} | {row['p95_ms']:.1f} "
-                     f"| {len(row['recheck_failures'])} | {strategies} |")
-    lines += ["", "| robot | boxes | peakforce median peak (N) | peer | peer solved collision-free | compared "
-              "| peer median peak (N) | median ours/peer | max ours/peer | ours above peer |",
-              "|---|---|---|---|---|---|---|---|---|---|"]
-    for row in rows:
-        for peer, stats in row["peers"].items():
-            lines.append(f"| {row['robot']} | {row['boxes']} | {row['median_peak']:.4g} | {peer} | {stats['solved']} "
-                         f"| {stats['compared']} | {stats['median_peak']:.4g} | {stats['median_ratio']:.3f} "
-                         f"| {stats['max_ratio']:.3f} | {stats['above']} |")
-    return "\n".join(lines)
+    planning = markdown_table(
+        ["robot", "boxes", "scenes", "planned", "refusals", "OMPL-solvable, not planned", "median ms", "p95 ms",
+         "re-check failures", "strategies"],
+        [[row["robot"], row["boxes"], row["scenes"], row["planned"], counted(row["refusals"], "none"),
+          row["ompl_solvable_not_planned"], f"{row['median_ms']:.1f}", f"{row['p95_ms']:.1f}",
+          len(row["recheck_failures"]), counted(row["strategies"])] for row in rows])
+    peers = markdown_table(
+        ["robot", "boxes", "peakforce median peak (N)", "peer", "peer solved collision-free", "compared",
+         "peer median peak (N)", "median ours/peer", "max ours/peer", "ours above peer"],
+        [[row["robot"], row["boxes"], f"{row['median_peak']:.4g}", peer, stats["solved"], stats["compared"],
+          f"{stats['median_peak']:.4g}", f"{stats['median_ratio']:.3f}", f"{stats['max_ratio']:.3f}", stats["above"]]
+         for row in rows for peer, stats in row["peers"].items()])
+    return "\n".join(planning + [""] + peers)
 
 
 def run(robots, box_counts, scenes, seed, duration=DURATION, ompl_budget_s=OMPL_BUDGET_S, progress=None, only=None):
@@ -327,13 +334,19 @@ def run(robots, box_counts, scenes, seed, duration=DURATION, ompl_budget_s=OMPL_
     return rows
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="peakforce-bench-random", description=__doc__.splitlines()[0])
+def add_scene_arguments(parser, scenes: int) -> None:
+    """The scene options (``--robot``, ``--scenes`` (default ``scenes``), ``--boxes``, ``--seed``) of the
+    benchmarks on these scenes."""
     parser.add_argument("--robot", nargs="+", default=["ur5", "panda"], choices=ROBOTS, help="robots (default ur5 panda)")
-    parser.add_argument("--scenes", type=int, default=100, help="scenes per row (default 100)")
+    parser.add_argument("--scenes", type=int, default=scenes, help=f"scenes per row (default {scenes})")
     parser.add_argument("--boxes", nargs="+", type=parse_box_counts, default=[(0, 0), (1, 3)],
                         help="box counts, one row each: K or K1-K2 (default: 0 1-3)")
     parser.add_argument("--seed", type=int, default=1, help="scene seed (default 1)")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="peakforce-bench-random", description=__doc__.splitlines()[0])
+    add_scene_arguments(parser, 100)
     parser.add_argument("--quick", action="store_true", help="3 scenes per row, 1 s OMPL budget (a smoke run)")
     parser.add_argument("--verbose", action="store_true", help="one line per scene on stderr")
     parser.add_argument("--only", nargs="+", type=int, metavar="INDEX",
