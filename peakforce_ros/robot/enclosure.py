@@ -64,29 +64,62 @@ def _inner_point(shape):
     return np.asarray(shape.aabb_center, dtype=float)
 
 
+def _geometry_sides(robot):
+    """Per geometry of ``robot.collision_model``: ``(its mesh's triangles or None, a point of its solid
+    (its frame), its mesh's local bounding box min and max or None, its name)``. Computed once per
+    robot (a checker is made per request; the robot's geometry does not change)."""
+    sides = _GEOMETRY_SIDES.get(robot)
+    if sides is None:
+        sides = []
+        for geometry_object in robot.collision_model.geometryObjects:
+            triangles = _mesh_triangles(geometry_object)
+            box_min = box_max = None
+            if triangles is not None:
+                box = geometry_object.geometry.aabb_local  # computed by the mesh's loader
+                box_min, box_max = np.array(box.min_, dtype=float), np.array(box.max_, dtype=float)
+            sides.append((triangles, _inner_point(geometry_object.geometry), box_min, box_max,
+                          geometry_object.name.removeprefix("box:")))
+        _GEOMETRY_SIDES[robot] = sides
+    return sides
+
+
 def _mesh_sides(checker):
     """Per checked pair, its (outer, inner) orders whose outer geometry is a mesh: ``(outer index, inner
     index, the outer mesh's triangles, a point of the inner geometry's solid (its frame), the outer
-    mesh's local bounding box min and max, inner name, outer name)``. Computed once per checker."""
+    mesh's local bounding box min and max, inner name, outer name)``. Computed once per checker, from
+    the robot's geometries' parts (:func:`_geometry_sides`, once per robot: the checker's first
+    geometries are the robot's, in order) and the checker's boxes."""
     sides = _SIDES.get(checker)
     if sides is None:
+        robot_sides = _geometry_sides(checker.robot)
         objects = checker.geometry.geometryObjects
+        parts = {}
+
+        def part(index):
+            if index < len(robot_sides):
+                return robot_sides[index]
+            found = parts.get(index)
+            if found is None:  # a box: convex, coal sees into it itself
+                geometry_object = objects[index]
+                found = parts[index] = (None, _inner_point(geometry_object.geometry), None, None,
+                                        geometry_object.name.removeprefix("box:"))
+            return found
+
         sides = []
         for pair in checker.geometry.collisionPairs:
             found = []
             for outer, inner in ((pair.first, pair.second), (pair.second, pair.first)):
-                triangles = _mesh_triangles(objects[outer])
+                triangles, _, box_min, box_max, outer_name = part(outer)
                 if triangles is None:
                     continue  # coal sees into convex primitives itself
-                box = objects[outer].geometry.aabb_local  # computed by the mesh's loader
-                found.append((outer, inner, triangles, _inner_point(objects[inner].geometry),
-                              np.array(box.min_, dtype=float), np.array(box.max_, dtype=float),
-                              objects[inner].name.removeprefix("box:"), objects[outer].name.removeprefix("box:")))
+                _, inner_point, _, _, inner_name = part(inner)
+                found.append((outer, inner, triangles, inner_point, box_min, box_max, inner_name, outer_name))
             sides.append(found)
         _SIDES[checker] = sides
     return sides
 
 
+_GEOMETRY_SIDES = weakref.WeakKeyDictionary()
 _SIDES = weakref.WeakKeyDictionary()
 
 
