@@ -21,9 +21,10 @@ def test_a_short_run_prints_the_four_rows(capsys):
     assert re.search(r"targets met: (yes|no)", out)
 
 
-def test_the_breakdown_prints_each_step_per_case(capsys):
+def test_the_breakdown_prints_each_step_per_case(capfd):
     assert main(["--breakdown", "--calls", "2"]) == 0
-    out = capsys.readouterr().out
+    out, err = capfd.readouterr()
+    assert "plan_maneuver" not in err  # the in-process node's log lines do not bury the table
     rows = {line.split("|")[1].strip(): [float(cell) for cell in line.split("|")[2:-1]]
             for line in out.splitlines() if re.match(r"\| (paper CM via|table box) \|", line)}
     assert set(rows) == {"paper CM via", "table box"}

@@ -29,7 +29,9 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 import time
+from contextlib import contextmanager
 
 import numpy as np
 from geometry_msgs.msg import Point, Quaternion, Vector3
@@ -162,6 +164,23 @@ BREAKDOWN_STEPS = {
 }
 
 
+@contextmanager
+def console_log_to_file():
+    """Send this process's standard error (where rcutils writes the in-process node's log lines) to a
+    temporary file while the block runs, as ``ros2 run``'s log file would take them, so that the
+    breakdown's table is not buried under a few hundred INFO lines; the writes still cost what they cost."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as log_file:
+        os.dup2(log_file.fileno(), 2)
+        try:
+            yield
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+
+
 def breakdown(calls: int) -> list[str]:
     """Markdown lines: median CPU ms of each step of a request, planned in-process ``calls`` times per case."""
     import rclpy
@@ -286,7 +305,9 @@ def main(argv=None) -> int:
         return 2
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     if args.breakdown:
-        print("\n".join(breakdown(args.calls)))
+        with console_log_to_file():
+            lines = breakdown(args.calls)
+        print("\n".join(lines))
         return 0
     lines, met = table(measure(args.calls, args.warmup), args.calls, args.warmup)
     print("\n".join(lines))
