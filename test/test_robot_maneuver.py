@@ -401,6 +401,27 @@ def test_the_sampled_strategy_keeps_the_lowest_peak_of_several_seeds(two_link):
     assert request.diagnostics["sampled_candidates_checked"] < seeds
 
 
+def test_the_sampled_candidates_lower_bound_is_below_their_re_timed_peak(two_link):
+    # the bound that lets the pool leave a path un-timed when it cannot win: below the peak of every
+    # seed's re-timing, and the winner the same as with every candidate re-timed
+    from peakforce_ros.robot.maneuver import _request
+    from peakforce_ros.robot.sampling import sample_collision_free_path
+    from peakforce_ros.robot.strategies import SampledPathRetimed, peak_base_force, _peak_lower_bound, _retimed_plan
+
+    request = _request(two_link, Q_START, Q_GOAL, 5.0, [TABLE], ManeuverOptions())
+    SampledPathRetimed()(request)
+    peaks = []
+    for seed in range(request.diagnostics["sampled_seeds"]):
+        path = sample_collision_free_path(two_link, request.checker, Q_START, Q_GOAL, 5.0, seed=seed,
+                                          shorten_s=strategies.SAMPLING_SHORTEN_S).path
+        peak = peak_base_force(request, _retimed_plan(request, path, f"seed {seed}", check=False))
+        assert 0.0 < _peak_lower_bound(request, path) < peak
+        peaks.append(peak)
+    assert len(request.diagnostics["sampled_peaks"]) <= len(peaks)
+    gravity = _request(two_link, Q_START, Q_GOAL, 5.0, [TABLE], ManeuverOptions(gravity=(0.0, -9.81, 0.0)))
+    assert _peak_lower_bound(gravity, path) == 0.0
+
+
 def test_a_sampled_candidate_whose_motion_collides_is_replaced_by_its_certified_spline(two_link, monkeypatch):
     # the first candidate checked (the lowest peak, its spline not yet certified) is made to collide:
     # its seed's certified spline (here the same spline: it is clear) is re-timed and wins in its place
