@@ -78,8 +78,14 @@ def test_certified_motion_check_finds_the_contacts_of_a_check_of_every_sample(na
         _, q_fine, _, _ = quintic_resample(t, q, qd, qdd, 1000.0)
         dense = _dense_run(CollisionChecker(robot, [box], 0.01), q_fine)
         assert (None if run is None else (run[2], run[3])) == dense
+        span = CollisionChecker(robot, [box], 0.01).first_collision_span(t, q, qd, qdd, 1000.0)
         if run is not None:
             np.testing.assert_array_equal(run[1], q_fine)
+            middle = (run[2] + run[3]) // 2
+            assert span[:2] == (run[0][run[2]], run[0][run[3]])
+            np.testing.assert_array_equal(span[2], q_fine[middle])  # the same numbers, computed for one sample
+        else:
+            assert span is None
         verdicts.append(run is None)
     assert any(verdicts) and not all(verdicts)  # clear motions and colliding ones
 
@@ -151,3 +157,18 @@ def test_position_hulls_hold_every_point_of_the_interpolated_motion():
     assert np.all(q_fine >= lower[segment] - 1e-12) and np.all(q_fine <= upper[segment] + 1e-12)
     np.testing.assert_array_less(lower, np.minimum(q[:-1], q[1:]) + 1e-15)  # the ends are inside
     np.testing.assert_array_less(np.maximum(q[:-1], q[1:]) - 1e-15, upper)
+
+
+def test_quintic_positions_by_segment_are_the_numbers_of_quintic_at():
+    """The motion check evaluates the controller's quintic from per-segment coefficients: bit for bit
+    the positions quintic_at computes per time, in and outside [t0, tN], for 1 and 7 joints."""
+    from peakforce_ros.robot.interpolation import quintic_at, quintic_coefficients, quintic_positions
+
+    rng = np.random.default_rng(4)
+    for joints in (1, 7):
+        t = np.cumsum(rng.uniform(0.005, 0.02, 41))
+        q, qd, qdd = (rng.normal(size=(41, joints)) for _ in range(3))
+        t_new = np.concatenate([np.linspace(t[0], t[-1], 997), rng.uniform(t[0] - 0.1, t[-1] + 0.1, 50)])
+        segment = np.clip(np.searchsorted(t, t_new, side="right") - 1, 0, len(t) - 2)
+        expected = quintic_at(t, q, qd, qdd, t_new, derivatives=False)[1]
+        np.testing.assert_array_equal(quintic_positions(quintic_coefficients(t, q, qd, qdd), segment, t_new), expected)

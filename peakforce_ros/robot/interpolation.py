@@ -97,6 +97,39 @@ def quintic_at(t, q, qd, qdd, t_new, derivatives: bool = True):
     return t_new, pos, vel, acc
 
 
+def quintic_coefficients(t, q, qd, qdd):
+    """The piecewise quintic of :func:`quintic_resample` segment by segment: ``(t, h, c)`` with the
+    sample times ``t`` (N,; s), the segment durations ``h`` (N-1, 1; s) and the coefficients ``c``
+    (6, N-1, nq) of each segment's quintic in ``s = (t_new - t_k) / h_k``, lowest power first, from the
+    scaled end derivatives (``qd h``, ``qdd h^2``). :func:`quintic_positions` evaluates them; the
+    numbers are :func:`quintic_at`'s (the same operations on the same inputs, once per segment instead
+    of once per evaluated time)."""
+    t = _sample_times(t)
+    q, qd, qdd = (np.asarray(a, dtype=float).reshape(len(t), -1) for a in (q, qd, qdd))
+    h = np.diff(t)[:, None]
+    p0, v0, a0 = q[:-1], qd[:-1] * h, qdd[:-1] * h**2
+    p1, v1, a1 = q[1:], qd[1:] * h, qdd[1:] * h**2
+    c = np.stack([
+        p0,
+        v0,
+        0.5 * a0,
+        10 * (p1 - p0) - 6 * v0 - 4 * v1 - 1.5 * a0 + 0.5 * a1,
+        -15 * (p1 - p0) + 8 * v0 + 7 * v1 + 1.5 * a0 - a1,
+        6 * (p1 - p0) - 3 * v0 - 3 * v1 - 0.5 * a0 + 0.5 * a1,
+    ])
+    return t, h, c
+
+
+def quintic_positions(coefficients, segment, t_new) -> np.ndarray:
+    """Positions (rad, (len(t_new), nq)) at the times ``t_new`` (s) of the segments ``segment`` (indices,
+    one per time) of :func:`quintic_coefficients`' ``(t, h, c)``: :func:`quintic_at`'s positions there."""
+    t, h, c = coefficients
+    h = h[segment]
+    s = (np.asarray(t_new, dtype=float) - t[segment])[:, None] / h
+    c0, c1, c2, c3, c4, c5 = c[:, segment]
+    return c0 + s * (c1 + s * (c2 + s * (c3 + s * (c4 + s * c5))))
+
+
 def quintic_rate_bounds(t, q, qd, qdd):
     """Upper bounds (nq,) of ``|qd|`` (rad/s) and ``|qdd|`` (rad/s^2) of each joint over the whole
     piecewise quintic through the samples (as :func:`quintic_resample` interpolates them; arrays

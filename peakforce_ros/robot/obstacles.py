@@ -32,6 +32,8 @@ SWEEP_QUERY_LIMIT = 0.05
 BROAD_PHASE_PAIRS = 8
 #: The fine samples of a motion check are computed this many sample intervals at a time (where needed).
 FINE_CHUNK = 16
+#: The end-of-contact walk computes the fine samples' positions this many at a time.
+RUN_BLOCK = 256
 
 
 @dataclass(frozen=True)
@@ -206,8 +208,29 @@ class CollisionChecker:
         last one (:meth:`_end_of_contact`: stretches where a contact's depth covers the sweep are not
         queried sample by sample). Returns
         ``(t_fine, q_fine, first, last)`` (indices into the fine samples) of the first colliding
-        run, or None.
+        run, or None. (:meth:`first_collision_span`: the same run without every fine sample's positions.)
         """
+        found = self._first_run(t, q, qd, qdd, rate_hz)
+        if found is None:
+            return None
+        fine, first, last = found
+        return fine.times, fine.positions(), first, last
+
+    def first_collision_span(self, t, q, qd, qdd, rate_hz):
+        """The first colliding run of :meth:`motion_collision_run` as ``(t_first, t_last, q_middle)``:
+        the times (s) of its first and last fine samples and the positions (rad, (nq,)) at its middle
+        fine sample (index ``(first + last) // 2``), or None; the fine samples' positions are computed
+        only where the check needs them (not every one, as for ``motion_collision_run``'s ``q_fine``)."""
+        found = self._first_run(t, q, qd, qdd, rate_hz)
+        if found is None:
+            return None
+        fine, first, last = found
+        middle = (first + last) // 2
+        return float(fine.times[first]), float(fine.times[last]), fine.rows(middle, middle + 1)[0]
+
+    def _first_run(self, t, q, qd, qdd, rate_hz):
+        """(the fine samples (:class:`_FineSamples`), first, last) of the first colliding run, or None
+        (see :meth:`motion_collision_run`)."""
         from peakforce_ros.robot.interpolation import quintic_position_hulls
 
         if self.empty:
@@ -238,10 +261,9 @@ class CollisionChecker:
             due = (certified_until == k).nonzero()[0]
         if first < 0:
             return None
-        q_fine = fine.positions()
-        return fine.times, q_fine, first, self._end_of_contact(q_fine, first, hit_pair)
+        return fine, first, self._end_of_contact(fine, first, hit_pair)
 
-    def _end_of_contact(self, q_fine, first, pair):
+    def _end_of_contact(self, fine, first, pair):
         """Index of the last fine sample of the colliding run that starts at ``first``, where ``pair``
         is in contact: the run ends before the first fine sample at which no pair is in contact
         (plain margins). A pair in contact stays so while its sweep is below its margin minus the
@@ -249,23 +271,36 @@ class CollisionChecker:
         one between two convex pieces: shapes or mesh triangles) grows by at most the sweep, the
         bound on how far any point moves; so such a stretch is not queried sample by sample. The
         sweep from fine sample i to m is bounded by the sum of the pair's sweeps over the steps
-        between them (``1.1 * sum_j R_j |dq_j|`` per step, see :meth:`motion_collision_run`)."""
+        between them (``1.1 * sum_j R_j |dq_j|`` per step, see :meth:`motion_collision_run`). The fine
+        samples' positions from ``first`` on are computed :data:`RUN_BLOCK` at a time, as the walk needs them."""
         model, model_data, geometry, data = self.robot.model, self.model_data, self.geometry, self.geometry_data
         results = self._results
-        steps = np.abs(np.diff(q_fine[first:], axis=0))
-        travelled = {}  # pair -> its summed sweep (m) from fine sample `first` to each later one
+        count = len(fine.times)
+        ahead = [fine.rows(first, min(first + RUN_BLOCK, count))]  # positions of fine samples first, first + 1, ...
+        steps = [np.abs(np.diff(ahead[0], axis=0))]
+        travelled = {}  # pair -> its summed sweep (m) from fine sample `first` to each later one computed
+
+        def extend():
+            """One more block of fine samples' positions (and the steps to them)."""
+            begin = first + sum(len(rows) for rows in ahead)
+            rows = fine.rows(begin, min(begin + RUN_BLOCK, count))
+            steps.append(np.abs(np.diff(np.vstack([ahead[-1][-1:], rows]), axis=0)))
+            ahead.append(rows)
+            ahead[:] = [np.vstack(ahead)]
+            steps[:] = [np.vstack(steps)]
+            travelled.clear()
 
         def travel(p):
             column = travelled.get(p)
             if column is None:
-                column = travelled[p] = np.concatenate(([0.0], np.cumsum(steps @ self._sweep_radii[p])))
+                column = travelled[p] = np.concatenate(([0.0], np.cumsum(steps[0] @ self._sweep_radii[p])))
             return column
 
         update, collides, margins = pin.updateGeometryPlacements, pin.computeCollision, self._base_margins
-        update(model, model_data, geometry, data, q_fine[first])
+        update(model, model_data, geometry, data, ahead[0][0])
         if not collides(geometry, data, pair):
-            pair = self._colliding_pair(q_fine[first])
-        last, count = first, len(q_fine)
+            pair = self._colliding_pair(ahead[0][0])
+        last = first
         while pair is not None and last + 1 < count:
             result = results[pair]
             if result.numContacts() > 0:
@@ -273,12 +308,20 @@ class CollisionChecker:
                 if room > 0.0:
                     column = travel(pair)
                     # the samples m > last whose summed sweep from `last` is below the room stay in contact
-                    last = max(last, first + int(column.searchsorted(column[last - first] + room)) - 1)
+                    bound = column[last - first] + room
+                    reach = int(column.searchsorted(bound))
+                    while reach == len(column) and first + len(column) < count:  # past the positions computed
+                        extend()
+                        column = travel(pair)
+                        reach = int(column.searchsorted(bound))
+                    last = max(last, first + reach - 1)
                     if last + 1 >= count:
                         break
             # the next fine sample: the pair in contact so far first, then all pairs (as _colliding_pair)
             self.checks += 1
-            update(model, model_data, geometry, data, q_fine[last + 1])
+            if last + 1 - first >= len(ahead[0]):
+                extend()
+            update(model, model_data, geometry, data, ahead[0][last + 1 - first])
             if not collides(geometry, data, pair):
                 pair = self._first_pair_in_contact() if pin.computeCollisions(geometry, data, True) else None
             if pair is not None:
@@ -489,34 +532,43 @@ class CollisionChecker:
 class _FineSamples:
     """The fine samples of :meth:`CollisionChecker.motion_collision_run`: the quintic interpolation of
     the samples (t, q, qd, qdd) at ``rate_hz`` (:func:`.interpolation.quintic_resample`'s times and
-    values), evaluated :data:`FINE_CHUNK` sample intervals at a time where an interval needs them, or
-    all at once (:meth:`positions`)."""
+    values), evaluated where the check needs them: :data:`FINE_CHUNK` sample intervals at a time
+    (:meth:`interval`), a range of fine samples (:meth:`rows`), or all at once (:meth:`positions`).
+    The segments' quintic coefficients are computed once (:func:`.interpolation.quintic_coefficients`)."""
 
     def __init__(self, t, q, qd, qdd, rate_hz):
         self._arguments = (t, q, qd, qdd, rate_hz)
-        self._samples = None
+        self._segments = None
         self._chunks = {}
         self._positions = None
 
     def _prepare(self):
-        from peakforce_ros.robot.interpolation import quintic_sample_times
+        from peakforce_ros.robot.interpolation import quintic_coefficients, quintic_sample_times
 
-        if self._samples is None:
+        if self._segments is None:
             t, q, qd, qdd, rate_hz = self._arguments
             self.times = quintic_sample_times(t, rate_hz)
-            self._samples = (t, q, qd, qdd)
             intervals = np.arange(len(t) - 1)
             segment = np.clip(np.searchsorted(t, self.times, side="right") - 1, 0, len(t) - 2)
             # fine samples starts[k]:ends[k] lie in sample interval k
             self.starts = np.searchsorted(segment, intervals, side="left")
             self.ends = np.searchsorted(segment, intervals, side="right")
-        return self._samples
+            self._segment = segment
+            self._segments = quintic_coefficients(t, q, qd, qdd)
+        return self._segments
+
+    def rows(self, begin, end) -> np.ndarray:
+        """Positions (rad, (end - begin, nq)) of the fine samples begin .. end - 1."""
+        from peakforce_ros.robot.interpolation import quintic_positions
+
+        segments = self._prepare()
+        if self._positions is not None:
+            return self._positions[begin:end]
+        return quintic_positions(segments, self._segment[begin:end], self.times[begin:end])
 
     def interval(self, k):
         """(index of its first fine sample, its fine positions (m, nq)) of sample interval k."""
-        from peakforce_ros.robot.interpolation import quintic_at
-
-        samples = self._prepare()
+        self._prepare()
         begin, end = int(self.starts[k]), int(self.ends[k])
         if self._positions is not None:
             return begin, self._positions[begin:end]
@@ -525,16 +577,15 @@ class _FineSamples:
         if block is None:
             low = int(self.starts[chunk * FINE_CHUNK])
             high = int(self.ends[min((chunk + 1) * FINE_CHUNK, len(self.starts)) - 1])
-            block = self._chunks[chunk] = (low, quintic_at(*samples, self.times[low:high], derivatives=False)[1])
+            block = self._chunks[chunk] = (low, self.rows(low, high))
         low, rows = block
         return begin, rows[begin - low:end - low]
 
     def positions(self) -> np.ndarray:
         """Every fine sample's positions (rad, (M, nq))."""
-        from peakforce_ros.robot.interpolation import quintic_at
-
         if self._positions is None:
-            self._positions = quintic_at(*self._prepare(), self.times, derivatives=False)[1]
+            self._prepare()
+            self._positions = self.rows(0, len(self.times))
         return self._positions
 
 

@@ -367,16 +367,15 @@ class CMOptimal:
     @staticmethod
     def _first_collision(request, t_out, q, qd, qdd, c, cd):
         checker = request.checker
-        run = checker.motion_collision_run(t_out, q, qd, qdd, request.options.collision_check_rate_hz)
+        run = checker.first_collision_span(t_out, q, qd, qdd, request.options.collision_check_rate_hz)
         if run is None:
             return None
-        t_run, q_run, first, last = run
-        middle_time = 0.5 * (t_run[first] + t_run[last])
+        t_first, t_last, q_mid = run
+        middle_time = 0.5 * (t_first + t_last)
         k_mid = int(np.clip(np.searchsorted(t_out, middle_time), 0, len(t_out) - 1))
-        q_mid = q_run[(first + last) // 2]
         pairs = checker.colliding_pairs(q_mid)
         named = checker.describe_contacts(q_mid)
-        description = f"collision from t = {t_run[first]:.4g} s to {t_run[last]:.4g} s" + (
+        description = f"collision from t = {t_first:.4g} s to {t_last:.4g} s" + (
             f" ({named})" if named else "")
         return Collision(float(t_out[k_mid]), k_mid, c[k_mid], cd[k_mid], q[k_mid], tuple({b for _, b in pairs}),
                          description)
@@ -415,14 +414,14 @@ def _retimed_plan(request, waypoints, label, check=True):
 def _collision_of(request, joint_plan, label):
     """None if ``joint_plan`` (its controller interpolation, certified between the fine samples) is
     clear of the boxes and the robot itself, else the NoCollisionFreePlanError naming the collision."""
-    run = request.checker.motion_collision_run(joint_plan.t, joint_plan.q, joint_plan.qd, joint_plan.qdd,
+    run = request.checker.first_collision_span(joint_plan.t, joint_plan.q, joint_plan.qd, joint_plan.qdd,
                                                request.options.collision_check_rate_hz)
     if run is None:
         return None
-    t_run, q_run, first, last = run
-    named = request.checker.describe_contacts(q_run[(first + last) // 2])
+    t_first, t_last, q_middle = run
+    named = request.checker.describe_contacts(q_middle)
     return NoCollisionFreePlanError(
-        f"the re-timed {label} collides from t = {t_run[first]:.4g} s to {t_run[last]:.4g} s"
+        f"the re-timed {label} collides from t = {t_first:.4g} s to {t_last:.4g} s"
         + (f": {named}" if named else "")
     )
 
