@@ -188,6 +188,7 @@ def breakdown(calls: int) -> list[str]:
 
     import peakforce_ros.robot
     from peakforce_ros.ros import responses
+    from peakforce_ros.ros.log_lines import INFO, log_line
     from peakforce_ros.ros.planner_node import GC_YOUNG_THRESHOLD, PlannerNode, settle_garbage_collector
 
     steps = {}
@@ -232,8 +233,8 @@ def breakdown(calls: int) -> list[str]:
                 if response.error_code != PlanManeuver.Response.SUCCESS:
                     raise RuntimeError(f"{case}: {response.message}")
                 steps.setdefault("whole plan()", []).append(whole)
-                # the line the node logs when it takes a request from the middleware, before any work
-                timed("received log line", node.get_logger().info)(f"plan_maneuver {index:012d}: received")
+                # the line the node logs when it takes a request from the middleware, before any work (as the node does)
+                timed("received log line", log_line)(node.get_logger(), INFO, f"plan_maneuver {index:012d}: received")
                 serialised = timed("serialise response", serialize_message)(response)
                 gc.set_threshold(*threshold)  # a client's process keeps Python's collector settings
                 timed("deserialise response", deserialize_message)(serialised, PlanManeuver.Response)

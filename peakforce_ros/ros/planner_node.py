@@ -66,6 +66,7 @@ from peakforce_ros.errors import (
 from peakforce_ros.control.trajectory_controller import TrajectoryController, joining_stop, time_along
 from peakforce_ros.ros import messages, requests, responses
 from peakforce_ros.ros.error_codes import code_name
+from peakforce_ros.ros.log_lines import INFO, WARN, log_line
 from peakforce_ros.ros.markers import plan_markers
 from peakforce_ros.ros.parameters import (
     PLANNER_PARAMETERS,
@@ -365,8 +366,9 @@ class PlannerNode(Node):
                 pending.answer(responses.error_response(PlanningInterruptedError("the planner is stopping")))
                 return pending
             self._pending[pending.plan_id] = pending
-        # One line per request taken from the middleware, before any work: proof of receipt for whoever reads the log.
-        self.get_logger().info(f"plan_maneuver {pending.plan_id}: received")
+        # One line per request taken from the middleware, before any work: proof of receipt for whoever reads the log
+        # (through log_line: rclpy's logger.info spends 0.2-0.4 ms finding its caller's source file, before the plan).
+        log_line(self.get_logger(), INFO, f"plan_maneuver {pending.plan_id}: received")
 
         def job():
             started = time.monotonic()
@@ -535,9 +537,9 @@ class PlannerNode(Node):
     def log_plan(self, plan_id: str, response) -> None:
         """The log line of a plan its worker answered: the plan's message (info), or its refused execution (warning)."""
         if response.error_code == PlanManeuver.Response.SUCCESS:
-            self.get_logger().info(f"plan_maneuver {plan_id}: {response.message}")
+            log_line(self.get_logger(), INFO, f"plan_maneuver {plan_id}: {response.message}")
         else:
-            self.get_logger().warning(f"plan_maneuver {plan_id}: {response.message}")
+            log_line(self.get_logger(), WARN, f"plan_maneuver {plan_id}: {response.message}")
 
     def publish_plan(self, trajectory: JointTrajectory, profile: BaseWrenchProfile, boxes, result, stamp) -> None:
         """Publish a plan on ``~/trajectory`` and ``~/base_wrench_profile`` (the response's own messages) and its
