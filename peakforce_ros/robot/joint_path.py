@@ -208,7 +208,7 @@ def optimise_joint_path(robot, times, cm_targets, q_init, fixed, limit_margin=LI
             if rho < TRUST_MIN:
                 break
             continue
-        step = np.array(solution.x[: m * nq]).reshape(m, nq)
+        step = np.fromiter(solution.x, dtype=np.float64, count=m * nq).reshape(m, nq)
         trial = q.copy()
         trial[free] = np.minimum(np.maximum(q[free] + step, lower), upper)
         trial_com, trial_jac = _cm_and_jacobians(robot, trial)
