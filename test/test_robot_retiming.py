@@ -261,3 +261,28 @@ def test_the_grid_through_the_spline_knots_keeps_the_peak_at_the_bound(arms):
     assert through_knots.peak_base_force <= through_knots.force_bound * 1.01
     assert uniform.peak_base_force > uniform.force_bound * 1.05
     assert through_knots.peak_base_force < 0.95 * uniform.peak_base_force
+
+
+def test_the_cone_program_reuses_its_solver_with_the_same_answers():
+    """A second program with the same sparsity pattern (the same path, another duration) updates the solver
+    set up for the first one: its timing is a new solver's, bit for bit."""
+    from peakforce_ros.robot import cone_timing
+    from peakforce_ros.robot.path_dynamics import imposed_joint_bounds
+    from peakforce_ros.robot.path_timing import timing_grid
+
+    robot = shipped_panda()
+    q0 = np.array([0.0, -0.5, 0.0, -2.0, 0.0, 1.6, 0.8])
+    path = joint_path(np.array([q0, q0 + 0.4, q0 + np.array([0.8, 0.2, -0.3, 0.5, 0.1, -0.2, 0.3])]))
+    grid = timing_grid(path, DEFAULT_GRIDPOINTS)
+    velocity, acceleration = imposed_joint_bounds(JointLimits.from_robot(robot))
+
+    def timing(duration):
+        return cone_timing.min_force_timing_cone(robot, path, duration, np.zeros(3), velocity, acceleration, grid)
+
+    timing(3.0)
+    kept = len(cone_timing._KEPT.solvers)
+    reused = timing(2.5)
+    assert len(cone_timing._KEPT.solvers) == kept  # the same pattern: no new solver
+    cone_timing._KEPT.solvers.clear()
+    fresh = timing(2.5)
+    assert np.array_equal(reused.speeds, fresh.speeds) and reused.force_bound == fresh.force_bound

@@ -21,7 +21,9 @@ of a search over the bound.
 
 from __future__ import annotations
 
+import collections
 import math
+import threading
 
 import clarabel
 import numpy as np
@@ -38,6 +40,42 @@ INFEASIBLE = ("PrimalInfeasible", "AlmostPrimalInfeasible")
 
 class ConeSolverError(RuntimeError):
     """Clarabel stopped without a solution or a proof of infeasibility (the caller may fall back)."""
+
+
+#: Clarabel solvers kept per thread for the programs' sparsity patterns last seen (see :func:`_fast_solver`).
+KEPT_SOLVERS = 8
+_KEPT = threading.local()
+
+
+def _fast_solver(matrix, rhs, cones, objective, layout):
+    """A Clarabel solver of the program (zero quadratic term, ``objective``, ``matrix``, ``rhs``,
+    ``cones``; ``layout``: what fixes the cones besides the matrix's shape) with the fast settings:
+    without iterative refinement and equilibration (about 40 % less time on these programs, the
+    optimum unchanged to 1e-7) and without presolve (it finds no row to drop here: the same answers
+    bit for bit). A solver set up for the same sparsity pattern (the same grid length and limited
+    points: every smoothing step of a path, most paths of one robot) is reused with the new data
+    (``update``): its set-up, about a fifth of a re-timing's CPU time, is not repeated, and its
+    answers are those of a new solver bit for bit."""
+    kept = getattr(_KEPT, "solvers", None)
+    if kept is None:
+        kept = _KEPT.solvers = collections.OrderedDict()
+    key = (matrix.shape, layout, matrix.indptr.tobytes(), matrix.indices.tobytes())
+    solver = kept.get(key)
+    if solver is not None:
+        kept.move_to_end(key)
+        solver.update(A=matrix, b=rhs)
+        return solver
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.iterative_refinement_enable = False
+    settings.equilibrate_enable = False
+    settings.presolve_enable = False
+    variables = matrix.shape[1]
+    solver = clarabel.DefaultSolver(sp.csc_matrix((variables, variables)), objective, matrix, rhs, cones, settings)
+    kept[key] = solver
+    while len(kept) > KEPT_SOLVERS:
+        kept.popitem(last=False)
+    return solver
 
 
 def _rows(count, width):
@@ -149,14 +187,13 @@ def min_force_timing_cone(robot, path, duration, gravity, velocity_bound, accele
     objective[col_f] = 1.0
     rhs = np.concatenate([np.asarray(r, dtype=float) for r in rhs])
     for fast in (True, False):
-        settings = clarabel.DefaultSettings()
-        settings.verbose = False
         if fast:
-            # about 40 % less time on these programs, the optimum unchanged to 1e-7; the default
-            # settings are the second try when this one ends without an answer
-            settings.iterative_refinement_enable = False
-            settings.equilibrate_enable = False
-        solver = clarabel.DefaultSolver(sp.csc_matrix((variables, variables)), objective, matrix, rhs, cones, settings)
+            solver = _fast_solver(matrix, rhs, cones, objective, (linear_rows, n))
+        else:  # the default settings are the second try when the fast ones end without an answer
+            settings = clarabel.DefaultSettings()
+            settings.verbose = False
+            solver = clarabel.DefaultSolver(sp.csc_matrix((variables, variables)), objective, matrix, rhs, cones,
+                                            settings)
         solution = solver.solve()
         status = str(solution.status)
         if status in SOLVED or status in INFEASIBLE:
