@@ -34,6 +34,10 @@ BROAD_PHASE_PAIRS = 8
 FINE_CHUNK = 16
 #: The end-of-contact walk computes the fine samples' positions this many at a time.
 RUN_BLOCK = 256
+#: m: added to every pair's margin where :meth:`CollisionChecker.collision_test` queries the convex hulls
+#: before the meshes (a hull clear by that much leaves its mesh clear beyond coal's GJK tolerance of 1e-6 m,
+#: so the answer is the meshes' query's).
+HULL_MARGIN = 1e-4
 
 
 @dataclass(frozen=True)
@@ -451,7 +455,12 @@ class CollisionChecker:
     def collision_test(self):
         """``in_collision`` for many queries (a sampling planner's validity checks): a function of q
         (nq,) that is True in collision, the same answer with less Python per call (about 2 us of
-        the 5-25 us a query takes on a UR5 or Panda among boxes)."""
+        the 5-25 us a query takes on a UR5 or Panda among boxes) and, for a robot with mesh
+        geometries, fewer mesh queries: the links' convex hulls (:func:`hull_geometry`) are queried
+        first, every pair with :data:`HULL_MARGIN` on top of its margin, and the meshes only where a
+        hull pair comes that close. A hull holds its mesh, so hulls clear by that much leave the
+        meshes clear (beyond coal's tolerances): the answer is the meshes' query's. About a third
+        less CPU for RRTConnect's and the shortcutting's checks on UR5 and Panda box scenes."""
         if self.empty:
             return lambda q: False
         model, data, compute = self.robot.model, self.model_data, pin.computeCollisions
@@ -459,13 +468,33 @@ class CollisionChecker:
         if manager is None:
             geometry, geometry_data = self.geometry, self.geometry_data
 
-            def test(q):
-                self.checks += 1
+            def meshes(q):
                 return compute(model, data, geometry, geometry_data, q, True)
         else:
+            def meshes(q):
+                return compute(model, data, manager, q, True)
+        if not any(isinstance(obj.geometry, coal.BVHModelBase) for obj in self.robot.collision_model.geometryObjects):
             def test(q):
                 self.checks += 1
-                return compute(model, data, manager, q, True)
+                return meshes(q)
+            return test
+        hulls = hull_geometry(self.robot, self)
+        hull_data = hulls.createData()
+        for request, base in zip(hull_data.collisionRequests, self._base_margins):
+            request.security_margin = float(base) + HULL_MARGIN
+            request.break_distance = 0.0
+        hull_model_data = model.createData()
+        if manager is None:
+            def test(q):
+                self.checks += 1
+                return compute(model, hull_model_data, hulls, hull_data, q, True) and meshes(q)
+        else:
+            hull_manager = pin.BroadPhaseManager_NaiveCollisionManager(model, hulls, hull_data)
+
+            def test(q):
+                self.checks += 1
+                return compute(model, hull_model_data, hull_manager, q, True) and meshes(q)
+            test.keep = (hulls, hull_data)  # the manager refers to them
         return test
 
     def first_collision(self, qs) -> int:
@@ -656,3 +685,32 @@ def sweep_radii(robot) -> np.ndarray:
     :func:`geometry_sweep_radii` of each joint."""
     per_geometry = geometry_sweep_radii(robot)
     return per_geometry.max(axis=0) if len(per_geometry) else np.zeros(robot.nq)
+
+
+_HULLS = weakref.WeakKeyDictionary()
+
+
+def hull_geometry(robot, checker):
+    """A geometry model with the checker's objects and pairs, the robot's meshes replaced by their
+    convex hulls (computed once per robot, on copies: the robot's own shapes are left as they are).
+    A hull holds its mesh, so its distance to anything is at most the mesh's."""
+    hulls = _HULLS.get(robot)
+    if hulls is None:
+        hulls = []
+        for obj in robot.collision_model.geometryObjects:
+            shape = obj.geometry
+            if isinstance(shape, coal.BVHModelBase):
+                shape = shape.clone()
+                shape.buildConvexHull(False, "Qt")
+                shape = shape.convex
+            hulls.append(shape)
+        _HULLS[robot] = hulls
+    geometry = pin.GeometryModel()
+    for k, obj in enumerate(checker.geometry.geometryObjects):
+        copy = obj.copy()
+        if k < len(hulls):
+            copy.geometry = hulls[k]
+        geometry.addGeometryObject(copy)
+    for pair in checker.geometry.collisionPairs:
+        geometry.addCollisionPair(pin.CollisionPair(pair.first, pair.second))
+    return geometry

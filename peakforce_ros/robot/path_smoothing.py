@@ -57,11 +57,9 @@ the plan it started from (which it returns unchanged when no step is accepted).
 from __future__ import annotations
 
 import time
-import weakref
 from dataclasses import dataclass
 
 import clarabel
-import coal
 import numpy as np
 import pinocchio as pin
 import scipy.sparse as sp
@@ -70,7 +68,7 @@ from scipy.interpolate import CubicSpline
 
 from peakforce_ros.robot.geometric_path import as_joint_path
 from peakforce_ros.robot.joint_path import LIMIT_MARGIN
-from peakforce_ros.robot.obstacles import geometry_sweep_radii
+from peakforce_ros.robot.obstacles import geometry_sweep_radii, hull_geometry
 from peakforce_ros.robot.path_dynamics import LIMIT_SAFETY
 
 #: Samples of the plan (equally spaced in time) at which the cone program bounds the force.
@@ -357,9 +355,9 @@ def _distance_rows(robot, checker, q, basis, rho):
     the linearised distance can reach within ``rho``. Returns (index into q (R,), gradient (R, nq) m/rad,
     right-hand side (R,) m). ``basis`` (M, free): where its row is zero (start, goal) nothing moves.
     M is odd: a pair is looked at on an odd configuration only when its row binds on a neighbour.
-    The distances are the convex hulls' (:func:`_hull_geometry`: no more than the meshes', and GJK
+    The distances are the convex hulls' (:func:`.obstacles.hull_geometry`: no more than the meshes', and GJK
     is fast on them), the meshes' where the hulls are within MESH_DISTANCE of the margin."""
-    geometry = _hull_geometry(robot, checker)
+    geometry = hull_geometry(robot, checker)
     gdata = geometry.createData()
     model, mdata = robot.model, checker.model_data
     objects = geometry.geometryObjects
@@ -432,34 +430,6 @@ def _distance_rows(robot, checker, q, basis, rho):
     reachable = np.abs(gradients).sum(axis=2) * joint_change[:, None]
     rows, columns = np.nonzero(np.isfinite(slack) & (slack <= reachable))
     return rows, gradients[rows, columns], np.maximum(slack[rows, columns], 0.0)
-
-
-_HULLS = weakref.WeakKeyDictionary()
-
-
-def _hull_geometry(robot, checker):
-    """A geometry model with the checker's objects and pairs, the robot's meshes replaced by their
-    convex hulls (computed once per robot, on copies: the robot's own shapes are left as they are)."""
-    hulls = _HULLS.get(robot)
-    if hulls is None:
-        hulls = []
-        for obj in robot.collision_model.geometryObjects:
-            shape = obj.geometry
-            if isinstance(shape, coal.BVHModelBase):
-                shape = shape.clone()
-                shape.buildConvexHull(False, "Qt")
-                shape = shape.convex
-            hulls.append(shape)
-        _HULLS[robot] = hulls
-    geometry = pin.GeometryModel()
-    for k, obj in enumerate(checker.geometry.geometryObjects):
-        copy = obj.copy()
-        if k < len(hulls):
-            copy.geometry = hulls[k]
-        geometry.addGeometryObject(copy)
-    for pair in checker.geometry.collisionPairs:
-        geometry.addCollisionPair(pin.CollisionPair(pair.first, pair.second))
-    return geometry
 
 
 def _approach_rate(model, data, jacobians, joint, point, direction):
