@@ -226,14 +226,10 @@ def _refuse_in_collision(robot, checker, q, role, error):
     """Raise ``error`` naming the links (self-collision) or the boxes that ``q`` meets, or the
     geometry that lies wholly inside a link's collision mesh (see :mod:`.enclosure`)."""
     srdf = os.path.basename(robot.srdf_path or "")
-    # one query through the broad phase says whether any pair is in contact (the answer of every
-    # pair's query); only then are the pairs listed for the message
-    touching = checker.in_collision(q)
     for pairs, pattern, what in (
-        (lambda: checker.self_colliding_pairs(q) if touching else [], "'{}' meets '{}'",
+        (lambda: checker.self_colliding_pairs(q), "'{}' meets '{}'",
          f"in self-collision (link pairs the SRDF {srdf} does not exempt)"),
-        (lambda: checker.colliding_pairs(q) if touching else [], "'{}' meets box '{}'",
-         f"within the margin {checker.margin} m of an obstacle"),
+        (lambda: checker.colliding_pairs(q), "'{}' meets box '{}'", f"within the margin {checker.margin} m of an obstacle"),
         (lambda: enclosed_pairs(checker, q), "'{}' is inside '{}'",
          "in collision: a geometry lies wholly inside a link's closed collision mesh, which no collision-free "
          "motion can enter or leave"),
