@@ -243,12 +243,12 @@ class RedundantMapping:
         planar = robot.cm_dim != 3  # spatial arms: the CM basis is the identity
         jacobian, solve = pin.jacobianCenterOfMass, solve_small
         lower, upper, max_step = self.lower, self.upper, self.max_step
-        centers = data.com  # the subtree CMs, updated in place by each Jacobian call
+        center = data.com[0]  # a view of the arm's CM, updated in place by each Jacobian call
         q = np.array(q_init, dtype=float)
         error = np.inf
         for _ in range(self.iterations):
             jac = jacobian(model, data, q, False)
-            com = centers[0]
+            com = center
             if planar:
                 jac, com = basis_t @ jac, basis_t @ com
             residual = target - com

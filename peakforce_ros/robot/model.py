@@ -486,10 +486,12 @@ class RobotModel:
         qs = np.asarray(qs, dtype=float)
         n = len(qs)
         com, jac = np.empty((n, 3)), np.empty((n, 3, self.nq))
-        centers = data.com  # the subtree CMs, updated in place by each call
+        # a view of the whole arm's CM, which each call updates in place (taking the view costs about a
+        # microsecond, as much as the Jacobian call: once, not per row)
+        center = data.com[0]
         for k, q in enumerate(qs):
             jac[k] = jacobian(model, data, q, False)
-            com[k] = centers[0]
+            com[k] = center
         if self.cm_dim == 3:  # the basis is the identity
             return com, jac
         basis_t = self.cm_basis.T
@@ -501,10 +503,10 @@ class RobotModel:
         qs, qds = np.asarray(qs, dtype=float), np.asarray(qds, dtype=float)
         zero = np.zeros(self.model.nv)
         drift = np.empty((len(qs), 3))
-        accelerations = data.acom  # the subtree CM accelerations, updated in place by each call
+        acceleration = data.acom[0]  # a view of the arm's CM acceleration, updated in place by each call
         for k, (q, qd) in enumerate(zip(qs, qds)):
             center_of_mass(model, data, q, qd, zero, False)
-            drift[k] = accelerations[0]
+            drift[k] = acceleration
         return drift if self.cm_dim == 3 else drift @ self.cm_basis
 
     def cm_drift(self, q, qd) -> np.ndarray:

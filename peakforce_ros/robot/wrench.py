@@ -78,10 +78,10 @@ def base_wrench(robot, t, q, qd, qdd, gravity=(0.0, 0.0, 0.0)) -> WrenchProfile:
     momentum_rate = np.empty((n, 6))  # linear, angular (about the CM), base frame
     com = np.empty((n, 3))
     centroidal_rate = pin.computeCentroidalMomentumTimeVariation
-    centers = data.com  # the subtree CMs, updated in place by each call
+    center = data.com[0]  # a view of the arm's CM, updated in place by each call
     for k, (q_k, qd_k, qdd_k) in enumerate(zip(q, qd, qdd)):
         momentum_rate[k] = centroidal_rate(model, data, q_k, qd_k, qdd_k).vector
-        com[k] = centers[0]
+        com[k] = center
     linear = momentum_rate[:, :3]
     force = -linear
     torque = -(momentum_rate[:, 3:] + np.cross(com, linear))
