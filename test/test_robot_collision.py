@@ -172,3 +172,25 @@ def test_quintic_positions_by_segment_are_the_numbers_of_quintic_at():
         segment = np.clip(np.searchsorted(t, t_new, side="right") - 1, 0, len(t) - 2)
         expected = quintic_at(t, q, qd, qdd, t_new, derivatives=False)[1]
         np.testing.assert_array_equal(quintic_positions(quintic_coefficients(t, q, qd, qdd), segment, t_new), expected)
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda"])
+def test_the_hull_screened_test_says_what_in_collision_says(name):
+    """The sampling's validity test queries the links' convex hulls first (the meshes only where a hull is
+    near): near a box and near contact with itself it gives in_collision's answer, and so does
+    first_collision; the widened checker (the shortening's) is made once per extra margin."""
+    robot = _arm(name)
+    verdicts = []
+    for q0, q1, box in _scenes(robot, 6, seed=12):
+        for margin in (0.0, 0.01, 0.025):
+            checker = CollisionChecker(robot, [box], margin)
+            test = checker.collision_test()
+            assert checker.collision_test() is test
+            qs = q0 + np.linspace(0.0, 1.0, 25)[:, None] * (q1 - q0)
+            answers = [checker.in_collision(q) for q in qs]
+            assert [bool(test(q)) for q in qs] == answers
+            assert checker.first_collision(qs) == (answers.index(True) if any(answers) else -1)
+            verdicts.extend(answers)
+        widened = checker.widened(0.015)
+        assert widened is checker.widened(0.015) and widened.margin == pytest.approx(margin + 0.015)
+    assert any(verdicts) and not all(verdicts)

@@ -187,6 +187,8 @@ class CollisionChecker:
         self._sweep_request = coal.CollisionRequest()  # one pair's margin plus a sweep (motion_collision_run)
         self._sweep_request.break_distance = 0.0
         self._reach = np.full(count, 4)  # per pair, intervals its last margin-plus-sweep query certified
+        self._test = None  # collision_test's function, once made
+        self._widened = {}  # extra margin (m) -> the widened checker
 
     @property
     def self_pair_count(self) -> int:
@@ -453,6 +455,22 @@ class CollisionChecker:
         )
 
     def collision_test(self):
+        """:meth:`hull_screened_test`, made once per checker (its hull geometry and data are kept)."""
+        if self._test is None:
+            self._test = self.hull_screened_test()
+        return self._test
+
+    def widened(self, extra: float) -> "CollisionChecker":
+        """A checker of the same boxes and robot pairs with ``extra`` m more margin from the boxes (the
+        robot's own pairs keep theirs), made once per ``extra`` and kept with this checker."""
+        found = self._widened.get(extra)
+        if found is None:
+            found = self._widened[extra] = CollisionChecker(self.robot, self.boxes, self.margin + extra,
+                                                            self_collision=self.self_pair_count > 0,
+                                                            self_margin=self.self_margin)
+        return found
+
+    def hull_screened_test(self):
         """``in_collision`` for many queries (a sampling planner's validity checks): a function of q
         (nq,) that is True in collision, the same answer with less Python per call (about 2 us of
         the 5-25 us a query takes on a UR5 or Panda among boxes) and, for a robot with mesh
@@ -501,8 +519,9 @@ class CollisionChecker:
         """Index of the first configuration (rows of qs) in collision, or -1."""
         if self.empty:
             return -1
+        test = self.collision_test()  # the same answers as in_collision
         for k, q in enumerate(qs):
-            if self.in_collision(q):
+            if test(q):
                 return k
         return -1
 

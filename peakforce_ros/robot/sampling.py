@@ -46,7 +46,6 @@ from ompl import util as ou
 
 from peakforce_ros.errors import InvalidRequestError, NoCollisionFreePlanError, PlanningInterruptedError
 from peakforce_ros.robot.joint_limits import JointLimits
-from peakforce_ros.robot.obstacles import CollisionChecker
 from peakforce_ros.robot.retiming import joint_path, path_limit_violation
 
 ou.setLogLevel(ou.LogLevel.LOG_WARN)
@@ -335,9 +334,7 @@ def _rrt_connect(robot, checker, q_start, q_goal, lower, upper, budget_s, seed, 
     left = min(float(shorten_s), max(0.0, float(budget_s) - (time.perf_counter() - started)))
     if left > 0.0:
         motions.forget()  # the extra clearance gives other answers
-        active[0] = CollisionChecker(robot, checker.boxes, checker.margin + clearance,
-                                     self_collision=checker.self_pair_count > 0,
-                                     self_margin=checker.self_margin).collision_test()
+        active[0] = checker.widened(clearance).collision_test()  # (kept with the checker for every seed)
         shortened = _shorten(og.PathSimplifier(info), solution, time.perf_counter() + left,
                              lambda: _waypoints(solution, q_start, q_goal))
         if polyline_length(shortened) < polyline_length(polylines[0]) * (1.0 - 1e-9):
