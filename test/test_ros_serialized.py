@@ -2,6 +2,8 @@
 messages equal, field by field, to the ones peakforce_ros.ros.messages builds from the same arrays; the planner
 publishes (and sends to the controller) exactly its response's trajectory and wrench profile."""
 
+import time
+
 import numpy as np
 import pytest
 import rclpy
@@ -66,3 +68,26 @@ def test_the_planner_publishes_and_executes_its_responses_own_messages(node, mon
     expected.header.frame_id = response.trajectory.header.frame_id
     assert deserialize_message(command, JointTrajectory) == expected
     assert len(response.trajectory.points) == 502 and len(response.base_wrench.wrench) == 502
+
+
+def test_the_start_up_check_accepts_this_middleware_and_a_disagreeing_one_makes_the_planner_publish_messages(monkeypatch):
+    from peakforce_ros.ros import serialized
+
+    assert serialized.agrees_with_middleware()
+    monkeypatch.setattr(serialized, "ENCAPSULATION", b"\x00\x00\x00\x00")  # big-endian CDR: read back wrong
+    assert not serialized.agrees_with_middleware()
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        node = PlannerNode(context=context)
+        assert not node.publishes_serialized
+        published = []
+        monkeypatch.setattr(node.trajectory_publisher, "publish", published.append)
+        monkeypatch.setattr(node.profile_publisher, "publish", published.append)
+        response, display = node.plan(paper_request(), time.monotonic())
+        assert response.error_code == PlanManeuver.Response.SUCCESS
+        display()
+        assert published == [response.trajectory, response.base_wrench]
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)

@@ -261,6 +261,13 @@ class PlannerNode(Node):
         self._stopping = False
         self._planning_pool = concurrent.futures.ThreadPoolExecutor(self.max_concurrent_plans, thread_name_prefix="planning")
         self._deadlines = Deadlines("plan-deadlines")
+        # Plans go out in the serialized form written from their arrays only if this middleware reads it back
+        # as the same messages (checked once, here); else as the messages themselves.
+        self.publishes_serialized = serialized.agrees_with_middleware()
+        if not self.publishes_serialized:
+            self.get_logger().warning(
+                "this middleware does not read peakforce_ros.ros.serialized's CDR as the plan messages: "
+                "plans are published as messages (about 3 ms more CPU per plan)")
 
         # /joint_states is read when a request needs it, never by the executor: 100 Hz cost no wake-up.
         self._joint_state_subscription = self.create_subscription(
@@ -525,8 +532,10 @@ class PlannerNode(Node):
 
         if execute:
             try:
-                command = serialized.trajectory_bytes(trajectory.joint_names, framed.trajectory, Time().to_msg(),
-                                                      trajectory.header.frame_id)
+                command = None
+                if self.publishes_serialized:
+                    command = serialized.trajectory_bytes(trajectory.joint_names, framed.trajectory, Time().to_msg(),
+                                                          trajectory.header.frame_id)
                 sent_at = self.execute(trajectory, plan_id, q_start, command)
                 if pending is not None:
                     pending.sent_at = sent_at
@@ -560,7 +569,7 @@ class PlannerNode(Node):
             self.base_frame, stamp,
         )
         trajectory_out, profile_out = trajectory, profile
-        if framed is not None:
+        if framed is not None and self.publishes_serialized:
             trajectory_out = serialized.trajectory_bytes(trajectory.joint_names, framed.trajectory, trajectory.header.stamp,
                                                          trajectory.header.frame_id)
             profile_out = serialized.wrench_profile_bytes(framed.base_wrench, profile.header.stamp, profile.header.frame_id,

@@ -169,3 +169,39 @@ def wrench_profile_bytes(profile, stamp, frame_id: str | None = None, plan_id: s
     writer.float64(float(np.max(np.linalg.norm(force, axis=1))) if len(t) else 0.0)
     writer.float64(float(np.max(np.linalg.norm(torque, axis=1))) if len(t) else 0.0)
     return writer.bytes()
+
+
+def agrees_with_middleware() -> bool:
+    """Whether this process's middleware reads the bytes written here as the messages built from the same
+    arrays (:func:`peakforce_ros.ros.messages.trajectory_to_msg`, :func:`~peakforce_ros.ros.messages.wrench_profile_to_msg`).
+
+    Checked by the planner node once at start-up, on small samples whose string and sequence lengths move
+    every field's alignment: a middleware with another serialized form (none of ROS 2 Jazzy's, which all
+    write XCDR1) makes the node publish the messages themselves instead. Any error of the check counts as
+    disagreement."""
+    from builtin_interfaces.msg import Time
+    from peakforce_interfaces.msg import BaseWrenchProfile
+    from rclpy.serialization import deserialize_message
+    from trajectory_msgs.msg import JointTrajectory
+
+    from peakforce_ros.robot.interpolation import JointTrajectorySamples
+    from peakforce_ros.robot.wrench import WrenchProfile
+    from peakforce_ros.ros.messages import trajectory_to_msg, wrench_profile_to_msg
+
+    stamp = Time(sec=12, nanosec=345_678_901)
+    try:
+        for samples, dof, frame in ((3, 2, "base_link"), (2, 7, ""), (5, 1, "b")):
+            t = np.linspace(0.0, 1.2345678901, samples)
+            values = [np.arange(samples * dof, dtype=float).reshape(samples, dof) * scale for scale in (0.1, -2.5, 3e-7)]
+            trajectory = JointTrajectorySamples(t, *values)
+            names = [f"joint_{'x' * index}" for index in range(dof)]
+            if deserialize_message(trajectory_bytes(names, trajectory, stamp, frame), JointTrajectory) != \
+                    trajectory_to_msg(names, trajectory, stamp, frame):
+                return False
+            profile = WrenchProfile(t, values[0][:, :1].repeat(3, axis=1), values[1][:, :1].repeat(3, axis=1), frame)
+            if deserialize_message(wrench_profile_bytes(profile, stamp, frame, "plan7"), BaseWrenchProfile) != \
+                    wrench_profile_to_msg(profile, stamp, frame, "plan7"):
+                return False
+    except Exception:  # noqa: BLE001 - a middleware that cannot read the bytes disagrees
+        return False
+    return True
