@@ -18,13 +18,8 @@ Response = PlanManeuver.Response
 
 
 @pytest.fixture(scope="module")
-def node():
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    planner = PlannerNode(context=context)
-    yield planner
-    planner.destroy_node()
-    rclpy.try_shutdown(context=context)
+def node(in_process_planner):
+    return in_process_planner
 
 
 def call(node, request):

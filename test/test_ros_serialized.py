@@ -41,13 +41,8 @@ def test_trajectory_and_profile_bytes_deserialise_to_the_messages_built_from_the
 
 
 @pytest.fixture(scope="module")
-def node():
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    planner = PlannerNode(context=context)
-    yield planner
-    planner.destroy_node()
-    rclpy.try_shutdown(context=context)
+def node(in_process_planner):
+    return in_process_planner
 
 
 def test_the_planner_publishes_and_executes_its_responses_own_messages(node, monkeypatch):
