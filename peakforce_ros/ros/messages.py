@@ -42,10 +42,16 @@ def _plain_slots(cls) -> bool:
 BULK_SLOT_FILLING = all(_plain_slots(cls) for cls in (Duration, JointTrajectoryPoint, Wrench, Vector3, Point))
 
 
-def _nanoseconds(seconds) -> tuple[list, list]:
-    """Float seconds (array) as ``(sec, nanosec)`` lists of ints, nanoseconds rounded as :func:`seconds_to_duration`."""
+def nanosecond_parts(seconds) -> tuple[np.ndarray, np.ndarray]:
+    """Float seconds (array) as ``(sec, nanosec)`` int64 arrays, nanoseconds rounded as :func:`seconds_to_duration`
+    (also the rounding of :mod:`peakforce_ros.ros.serialized`'s durations)."""
     total = np.rint(np.asarray(seconds, dtype=float).reshape(-1) * 1e9).astype(np.int64)
-    sec, nanosec = np.divmod(total, 1_000_000_000)
+    return np.divmod(total, 1_000_000_000)
+
+
+def _nanoseconds(seconds) -> tuple[list, list]:
+    """Float seconds (array) as ``(sec, nanosec)`` lists of ints (see :func:`nanosecond_parts`)."""
+    sec, nanosec = nanosecond_parts(seconds)
     return sec.tolist(), nanosec.tolist()
 
 

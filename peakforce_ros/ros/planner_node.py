@@ -548,10 +548,8 @@ class PlannerNode(Node):
 
     def log_plan(self, plan_id: str, response) -> None:
         """The log line of a plan its worker answered: the plan's message (info), or its refused execution (warning)."""
-        if response.error_code == PlanManeuver.Response.SUCCESS:
-            log_line(self.get_logger(), INFO, f"plan_maneuver {plan_id}: {response.message}")
-        else:
-            log_line(self.get_logger(), WARN, f"plan_maneuver {plan_id}: {response.message}")
+        severity = INFO if response.error_code == PlanManeuver.Response.SUCCESS else WARN
+        log_line(self.get_logger(), severity, f"plan_maneuver {plan_id}: {response.message}")
 
     def publish_plan(self, trajectory: JointTrajectory, profile: BaseWrenchProfile, boxes, result, stamp,
                      framed=None) -> None:
@@ -636,13 +634,15 @@ class PlannerNode(Node):
         start) while ``publish`` still runs, or before this thread runs again on a loaded machine, so a
         time read afterwards can be later than the start it announces; read before, it never is."""
         self.check_start_is_current(q_start)
-        command = JointTrajectory(joint_names=list(trajectory.joint_names), points=trajectory.points)
-        command.header.frame_id = trajectory.header.frame_id
+        command = command_bytes
+        if command is None:
+            command = JointTrajectory(joint_names=list(trajectory.joint_names), points=trajectory.points)
+            command.header.frame_id = trajectory.header.frame_id
         points = trajectory.points
         duration = points[-1].time_from_start if points else messages.seconds_to_duration(0.0)
         with self._publish_lock:
             sent_at = self.get_clock().now().nanoseconds
-            self.controller_publisher.publish(command if command_bytes is None else command_bytes)
+            self.controller_publisher.publish(command)
             sent = PlanExecution(plan_id=plan_id, controller_topic=self.controller_topic, duration=duration)
             sent.header.stamp = Time(nanoseconds=sent_at).to_msg()
             sent.header.frame_id = self.base_frame

@@ -21,6 +21,8 @@ import struct
 
 import numpy as np
 
+from peakforce_ros.ros.messages import nanosecond_parts, trajectory_to_msg, wrench_profile_to_msg
+
 #: CDR_LE encapsulation (representation identifier 0x0001, options 0).
 ENCAPSULATION = b"\x00\x01\x00\x00"
 
@@ -98,9 +100,7 @@ class CdrWriter:
 
 def _nanoseconds(seconds) -> np.ndarray:
     """(N, 2) '<i4' rows (sec, nanosec) of float seconds, rounded as :func:`peakforce_ros.ros.messages.durations`."""
-    total = np.rint(np.asarray(seconds, dtype=float).reshape(-1) * 1e9).astype(np.int64)
-    sec, nanosec = np.divmod(total, 1_000_000_000)
-    return np.stack([sec, nanosec], axis=1).astype("<i4")
+    return np.stack(nanosecond_parts(seconds), axis=1).astype("<i4")
 
 
 def _point_layout(start: int, lengths) -> tuple[int, dict]:
@@ -186,7 +186,6 @@ def agrees_with_middleware() -> bool:
 
     from peakforce_ros.robot.interpolation import JointTrajectorySamples
     from peakforce_ros.robot.wrench import WrenchProfile
-    from peakforce_ros.ros.messages import trajectory_to_msg, wrench_profile_to_msg
 
     stamp = Time(sec=12, nanosec=345_678_901)
     try:
