@@ -733,3 +733,28 @@ def hull_geometry(robot, checker):
     for pair in checker.geometry.collisionPairs:
         geometry.addCollisionPair(pin.CollisionPair(pair.first, pair.second))
     return geometry
+
+
+def approach_rate(model, data, jacobians, joint, point, direction):
+    """(nq,) rate of ``direction . point`` (base frame) for ``point`` fixed to ``joint`` (0: the base):
+    ``direction . (v_o + w x r) = direction . v_o + (r x direction) . w`` with the joint's Jacobian
+    (``jacobians``: a cache per configuration, after ``pin.computeJointJacobians``)."""
+    if joint == 0:
+        return np.zeros(model.nv)
+    jac = jacobians.get(joint)
+    if jac is None:
+        jac = jacobians[joint] = pin.getJointJacobian(model, data, joint, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+    r, d = point - data.oMi[joint].translation, direction
+    moment = np.array([r[1] * d[2] - r[2] * d[1], r[2] * d[0] - r[0] * d[2], r[0] * d[1] - r[1] * d[0]])
+    return d @ jac[:3] + moment @ jac[3:]
+
+
+def bounding_spheres(geometry):
+    """Per geometry object, the centre (its own frame) and radius (m) of a sphere holding it: ((G, 3), (G,))."""
+    centres, radii = [], []
+    for obj in geometry.geometryObjects:
+        shape = obj.geometry
+        shape.computeLocalAABB()
+        centres.append(np.array(shape.aabb_center))
+        radii.append(float(shape.aabb_radius))
+    return np.array(centres), np.array(radii)

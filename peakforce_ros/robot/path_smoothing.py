@@ -68,7 +68,7 @@ from scipy.interpolate import CubicSpline
 
 from peakforce_ros.robot.geometric_path import as_joint_path
 from peakforce_ros.robot.joint_path import LIMIT_MARGIN
-from peakforce_ros.robot.obstacles import geometry_sweep_radii, hull_geometry
+from peakforce_ros.robot.obstacles import approach_rate, bounding_spheres, geometry_sweep_radii, hull_geometry
 from peakforce_ros.robot.path_dynamics import LIMIT_SAFETY
 
 #: Samples of the plan (equally spaced in time) at which the cone program bounds the force.
@@ -365,7 +365,7 @@ def _distance_rows(robot, checker, q, basis, rho):
     second = [int(p.second) for p in geometry.collisionPairs]
     is_box = np.array([objects[b].name.startswith("box:") for b in second])
     margins = np.where(is_box, checker.margin, checker.self_margin)
-    centres_local, radii = _bounding_spheres(geometry)
+    centres_local, radii = bounding_spheres(geometry)
     radius = radii[first] + radii[second]
     M, pairs = len(q), len(first)
     joint_change = rho * np.abs(basis).sum(axis=1)  # (M,) the largest change of any joint at each configuration
@@ -421,37 +421,12 @@ def _distance_rows(robot, checker, q, basis, rho):
             normal = p2 - p1
             length = float(np.linalg.norm(normal))
             normal = normal / length if length > 1e-9 else np.array(result.normal)
-            gradient = -_approach_rate(model, mdata, jacobians, objects[first[p]].parentJoint, p1, normal)
+            gradient = -approach_rate(model, mdata, jacobians, objects[first[p]].parentJoint, p1, normal)
             if not is_box[p]:
-                gradient += _approach_rate(model, mdata, jacobians, objects[second[p]].parentJoint, p2, normal)
+                gradient += approach_rate(model, mdata, jacobians, objects[second[p]].parentJoint, p2, normal)
             slack[k, p] = distance - (margins[p] + CLEARANCE)
             gradients[k, p] = gradient
     # a row binds only if the linearised distance can fall by its slack within the trust region
     reachable = np.abs(gradients).sum(axis=2) * joint_change[:, None]
     rows, columns = np.nonzero(np.isfinite(slack) & (slack <= reachable))
     return rows, gradients[rows, columns], np.maximum(slack[rows, columns], 0.0)
-
-
-def _approach_rate(model, data, jacobians, joint, point, direction):
-    """(nq,) rate of ``direction . point`` (base frame) for ``point`` fixed to ``joint`` (0: the base):
-    ``direction . (v_o + w x r) = direction . v_o + (r x direction) . w`` with the joint's Jacobian
-    (``jacobians``: a cache per configuration, after ``pin.computeJointJacobians``)."""
-    if joint == 0:
-        return np.zeros(model.nv)
-    jac = jacobians.get(joint)
-    if jac is None:
-        jac = jacobians[joint] = pin.getJointJacobian(model, data, joint, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-    r, d = point - data.oMi[joint].translation, direction
-    moment = np.array([r[1] * d[2] - r[2] * d[1], r[2] * d[0] - r[0] * d[2], r[0] * d[1] - r[1] * d[0]])
-    return d @ jac[:3] + moment @ jac[3:]
-
-
-def _bounding_spheres(geometry):
-    """Per geometry object, the centre (its own frame) and radius (m) of a sphere holding it: ((G, 3), (G,))."""
-    centres, radii = [], []
-    for obj in geometry.geometryObjects:
-        shape = obj.geometry
-        shape.computeLocalAABB()
-        centres.append(np.array(shape.aabb_center))
-        radii.append(float(shape.aabb_radius))
-    return np.array(centres), np.array(radii)
