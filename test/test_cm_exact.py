@@ -33,6 +33,37 @@ def test_closed_form_without_vias(start, goal, duration):
     np.testing.assert_allclose(result.velocities[-1], 0.0, atol=1e-7)
 
 
+@pytest.mark.parametrize("time_steps", [4, 5, 20, 99, 100])
+@pytest.mark.parametrize(
+    "start, goal, duration",
+    [([2.5, -0.2], [3.45, 1.2], 4.99), ([0.1, -0.3, 0.2], [1.0, 0.5, -0.4], 2.99), ([0.3, 0.1], [0.3, 0.1], 1.0)],
+)
+def test_rest_to_rest_closed_form_is_the_cone_programs_optimum(start, goal, duration, time_steps):
+    """A rest-to-rest plan without vias, gravity or jerk limit takes its closed-form optimum (no solver
+    call): the cone program's solution of the same transcription to Clarabel's tolerance, M to 1e-8."""
+    from peakforce_ros.cm_planner.methods import ExactMethod, SolverCallBudget
+    from peakforce_ros.cm_planner.transcription import Transcription
+
+    problem = CMProblem(start, goal, duration)
+    result = plan(problem, PlannerOptions(time_steps=time_steps))
+    solved = ExactMethod().solve(Transcription(problem, time_steps, "zoh"), (), SolverCallBudget(None))
+    assert result.solver_calls == 0 and result.feasible
+    scale = max(solved.peak_accel, 1e-9)
+    assert abs(result.peak_accel - solved.peak_accel) <= 1e-8 * scale + 1e-9  # Clarabel's tol_gap_abs
+    np.testing.assert_allclose(result.accelerations.reshape(-1), solved.x[:-1], rtol=0.0, atol=1e-6 * scale + 1e-9)
+    np.testing.assert_allclose(result.positions[-1], goal, rtol=0.0, atol=1e-12)
+    np.testing.assert_allclose(result.velocities[-1], 0.0, rtol=0.0, atol=1e-12)
+    assert result.achieved_peak_accel == pytest.approx(result.peak_accel, rel=1e-12, abs=1e-15)
+
+
+@pytest.mark.parametrize("changes", [dict(gravity=[0.0, -9.81]), dict(start_velocity=[0.1, 0.0]),
+                                     dict(jerk_limit=50.0), dict(vias=(ViaConstraint([2.82, 1.3]),))])
+def test_closed_form_only_where_it_is_the_optimum(changes):
+    """Gravity, a moving start, a jerk limit or a via: the cone program plans (solver calls)."""
+    problem = CMProblem(**dict(dict(start=[2.5, -0.2], goal=[3.45, 1.2], duration=4.99), **changes))
+    assert plan(problem).solver_calls >= 1
+
+
 def test_general_problem_meets_via_start_and_goal():
     result = plan(general_problem())
     assert result.feasible

@@ -9,7 +9,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from peakforce_ros.cm_planner.cm_plan import CMPlan
-from peakforce_ros.cm_planner.methods import SolverCallBudget, make_backend, make_method
+from peakforce_ros.cm_planner.methods import FixedViaSolution, SolverCallBudget, make_backend, make_method
 from peakforce_ros.cm_planner.options import PlannerOptions
 from peakforce_ros.cm_planner.problem import CMProblem, as_positive_float
 from peakforce_ros.cm_planner.transcription import Transcription
@@ -59,6 +59,40 @@ def _check_inputs(problem, options):
     return options
 
 
+def bang_bang_applies(problem: CMProblem, options: PlannerOptions) -> bool:
+    """True when ``problem`` has the closed-form optimum of :func:`bang_bang_solution` for ``options``: the
+    exact method on the zero-order hold, rest to rest, without vias, gravity or jerk limit."""
+    return (options.method == "exact" and options.resolved_discretisation == "zoh" and not problem.vias
+            and problem.gravity is None and problem.jerk_limit is None
+            and not np.any(problem.start_velocity) and not np.any(problem.goal_velocity))
+
+
+def bang_bang_solution(transcription: Transcription) -> FixedViaSolution:
+    """The optimum of a rest-to-rest transcription without vias, gravity or jerk limit, in closed form.
+
+    Along the chord ``L = goal - start`` the zero-order hold reaches ``dt^2 sum_k (K - k - 1/2) u_k`` at
+    rest (``sum_k u_k = 0``); with ``|u_k| <= M`` that is largest, for the strictly decreasing weights, when
+    ``u_k = +M`` on the first half of the K steps and ``-M`` on the second (0 on the middle step of an odd
+    K), so ``M = |L| / (dt^2 sum_k s_k (K - k - 1/2))`` with those signs ``s_k``. Every other control (a part
+    across the chord, or less than full thrust on a step) reaches less, so this is the one optimum, which
+    the cone program finds to its tolerance (1e-9): the controls (m/s^2, CM coordinates) and M as the
+    exact method's solution (``x = [u_0, ..., u_{K-1}, M]``), no solver call.
+    """
+    problem = transcription.problem
+    K, dt = transcription.time_steps, transcription.dt
+    chord = problem.goal - problem.start
+    length = float(np.linalg.norm(chord))
+    x = np.zeros(transcription.num_variables)
+    if length > 0.0:
+        steps = np.arange(K)
+        signs = np.sign(0.5 * (K - 1) - steps)
+        reach = dt * dt * float(signs @ (K - steps - 0.5))
+        peak = length / reach
+        x[: transcription.num_controls] = ((peak * signs)[:, None] * (chord / length)[None, :]).reshape(-1)
+        x[transcription.peak_index] = peak
+    return FixedViaSolution(float(x[transcription.peak_index]), x, "optimal")
+
+
 def _plan(problem: CMProblem, options: PlannerOptions, calls: SolverCallBudget, backend=None) -> CMPlan:
     started = time.perf_counter()
     transcription = Transcription(problem, options.resolved_time_steps, options.resolved_discretisation)
@@ -82,7 +116,8 @@ def _plan(problem: CMProblem, options: PlannerOptions, calls: SolverCallBudget, 
         best, via_times = search.best, search.via_times
         curve_times, curve_values = search.curve_times, search.curve_peak_accel
     else:
-        best, via_times = evaluate(()), ()
+        best = bang_bang_solution(transcription) if bang_bang_applies(problem, options) else evaluate(())
+        via_times = ()
         curve_times, curve_values = np.zeros(0), np.zeros(0)
     K, dim = transcription.time_steps, transcription.dim
     common = dict(
@@ -124,7 +159,9 @@ def _plan(problem: CMProblem, options: PlannerOptions, calls: SolverCallBudget, 
 def plan(problem: CMProblem, options: PlannerOptions | None = None, backend=None) -> CMPlan:
     """Minimal-peak-force CM trajectory for ``problem`` (fixed duration) with ``options``.
 
-    Returns a :class:`CMPlan`; an infeasible problem gives ``feasible=False`` and a reason.
+    Returns a :class:`CMPlan`; an infeasible problem gives ``feasible=False`` and a reason. The exact
+    method's rest-to-rest problems without vias, gravity or jerk limit take their closed-form optimum
+    (:func:`bang_bang_solution`, ``solver_calls`` 0).
     Raises InvalidRequestError for malformed input, PlanningTimeoutError past ``options.deadline``.
     ``backend``: a solver backend for ``options.method`` (``methods.make_backend(options)``) to
     share between plans, e.g. the re-plans of one maneuver (not between threads); default a new one.
