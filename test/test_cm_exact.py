@@ -126,3 +126,25 @@ def test_a_plan_after_other_plans_equals_the_same_plan_made_first():
     assert backends._STACKED_STRUCTURES  # kept
     assert again.via_times == first.via_times and again.peak_accel == first.peak_accel
     np.testing.assert_array_equal(again.accelerations, first.accelerations)
+
+
+@pytest.mark.parametrize("via", [ViaConstraint([2.82, 1.3]), ViaConstraint([2.82, 1.3], "at_least", direction=[-0.6, 0.8])])
+def test_a_transcriptions_later_programs_equal_a_new_transcriptions(via):
+    """A transcription keeps its via-independent rows (read only) and each via direction's projection:
+    every program it builds later equals, bit for bit, the one a new transcription of the same problem
+    builds first; the kept rows cannot be written to (so a program's solver can take them as unchanged)."""
+    from peakforce_ros.cm_planner.peak_bounds import ConeBound
+    from peakforce_ros.cm_planner.transcription import Transcription
+
+    problem = CMProblem([2.5, -0.2], [3.45, 1.2], 4.99, vias=(via,))
+    kept = Transcription(problem, 20, "zoh")
+    kept.build((1.0,), ConeBound())
+    for t in (0.62375, 3.1126, 4.5):
+        later, first = kept.build((t,), ConeBound()), Transcription(problem, 20, "zoh").build((t,), ConeBound())
+        for name in ("c", "A_eq", "b_eq", "A_ub", "b_ub", "soc_A", "soc_b"):
+            a, b = getattr(later, name), getattr(first, name)
+            dense = [x.toarray() if hasattr(x, "toarray") else x for x in (a, b)]
+            np.testing.assert_array_equal(*dense)
+        assert later.via_rows == first.via_rows
+    with pytest.raises(ValueError):
+        kept.build((1.0,), ConeBound()).soc_A.indices[0] = 1

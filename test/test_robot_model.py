@@ -348,3 +348,24 @@ def test_bad_urdf_is_an_invalid_request():
 
     with pytest.raises(InvalidRequestError, match="URDF"):
         RobotModel.from_urdf_string("<robot name='x'><link name='a'/>")
+
+
+def test_the_planar_mapping_is_made_once_per_robot_and_equals_a_new_one(two_link):
+    """make_cm_mapping keeps one TwoJointPlanarMapping per robot (no state besides the robot's constants):
+    the kept one has a new one's constants and maps a CM path to the same joints, bit for bit."""
+    from peakforce_ros.robot.cm_mapping import TwoJointPlanarMapping, make_cm_mapping
+
+    kept = make_cm_mapping(two_link)
+    assert make_cm_mapping(two_link) is kept
+    new = TwoJointPlanarMapping(two_link)
+    for name in ("o1", "u", "w"):
+        np.testing.assert_array_equal(getattr(kept, name), getattr(new, name))
+    assert (kept.s1, kept.s2, kept.beta, kept.nu, kept.nw) == (new.s1, new.s2, new.beta, new.nu, new.nw)
+    t = np.linspace(0.0, 1.0, 11)
+    s = 3 * t**2 - 2 * t**3
+    c = two_link.cm_position(Q_START)[None, :] + s[:, None] * (two_link.cm_position(Q_GOAL) - two_link.cm_position(Q_START))[None, :]
+    cd, cdd = np.gradient(c, t, axis=0), np.zeros_like(c)
+    branch = kept.check_branches(Q_START, Q_GOAL)
+    for a, b in zip(kept.joint_trajectory(t, c, cd, cdd, Q_START, Q_GOAL, branch),
+                    new.joint_trajectory(t, c, cd, cdd, Q_START, Q_GOAL, branch)):
+        np.testing.assert_array_equal(a, b)

@@ -76,7 +76,8 @@ def _stacked_structure(blocks, signature):
         if all(_same_pattern(_block_pattern(block), pattern) for block, pattern in zip(blocks, entry[0])):
             return entry
     patterns = [_block_pattern(block) for block in blocks]
-    patterns = [p if isinstance(p, tuple) else p.copy() for p in patterns]
+    # a read-only pattern (a transcription's shared rows) is kept itself: the same rows then match at once
+    patterns = [p if isinstance(p, tuple) or not p.flags.writeable else p.copy() for p in patterns]
     # stack once with entry numbers as values: the numbers give, for every entry of the
     # stacked matrix, its place in the blocks' concatenated data (for in-place updates)
     offsets = np.cumsum([0] + [block.shape[0] for block in blocks])

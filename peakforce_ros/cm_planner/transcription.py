@@ -95,7 +95,7 @@ class Transcription:
         t = np.atleast_1d(np.asarray(t, dtype=np.float64))[:, None]
         if self.discretisation == "zoh":
             since_start = t - self.step_starts[None, :]
-            tau = np.clip(since_start, 0.0, self.dt)
+            tau = np.minimum(np.maximum(since_start, 0.0), self.dt)  # np.clip's values without its wrapper
             return tau * since_start - 0.5 * tau**2
         return self.dt * np.maximum(t - self.step_ends[None, :], 0.0)
 
@@ -103,7 +103,7 @@ class Transcription:
         """Weights (shape ``(len(t), K)``, s) of each step's control in ``v(t)``."""
         t = np.atleast_1d(np.asarray(t, dtype=np.float64))[:, None]
         if self.discretisation == "zoh":
-            return np.clip(t - self.step_starts[None, :], 0.0, self.dt)
+            return np.minimum(np.maximum(t - self.step_starts[None, :], 0.0), self.dt)
         tolerance = 1e-12 * self.duration
         return np.where(t >= self.step_ends[None, :] - tolerance, self.dt, 0.0)
 
@@ -154,21 +154,25 @@ class Transcription:
             A_eq = self.position_rows(via_time)
             return A_eq, offset, np.zeros((0, self.num_variables)), np.zeros(0)
         direction = via.direction
-        orthogonal = self._orthogonal_complement(direction)
-        A_eq = self.position_rows(via_time, orthogonal)
+        orthogonal, projection = self._orthogonal_complement(direction)
+        rows = self.position_rows(via_time, projection)  # the orthogonal rows, then the direction's
+        A_eq = rows[:-1]
         b_eq = orthogonal @ offset
         # direction . c(t) >= direction . position  <=>  -direction . (c - c0 - v0 t) <= -direction . offset
-        A_ub = -self.position_rows(via_time, direction[None, :])
+        A_ub = -rows[-1:]
         b_ub = np.array([-direction @ offset])
         return A_eq, b_eq, A_ub, b_ub
 
-    def _orthogonal_complement(self, direction: np.ndarray) -> np.ndarray:
-        """:func:`orthogonal_complement` of a via direction, computed once per direction."""
+    def _orthogonal_complement(self, direction: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`orthogonal_complement` of a via direction, and it with the direction as its last row
+        (the projection of all of a via's rows), computed once per direction."""
         cache = self.__dict__.setdefault("_orthogonal_cache", {})
         key = direction.tobytes()
-        if key not in cache:
-            cache[key] = orthogonal_complement(direction)
-        return cache[key]
+        found = cache.get(key)
+        if found is None:
+            orthogonal = orthogonal_complement(direction)
+            found = cache[key] = (orthogonal, np.vstack([orthogonal, direction[None, :]]))
+        return found
 
     def jerk_rows(self) -> tuple[sp.csc_matrix, np.ndarray]:
         """``|u_{k+1,j} - u_{k,j}| <= jerk_limit * dt`` for every component j, as ``A_ub x <= b_ub``."""
@@ -229,7 +233,16 @@ class Transcription:
     def _static_parts(self, peak_bound) -> dict:
         """Rows that do not depend on the via times, built once per peak bound and problem data
         (shared by the transcriptions of the re-plans of one maneuver, which differ in their vias only)."""
-        key = (type(peak_bound).__name__, getattr(peak_bound, "circle_segments", None)) + self._static_key()
+        bound_key = (type(peak_bound).__name__, getattr(peak_bound, "circle_segments", None))
+        parts = self.__dict__.setdefault("_parts_by_bound", {}).get(bound_key)
+        if parts is not None:  # this transcription's own (its problem does not change)
+            return parts
+        parts = self._shared_static_parts(peak_bound, bound_key + self._static_key())
+        self._parts_by_bound[bound_key] = parts
+        return parts
+
+    def _shared_static_parts(self, peak_bound, key) -> dict:
+        """:meth:`_static_parts` from the cache shared by transcriptions of the same problem data, else built."""
         with _STATIC_LOCK:
             parts = _STATIC_PARTS.get(key)
             if parts is not None:
@@ -248,10 +261,12 @@ class Transcription:
             "soc": peak_bound.cone_rows(self),
             "c": c,
         }
-        for array in (boundary_A, boundary_b, parts["b_ub"], c, parts["soc"][1]):
+        soc_A = parts["soc"][0]
+        sparse = (parts["A_ub"],) + (() if soc_A is None else (soc_A,))
+        for array in (boundary_A, boundary_b, parts["b_ub"], c, parts["soc"][1]) + tuple(
+                part for matrix in sparse for part in (matrix.data, matrix.indices, matrix.indptr)):
             if isinstance(array, np.ndarray):
                 array.setflags(write=False)  # shared: a program built from them never changes them
-        soc_A = parts["soc"][0]
         if parts["A_ub"].nnz + (0 if soc_A is None else soc_A.nnz) > STATIC_CACHE_NONZEROS:
             return parts
         with _STATIC_LOCK:
@@ -281,7 +296,7 @@ class Transcription:
             if via.kind == "equality":
                 gradient[index] = eq_duals[eq_slice] @ velocity
             else:
-                orthogonal = self._orthogonal_complement(via.direction)
+                orthogonal, _ = self._orthogonal_complement(via.direction)
                 gradient[index] = eq_duals[eq_slice] @ (orthogonal @ velocity) - ub_duals[ub_slice] @ (
                     via.direction[None, :] @ velocity
                 )

@@ -29,6 +29,7 @@ Two mappings, chosen by :func:`make_cm_mapping`:
 from __future__ import annotations
 
 import math
+import weakref
 
 import numpy as np
 import pinocchio as pin
@@ -409,12 +410,21 @@ class RedundantMapping:
         return q
 
 
+#: robot -> its TwoJointPlanarMapping (the closed form's constants are the robot's; the mapping keeps no
+#: other state, so every request of the robot shares it)
+_PLANAR_MAPPINGS = weakref.WeakKeyDictionary()
+
+
 def make_cm_mapping(robot):
-    """The mapping for this robot (closed form for planar 2-joint arms)."""
+    """The mapping for this robot (closed form for planar 2-joint arms, made once per robot; a redundant
+    arm's is new for every call: it remembers its last projection for the next one's warm start)."""
     if robot.nq < robot.cm_dim:
         raise InvalidRequestError(
             f"robot '{robot.name}' has {robot.nq} joints, fewer than its {robot.cm_dim} CM coordinates"
         )
     if robot.cm_dim == 2 and robot.nq == 2:
-        return TwoJointPlanarMapping(robot)
+        mapping = _PLANAR_MAPPINGS.get(robot)
+        if mapping is None:
+            mapping = _PLANAR_MAPPINGS[robot] = TwoJointPlanarMapping(robot)
+        return mapping
     return RedundantMapping(robot)
