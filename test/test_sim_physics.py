@@ -55,13 +55,16 @@ def test_mujoco_mass_and_mass_matrix_equal_pinocchio(name):
 @pytest.mark.parametrize("gravity", sorted(GRAVITY))
 @pytest.mark.parametrize("name", sorted(ROBOTS))
 def test_sensor_wrench_equals_rnea_at_the_same_state(name, gravity):
-    """Zero tracking error: the state is set to (q, qd), the controller asks for qdd; the sensor
-    reads the wrench that RNEA gives on (q, qd, qdd)."""
+    """Zero tracking error: the state is set to q and the Euler velocity half a step before,
+    qd - h qdd / 2, the controller asks for qdd; the sensor reads the wrench that RNEA gives on
+    (q, qd, qdd), and the sample's joint velocity is qd (the motion at the step's start)."""
     model = robot(name)
     sim = SimulatedArm(model, gravity=GRAVITY[gravity])
     for q, qd, qdd in random_states(model, 4):
-        sim.reset(q, qd)
-        measured = sim.samples([sim.step(q, qd, qdd)])
+        half_step_before = qd - 0.5 * sim.timestep * qdd
+        sim.reset(q, half_step_before)
+        measured = sim.samples([sim.step(q, half_step_before, qdd)])
+        np.testing.assert_allclose(measured.qd[0], qd, rtol=0, atol=1e-9 * max(1.0, np.abs(qd).max()))
         expected = base_wrench(model, [0.0], q[None], qd[None], qdd[None], gravity=GRAVITY[gravity])
         scale = max(1.0, np.abs(expected.force).max(), np.abs(expected.torque).max())
         np.testing.assert_allclose(measured.true_force[0], expected.force[0], rtol=0, atol=1e-9 * scale)
@@ -93,6 +96,45 @@ def test_tracked_plan_measured_peak_within_one_percent(maneuver_name, gravity):
                                 *_reference_rates(result, record, at_samples), gravity=GRAVITY[gravity]).force
     error = np.linalg.norm(record.force[at_samples] - planned_force, axis=1)
     assert np.sqrt(np.mean(error**2)) < 0.005 * result.peak_base_force
+
+
+def test_low_force_panda_move_confirmed_by_the_sensor_check():
+    """A random Panda move (4 s, no boxes, planned 0.907 N) whose base force is a small residual of
+    large joint motion (joint accelerations up to 15 rad/s^2, CM acceleration 0.054 m/s^2): read at
+    the integrator's mixed state the sensor errs by first order in the step (2.69 % at 1 ms, WARN);
+    read at the motion's state it agrees to 0.006 %, through the checker's comparison."""
+    from peakforce_ros.bench.random_maneuvers import make_scenes
+    from peakforce_ros.robot.sensor_check import compare_sensor_wrench
+
+    panda = robot("panda")
+    scenes = make_scenes(panda, 3, (1, 3), 7)
+    result = plan_maneuver(panda, scenes[1].q_goal, scenes[2].q_start, 4.0)
+    planned = result.base_wrench
+    record = track_trajectory(panda, result.trajectory)  # the default reading, as sim_arm publishes it
+    comparison = compare_sensor_wrench(planned.t, planned.force, record.t, record.force)
+    assert comparison.relative_peak_error < 0.001, comparison
+    assert comparison.relative_rms_error < 0.005, comparison
+    # the scene still has the mechanism: MuJoCo's reading inside mj_step2 errs (2.69 % measured)
+    mixed = track_trajectory(panda, result.trajectory, sensor_state="integrator")
+    assert compare_sensor_wrench(planned.t, planned.force, mixed.t, mixed.force).relative_peak_error > 0.005
+
+
+def test_sensor_reads_the_motion_between_the_euler_velocities():
+    """After a step from (q, v), the sample holds the motion at the step's start: positions q, velocity
+    the mean of the Euler velocities before and after, acceleration their difference over the step;
+    the sensor equals RNEA on that motion."""
+    model = robot("panda")
+    sim = SimulatedArm(model, gravity=GRAVITY["gravity"])
+    for q, qd, qdd in random_states(model, 3, seed=5):
+        sim.reset(q, qd)
+        samples = sim.samples([sim.step(q + 0.01, qd, qdd)])
+        after = sim.qd
+        velocity, acceleration = 0.5 * (qd + after), (after - qd) / sim.timestep
+        np.testing.assert_allclose(samples.qd[0], velocity, rtol=0, atol=1e-12 * max(1.0, np.abs(velocity).max()))
+        expected = base_wrench(model, [0.0], q[None], velocity[None], acceleration[None], gravity=GRAVITY["gravity"])
+        scale = max(1.0, np.abs(expected.force).max(), np.abs(expected.torque).max())
+        np.testing.assert_allclose(samples.true_force[0], expected.force[0], rtol=0, atol=1e-9 * scale)
+        np.testing.assert_allclose(samples.true_torque[0], expected.torque[0], rtol=0, atol=1e-9 * scale)
 
 
 def _reference_rates(result, record, rows):
@@ -182,6 +224,7 @@ def test_floating_base_keeps_the_system_centre_of_mass():
     (dict(controller=EffortController(kp=(1.0, 2.0, 3.0))), "kp"),
     (dict(sensor=ForceTorqueSensor(bias=(1.0,))), "bias"),
     (dict(joint_damping=-1.0), "damping"),
+    (dict(sensor_state="filtered"), "sensor_state"),
 ])
 def test_bad_simulation_settings_are_refused_by_name(bad, match):
     with pytest.raises(InvalidRequestError, match=match):

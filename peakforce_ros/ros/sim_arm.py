@@ -7,6 +7,10 @@ The robot comes from the same parameters as the other nodes (``robot_description
 ``floating``: free platform ``platform_mass`` / ``platform_inertia``). The simulation steps at 1 kHz
 (``timestep``) and keeps to the wall clock: a 100 Hz timer runs as many steps as the clock has
 advanced, so simulation time ``k * timestep`` is stamped ``start + k * timestep`` on the node's clock.
+Each step's sensor sample, joint velocities and base twist belong to the simulated motion at that
+stamp (:mod:`peakforce_ros.sim.arm`: the positions with the mean of the Euler velocities before and
+after them), which agrees with the motion to second order in ``timestep``, also where the base force
+is a small residual of large joint motion (``peakforce-bench-physics --random`` measures it).
 
 - ``controller_topic`` (default ``/joint_trajectory_controller/joint_trajectory``,
   trajectory_msgs/JointTrajectory): trajectories, with a joint trajectory controller's semantics

@@ -10,11 +10,23 @@ efforts from an :class:`EffortController`:
 - ``pd_feedforward``: ``tau = M_aa qdd_ref + bias_a - passive_a + kp e + kd de`` (``kp`` in N m/rad,
   ``kd`` in N m s/rad).
 
-The step is ``mj_step1``, the controller, ``mj_step2``. MuJoCo computes the force/torque sensors
-inside ``mj_step2`` before it integrates, so after a step the readings, the kinematics used to
-express them and the base state all belong to the same instant: the time at the start of the step
-(:attr:`BaseSamples.t`). Reading them later (``mj_rnePostConstraint`` after ``mj_step2``)
-would mix the new velocities with the old positions.
+The step is ``mj_step1``, the controller, ``mj_step2``: MuJoCo's semi-implicit Euler,
+``v+ = v + h a``, ``q+ = q + h v+``. Its velocity is the position's backward difference, so it
+belongs half a step before the positions: read as a leapfrog scheme, the integrator carries
+``q_k`` at ``t_k`` and ``v_{k-1/2}``, ``v_{k+1/2}`` at the half steps around it, and both agree with
+the motion they integrate to second order in ``h``. MuJoCo's own sensors in ``mj_step2`` are
+computed at ``(q_k, v_{k-1/2}, a_k)``: a state that mixes two instants, which errs by
+``h/2 dF/dqd qdd``, first order in the step (2.7 % at 1 ms on an arm whose base force is a small
+residual of large joint motion). So each step reads the sensors again, after ``mj_step2``, on a
+second ``MjData`` at the simulated motion's state at ``t_k``: ``q_k``, the mean of the two Euler
+velocities ``(v_{k-1/2} + v_{k+1/2}) / 2`` and their difference over the step
+``(v_{k+1/2} - v_{k-1/2}) / h`` (``mj_inverse``: MuJoCo's inverse dynamics of that motion and its
+force/torque sensors; the wrench through the base flange is fixed by the motion of the bodies
+beyond it and gravity, whatever the joint torques). Every figure of a step (readings, the kinematics that express them, joint and base
+velocities) then belongs to the step's start time (:attr:`BaseSamples.t`), and agrees with the
+motion to second order in ``h``. (The plan enters nowhere: the state is the simulation's.)
+``sensor_state="integrator"`` reads MuJoCo's sensors as ``mj_step2`` computes them instead, at the
+mixed state (first order in ``h``; kept to measure what the motion's state gains).
 """
 
 from __future__ import annotations
@@ -30,6 +42,9 @@ from peakforce_ros.errors import InvalidRequestError
 from peakforce_ros.sim.model import DEFAULT_TIMESTEP, BaseMount, build_mujoco_arm
 
 CONTROLLER_KINDS = ("computed_torque", "pd_feedforward")
+#: Where the sensors are read (see the module docstring): the simulated motion at the step's start
+#: (second order in the step), or the integrator's state inside ``mj_step2`` (first order).
+SENSOR_STATES = ("motion", "integrator")
 
 
 @dataclass(frozen=True)
@@ -100,18 +115,30 @@ class BaseSamples:
     qd: np.ndarray
 
 
+def _contiguous(index):
+    """``index`` (a sequence of ints) as a slice if it is a run of consecutive addresses, else as an array."""
+    index = np.asarray(index, dtype=int).reshape(-1)
+    if len(index) and np.array_equal(index, np.arange(index[0], index[0] + len(index))):
+        return slice(int(index[0]), int(index[0]) + len(index))
+    return index
+
+
 class SimulatedArm:
     """``robot`` (a :class:`~peakforce_ros.robot.model.RobotModel`) simulated in MuJoCo on ``mount``.
 
     ``gravity`` (3,) m/s^2 (base frame at the start), ``joint_damping`` (N m s/rad) and
     ``joint_friction`` (N m), ``controller`` (:class:`EffortController`), ``sensor``
     (:class:`ForceTorqueSensor`), ``timestep`` (s). Starts at rest at ``q_start`` (default: the
-    middle of the joint limits, or zero where unlimited).
+    middle of the joint limits, or zero where unlimited). ``sensor_state``: one of
+    :data:`SENSOR_STATES` (see the module docstring).
     """
 
     def __init__(self, robot, mount: BaseMount = BaseMount(), gravity=(0.0, 0.0, 0.0), joint_damping=0.0,
                  joint_friction=0.0, controller: EffortController = EffortController(),
-                 sensor: ForceTorqueSensor = ForceTorqueSensor(), timestep: float = DEFAULT_TIMESTEP, q_start=None):
+                 sensor: ForceTorqueSensor = ForceTorqueSensor(), timestep: float = DEFAULT_TIMESTEP, q_start=None,
+                 sensor_state: str = "motion"):
+        if sensor_state not in SENSOR_STATES:
+            raise InvalidRequestError(f"sensor_state must be one of {SENSOR_STATES}, got {sensor_state!r}")
         self.robot = robot
         self.arm = build_mujoco_arm(robot, mount, gravity, joint_damping, joint_friction, timestep)
         self.model = self.arm.model
@@ -131,6 +158,16 @@ class SimulatedArm:
         self._nq = nq
         self._joint_state = np.zeros(2 * nq)
         self.timestep = float(self.model.opt.timestep)
+        self._rate = 1.0 / self.timestep
+        self.sensor_state = sensor_state
+        self._reads_motion = sensor_state == "motion"
+        # The simulated motion at the step's start (see the module docstring), where the sensors are read.
+        self._reading = mujoco.MjData(self.model)
+        self._velocity_before = np.zeros(self.model.nv)
+        # Addresses as slices where they are contiguous (a view instead of a copy per step).
+        self._joints = _contiguous(self.arm.qpos_index)
+        self._dofs = _contiguous(self.arm.dof_index)
+        self._sensor_sites = _contiguous(self.arm.sensor_sites)
         if q_start is None:
             lower, upper = robot.lower_limits, robot.upper_limits
             bounded = np.isfinite(lower) & np.isfinite(upper)
@@ -183,38 +220,57 @@ class SimulatedArm:
     def step(self, q_ref, qd_ref, qdd_ref) -> np.ndarray:
         """One control step towards the reference (rad, rad/s, rad/s^2 at :attr:`time`); returns
         a row of raw readings at the step's start time: give the rows to :meth:`samples`."""
-        model, data, arm = self.model, self.data, self.arm
+        model, data, reading = self.model, self.data, self._reading
         mujoco.mj_step1(model, data)
-        dofs = arm.dof_index
+        joints, dofs, nq = self._joints, self._dofs, self._nq
         joint_state = self._joint_state
-        joint_state[:self._nq] = data.qpos[arm.qpos_index]
-        joint_state[self._nq:] = data.qvel[dofs]
-        error = q_ref - joint_state[:self._nq]
-        error_rate = qd_ref - joint_state[self._nq:]
+        q, qd = joint_state[:nq], joint_state[nq:]
+        q[:] = data.qpos[joints]
+        qd[:] = data.qvel[dofs]
+        error = q_ref - q
+        error_rate = qd_ref - qd
         acceleration = self._acceleration
         if self._computed_torque:
             acceleration[dofs] = qdd_ref + self._kp * error + self._kd * error_rate
         else:
             acceleration[dofs] = qdd_ref
-        mujoco.mj_mulM(model, data, self._inertia_times_acceleration, acceleration)
-        effort = self._inertia_times_acceleration[dofs] + data.qfrc_bias[dofs] - data.qfrc_passive[dofs]
+        inertia_times_acceleration = self._inertia_times_acceleration
+        mujoco.mj_mulM(model, data, inertia_times_acceleration, acceleration)
+        effort = inertia_times_acceleration[dofs] + data.qfrc_bias[dofs] - data.qfrc_passive[dofs]
         if not self._computed_torque:
             effort += self._kp * error + self._kd * error_rate
         data.qfrc_applied[dofs] = effort
-        time_before = float(data.time)
+        time_before = data.time
+        if not self._reads_motion:
+            mujoco.mj_step2(model, data)
+            return self._snapshot(time_before, data)
+        reading.qpos[:] = data.qpos
+        velocity_before = self._velocity_before
+        velocity_before[:] = data.qvel
         mujoco.mj_step2(model, data)
-        return self._snapshot(time_before)
+        # The motion at the step's start (see the module docstring): there the sensors are read.
+        velocity_after = data.qvel
+        reading.time = time_before
+        np.add(velocity_before, velocity_after, out=reading.qvel)
+        reading.qvel *= 0.5
+        np.subtract(velocity_after, velocity_before, out=reading.qacc)
+        reading.qacc *= self._rate
+        mujoco.mj_inverse(model, reading)
+        qd[:] = reading.qvel[dofs]
+        return self._snapshot(time_before, reading)
 
-    def _snapshot(self, t) -> np.ndarray:
-        """One row with everything :meth:`samples` needs, at the state the sensors were computed
-        at (after ``mj_step2``: positions-stage quantities are still those of the step's start)."""
-        data, arm = self.data, self.arm
-        mujoco.mj_objectVelocity(self.model, data, mujoco.mjtObj.mjOBJ_SITE, arm.base_site, self._site_velocity, 0)
-        return np.concatenate([
-            (t,), self._joint_state, data.sensordata, data.site_xpos[arm.sensor_sites].ravel(),
-            data.site_xmat[arm.sensor_sites].ravel(), data.xpos[arm.base_body], data.xmat[arm.base_body],
+    def _snapshot(self, t, reading) -> np.ndarray:
+        """One row with everything :meth:`samples` needs at the step's start time ``t`` (s): the joint
+        state of the step, and the sensors, the kinematics that express them and the base velocity
+        from ``reading`` (the motion's ``MjData``, or the integrator's after ``mj_step2``, whose
+        position-stage quantities are still those of the step's start)."""
+        arm, sites = self.arm, self._sensor_sites
+        mujoco.mj_objectVelocity(self.model, reading, mujoco.mjtObj.mjOBJ_SITE, arm.base_site, self._site_velocity, 0)
+        return np.concatenate((
+            (t,), self._joint_state, reading.sensordata, reading.site_xpos[sites].ravel(),
+            reading.site_xmat[sites].ravel(), reading.xpos[arm.base_body], reading.xmat[arm.base_body],
             self._site_velocity,
-        ])
+        ))
 
     def samples(self, rows) -> BaseSamples:
         """:class:`BaseSamples` from the rows that :meth:`step` returned (a list or (N, L) array)."""

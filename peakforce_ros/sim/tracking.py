@@ -103,18 +103,20 @@ def step_reference(positions, timestep: float) -> tuple[np.ndarray, np.ndarray]:
 def track_trajectory(robot, trajectory, mount: BaseMount = BaseMount(), gravity=(0.0, 0.0, 0.0), joint_damping=0.0,
                      joint_friction=0.0, controller: EffortController = EffortController(),
                      sensor: ForceTorqueSensor = ForceTorqueSensor(), settle_time: float = 0.0,
-                     timestep: float = DEFAULT_TIMESTEP, arm: SimulatedArm | None = None) -> SimulationRecord:
+                     timestep: float = DEFAULT_TIMESTEP, arm: SimulatedArm | None = None,
+                     sensor_state: str = "motion") -> SimulationRecord:
     """Track ``trajectory`` (:class:`~peakforce_ros.robot.interpolation.JointTrajectorySamples`,
     ``robot.joint_names`` order) from rest at its first sample, then hold its last position for
     ``settle_time`` s; record every step (see :class:`SimulationRecord`).
 
+    ``sensor_state``: where the sensor is read (:data:`peakforce_ros.sim.arm.SENSOR_STATES`).
     ``arm``: a :class:`SimulatedArm` of ``robot`` to reuse (reset to the trajectory's start; the
     model settings above are then its own and ignored), else one is built from them."""
     if not settle_time >= 0.0:
         raise InvalidRequestError(f"settle_time must be >= 0 s, got {settle_time!r}")
     if arm is None:
         sim = SimulatedArm(robot, mount, gravity, joint_damping, joint_friction, controller, sensor, timestep,
-                           q_start=trajectory.positions[0])
+                           q_start=trajectory.positions[0], sensor_state=sensor_state)
     else:
         sim = arm
         sim.reset(trajectory.positions[0])
