@@ -22,9 +22,9 @@ second ``MjData`` at the simulated motion's state at ``t_k``: ``q_k``, the mean 
 velocities ``(v_{k-1/2} + v_{k+1/2}) / 2`` and their difference over the step
 ``(v_{k+1/2} - v_{k-1/2}) / h`` (``mj_inverse``: MuJoCo's inverse dynamics of that motion and its
 force/torque sensors; the wrench through the base flange is fixed by the motion of the bodies
-beyond it and gravity, whatever the joint torques). Every figure of a step (readings, the kinematics that express them, joint and base
-velocities) then belongs to the step's start time (:attr:`BaseSamples.t`), and agrees with the
-motion to second order in ``h``. (The plan enters nowhere: the state is the simulation's.)
+beyond it and gravity, whatever the joint torques). Every figure of a step (readings, the
+kinematics that express them, joint and base velocities) then belongs to the step's start time
+(:attr:`BaseSamples.t`), and agrees with the motion to second order in ``h``. (The plan enters nowhere: the state is the simulation's.)
 ``sensor_state="integrator"`` reads MuJoCo's sensors as ``mj_step2`` computes them instead, at the
 mixed state (first order in ``h``; kept to measure what the motion's state gains).
 """
