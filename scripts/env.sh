@@ -5,6 +5,8 @@
 # ${TMPDIR:-/tmp}/peakforce_ros_domains/<id>.lock, the lock files that the tests, the fuzz script and the
 # benchmarks take (peakforce_ros.ros.node_processes.reserve_domain_id). The lock is held on a file
 # descriptor of this shell (PEAKFORCE_DOMAIN_LOCK_FD) until it exits, so two shells never share an id.
+# An id that was set is locked the same way (a warning if another shell or test run holds it), so that a
+# test run started meanwhile never picks the domain this shell's nodes use.
 _pf_root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 if [ ! -f "$_pf_root/install/setup.bash" ]; then
   echo "peakforce_ros: $_pf_root/install/setup.bash is missing; run 'make setup' first" >&2
@@ -15,8 +17,20 @@ export PATH="$VIRTUAL_ENV/bin:$PATH"
 # shellcheck disable=SC1091
 source "$_pf_root/install/setup.bash"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+_pf_locks="${TMPDIR:-/tmp}/peakforce_ros_domains"
+if [[ "${ROS_DOMAIN_ID:-}" =~ ^[0-9]+$ ]] && [ -z "${PEAKFORCE_DOMAIN_LOCK_FD:-}" ]; then
+  mkdir -p "$_pf_locks"
+  exec {_pf_fd}>>"$_pf_locks/$ROS_DOMAIN_ID.lock"
+  if flock -n "$_pf_fd"; then
+    export PEAKFORCE_DOMAIN_LOCK_FD="$_pf_fd"
+  else
+    exec {_pf_fd}>&-
+    echo "peakforce_ros: ROS_DOMAIN_ID $ROS_DOMAIN_ID is reserved by another shell, test run or benchmark" \
+      "(lock $_pf_locks/$ROS_DOMAIN_ID.lock): their nodes and yours would share one DDS domain" >&2
+  fi
+  unset _pf_fd
+fi
 if [ -z "${ROS_DOMAIN_ID:-}" ]; then
-  _pf_locks="${TMPDIR:-/tmp}/peakforce_ros_domains"
   mkdir -p "$_pf_locks"
   for _pf_i in $(seq 0 99); do
     _pf_id=$(( ($$ + 37 * _pf_i) % 100 + 1 ))  # 37 is prime to 100: every id once, in a per-shell order
@@ -30,6 +44,7 @@ if [ -z "${ROS_DOMAIN_ID:-}" ]; then
   if [ -z "${ROS_DOMAIN_ID:-}" ]; then
     echo "peakforce_ros: no free ROS_DOMAIN_ID in 1..100 (locks under $_pf_locks); set ROS_DOMAIN_ID yourself" >&2
   fi
-  unset _pf_locks _pf_i _pf_id _pf_fd
+  unset _pf_i _pf_id _pf_fd
 fi
+unset _pf_locks
 unset _pf_root
