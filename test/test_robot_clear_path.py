@@ -80,3 +80,53 @@ def test_a_clear_straight_line_is_kept_and_the_result_repeats(ur5):
     first = clear_joint_path(ur5, blocked, line)
     again = clear_joint_path(ur5, blocked, line)
     np.testing.assert_array_equal(first.q, again.q)
+
+
+def _ur5_box_scene(robot, index):
+    """Scene ``index`` of peakforce-bench-random's UR5 1-3 box row (seed 1)."""
+    from peakforce_ros.bench.random_maneuvers import make_scenes
+
+    return make_scenes(robot, index + 1, (1, 3), 1)[index]
+
+
+def _clear_at_1khz(robot, result, boxes):
+    """The controller's 1 kHz interpolation of the plan is clear of every box (a fresh checker, the
+    planner's margin) and inside the joint speed limits."""
+    from peakforce_ros.robot.joint_limits import JointLimits
+
+    fine = result.trajectory.resample(1000.0)
+    assert np.all(np.abs(fine.velocities) <= JointLimits.from_robot(robot).velocity)
+    checker = CollisionChecker(robot, validate_boxes(boxes, robot), MARGIN)
+    return checker.first_collision(fine.positions) < 0
+
+
+def test_a_sampled_plan_far_above_the_cm_bound_is_rescued_by_the_clear_path(ur5):
+    # UR5 scene 24 of the benchmark: the sampled winner needs about 7.7x the CM lower bound, the
+    # straight joint line pushed clear of the box about a fifth of that
+    from peakforce_ros.robot import plan_maneuver
+    from peakforce_ros.robot.maneuver import CLEAR_PATH_RESCUE_FACTOR
+
+    scene = _ur5_box_scene(ur5, 24)
+    result = plan_maneuver(ur5, scene.q_start, scene.q_goal, 3.0, boxes=scene.boxes)
+    rescue = result.diagnostics["clear_path_rescue"]
+    assert rescue["applied"] and rescue["factor"] > CLEAR_PATH_RESCUE_FACTOR
+    assert rescue["won"] and result.strategy == "clear_path"
+    sampled_peak = rescue["factor"] * rescue["lower_bound"]
+    assert result.peak_base_force <= sampled_peak
+    assert result.peak_base_force >= rescue["lower_bound"]
+    assert _clear_at_1khz(ur5, result, scene.boxes)
+
+
+def test_a_sampled_plan_within_the_factor_of_the_cm_bound_is_not_rescued(ur5):
+    # UR5 scene 25 of the benchmark: the sampled winner within 1.2x of the CM lower bound
+    from peakforce_ros.robot import plan_maneuver
+    from peakforce_ros.robot.maneuver import CLEAR_PATH_RESCUE_FACTOR
+
+    scene = _ur5_box_scene(ur5, 25)
+    result = plan_maneuver(ur5, scene.q_start, scene.q_goal, 3.0, boxes=scene.boxes)
+    rescue = result.diagnostics["clear_path_rescue"]
+    assert result.strategy == "sampled_path"
+    assert not rescue["applied"] and not rescue["won"]
+    assert rescue["factor"] <= CLEAR_PATH_RESCUE_FACTOR
+    assert result.peak_base_force == pytest.approx(rescue["factor"] * rescue["lower_bound"], rel=1e-12)
+    assert "clear_path" not in result.diagnostics and "clear_path_s" not in result.timings

@@ -2,6 +2,7 @@
 solver's failure is neither GOAL_UNREACHABLE nor NO_COLLISION_FREE_PLAN."""
 
 import dataclasses
+import math
 import re
 
 import numpy as np
@@ -10,7 +11,7 @@ import pytest
 from peakforce_ros.bench.random_maneuvers import Scene, _samples, load_robot, measure_motion, recheck_plan
 from peakforce_ros.errors import InfeasibleError, InvalidRequestError
 from peakforce_ros.robot import ManeuverOptions, ObstacleBox, RobotModel, plan_maneuver
-from peakforce_ros.robot import strategies
+from peakforce_ros.robot import maneuver, strategies
 
 # scene 83 of `make_scenes(ur5, 100, (1, 3), 1)`: three boxes over the forearm's straight motion; the
 # first three RRTConnect paths (seeds 0-2) detour 12-20 rad and need 3.4-5.1 s under the velocity
@@ -41,6 +42,9 @@ def test_further_seeds_are_sampled_while_every_path_is_too_long(ur5, roomy_sampl
     # OMPL's paths as they are (no shortening) and three seeds first, as described above
     monkeypatch.setattr(strategies, "SAMPLING_SEEDS", 3)
     monkeypatch.setattr(strategies, "SAMPLING_SHORTEN_S", 0.0)
+    # the sampled strategy's seeds are the subject: the clear-path rescue (which wins here, the sampled
+    # plan being 7.4x the CM lower bound) is kept out
+    monkeypatch.setattr(maneuver, "CLEAR_PATH_RESCUE_FACTOR", math.inf)
     result = plan_maneuver(ur5, UR5_START, UR5_GOAL, 3.0, boxes=UR5_BOXES)
     assert result.strategy == "sampled_path"
     assert result.diagnostics["sampled_seeds"] > strategies.SAMPLING_SEEDS
@@ -51,6 +55,8 @@ def test_further_seeds_are_sampled_while_every_path_is_too_long(ur5, roomy_sampl
 def test_when_every_sampled_path_is_too_long_the_refusal_says_so_and_offers_the_fastest(ur5, roomy_sampling,
                                                                                         monkeypatch):
     monkeypatch.setattr(strategies, "SAMPLING_MAX_SEEDS", 3)
+    # the sampled strategy's refusal: without the clear-path rescue, which plans this request (below)
+    monkeypatch.setattr(maneuver, "_clear_path_rescue", lambda request, limits, best: best)
     with pytest.raises(InfeasibleError, match=r"too short for the joint limits along every collision-free joint path "
                                               r"found \(3 sampled by RRTConnect, 3 seeds.*fastest of them fits in "
                                               r"(\d\.\d+) s") as refusal:
@@ -58,6 +64,14 @@ def test_when_every_sampled_path_is_too_long_the_refusal_says_so_and_offers_the_
     offered = float(refusal.value.args[0].rsplit("fits in ", 1)[1].split(" s")[0])
     # the fastest of seeds 0-2: at most seed 0's 3.443 s time-optimal (+1 %), and not below the 1 s asked for
     assert 1.0 < offered <= 3.478
+    monkeypatch.undo()
+    monkeypatch.setattr(strategies, "SAMPLING_MAX_SEEDS", 3)
+    monkeypatch.setattr(strategies, "SAMPLING_BUDGET_S", 60.0)
+    # the straight joint line pushed clear of the boxes fits in the 1 s: planned, honest
+    result = plan_maneuver(ur5, UR5_START, UR5_GOAL, 1.0, boxes=UR5_BOXES)
+    assert result.strategy == "clear_path" and result.diagnostics["clear_path_rescue"]["won"]
+    scene = Scene(83, np.array(UR5_START), np.array(UR5_GOAL), UR5_BOXES, 0)
+    assert recheck_plan(ur5, scene, result, measure_motion(ur5, _samples(result, 0.0), scene)) == ""
 
 
 # scene 9 of `make_scenes(ur5, 100, (0, 0), 1)`: the straight CM line passes within 7 cm of the base

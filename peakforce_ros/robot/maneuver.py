@@ -9,7 +9,9 @@
    branches); GoalUnreachableError when only the CM-optimal strategy may serve the request.
 2. Try the strategies of :data:`STRATEGIES` in order (see :mod:`.strategies`); the first that
    returns a joint plan wins, except that with boxes a re-timed fixed path competes with the
-   sampled paths (:data:`COMPETING_WITH_BOXES`: the lower peak base force wins). The CM motion behind the CM-optimal plan is planned for ``T - w``
+   sampled paths (:data:`COMPETING_WITH_BOXES`: the lower peak base force wins), and where the sampled
+   strategy's plan is poor (more than :data:`CLEAR_PATH_RESCUE_FACTOR` above the gravity-free CM lower
+   bound, or none) the clear joint path competes too (:func:`_clear_path_rescue`). The CM motion behind the CM-optimal plan is planned for ``T - w``
    and averaged over ``w = 1 / output_rate_hz`` (see :mod:`.cm_trajectory`): an
    acceleration-continuous CM trajectory of duration ``T`` whose peak never exceeds the plan's.
 3. Velocity and acceleration limits on the controller's quintic interpolation of the samples
@@ -51,11 +53,13 @@ from peakforce_ros.robot.obstacles import CollisionChecker, validate_boxes
 from peakforce_ros.robot.repair import DERIVED_CLEARANCE
 from peakforce_ros.robot.strategies import (
     Budget,
+    ClearPathRetimed,
     CMOptimal,
     ManeuverRequest,
     NotApplicable,
     RetimedPath,
     SampledPathRetimed,
+    cm_lower_bound,
     joint_limits_of,
     peak_base_force,
 )
@@ -68,6 +72,12 @@ STRATEGIES = (CMOptimal(), RetimedPath(), SampledPathRetimed())
 #: paths, shortened, often need less force than the fixed path near the CM-optimal one) and the
 #: lowest peak base force wins.
 COMPETING_WITH_BOXES = (RetimedPath.name,)
+#: With boxes and without gravity, when the plan after the sampled strategy has a peak base force more
+#: than this factor above the CM-space lower bound (:func:`.strategies.cm_lower_bound`), or there is
+#: none, the clear joint path (:class:`.strategies.ClearPathRetimed`) is planned too and the lower peak
+#: wins (see :func:`_clear_path_rescue`).
+CLEAR_PATH_RESCUE_FACTOR = 3.5
+CLEAR_PATH_RESCUE = ClearPathRetimed()
 #: A strategy failing with one of these lets the next one try; when all fail, the error of the
 #: last one tried (the most general) is raised. Input errors and timeouts end the call at once.
 FALLBACK_ERRORS = (GoalUnreachableError, InfeasibleError, NoCollisionFreePlanError)
@@ -307,6 +317,7 @@ def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOp
     failures = []
     best = None
     for strategy in STRATEGIES:
+        tried = strategy
         try:
             joint_plan = strategy(request)
             _check_joint_limits(robot, limits, joint_plan)
@@ -327,6 +338,8 @@ def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOp
             best = (peak, strategy, joint_plan)
         if not competing:
             break
+    if request.boxes and tried is STRATEGIES[-1]:  # the sampled strategy ran: won, lost or failed
+        best = _clear_path_rescue(request, limits, best)
     if best is None:
         # the last strategy tried is the most general one: its reason is the answer
         raise failures[-1][1]
@@ -379,6 +392,45 @@ def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOp
         timings=timings,
         diagnostics=diagnostics,
     )
+
+
+def _clear_path_rescue(request, limits, best):
+    """``best`` ((peak N, strategy, joint plan) of the strategies, or None) or the clear joint path's
+    plan (:class:`.strategies.ClearPathRetimed`) where its peak base force is lower.
+
+    Called once the sampled strategy has run (won or failed) on a box request. Without gravity, at a
+    fixed duration, the rescue runs when there is no plan or when the plan's peak is more than
+    :data:`CLEAR_PATH_RESCUE_FACTOR` times the CM-space lower bound ``m 4 |c_goal - c_start| / T^2`` (N):
+    there, RRTConnect's draws have re-timed poorly and the straight line pushed clear often needs less.
+    A rescue that fails (no clear SCP path, no timing, a contact at the certified check, the budget
+    spent) leaves ``best`` as it was. Diagnostics ``clear_path_rescue``: ``applied``, ``lower_bound``
+    (N), ``factor`` (the plan's peak over the bound; None without a plan), ``won``, ``failure``.
+    """
+    if np.any(request.gravity != 0.0) or request.options.minimum_time or request.user_vias is not None:
+        return best
+    bound = cm_lower_bound(request)
+    peak = None
+    if best is not None:
+        peak = peak_base_force(request, best[2])
+        best = (peak, best[1], best[2])
+    rescue = request.diagnostics["clear_path_rescue"] = {
+        "applied": False, "lower_bound": bound,
+        "factor": None if peak is None else peak / bound if bound > 0.0 else math.inf,
+        "won": False, "failure": ""}
+    if peak is not None and peak <= CLEAR_PATH_RESCUE_FACTOR * bound:
+        return best
+    rescue["applied"] = True
+    try:
+        joint_plan = CLEAR_PATH_RESCUE(request)
+        _check_joint_limits(request.robot, limits, joint_plan)
+    except (NotApplicable, PlanningTimeoutError, *FALLBACK_ERRORS) as exc:
+        rescue["failure"] = f"{type(exc).__name__}: {exc}"
+        return best
+    rescue_peak = peak_base_force(request, joint_plan)
+    if best is None or rescue_peak < peak:
+        rescue["won"] = True
+        return (rescue_peak, CLEAR_PATH_RESCUE, joint_plan)
+    return best
 
 
 def _check_joint_limits(robot, limits, joint_plan) -> None:

@@ -20,6 +20,9 @@ strategy that won.
   long for the duration), each shortened beyond OMPL's simplification (towards the locally shortest
   path around the boxes, which the force-minimal timing runs with less force) and timed the same way;
   the lowest peak base force wins.
+- :class:`ClearPathRetimed` (``"clear_path"``; not in the order, a rescue after the sampled strategy, see
+  :func:`.maneuver.plan_maneuver`): the straight joint line pushed clear of the boxes and of the robot
+  itself by SCP (:func:`.clear_path.clear_joint_path`), re-timed, certified and smoothed as a sampled path.
 
 A strategy that does not apply to a request (the re-timing ones with caller-given CM vias or a CM
 jerk limit) raises :class:`NotApplicable`. With ``minimum_time`` the re-timing strategies time their
@@ -49,6 +52,8 @@ from peakforce_ros.errors import (
     PlanningTimeoutError,
 )
 from peakforce_ros.robot.cm_mapping import TwoJointPlanarMapping
+from peakforce_ros.robot.clear_path import INTERVALS as CLEAR_PATH_INTERVALS
+from peakforce_ros.robot.clear_path import clear_joint_path
 from peakforce_ros.robot.cm_trajectory import SmoothedCMTrajectory
 from peakforce_ros.robot.joint_path import (
     CM_PATH_TOLERANCE,
@@ -61,8 +66,9 @@ from peakforce_ros.robot.joint_limits import JointLimits
 from peakforce_ros.robot.path_minimum_time import minimum_time_retiming
 from peakforce_ros.robot.path_smoothing import smooth_for_peak_force
 from peakforce_ros.robot.repair import Collision, CollisionRepair, via_key
-from peakforce_ros.robot.retiming import retime_min_peak_force, shortest_duration
-from peakforce_ros.robot.sampling import certified_path, sample_collision_free_path, straight_line_blocked
+from peakforce_ros.robot.retiming import joint_path, retime_min_peak_force, shortest_duration
+from peakforce_ros.robot.sampling import (SampledPath, certified_path, polyline_length, sample_collision_free_path,
+                                          straight_line_blocked)
 from peakforce_ros.robot.wrench import base_wrench
 
 #: Wall time (s) the sampling planner may take to find a collision-free joint path.
@@ -586,6 +592,71 @@ def _smoothed(request, peak, joint_plan, path, limits):
     return smoothed.plan
 
 
+class ClearPathRetimed:
+    """The straight joint line pushed clear of the boxes and of the robot itself (:mod:`.clear_path`),
+    re-timed and smoothed as a sampled path is, its winner certified clear at the check rate.
+
+    Not in the strategies' order: :func:`.maneuver.plan_maneuver` runs it after :class:`SampledPathRetimed`
+    as a rescue, only on gravity-free box requests whose sampled plan has a peak base force more than
+    :data:`.maneuver.CLEAR_PATH_RESCUE_FACTOR` above :func:`cm_lower_bound` (or none), and the lower
+    peak wins. Diagnostics ``clear_path``: the SCP's clearance (m), iterations and distance queries,
+    the re-timed peak before smoothing and the final peak (N)."""
+
+    name = "clear_path"
+
+    def __call__(self, request: ManeuverRequest) -> JointPlan:
+        _check_retiming_applies(request, self.name)
+        if not request.boxes:
+            raise NotApplicable(f"{self.name}: no boxes to push the straight joint line clear of")
+        if np.any(request.gravity != 0.0):
+            raise NotApplicable(f"{self.name}: its trigger bound is the gravity-free CM optimum")
+        if request.options.minimum_time:
+            raise NotApplicable(f"{self.name}: a rescue of the peak base force at a fixed duration")
+        budget = request.budget
+        budget.check("before pushing the straight joint line clear of the boxes")
+        tick = time.perf_counter()
+        line = straight_joint_line(np.linspace(0.0, 1.0, CLEAR_PATH_INTERVALS + 1), request.q_start, request.q_goal)
+        path = clear_joint_path(request.robot, request.checker, line, deadline=budget.deadline)
+        request.timings["clear_path_s"] = time.perf_counter() - tick
+        found = request.diagnostics["clear_path"] = {"clearance": path.clearance, "iterations": path.iterations,
+                                                     "distance_queries": path.distance_queries}
+        if not path.clear:
+            raise NoCollisionFreePlanError(
+                f"the straight joint line pushed clear of the boxes by SCP still comes within "
+                f"{-path.clearance:.3g} m past a pair's margin")
+        limits = joint_limits_of(request)
+        failures = []
+        pool = _CandidatePool(request, limits, failures, [], label="clear joint path", peaks_key=None)
+        length = polyline_length(path.q)
+        pool.add(0, SampledPath(path.q, joint_path(path.q), path.q, 0, path.solve_s, 0.0, path.solve_s, 0,
+                                simplified_length=length, length=length, polylines=(path.q,), certified=False))
+        best = pool.best()
+        if best is None:  # e.g. clear at the SCP's check points, not at the certified check's
+            raise failures[-1] if failures else NoCollisionFreePlanError("the clear joint path has no timing")
+        peak, _, joint_plan, _, clear = best
+        smoothing = request.diagnostics.pop("smoothing", None)  # the sampled winner's, kept as it was
+        timing = request.timings.pop("smoothing_s", None)
+        try:
+            smoothed = _smoothed(request, peak, joint_plan, clear.path, limits)
+            found["smoothing"] = request.diagnostics.pop("smoothing", None)
+            request.timings["clear_path_s"] += request.timings.pop("smoothing_s", 0.0)
+        finally:
+            if smoothing is not None:
+                request.diagnostics["smoothing"] = smoothing
+            if timing is not None:
+                request.timings["smoothing_s"] = timing
+        found["initial_peak"] = peak
+        found["peak"] = peak_base_force(request, smoothed)
+        return smoothed
+
+
+def cm_lower_bound(request) -> float:
+    """The CM-space lower bound (N) on the peak base force of any rest-to-rest plan of a gravity-free
+    request without vias: bang-bang along the straight CM line, ``m 4 |c_goal - c_start| / T^2``."""
+    chord = float(np.linalg.norm(request.c_goal - request.c_start))
+    return float(request.robot.total_mass) * 4.0 * chord / float(request.duration) ** 2
+
+
 class SampledPathRetimed:
     """Collision-free joint paths from a sampling planner (OMPL RRTConnect, a few seeds), each shortened
     (:data:`SAMPLING_SHORTEN_S`) and re-timed the same way; the lowest peak base force wins.
@@ -680,10 +751,9 @@ class _CandidatePool:
     of their bounds, until the lowest bound left is above the peak of the collision-free winner. The
     winner is the same as with every candidate re-timed."""
 
-    LABEL = "sampled joint path"
-
-    def __init__(self, request, limits, failures, too_long):
+    def __init__(self, request, limits, failures, too_long, label="sampled joint path", peaks_key="sampled_peaks"):
         self.request, self.limits, self.failures, self.too_long = request, limits, failures, too_long
+        self.label, self.peaks_key = label, peaks_key
         self.pending = []  # heap of (peak, order, joint plan, seed, SampledPath)
         self.waiting = []  # heap of (lower bound on the peak, order, seed, SampledPath): not yet re-timed
         self.winner = None  # the lowest collision-free candidate so far, same tuple as pending's
@@ -706,7 +776,7 @@ class _CandidatePool:
         request = self.request
         tick = time.perf_counter()
         try:
-            joint_plan = _retimed_plan(request, sampled.path, self.LABEL, check=False)
+            joint_plan = _retimed_plan(request, sampled.path, self.label, check=False)
         except InfeasibleError as exc:
             self.failures.append(exc)  # too slow for the duration: another sampled path may not be
             if not request.options.minimum_time:  # (minimum time: the force limit is out of reach on this path)
@@ -714,7 +784,7 @@ class _CandidatePool:
             return
         except InvalidRequestError as exc:  # the spline leaves the position limits
             if sampled.certified:
-                self.failures.append(NoCollisionFreePlanError(f"the {self.LABEL} leaves the joint limits: {exc}"))
+                self.failures.append(NoCollisionFreePlanError(f"the {self.label} leaves the joint limits: {exc}"))
             else:
                 self._certify(seed, sampled)
             return
@@ -728,7 +798,8 @@ class _CandidatePool:
             self.failures.append(exc)
             return
         peak = peak_base_force(request, joint_plan)
-        request.diagnostics.setdefault("sampled_peaks", []).append((seed, peak))
+        if self.peaks_key is not None:
+            request.diagnostics.setdefault(self.peaks_key, []).append((seed, peak))
         # minimum time: the shortest within the force limit wins, else the lowest peak
         key = float(joint_plan.t[-1]) if request.options.minimum_time else peak
         heapq.heappush(self.pending, (key, order, joint_plan, seed, sampled))
@@ -763,7 +834,7 @@ class _CandidatePool:
             _, _, joint_plan, seed, sampled = candidate
             tick = time.perf_counter()
             self.checked += 1
-            collision = _collision_of(self.request, joint_plan, self.LABEL)
+            collision = _collision_of(self.request, joint_plan, self.label)
             self.request.timings["retiming_s"] = (self.request.timings.get("retiming_s", 0.0)
                                                   + time.perf_counter() - tick)
             if collision is None:
