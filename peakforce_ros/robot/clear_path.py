@@ -46,7 +46,7 @@ import numpy as np
 import pinocchio as pin
 import scipy.sparse as sp
 
-from peakforce_ros.robot.joint_path import LIMIT_MARGIN
+from peakforce_ros.robot.joint_path import LIMIT_MARGIN, solved_step
 from peakforce_ros.robot.obstacles import bounding_spheres, geometry_sweep_radii, hull_geometry
 
 #: Intervals of the polyline (its way-points: INTERVALS + 1, start and goal fixed).
@@ -328,13 +328,12 @@ def clear_joint_path(robot, checker, q_init, clearance=CLEARANCE, limit_margin=L
         b = np.concatenate([distance_rhs, np.zeros(len(distance_rhs)),
                             np.maximum(np.minimum(upper[None, :] - current.q[1:-1], rho), 0.0).reshape(-1),
                             np.maximum(np.minimum(current.q[1:-1] - lower[None, :], rho), 0.0).reshape(-1)])
-        solution = clarabel.DefaultSolver(P, linear, A, b, cones, settings).solve()
-        if str(solution.status) not in ("Solved", "AlmostSolved"):
+        step = solved_step(clarabel.DefaultSolver(P, linear, A, b, cones, settings).solve(), (m, nq))
+        if step is None:
             rho *= 0.5
             if rho < TRUST_MIN:
                 break
             continue
-        step = np.fromiter(solution.x, dtype=np.float64, count=m * nq).reshape(m, nq)
         trial_q = current.q.copy()
         trial_q[1:-1] = np.minimum(np.maximum(current.q[1:-1] + step, lower), upper)
         size = float(np.abs(step).max())

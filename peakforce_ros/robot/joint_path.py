@@ -146,6 +146,15 @@ def _subproblem_structure(n_points, free, nq, d):
     return difference.T, hessian_upper, constraints, jacobian_slots, cones
 
 
+def solved_step(solution, shape) -> np.ndarray | None:
+    """The step of an SCP subproblem, Clarabel's primal solution's first ``shape[0] * shape[1]`` entries
+    as an array of ``shape`` (way-points, joints; rad), or None when the solver did not report it solved
+    (the caller then shrinks its trust region)."""
+    if str(solution.status) not in ("Solved", "AlmostSolved"):
+        return None
+    return np.fromiter(solution.x, dtype=np.float64, count=shape[0] * shape[1]).reshape(shape)
+
+
 def optimise_joint_path(robot, times, cm_targets, q_init, fixed, limit_margin=LIMIT_MARGIN,
                         max_iterations=40, deadline=None) -> JointPath:
     """The SCP joint path (see the module docstring).
@@ -202,13 +211,12 @@ def optimise_joint_path(robot, times, cm_targets, q_init, fixed, limit_margin=LI
             solver = clarabel.DefaultSolver(hessian_upper, linear, constraints, b, cones, settings)
         else:
             solver.update(q=linear, A=constraints.data, b=b)
-        solution = solver.solve()
-        if str(solution.status) not in ("Solved", "AlmostSolved"):
+        step = solved_step(solver.solve(), (m, nq))
+        if step is None:
             rho *= 0.5
             if rho < TRUST_MIN:
                 break
             continue
-        step = np.fromiter(solution.x, dtype=np.float64, count=m * nq).reshape(m, nq)
         trial = q.copy()
         trial[free] = np.minimum(np.maximum(q[free] + step, lower), upper)
         trial_com, trial_jac = _cm_and_jacobians(robot, trial)
