@@ -229,31 +229,32 @@ def sample_collision_free_path(robot, checker, q_start, q_goal, budget_s=5.0, se
     return certified_path(robot, checker, sampled, limits, refit_step, started)
 
 
-def certified_path(robot, checker, sampled, limits=None, refit_step=REFIT_STEP, started=None) -> SampledPath:
+def certified_path(robot, checker, sampled, limits=None, refit_step=REFIT_STEP, started=None,
+                   label="sampled collision-free path") -> SampledPath:
     """``sampled`` (from :func:`sample_collision_free_path`) with a spline inside the position limits
     and certified clear of the boxes: through its last polyline, or through its segments cut into
     ever shorter pieces, else the same for OMPL's simplified polyline (when the last one is the
     shortened one). ``started``: the ``time.perf_counter()`` the sampling started at (for
-    ``total_s``). NoCollisionFreePlanError when no such spline is found."""
+    ``total_s``). NoCollisionFreePlanError when no such spline is found; its message calls the path ``label``."""
     if sampled.certified:
         return sampled
     limits = JointLimits.from_robot(robot) if limits is None else limits
     polylines = sampled.polylines
     polyline = polylines[-1]
     try:
-        waypoints, path, refits = _clear_spline(robot, checker, polyline, limits, refit_step)
+        waypoints, path, refits = _clear_spline(robot, checker, polyline, limits, refit_step, label)
     except NoCollisionFreePlanError:
         if len(polylines) == 1:
             raise
         polyline = polylines[0]
-        waypoints, path, refits = _clear_spline(robot, checker, polyline, limits, refit_step)
+        waypoints, path, refits = _clear_spline(robot, checker, polyline, limits, refit_step, label)
     total_s = sampled.total_s if started is None else time.perf_counter() - started
     return dataclasses.replace(sampled, waypoints=waypoints, path=path, simplified_waypoints=polyline, refits=refits,
                                total_s=total_s, shortened=polyline is not polylines[0],
                                length=polyline_length(polyline), certified=True)
 
 
-def _clear_spline(robot, checker, simplified, limits, refit_step):
+def _clear_spline(robot, checker, simplified, limits, refit_step, label):
     """(waypoints, spline, refits): the C2 spline through ``simplified``, or through its segments
     cut into ever shorter pieces, that stays inside the limits and clear of the boxes."""
     waypoints = simplified
@@ -265,7 +266,7 @@ def _clear_spline(robot, checker, simplified, limits, refit_step):
             return waypoints, path, refits
         if refits == REFITS:
             raise NoCollisionFreePlanError(
-                f"no spline through the sampled collision-free path of robot '{robot.name}' stays clear of "
+                f"no spline through the {label} of robot '{robot.name}' stays clear of "
                 f"the boxes and inside the limits (pieces down to {step * 2:.3g} rad)")
         waypoints = _pieces(simplified, step)
         refits += 1

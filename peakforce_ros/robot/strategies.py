@@ -808,7 +808,7 @@ class _CandidatePool:
         """Queue the certified spline of ``sampled`` instead (a failure when there is none)."""
         tick = time.perf_counter()
         try:
-            certified = certified_path(self.request.robot, self.request.checker, sampled, self.limits)
+            certified = certified_path(self.request.robot, self.request.checker, sampled, self.limits, label=self.label)
         except NoCollisionFreePlanError as exc:
             self.failures.append(exc)  # e.g. no spline through this seed's path stays clear: another seed's may
             return
