@@ -47,7 +47,7 @@ import pinocchio as pin
 import scipy.sparse as sp
 
 from peakforce_ros.robot.joint_path import LIMIT_MARGIN, solved_step
-from peakforce_ros.robot.obstacles import bounding_spheres, geometry_sweep_radii, hull_geometry
+from peakforce_ros.robot.obstacles import approach_rate, bounding_spheres, geometry_sweep_radii, hull_geometry
 
 #: Intervals of the polyline (its way-points: INTERVALS + 1, start and goal fixed).
 INTERVALS = 8
@@ -168,17 +168,13 @@ class _PairDistances:
         gradients = np.zeros((near.size, self.robot.nq))
         if near.size:
             pin.computeJointJacobians(model, data, q)
+            jacobians = {}
             for end, joints, sign in ((0, self.first_joint, -1.0), (1, self.second_joint, 1.0)):
                 of_row = joints[near]
                 for joint in set(of_row.tolist()) - {0}:  # joint 0: a box, or a geometry on the base
                     rows = np.flatnonzero(of_row == joint)
-                    jacobian = pin.getJointJacobian(model, data, joint, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-                    # d/dq of n . p for p fixed to the joint: n . (v_o + w x r) = n . v_o + (r x n) . w
-                    r = points[rows, end] - data.oMi[joint].translation
-                    n = normals[rows]
-                    moment = np.column_stack([r[:, 1] * n[:, 2] - r[:, 2] * n[:, 1], r[:, 2] * n[:, 0] - r[:, 0] * n[:, 2],
-                                              r[:, 0] * n[:, 1] - r[:, 1] * n[:, 0]])
-                    gradients[rows] += sign * (n @ jacobian[:3] + moment @ jacobian[3:])
+                    # d/dq of n . p for the witness point p fixed to the joint
+                    gradients[rows] += sign * approach_rate(model, data, jacobians, joint, points[rows, end], normals[rows])
         return near, distances, gradients
 
 

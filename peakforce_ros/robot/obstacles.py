@@ -738,14 +738,17 @@ def hull_geometry(robot, checker):
 def approach_rate(model, data, jacobians, joint, point, direction):
     """(nq,) rate of ``direction . point`` (base frame) for ``point`` fixed to ``joint`` (0: the base):
     ``direction . (v_o + w x r) = direction . v_o + (r x direction) . w`` with the joint's Jacobian
-    (``jacobians``: a cache per configuration, after ``pin.computeJointJacobians``)."""
+    (``jacobians``: a cache per configuration, after ``pin.computeJointJacobians``). ``point`` and
+    ``direction`` may also be (n, 3) rows of points on the same joint: then (n, nq), one rate per row."""
+    d = np.asarray(direction)
     if joint == 0:
-        return np.zeros(model.nv)
+        return np.zeros(d.shape[:-1] + (model.nv,))
     jac = jacobians.get(joint)
     if jac is None:
         jac = jacobians[joint] = pin.getJointJacobian(model, data, joint, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-    r, d = point - data.oMi[joint].translation, direction
-    moment = np.array([r[1] * d[2] - r[2] * d[1], r[2] * d[0] - r[0] * d[2], r[0] * d[1] - r[1] * d[0]])
+    r = point - data.oMi[joint].translation
+    moment = np.stack([r[..., 1] * d[..., 2] - r[..., 2] * d[..., 1], r[..., 2] * d[..., 0] - r[..., 0] * d[..., 2],
+                       r[..., 0] * d[..., 1] - r[..., 1] * d[..., 0]], axis=-1)
     return d @ jac[:3] + moment @ jac[3:]
 
 
