@@ -551,7 +551,9 @@ def _smoothed(request, peak, joint_plan, path, limits):
     """The plan along ``path`` (a sampled joint path's spline) with the path reshaped for a lower
     re-timed peak base force (:func:`.path_smoothing.smooth_for_peak_force`); each stepped path is
     re-timed and limit-checked as the sampled ones are, and the plan returned is certified clear of
-    the boxes (lazily: the last accepted step first), so it is never worse than ``joint_plan``."""
+    the boxes (lazily: the last accepted step first), so it is never worse than ``joint_plan``.
+    Returns (plan, report, seconds): the smoothing's diagnostics (peaks before and after, evaluations,
+    accepted steps, CPU, why it stopped, the rejected steps) and its wall time, for the caller to file."""
     from peakforce_ros.robot.maneuver import _check_joint_limits  # the pipeline's check (imports this module)
 
     rejected = {"peak": 0, "timing": 0, "collision": 0}
@@ -584,12 +586,11 @@ def _smoothed(request, peak, joint_plan, path, limits):
     smoothed = smooth_for_peak_force(request.robot, request.checker, path, joint_plan, peak, request.gravity,
                                      limits, evaluate, deadline=request.budget.deadline,
                                      cancelled=request.budget.cancelled, collision_free=collision_free)
-    request.timings["smoothing_s"] = time.perf_counter() - tick
-    request.diagnostics["smoothing"] = {"initial_peak": smoothed.initial_peak, "peak": smoothed.peak,
-                                        "evaluations": smoothed.evaluations, "accepted": smoothed.accepted,
-                                        "cpu_s": smoothed.cpu_s, "stopped": smoothed.stopped,
-                                        "rejected": rejected}
-    return smoothed.plan
+    seconds = time.perf_counter() - tick
+    report = {"initial_peak": smoothed.initial_peak, "peak": smoothed.peak, "evaluations": smoothed.evaluations,
+              "accepted": smoothed.accepted, "cpu_s": smoothed.cpu_s, "stopped": smoothed.stopped,
+              "rejected": rejected}
+    return smoothed.plan, report, seconds
 
 
 class ClearPathRetimed:
@@ -634,17 +635,8 @@ class ClearPathRetimed:
         if best is None:  # e.g. clear at the SCP's check points, not at the certified check's
             raise failures[-1] if failures else NoCollisionFreePlanError("the clear joint path has no timing")
         peak, _, joint_plan, _, clear = best
-        smoothing = request.diagnostics.pop("smoothing", None)  # the sampled winner's, kept as it was
-        timing = request.timings.pop("smoothing_s", None)
-        try:
-            smoothed = _smoothed(request, peak, joint_plan, clear.path, limits)
-            found["smoothing"] = request.diagnostics.pop("smoothing", None)
-            request.timings["clear_path_s"] += request.timings.pop("smoothing_s", 0.0)
-        finally:
-            if smoothing is not None:
-                request.diagnostics["smoothing"] = smoothing
-            if timing is not None:
-                request.timings["smoothing_s"] = timing
+        smoothed, found["smoothing"], seconds = _smoothed(request, peak, joint_plan, clear.path, limits)
+        request.timings["clear_path_s"] += seconds
         found["initial_peak"] = peak
         found["peak"] = peak_base_force(request, smoothed)
         return smoothed
@@ -725,7 +717,9 @@ class SampledPathRetimed:
         request.diagnostics["sampled_candidates_checked"] = pool.checked
         if request.options.minimum_time:  # the smoothing lowers the peak at a fixed duration
             return joint_plan
-        return _smoothed(request, best[0], joint_plan, sampled.path, limits)
+        smoothed, request.diagnostics["smoothing"], request.timings["smoothing_s"] = _smoothed(
+            request, best[0], joint_plan, sampled.path, limits)
+        return smoothed
 
     @staticmethod
     def _too_long(request, paths, limits):
