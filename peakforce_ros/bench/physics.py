@@ -90,15 +90,16 @@ def checker_tolerances() -> dict:
 
 
 def sensor_verdict(comparison, tolerances: dict) -> str:
-    """``OK``, ``WARN`` or ``ERROR`` for a :class:`~peakforce_ros.robot.sensor_check.SensorComparison`,
-    by the checker's rule: WARN above the warn tolerance on the relative peak error or the RMS tolerance
-    on the RMS error over the planned peak, ERROR above the error tolerance or 3x the RMS tolerance."""
-    peak, rms = comparison.relative_peak_error, comparison.relative_rms_error
-    if peak > tolerances["sensor_error_tolerance"] or rms > 3.0 * tolerances["sensor_rms_tolerance"]:
-        return "ERROR"
-    if peak > tolerances["sensor_warn_tolerance"] or rms > tolerances["sensor_rms_tolerance"]:
-        return "WARN"
-    return "OK"
+    """``OK``, ``WARN`` or ``ERROR`` for a :class:`~peakforce_ros.robot.sensor_check.SensorComparison`, by
+    the checker's rule (:func:`peakforce_ros.ros.checker_node.sensor_verdict`) at ``tolerances``
+    (:func:`checker_tolerances`)."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    from peakforce_ros.ros.checker_node import sensor_verdict as checker_sensor_verdict
+
+    level, _ = checker_sensor_verdict(comparison, tolerances["sensor_warn_tolerance"],
+                                      tolerances["sensor_error_tolerance"], tolerances["sensor_rms_tolerance"])
+    return {DiagnosticStatus.OK: "OK", DiagnosticStatus.WARN: "WARN"}.get(level, "ERROR")
 
 
 def random_sensor_agreement(scenes: int, seed: int, progress=None) -> list:

@@ -353,6 +353,16 @@ def executed_level(check: ExecutedCheck, warn: float, error: float, position_tol
     return executed_verdict(check, warn, error, position_tolerance)[0]
 
 
+def sensor_verdict(comparison, warn: float, error: float, rms: float) -> tuple[bytes, list]:
+    """(level, reasons) of a sensor record's :class:`~peakforce_ros.robot.sensor_check.SensorComparison`:
+    OK while the relative peak error is within ``warn`` and the RMS error within ``rms`` of the planned
+    peak; WARN within ``error`` and 3x ``rms``; else ERROR. Each reason names the figure that crossed its limit."""
+    return _figure_verdict(
+        {"peak force error": (comparison.relative_peak_error, 100.0, " %"),
+         "RMS error": (comparison.relative_rms_error, 100.0, " % of the planned peak")},
+        {"peak force error": warn, "RMS error": rms}, {"peak force error": error, "RMS error": 3.0 * rms})
+
+
 def verdict_message(level: bytes, reasons: list, summary: str) -> str:
     """"OK: <summary>" or "WARN: <reasons>; <summary>"."""
     word = LEVEL_NAMES[level]
@@ -533,10 +543,7 @@ class ReactionChecker(Node):
                                                max_shift=float(self.value("sensor_max_shift")))
             warn, error, rms = (float(self.value(name)) for name in
                                 ("sensor_warn_tolerance", "sensor_error_tolerance", "sensor_rms_tolerance"))
-            level, reasons = _figure_verdict(
-                {"peak force error": (comparison.relative_peak_error, 100.0, " %"),
-                 "RMS error": (comparison.relative_rms_error, 100.0, " % of the planned peak")},
-                {"peak force error": warn, "RMS error": rms}, {"peak force error": error, "RMS error": 3.0 * rms})
+            level, reasons = sensor_verdict(comparison, warn, error, rms)
             message = verdict_message(level, reasons, (
                 f"measured peak base force {comparison.measured_peak_force:.4f} N vs planned "
                 f"{comparison.planned_peak_force:.4f} N (relative error {100 * comparison.relative_peak_error:.3f} %), "
