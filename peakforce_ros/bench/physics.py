@@ -93,13 +93,12 @@ def sensor_verdict(comparison, tolerances: dict) -> str:
     """``OK``, ``WARN`` or ``ERROR`` for a :class:`~peakforce_ros.robot.sensor_check.SensorComparison`, by
     the checker's rule (:func:`peakforce_ros.ros.checker_node.sensor_verdict`) at ``tolerances``
     (:func:`checker_tolerances`)."""
-    from diagnostic_msgs.msg import DiagnosticStatus
-
     from peakforce_ros.ros.checker_node import sensor_verdict as checker_sensor_verdict
+    from peakforce_ros.ros.diagnostics import LEVEL_NAMES
 
     level, _ = checker_sensor_verdict(comparison, tolerances["sensor_warn_tolerance"],
                                       tolerances["sensor_error_tolerance"], tolerances["sensor_rms_tolerance"])
-    return {DiagnosticStatus.OK: "OK", DiagnosticStatus.WARN: "WARN"}.get(level, "ERROR")
+    return LEVEL_NAMES[level]
 
 
 def random_sensor_agreement(scenes: int, seed: int, progress=None) -> list:
