@@ -57,6 +57,7 @@ the plan it started from (which it returns unchanged when no step is accepted).
 from __future__ import annotations
 
 import time
+import weakref
 from dataclasses import dataclass
 
 import clarabel
@@ -248,16 +249,18 @@ class _ConeStep:
         n_w, n_q = free * nq, M * nq
         self.n_w, self.col_f = n_w, n_w + n_q
         rows, cols, values, rhs = [], [], [], []
+        closed = [0]  # rows closed so far
 
         def entries(local_rows, columns, coefficients):
             """Entries (broadcast together) of the rows about to be closed by :func:`close`."""
             local_rows, columns, coefficients = np.broadcast_arrays(local_rows, columns, coefficients)
-            rows.append(local_rows.reshape(-1) + sum(len(r) for r in rhs))
+            rows.append(local_rows.reshape(-1) + closed[0])
             cols.append(columns.reshape(-1))
             values.append(coefficients.reshape(-1))
 
         def close(right):
             rhs.append(np.asarray(right, dtype=float).reshape(-1))
+            closed[0] += len(rhs[-1])
 
         w_col = np.arange(n_w).reshape(free, nq)  # column of dW[f, j]
         q_col = n_w + np.arange(n_q).reshape(M, nq)  # column of dq[k, j]
@@ -288,7 +291,7 @@ class _ConeStep:
                     near = np.flatnonzero(room <= change)
                     entries(np.arange(near.size)[:, None], w_col[:, j][None, :], sign * block[near])
                     close(np.maximum(room[near], 0.0))
-        self.trust_start = sum(len(r) for r in rhs)
+        self.trust_start = closed[0]
         for sign in (1.0, -1.0):  # trust region |dW| <= rho
             entries(np.arange(n_w), np.arange(n_w), sign)
             close(np.full(n_w, rho))
@@ -296,7 +299,7 @@ class _ConeStep:
             samples, gradients, slack = _distance_rows(robot, checker, q, basis[0], rho)
             entries(np.arange(len(samples))[:, None], q_col[samples], -gradients)
             close(slack)
-        linear_rows = sum(len(r) for r in rhs) - n_q
+        linear_rows = closed[0] - n_q
         # force cones at every second sample: (F, m (a_i - g) + m (J dq)''_i), the CM change's second
         # differences (rest at both ends: even reflection)
         model, data = robot.model, robot.data
@@ -310,7 +313,7 @@ class _ConeStep:
             for k, weight in ((2 if i == 0 else i - 2, 1.0), (i, -2.0), (M - 3 if i == M - 1 else i + 2, 1.0)):
                 entries(np.arange(1, 4)[:, None], q_col[k][None, :], -mass * weight / (2.0 * h) ** 2 * jacobians[k])
             close(np.concatenate([[0.0], mass * (np.array(data.acom[0]) - gravity)]))
-        total = sum(len(r) for r in rhs)
+        total = closed[0]
         self.A = sp.csc_matrix((np.concatenate(values), (np.concatenate(rows), np.concatenate(cols))),
                                shape=(total, self.col_f + 1))
         self.b = np.concatenate(rhs)
@@ -346,6 +349,49 @@ class _ConeStep:
         return step, float(x[self.col_f])
 
 
+class _PairGeometry:
+    """The checker's collision pairs as the distance rows see them, made once per checker (a request's
+    smoothing builds several cone programs on it): the hull geometry (:func:`.obstacles.hull_geometry`;
+    each call makes its own data), per pair its two objects, their parent joints (0: a box, fixed to the
+    base), whether it is a robot/box pair, its margin (m), the sum of its two bounding spheres' radii (m),
+    its sweep radius (m per rad of each joint, :func:`.obstacles.geometry_sweep_radii`; a box does not
+    move), and per joint the velocity variables that move it (``carried_by``, (njoints, nv) of 0 and 1)."""
+
+    def __init__(self, robot, checker):
+        self.geometry = geometry = hull_geometry(robot, checker)
+        objects = geometry.geometryObjects
+        self.first = np.array([int(p.first) for p in geometry.collisionPairs], dtype=int)
+        self.second = np.array([int(p.second) for p in geometry.collisionPairs], dtype=int)
+        self.is_box = np.array([objects[int(b)].name.startswith("box:") for b in self.second], dtype=bool)
+        self.margins = np.where(self.is_box, checker.margin, checker.self_margin)
+        self.centres_local, radii = bounding_spheres(geometry)
+        self.radius = radii[self.first] + radii[self.second]
+        carried = geometry_sweep_radii(robot)
+        self.pair_radii = np.array([carried[a] + (carried[b] if b < len(carried) else 0.0)
+                                    for a, b in zip(self.first, self.second)]).reshape(len(self.first), robot.nq)
+        self.joint_first = np.array([int(objects[int(a)].parentJoint) for a in self.first], dtype=int)
+        self.joint_second = np.where(self.is_box, 0, [int(objects[int(b)].parentJoint) for b in self.second])
+        # (njoints, nv): 1 where the velocity variable moves the joint (its chain to the base), 0 for the base
+        model = robot.model
+        self.carried_by = np.zeros((model.njoints, model.nv))
+        for joint in range(1, model.njoints):
+            for ancestor in model.supports[joint]:
+                if ancestor > 0:
+                    start, width = model.joints[ancestor].idx_v, model.joints[ancestor].nv
+                    self.carried_by[joint, start:start + width] = 1.0
+
+
+_PAIR_GEOMETRY = weakref.WeakKeyDictionary()
+
+
+def _pair_geometry(robot, checker) -> _PairGeometry:
+    """The :class:`_PairGeometry` of ``checker`` (made on first use)."""
+    pairs = _PAIR_GEOMETRY.get(checker)
+    if pairs is None:
+        pairs = _PAIR_GEOMETRY[checker] = _PairGeometry(robot, checker)
+    return pairs
+
+
 def _distance_rows(robot, checker, q, basis, rho):
     """Linearised distance rows ``-grad d_p(q_k) . dq_k <= d_p(q_k) - min(d_p(q_k), margin_p + CLEARANCE)``
     at the configurations ``q`` (M, nq) of the path, for the pairs within what a step within the
@@ -356,77 +402,108 @@ def _distance_rows(robot, checker, q, basis, rho):
     right-hand side (R,) m). ``basis`` (M, free): where its row is zero (start, goal) nothing moves.
     M is odd: a pair is looked at on an odd configuration only when its row binds on a neighbour.
     The distances are the convex hulls' (:func:`.obstacles.hull_geometry`: no more than the meshes', and GJK
-    is fast on them), the meshes' where the hulls are within MESH_DISTANCE of the margin."""
-    geometry = hull_geometry(robot, checker)
-    gdata = geometry.createData()
+    is fast on them), the meshes' where the hulls are within MESH_DISTANCE of the margin. The gradient
+    is along the separating normal from the first geometry to the second (the nearest points' difference,
+    coal's normal where the two overlap, the difference then pointing the other way)."""
+    pairs = _pair_geometry(robot, checker)
+    # fresh data per call: coal starts each pair's GJK from its last answer, so that the nearest points (not
+    # unique between parallel faces) would otherwise depend on the calls before
+    geometry, gdata = pairs.geometry, pairs.geometry.createData()
     model, mdata = robot.model, checker.model_data
-    objects = geometry.geometryObjects
-    first = [int(p.first) for p in geometry.collisionPairs]
-    second = [int(p.second) for p in geometry.collisionPairs]
-    is_box = np.array([objects[b].name.startswith("box:") for b in second])
-    margins = np.where(is_box, checker.margin, checker.self_margin)
-    centres_local, radii = bounding_spheres(geometry)
-    radius = radii[first] + radii[second]
-    M, pairs = len(q), len(first)
+    first, second, margins = pairs.first, pairs.second, pairs.margins
+    margins_m = margins.tolist()
+    centres_local, radius, pair_radii = pairs.centres_local, pairs.radius, pairs.pair_radii
+    M, count = len(q), len(first)
     joint_change = rho * np.abs(basis).sum(axis=1)  # (M,) the largest change of any joint at each configuration
     # per pair, how far (m per rad of each joint) its two geometries can approach (the boxes do not move)
-    carried = geometry_sweep_radii(robot)
-    pair_radii = np.array([carried[a] + (carried[b] if b < len(carried) else 0.0) for a, b in zip(first, second)])
     reach = np.minimum(joint_change[:, None] * pair_radii.sum(axis=1)[None, :], ACTIVATION * robot.reach_scale)
-    slack = np.full((M, pairs), np.inf)  # distance above margin + CLEARANCE, where the pair is near
-    gradients = np.zeros((M, pairs, robot.nq))
+    slack = np.full((M, count), np.inf)  # distance above margin + CLEARANCE, where the pair is near
+    gradients = np.zeros((M, count, robot.nq))
     # the even configurations first, each pair skipped while a lower bound on its distance (the last
     # one found less the sweep since: radii times the joint motion) keeps it away; an odd
     # configuration only for the pairs near at a neighbour
-    known = np.full(pairs, -np.inf)  # lower bound (m) on each pair's distance at the last even configuration
+    known = np.full(count, -np.inf)  # lower bound (m) on each pair's distance at the last even configuration
     previous = q[0]
-    for k in list(range(0, M, 2)) + list(range(1, M, 2)):
-        active = margins + CLEARANCE + reach[k]
-        if k % 2 == 0:
-            known = known - pair_radii @ np.abs(q[k] - previous)
-            previous = q[k]
-            candidates = known < active
-        else:
-            # only where a neighbour's row binds (its linearised distance can use up its slack)
-            binds = [np.isfinite(slack[n]) & (slack[n] <= np.abs(gradients[n]).sum(axis=1) * joint_change[n])
-                     for n in (k - 1, min(k + 1, M - 1))]
-            candidates = binds[0] | binds[1]
-        if not np.any(basis[k]) or not candidates.any():
-            continue
-        pin.forwardKinematics(model, mdata, q[k])
-        pin.updateGeometryPlacements(model, mdata, geometry, gdata)
-        centres = np.array([placement.act(c) for placement, c in zip(gdata.oMg, centres_local)])
-        spheres = np.linalg.norm(centres[first] - centres[second], axis=1) - radius
-        if k % 2 == 0:
-            known = np.where(candidates, spheres, known)
-        jacobians = None
-        meshes_placed = False
-        for p in np.flatnonzero(candidates & (spheres < active)).tolist():
-            result = pin.computeDistance(geometry, gdata, p)
-            distance = float(result.min_distance)
-            if k % 2 == 0:
-                known[p] = distance
-            if distance > active[p]:
+    for parity in (0, 1):
+        found = []  # per configuration with rows: (k, pairs, distances, witnesses, joint Jacobian)
+        for k in range(parity, M, 2):
+            active = margins + CLEARANCE + reach[k]
+            if parity == 0:
+                known = known - pair_radii @ np.abs(q[k] - previous)
+                previous = q[k]
+                candidates = known < active
+            else:
+                # only where a neighbour's row binds (its linearised distance can use up its slack)
+                binds = [np.isfinite(slack[n]) & (slack[n] <= np.abs(gradients[n]).sum(axis=1) * joint_change[n])
+                         for n in (k - 1, min(k + 1, M - 1))]
+                candidates = binds[0] | binds[1]
+            if not np.any(basis[k]) or not candidates.any():
                 continue
-            if distance < margins[p] + MESH_DISTANCE:  # near: the hull can be well off a concave mesh
-                if not meshes_placed:
-                    pin.updateGeometryPlacements(model, mdata, checker.geometry, checker.geometry_data)
-                    meshes_placed = True
-                result = pin.computeDistance(checker.geometry, checker.geometry_data, p)
-                distance = float(result.min_distance)
-            if jacobians is None:
-                pin.computeJointJacobians(model, mdata, q[k])
-                jacobians = {}
-            p1, p2 = np.array(result.getNearestPoint1()), np.array(result.getNearestPoint2())
-            normal = p2 - p1
-            length = float(np.linalg.norm(normal))
-            normal = normal / length if length > 1e-9 else np.array(result.normal)
-            gradient = -approach_rate(model, mdata, jacobians, objects[first[p]].parentJoint, p1, normal)
-            if not is_box[p]:
-                gradient += approach_rate(model, mdata, jacobians, objects[second[p]].parentJoint, p2, normal)
-            slack[k, p] = distance - (margins[p] + CLEARANCE)
-            gradients[k, p] = gradient
+            jacobian = pin.computeJointJacobians(model, mdata, q[k])  # and the joint placements
+            pin.updateGeometryPlacements(model, mdata, geometry, gdata)
+            centres = np.array([placement.act(c) for placement, c in zip(gdata.oMg, centres_local)])
+            spheres = np.linalg.norm(centres[first] - centres[second], axis=1) - radius
+            if parity == 0:
+                known = np.where(candidates, spheres, known)
+            meshes_placed = False
+            near, distances, witnesses = [], [], []  # the pairs within reach, their distances, nearest points, normals
+            active_m = active.tolist()
+            for p in np.flatnonzero(candidates & (spheres < active)).tolist():
+                result = pin.computeDistance(geometry, gdata, p)
+                distance = result.min_distance
+                if parity == 0:
+                    known[p] = distance
+                if distance > active_m[p]:
+                    continue
+                if distance < margins_m[p] + MESH_DISTANCE:  # near: the hull can be well off a concave mesh
+                    if not meshes_placed:
+                        pin.updateGeometryPlacements(model, mdata, checker.geometry, checker.geometry_data)
+                        meshes_placed = True
+                    result = pin.computeDistance(checker.geometry, checker.geometry_data, p)
+                    distance = result.min_distance
+                near.append(p)
+                distances.append(distance)
+                witnesses.append((result.getNearestPoint1(), result.getNearestPoint2(), result.normal))
+            if near:
+                found.append((k, near, distances, witnesses, jacobian.copy()))
+        if found:
+            at = np.concatenate([np.full(len(near), k) for k, near, _, _, _ in found])
+            near = np.concatenate([near for _, near, _, _, _ in found])
+            distances = np.concatenate([distances for _, _, distances, _, _ in found])
+            witnesses = [w for _, _, _, ws, _ in found for w in ws]
+            jacobians = np.repeat(np.array([j for _, _, _, _, j in found]), [len(f[1]) for f in found], axis=0)
+            slack[at, near] = distances - (margins[near] + CLEARANCE)
+            gradients[at, near] = _separation_rates(pairs, near, distances, witnesses, jacobians)
     # a row binds only if the linearised distance can fall by its slack within the trust region
     reachable = np.abs(gradients).sum(axis=2) * joint_change[:, None]
     rows, columns = np.nonzero(np.isfinite(slack) & (slack <= reachable))
     return rows, gradients[rows, columns], np.maximum(slack[rows, columns], 0.0)
+
+
+def _separation_rates(pairs, near, distances, witnesses, jacobians):
+    """(R, nq) m/rad: the rate of the distance of each pair ``near`` (R indices into ``pairs``, a
+    :class:`_PairGeometry`), from its ``distances`` (R,) m, coal's ``witnesses`` (R of: nearest point on
+    the first geometry, on the second, normal from the first to the second; base frame, m) and the
+    joint Jacobians (R, 6, nv) at its configuration (``pin.computeJointJacobians``: world frame, the
+    spatial velocity at the origin): the second point's velocity along the separating normal less the
+    first's, per joint. The normal is the nearest points' difference, coal's own where the two overlap
+    (the difference then points from the second into the first) or touch. A point ``p`` fixed to a
+    joint moves at ``v_0 + w x p`` (``(v_0, w)``: the Jacobian's columns of the joints that carry it),
+    so ``n . v = n . v_0 + (p x n) . w``; a box does not move."""
+    points_first, points_second, coal_normals = (np.array(column, dtype=float) for column in zip(*witnesses))
+    normals = points_second - points_first
+    length = np.sqrt(np.einsum("ij,ij->i", normals, normals))
+    apart = (length > 1e-9) & (distances > 0.0)
+    normals = np.where(apart[:, None], normals / np.where(apart, length, 1.0)[:, None], coal_normals)
+    linear, angular = jacobians[:, :3], jacobians[:, 3:]
+    carried = pairs.carried_by
+
+    def moment(points):  # p x n per row
+        return np.column_stack([points[:, 1] * normals[:, 2] - points[:, 2] * normals[:, 1],
+                                points[:, 2] * normals[:, 0] - points[:, 0] * normals[:, 2],
+                                points[:, 0] * normals[:, 1] - points[:, 1] * normals[:, 0]])
+
+    along = np.einsum("ri,rin->rn", normals, linear)
+    first = (along + np.einsum("ri,rin->rn", moment(points_first), angular)) * carried[pairs.joint_first[near]]
+    second = (along + np.einsum("ri,rin->rn", moment(points_second), angular)) * carried[pairs.joint_second[near]]
+    return second - first
