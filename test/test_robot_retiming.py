@@ -9,6 +9,7 @@ import pytest
 from peakforce_ros.errors import InfeasibleError, InvalidRequestError
 from peakforce_ros.robot import RobotModel, base_wrench, quintic_resample
 from peakforce_ros.robot.joint_limits import JointLimits
+from peakforce_ros.robot.interpolation import quintic_at
 from peakforce_ros.robot.retiming import (DEFAULT_GRIDPOINTS, LIMIT_SAFETY, METHODS, joint_path, retime_min_peak_force,
                                           shortest_duration)
 from peakforce_ros.robot.toppra_timing import _TimingProblem, time_optimal_duration
@@ -38,7 +39,7 @@ def _check_samples(robot, result, q_start, q_goal, duration, gravity=(0.0, 0.0, 
     assert result.peak_base_force == pytest.approx(wrench.peak_force, rel=1e-6)
     # acceleration-continuous output: the controller's quintic interpolation adds next to nothing
     fine = quintic_resample(samples.t, samples.positions, samples.velocities, samples.accelerations, 1000.0)
-    assert base_wrench(robot, *fine, gravity).peak_force <= result.peak_base_force * 1.005
+    assert base_wrench(robot, *fine, gravity).peak_force <= result.peak_base_force * (1.0 + 1e-6)
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -246,21 +247,95 @@ def test_unknown_method_is_refused_by_name():
         retime_min_peak_force(slider(), [[0.0], [1.0]], 2.0, method="fastest")
 
 
-def test_the_grid_through_the_spline_knots_keeps_the_peak_at_the_bound(arms):
-    """A densified polyline (the planner's near-optimal joint paths are such): the natural spline
-    bends hardest at its knots; with them in the grid the output's peak is the bound (0.5 %), on
-    the uniform grid alone it exceeds it by 7 %."""
+def _densified_polyline():
+    """A densified polyline through four corners (the planner's near-optimal joint paths are such):
+    its natural spline bends hardest at its 25 knots."""
     q0 = np.array([0.2, -1.2, 1.0, -1.4, -1.5, 0.1])
     corners = q0 + np.array([[0.0] * 6, [0.4, 0.3, -0.2, 0.1, 0.2, 0.3], [0.5, 0.8, -0.3, 0.5, 0.1, 0.6],
                              [1.0, 0.9, -0.6, 0.6, 0.5, 0.8]])
     fine = np.linspace(0.0, len(corners) - 1.0, 8 * (len(corners) - 1) + 1)
-    path = joint_path(np.column_stack([np.interp(fine, np.arange(len(corners)), corners[:, j]) for j in range(6)]))
+    return joint_path(np.column_stack([np.interp(fine, np.arange(len(corners)), corners[:, j]) for j in range(6)]))
+
+
+def _interpolated_peak(robot, trajectory, rate_hz):
+    """The base force peak (N) of the controller's quintic interpolation of ``trajectory`` at ``rate_hz``."""
+    _, q, qd, qdd = quintic_resample(trajectory.t, trajectory.positions, trajectory.velocities,
+                                     trajectory.accelerations, rate_hz)
+    return base_wrench(robot, np.arange(len(q)), q, qd, qdd).peak_force
+
+
+def test_the_grid_through_the_spline_knots_keeps_the_peak_near_the_bound(arms):
+    """With the knots in the grid the output's peak is within 2 % of the bound (1.41 %: the bound holds at
+    the grid points of a timing with steps in path acceleration, the output is its acceleration-continuous
+    average as the controller interpolates it); on the uniform grid alone it exceeds it by 7.4 %."""
+    path = _densified_polyline()
     through_knots = retime_min_peak_force(arms["ur5"], path, 3.0, output_rate_hz=RATE)
     uniform = retime_min_peak_force(arms["ur5"], path, 3.0, output_rate_hz=RATE,
                                     gridpoints=np.linspace(*path.path_interval, DEFAULT_GRIDPOINTS + 1))
-    assert through_knots.peak_base_force <= through_knots.force_bound * 1.01
+    assert through_knots.peak_base_force <= through_knots.force_bound * 1.02
     assert uniform.peak_base_force > uniform.force_bound * 1.05
     assert through_knots.peak_base_force < 0.95 * uniform.peak_base_force
+
+
+@pytest.mark.parametrize("uniform_grid", [False, True])
+def test_the_reported_peak_is_the_peak_of_the_controllers_interpolation(arms, uniform_grid):
+    """The output gets a sample where the base force of its quintic interpolation peaks between samples:
+    at 10 kHz the interpolation peaks at the reported force to 1e-5 and never above it, nor at 1 kHz (without
+    that sample the interpolation at 1 kHz peaked 0.9 % above the reported force on the grid through the
+    knots, where it smooths over the spline's corners). The sample leaves the interpolation as it was."""
+    ur5 = arms["ur5"]
+    path = _densified_polyline()
+    grid = np.linspace(*path.path_interval, DEFAULT_GRIDPOINTS + 1) if uniform_grid else DEFAULT_GRIDPOINTS
+    result = retime_min_peak_force(ur5, path, 3.0, output_rate_hz=RATE, gridpoints=grid)
+    samples = result.trajectory
+    reported = result.peak_base_force
+    assert base_wrench(ur5, samples.t, samples.positions, samples.velocities, samples.accelerations).peak_force == \
+        pytest.approx(reported, rel=1e-12)
+    fine = np.linspace(0.0, 3.0, 30001)
+    _, q, qd, qdd = quintic_at(samples.t, samples.positions, samples.velocities, samples.accelerations, fine)
+    interpolated = base_wrench(ur5, fine, q, qd, qdd).force_norm
+    assert np.max(interpolated) == pytest.approx(reported, rel=1e-5)
+    assert np.max(interpolated) <= reported * (1.0 + 1e-9)
+    assert _interpolated_peak(ur5, samples, 1000.0) <= reported * (1.0 + 1e-9)
+    # the uniform samples without the peak sample interpolate to the same motion
+    uniform = np.abs(samples.t / WINDOW - np.round(samples.t / WINDOW)) < 1e-9
+    assert np.count_nonzero(~uniform) <= 1
+    _, q_u, qd_u, qdd_u = quintic_at(samples.t[uniform], samples.positions[uniform], samples.velocities[uniform],
+                                     samples.accelerations[uniform], fine)
+    np.testing.assert_allclose(q_u, q, atol=1e-12)
+    np.testing.assert_allclose(qdd_u, qdd, atol=1e-8)
+
+
+def test_the_peak_sample_is_found_inside_a_suspect_interval_away_from_the_sampled_maxima():
+    """Samples whose quintic interpolation bulges inside two intervals (one sample moved by 1 urad, as the
+    interpolation departs from the motion where the path has a spline knot) on the flank of the sampled
+    force's peak (5.6 % below it): searched as suspects, the intervals give the interpolation's true peak
+    (a 100 kHz reference, to 1e-4) as a new sample, and the interpolation stays as it was; not searched, the bulge
+    is missed."""
+    from peakforce_ros.robot.retiming import with_peak_sample
+
+    robot = RobotModel.paper_two_link()
+    t = np.linspace(0.0, 2.0, 201)
+    s = t / 2.0
+    dq = np.array([0.3, 0.6])
+    q = np.array([0.2, -2.0]) + np.outer(10 * s**3 - 15 * s**4 + 6 * s**5, dq)
+    qd = np.outer((30 * s**2 - 60 * s**3 + 30 * s**4) / 2.0, dq)
+    qdd = np.outer((60 * s - 180 * s**2 + 120 * s**3) / 4.0, dq)
+    q[150] += 1e-6  # t = 1.5 s; min-jerk's force peaks at 1.61 s here
+    force = base_wrench(robot, t, q, qd, qdd).force_norm
+    fine = np.linspace(1.49, 1.51, 2001)
+    _, q_f, qd_f, qdd_f = quintic_at(t, q, qd, qdd, fine)
+    reference = base_wrench(robot, fine, q_f, qd_f, qdd_f).force_norm.max()
+    assert reference > 1.03 * force.max()  # the bulge is the motion's peak; the samples do not show it
+    missed = with_peak_sample(robot, t, q, qd, qdd, force)  # (a sample at min-jerk's own smooth peak only)
+    assert missed[4] == pytest.approx(force.max(), rel=1e-4) and missed[4] < reference / 1.03
+    t_new, q_new, qd_new, qdd_new, peak = with_peak_sample(robot, t, q, qd, qdd, force, suspects=[149, 150])
+    added = np.setdiff1d(t_new, t)
+    assert len(t_new) == len(t) + 1 and 1.49 < added[0] < 1.51
+    assert reference * (1.0 - 1e-4) < peak <= reference * (1.0 + 1e-12)  # measured 1.8e-5 below
+    _, q_again, _, qdd_again = quintic_at(t_new, q_new, qd_new, qdd_new, fine)
+    np.testing.assert_allclose(q_again, q_f, atol=1e-12)
+    np.testing.assert_allclose(qdd_again, qdd_f, rtol=1e-7, atol=1e-7)
 
 
 def test_the_cone_program_reuses_its_solver_with_the_same_answers():

@@ -61,6 +61,35 @@ def test_planned_check_recomputes_the_peak_at_1khz(robot):
     assert planned_level(bad, 0.01, 0.05, 1e-3) == DiagnosticStatus.ERROR
 
 
+def _corner_motion(t, peak_time, peak_acceleration):
+    """Joint line from Q0 towards Q1 whose path acceleration rises linearly to ``peak_acceleration`` at
+    ``peak_time`` s and falls linearly after it (a corner there, as at a spline knot of a re-timed path)."""
+    a, tp = peak_acceleration, peak_time
+    u = np.maximum(t - tp, 0.0)
+    early = t <= tp
+    s = np.where(early, a * t**3 / (6 * tp), a * tp**2 / 6 + a * tp * u / 2 + a * (u**2 / 2 - u**3 / (6 * tp)))
+    sd = np.where(early, a * t**2 / (2 * tp), a * tp / 2 + a * (u - u**2 / (2 * tp)))
+    sdd = np.where(early, a * t / tp, a * (1 - u / tp))
+    dq = np.subtract(Q1, Q0)
+    return np.asarray(Q0) + np.outer(s, dq), np.outer(sd, dq), np.outer(sdd, dq)
+
+
+def test_planned_check_reads_a_peak_at_a_sample_between_two_ticks(robot):
+    """A plan whose force peaks at a corner on one of its samples, 0.5 ms from the nearest 1 kHz tick:
+    the check reads that peak (its recomputed force at the plan's own times), not 0.05 % less."""
+    peak_time = 1.0055
+    t = np.union1d(np.linspace(0.0, 2.0, 201), [peak_time])
+    q, qd, qdd = _corner_motion(t, peak_time, 0.05)
+    planned = base_wrench(robot, t, q, qd, qdd)
+    assert np.argmax(planned.force_norm) == np.searchsorted(t, peak_time)
+    planned_arrays = messages.wrench_profile_from_msg(messages.wrench_profile_to_msg(planned, messages.seconds_to_time(0.0)))
+    check = check_planned(robot, arrays(t, q, qd, qdd), planned_arrays, 1000.0, (0.0, 0.0, 0.0))
+    assert check.profile.peak_force < planned.peak_force * (1.0 - 1e-4)  # the 1 kHz ticks miss the corner
+    assert check.measured_peak_force == pytest.approx(planned.peak_force, rel=1e-9)
+    assert check.relative_error < 1e-9
+    assert planned_level(check, 0.01, 0.05, 1e-3) == DiagnosticStatus.OK
+
+
 def test_executed_check_differentiates_joint_states(robot):
     """Positions at 100 Hz with jittered stamps, differentiated twice, give the analytic peak within 0.5 %."""
     rng = np.random.default_rng(3)

@@ -105,15 +105,30 @@ def sample_step(duration, rate_hz) -> float:
 
 
 def averaged_samples(path, timing: PathTiming, duration, rate_hz):
-    """Joint samples of ``timing``, made acceleration-continuous and aligned with the samples.
+    """Joint samples (t, q, qd, qdd) of ``timing`` (:func:`averaged_path_samples`)."""
+    t, s, sd, sdd = averaged_path_samples(path, timing, duration, rate_hz)
+    return (t, *joint_samples(path, s, sd, sdd))
+
+
+def joint_samples(path, s, sd, sdd):
+    """(q, qd, qdd) (N, nq) rad, rad/s, rad/s^2 along ``path`` at path parameters ``s`` (N,) moving at
+    rates ``sd``, ``sdd`` (the chain rule)."""
+    dq = path(s, 1)
+    return path(s), dq * sd[:, None], path(s, 2) * (sd**2)[:, None] + dq * sdd[:, None]
+
+
+def averaged_path_samples(path, timing: PathTiming, duration, rate_hz):
+    """Path samples of ``timing``, made acceleration-continuous and aligned with the samples.
 
     With ``h = duration / ceil(duration * rate_hz)`` (at most ``1 / rate_hz``): the timing is
     slowed down to ``duration - h``; its path speed at the multiples of h is joined linearly
     (constant path acceleration on each sample interval, the interval's mean of the timing's;
     the path parameter rescaled by about 1e-5 so that it ends exactly at the goal) and the
     result is averaged over a window h. The path parameter is then a cubic in t on every sample
-    interval, so a controller's quintic interpolation of the samples follows it. Returns
-    (t, q, qd, qdd): ``t`` = multiples of h on [0, duration]; rest at both ends.
+    interval, so a controller's quintic interpolation of the joint samples follows it, except
+    on an interval where the path has a spline knot (:func:`knot_intervals`). Returns
+    (t, s, sd, sdd): ``t`` = multiples of h on [0, duration], the path parameter and its first
+    two rates there; rest at both ends.
     """
     h = sample_step(duration, rate_hz)
     steps = int(round(duration / h))
@@ -138,8 +153,17 @@ def averaged_samples(path, timing: PathTiming, duration, rate_hz):
     s[0], s[-1] = s0, s1
     t = h * np.arange(steps + 1)
     t[-1] = duration
-    dq = path(s, 1)
-    q = path(s)
-    qd = dq * sd[:, None]
-    qdd = path(s, 2) * (sd**2)[:, None] + dq * sdd[:, None]
-    return t, q, qd, qdd
+    return t, s, sd, sdd
+
+
+def knot_intervals(path, s) -> np.ndarray:
+    """Indices k (increasing) of the sample intervals [t_k, t_k+1] on which the motion with path
+    parameters ``s`` (N,) at the samples (non-decreasing) passes an interior spline knot of
+    ``path`` (``ss_waypoints``). There the third derivative of the cubic spline jumps, which a
+    controller's quintic interpolation of the joint samples smooths over: its base force departs
+    from the motion's, up to a few per cent above the samples' on a re-timed path."""
+    knots = np.asarray(getattr(path, "ss_waypoints", ()), dtype=float).reshape(-1)
+    inner = knots[(knots > s[0]) & (knots < s[-1])]
+    if not len(inner):
+        return np.empty(0, dtype=int)
+    return np.unique(np.clip(np.searchsorted(s, inner, side="right") - 1, 0, len(s) - 2))

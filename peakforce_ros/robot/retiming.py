@@ -6,8 +6,9 @@ time-optimal timing under a force polytope with the smallest bound that takes th
 (:mod:`.toppra_timing`, a secant search, 1-11 TOPP-RA runs). Both use TOPP-RA's discretisation
 (:data:`DEFAULT_GRIDPOINTS` stages, constant path acceleration per stage, the constraints at
 both ends of every stage). The output is then made acceleration-continuous for the controller's
-quintic interpolation (:func:`.path_timing.averaged_samples`). The reported peak is RNEA on the
-output samples (what the arm is asked to do), not the bound. The geometric paths are
+quintic interpolation (:func:`.path_timing.averaged_path_samples`), and it gets a sample where the
+base force of that interpolation peaks between samples (:func:`with_peak_sample`). The reported peak
+is RNEA on the output samples, which is then the peak of what the arm executes, not the bound. The geometric paths are
 :mod:`.geometric_path`'s; the shortest duration is the time-optimal one under the joint limits
 (:func:`.toppra_timing.time_optimal_duration`).
 """
@@ -23,9 +24,10 @@ from peakforce_ros.cm_planner.problem import as_positive_float
 from peakforce_ros.errors import InfeasibleError, InvalidRequestError
 from peakforce_ros.robot.geometric_path import (as_joint_path, joint_path, joint_path_from_samples,
                                                 path_limit_violation)
-from peakforce_ros.robot.interpolation import JointTrajectorySamples
+from peakforce_ros.robot.interpolation import JointTrajectorySamples, quintic_at
 from peakforce_ros.robot.joint_limits import JointLimits
-from peakforce_ros.robot.path_timing import PathTiming, averaged_samples, sample_step, timing_grid
+from peakforce_ros.robot.path_timing import (PathTiming, averaged_path_samples, averaged_samples, joint_samples,
+                                            knot_intervals, sample_step, timing_grid)
 from peakforce_ros.robot.cone_timing import ConeSolverError, min_force_timing_cone
 from peakforce_ros.robot.path_dynamics import CONDITIONING_SPEED, LIMIT_SAFETY, imposed_joint_bounds
 from peakforce_ros.robot.toppra_timing import (DEFAULT_GRIDPOINTS, POLYGON_EDGES, SPHERE_DIRECTIONS, force_directions,
@@ -133,7 +135,8 @@ def retime_min_peak_force(robot, path, duration, gravity=(0.0, 0.0, 0.0), limits
         timing = force_minimal_timing(robot, path, duration - window, gravity, limits, grid, rel_tol,
                                       velocity_scale, acceleration_scale, method)
         runs += timing.runs
-        t, q, qd, qdd = averaged_samples(path, timing, duration, output_rate_hz)
+        t, s, sd, sdd = averaged_path_samples(path, timing, duration, output_rate_hz)
+        q, qd, qdd = joint_samples(path, s, sd, sdd)
         v_ratio = _largest_ratio(qd, limits.velocity)
         a_ratio = _largest_ratio(qdd, limits.acceleration)
         conditioning = np.abs(qd[:, ~np.isfinite(limits.velocity)])
@@ -153,8 +156,74 @@ def retime_min_peak_force(robot, path, duration, gravity=(0.0, 0.0, 0.0), limits
             f"acceleration ratio {a_ratio:.4g}); a longer duration than {duration:.6g} s may fit"
         )
     wrench = base_wrench(robot, t, q, qd, qdd, gravity)
-    return Retiming(JointTrajectorySamples(t, q, qd, qdd), wrench.peak_force, timing.force_bound, duration,
-                    v_ratio, a_ratio, runs)
+    t, q, qd, qdd, peak = with_peak_sample(robot, t, q, qd, qdd, wrench.force_norm, gravity, knot_intervals(path, s))
+    return Retiming(JointTrajectorySamples(t, q, qd, qdd), peak, timing.force_bound, duration, v_ratio, a_ratio, runs)
+
+
+#: Sample intervals next to a local maximum of the sampled base force within this fraction of the largest are searched.
+PEAK_SEARCH_FRACTION = 0.01
+#: Intervals given as suspect (a spline knot inside) are searched where one end is within this fraction of the largest.
+SUSPECT_SEARCH_FRACTION = 0.1
+#: Points evaluated inside each searched sample interval (then one more, at the vertex of a parabola through the best three).
+PEAK_SEARCH_POINTS = 12
+#: A peak found closer than this (s) to a sample gets no sample of its own.
+PEAK_SAMPLE_SEPARATION = 1e-6
+
+
+def with_peak_sample(robot, t, q, qd, qdd, force_norm, gravity=(0.0, 0.0, 0.0), suspects=()):
+    """The samples (t, q, qd, qdd) with one more where the base force of their quintic interpolation
+    (what a joint trajectory controller executes) peaks between two samples above the sampled peak,
+    and that peak (N): ``(t, q, qd, qdd, peak)``; the samples unchanged when it peaks at a sample.
+
+    ``force_norm`` (N,) N: the base force at the samples (``gravity`` (3,) m/s^2, base frame).
+    ``suspects``: indices k of sample intervals [t_k, t_k+1] on which the interpolation may depart
+    from a smooth motion (:func:`.path_timing.knot_intervals`). Searched: the intervals next to each
+    local maximum of the sampled force within :data:`PEAK_SEARCH_FRACTION` of the largest (a smooth
+    peak between samples lies there), and the suspect intervals with an end within
+    :data:`SUSPECT_SEARCH_FRACTION` of it; :data:`PEAK_SEARCH_POINTS` points inside each, and the vertex
+    of the parabola through the highest and its neighbours (to about 1e-5 of the interpolation's peak).
+    The highest point becomes a sample, with
+    the interpolation's own position, velocity and acceleration there: that leaves the interpolation
+    as it was (a quintic through its own values and two derivatives is itself), and the reported peak
+    is the peak of the executed motion, not only of the samples (on re-timed box plans the controller's
+    interpolation peaked up to 3 % above the samples).
+    """
+    t = np.asarray(t, dtype=float)
+    top = float(np.max(force_norm)) if len(force_norm) else 0.0
+    if len(t) < 3:
+        return t, q, qd, qdd, top
+    inner = np.arange(1, len(t) - 1)
+    value = force_norm[inner]
+    local = inner[(value >= force_norm[inner - 1]) & (value >= force_norm[inner + 1])
+                  & (value >= (1.0 - PEAK_SEARCH_FRACTION) * top)]
+    suspects = np.asarray(suspects, dtype=int).reshape(-1)
+    ends = np.maximum(force_norm[suspects], force_norm[suspects + 1]) if len(suspects) else np.empty(0)
+    intervals = np.union1d(np.concatenate([local - 1, local]), suspects[ends >= (1.0 - SUSPECT_SEARCH_FRACTION) * top])
+    if not len(intervals):
+        return t, q, qd, qdd, top
+    fractions = np.arange(1, PEAK_SEARCH_POINTS + 1) / (PEAK_SEARCH_POINTS + 1.0)
+    step = t[intervals + 1] - t[intervals]
+    times = (t[intervals, None] + fractions[None, :] * step[:, None]).reshape(-1)
+    _, q_at, qd_at, qdd_at = quintic_at(t, q, qd, qdd, times)
+    force = base_wrench(robot, times, q_at, qd_at, qdd_at, gravity).force_norm
+    best = int(np.argmax(force))
+    if 0 < best % PEAK_SEARCH_POINTS < PEAK_SEARCH_POINTS - 1:  # the parabola through the best and its neighbours
+        left, middle, right = force[best - 1: best + 2]
+        curvature = left - 2.0 * middle + right
+        if curvature < 0.0:
+            spacing = times[best + 1] - times[best]
+            vertex = np.array([times[best] + 0.5 * spacing * (left - right) / curvature])
+            _, q_v, qd_v, qdd_v = quintic_at(t, q, qd, qdd, vertex)
+            force_v = base_wrench(robot, vertex, q_v, qd_v, qdd_v, gravity).force_norm
+            if force_v[0] > force[best]:
+                times, force = np.append(times, vertex), np.append(force, force_v)
+                q_at, qd_at, qdd_at = np.vstack([q_at, q_v]), np.vstack([qd_at, qd_v]), np.vstack([qdd_at, qdd_v])
+                best = len(times) - 1
+    if force[best] <= top or np.min(np.abs(t - times[best])) < PEAK_SAMPLE_SEPARATION:
+        return t, q, qd, qdd, top
+    at = int(np.searchsorted(t, times[best]))
+    q, qd, qdd = (np.insert(x, at, y[best], axis=0) for x, y in ((q, q_at), (qd, qd_at), (qdd, qdd_at)))
+    return np.insert(t, at, times[best]), q, qd, qdd, float(force[best])
 
 
 def shortest_duration(robot, path, limits=None, output_rate_hz=100.0, gridpoints=DEFAULT_GRIDPOINTS) -> float:

@@ -149,7 +149,9 @@ def check_planned(robot, trajectory: messages.TrajectoryArrays, planned: message
     ``frame`` (a frame fixed to the robot's root; empty: the root), and compare with ``planned``.
     ``gravity`` (3,) m/s^2 in the root frame.
 
-    The peak is the recomputed one at ``rate_hz``; the profile deviation compares ``planned`` at its own
+    The peak is the largest recomputed one, at ``rate_hz`` and at the planned profile's own times (a
+    re-timed plan's force can peak at a sample between two ticks of ``rate_hz``, where the cubic spline
+    of its path bends hardest: at ``rate_hz`` alone a correct plan read up to 0.8 % low); the profile deviation compares ``planned`` at its own
     sample times with the wrench of the same interpolation evaluated there (RNEA at the trajectory's
     sample itself where the times coincide), not with the ``rate_hz`` profile interpolated linearly: a
     zero-order-hold CM plan's force reverses at its switching times, which a minimum-time plan's samples
@@ -176,6 +178,7 @@ def check_planned(robot, trajectory: messages.TrajectoryArrays, planned: message
         else:
             measured_at_planned = np.column_stack([np.interp(planned.t, t_fine, profile.force[:, i]) for i in range(3)])
         deviation = float(np.max(np.linalg.norm(measured_at_planned - planned.force, axis=1)))
+        measured_peak = max(measured_peak, float(np.max(np.linalg.norm(measured_at_planned, axis=1))))
     return PlannedCheck(
         planned_peak_force=planned_peak, measured_peak_force=measured_peak,
         relative_error=relative_error(measured_peak, planned_peak), drift=integration_drift(trajectory, rate_hz),
