@@ -275,22 +275,26 @@ class _ConeStep:
         acceleration = limits.acceleration * LIMIT_SAFETY
         lower, upper = limits.lower + LIMIT_MARGIN, limits.upper - LIMIT_MARGIN
         reach_q = rho * np.abs(basis[0]).sum(axis=1)  # (M,) the largest joint change at each sample
-        for j in range(nq):
-            for sign, room in ((1.0, upper[j] - q[:, j]), (-1.0, q[:, j] - lower[j])):
-                near = np.flatnonzero(room <= reach_q)
-                entries(np.arange(near.size), q_col[near, j], sign)
-                close(np.maximum(room[near], 0.0))
-            rates = []
-            if np.isfinite(velocity[j]):
-                rates.append((basis[1] * sd[:, None], qd[:, j], velocity[j]))
-            if np.isfinite(acceleration[j]):
-                rates.append((basis[2] * (sd**2)[:, None] + basis[1] * sdd[:, None], qdd[:, j], acceleration[j]))
-            for block, value, bound in rates:
-                change = rho * np.abs(block).sum(axis=1)
-                for sign, room in ((1.0, bound - value), (-1.0, bound + value)):
-                    near = np.flatnonzero(room <= change)
-                    entries(np.arange(near.size)[:, None], w_col[:, j][None, :], sign * block[near])
-                    close(np.maximum(room[near], 0.0))
+        speed_block = basis[1] * sd[:, None]  # (M, free): the joint speed's change per dW
+        acceleration_block = basis[2] * (sd**2)[:, None] + basis[1] * sdd[:, None]
+        # room (nq, 6, M) per joint, kind (position above and below, speed, acceleration: each up and
+        # down) and sample; rows in that order (joint, kind, sample), where a step within rho can use it up
+        room = np.stack([upper[:, None] - q.T, q.T - lower[:, None], velocity[:, None] - qd.T, velocity[:, None] + qd.T,
+                         acceleration[:, None] - qdd.T, acceleration[:, None] + qdd.T], axis=1)
+        change = np.stack([reach_q, reach_q] + [rho * np.abs(speed_block).sum(axis=1)] * 2
+                          + [rho * np.abs(acceleration_block).sum(axis=1)] * 2)  # (6, M)
+        bounded = np.column_stack([np.ones((nq, 2), dtype=bool), np.repeat(np.isfinite(velocity)[:, None], 2, 1),
+                                   np.repeat(np.isfinite(acceleration)[:, None], 2, 1)])  # (nq, 6)
+        near = (room <= change[None]) & bounded[:, :, None]
+        joint, kind, sample = np.nonzero(near)
+        limit_rows = np.arange(len(joint))
+        sign = np.where(kind % 2 == 0, 1.0, -1.0)
+        position = kind < 2
+        entries(limit_rows[position], q_col[sample[position], joint[position]], sign[position])
+        rate = ~position
+        block = np.where((kind[rate] < 4)[:, None], speed_block[sample[rate]], acceleration_block[sample[rate]])
+        entries(limit_rows[rate][:, None], w_col[:, joint[rate]].T, sign[rate][:, None] * block)
+        close(np.maximum(room[near], 0.0))
         self.trust_start = closed[0]
         for sign in (1.0, -1.0):  # trust region |dW| <= rho
             entries(np.arange(n_w), np.arange(n_w), sign)
@@ -306,13 +310,26 @@ class _ConeStep:
         mass = float(robot.total_mass)
         gravity = np.asarray(gravity, dtype=float).reshape(3)
         force_at = np.arange(0, M, 2)
-        jacobians = {k: np.array(pin.jacobianCenterOfMass(model, data, q[k], False)) for k in force_at}
+        # (C, 3, nq): the CM Jacobians at the force samples
+        jacobians = np.array([np.array(pin.jacobianCenterOfMass(model, data, q[k], False)) for k in force_at])
+        accelerations = []
         for i in force_at:
             pin.centerOfMass(model, data, q[i], qd[i], qdd[i], False)
-            entries(0, self.col_f, -1.0)
-            for k, weight in ((2 if i == 0 else i - 2, 1.0), (i, -2.0), (M - 3 if i == M - 1 else i + 2, 1.0)):
-                entries(np.arange(1, 4)[:, None], q_col[k][None, :], -mass * weight / (2.0 * h) ** 2 * jacobians[k])
-            close(np.concatenate([[0.0], mass * (np.array(data.acom[0]) - gravity)]))
+            accelerations.append(np.array(data.acom[0]))
+        # per cone: its row 0 holds -F, rows 1-3 the second difference of J dq at (i - 2, i, i + 2)
+        # (reflected at both ends), in the order the rows were once added one cone at a time
+        count = len(force_at)
+        neighbours = np.column_stack([np.where(force_at == 0, 2, force_at - 2), force_at,
+                                      np.where(force_at == M - 1, M - 3, force_at + 2)])  # (C, 3) samples
+        weights = np.array([1.0, -2.0, 1.0])
+        base = closed[0] + 4 * np.arange(count)
+        cone_rows = np.broadcast_to(base[:, None, None, None] + np.arange(1, 4)[None, None, :, None], (count, 3, 3, nq))
+        cone_cols = np.broadcast_to(q_col[neighbours][:, :, None, :], (count, 3, 3, nq))
+        cone_values = -mass * weights[None, :, None, None] / (2.0 * h) ** 2 * jacobians[neighbours // 2]
+        rows.append(np.column_stack([base, cone_rows.reshape(count, -1)]).reshape(-1))
+        cols.append(np.column_stack([np.full(count, self.col_f), cone_cols.reshape(count, -1)]).reshape(-1))
+        values.append(np.column_stack([np.full(count, -1.0), cone_values.reshape(count, -1)]).reshape(-1))
+        close(np.column_stack([np.zeros(count), mass * (np.array(accelerations) - gravity)]))
         total = closed[0]
         self.A = sp.csc_matrix((np.concatenate(values), (np.concatenate(rows), np.concatenate(cols))),
                                shape=(total, self.col_f + 1))
