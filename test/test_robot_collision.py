@@ -126,6 +126,28 @@ def test_coal_distance_lower_bound_is_below_the_distance_beyond_the_margin(name)
 
 
 @pytest.mark.parametrize("name", ["ur5", "panda"])
+def test_hull_distance_lower_bound_is_below_the_mesh_distance_beyond_the_margin(name):
+    """What the certification from the links' convex hulls relies on: after a clear hull query with
+    the pair's margin m, coal's ``distance_lower_bound`` is at most the meshes' distance minus m."""
+    robot = _arm(name)
+    for q0, _, box in _scenes(robot, 6, seed=5):
+        for margin in (0.0, 0.01, 0.05):
+            checker = CollisionChecker(robot, [box], margin, self_margin=margin)
+            hulls, hull_data, results = checker._hull_geometry()
+            geometry, data = checker.geometry, checker.geometry_data
+            pin.updateGeometryPlacements(robot.model, checker.model_data, geometry, data, q0)
+            pin.updateGeometryPlacements(robot.model, checker.model_data, hulls, hull_data, q0)
+            clear = 0
+            for pair in range(len(geometry.collisionPairs)):
+                if pin.computeCollision(hulls, hull_data, pair):
+                    continue
+                clear += 1
+                distance = pin.computeDistance(geometry, data, pair).min_distance
+                assert results[pair].distance_lower_bound <= distance - margin + 1e-6
+            assert clear > 0
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda"])
 def test_in_collision_through_the_broad_phase_is_the_check_of_every_pair(name):
     """The broad phase skips only pairs that cannot be within their margin: near a box and near
     contact with itself, ``in_collision`` says what querying every pair says."""

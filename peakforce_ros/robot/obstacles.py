@@ -188,6 +188,7 @@ class CollisionChecker:
         self._sweep_request.break_distance = 0.0
         self._reach = np.full(count, 4)  # per pair, intervals its last margin-plus-sweep query certified
         self._test = None  # collision_test's function, once made
+        self._hulls = None  # (geometry, data, results) of the links' convex hulls for certifying, once made
         self._widened = {}  # extra margin (m) -> the widened checker
 
     @property
@@ -334,18 +335,47 @@ class CollisionChecker:
                 last += 1
         return last
 
+    def _hull_geometry(self):
+        """(geometry model, data, results) of the links' convex hulls (:func:`hull_geometry`) with the
+        pairs' plain margins and no contacts, made once per checker: a hull holds its mesh, so a hull
+        clear by some distance leaves its mesh clear by at least that much. None for a robot without
+        mesh geometries (its shapes are their own hulls)."""
+        if self._hulls is None:
+            if not any(isinstance(obj.geometry, coal.BVHModelBase) for obj in self.robot.collision_model.geometryObjects):
+                self._hulls = ()
+                return None
+            geometry = hull_geometry(self.robot, self)
+            data = geometry.createData()
+            for request, base in zip(data.collisionRequests, self._base_margins):
+                request.security_margin = float(base)
+                request.break_distance = 0.0
+                request.enable_contact = False
+            self._hulls = (geometry, data, list(data.collisionResults))
+        return self._hulls or None
+
     def _certify_from(self, k, pairs, q_k, upper, lower, certified_until):
         """Certify ``pairs`` (pair indices, ascending) clear from sample interval k on, as far as each
         one's clearance at ``q_k`` covers its sweep; updates ``certified_until`` (see motion_collision_run)
         and returns the pairs (a list, ascending) not certified on interval k.
 
-        Per pair, a query with the plain margin (in contact: the interval is checked sample by
-        sample, for this pair and the ones after it) gives coal's lower bound on the distance to
-        certify from; where that bound is too loose (near contact), a query with the margin plus the
-        sweep over the intervals the pair covered last time (doubled), then over this interval only."""
+        Per pair, the convex hulls first (:meth:`_hull_geometry`: a GJK query, cheaper than the mesh's
+        and with a tighter lower bound on the distance, which bounds the mesh's from below): a query
+        with the plain margin gives coal's lower bound to certify from, and where it certifies nothing,
+        a query with the margin plus the sweep over the intervals the pair covered last time (doubled).
+        Where the hulls certify nothing, the meshes as before: a query with the plain margin (in
+        contact: the interval is checked sample by sample, for this pair and the ones after it), its
+        lower bound, and where that is too loose (near contact), a query with the margin plus the
+        sweep over the intervals the pair covered last time (doubled), then over this interval only.
+        Either way a certified stretch is clear, so the first colliding fine sample found is the same."""
         self.checks += 1
+        model, model_data = self.robot.model, self.model_data
+        hulls = self._hull_geometry()
         geometry, data = self.geometry, self.geometry_data
-        pin.updateGeometryPlacements(self.robot.model, self.model_data, geometry, data, q_k)
+        update = pin.updateGeometryPlacements
+        if hulls is not None:
+            hulls, hull_data, hull_results = hulls
+            update(model, model_data, hulls, hull_data, q_k)
+        meshes_placed = False
         stop = k + CERTIFY_WINDOW
         # largest deviation of each joint from q_k over intervals k..m (m = k .. stop - 1), from the hulls
         deviation = np.maximum.accumulate(np.maximum(upper[k:stop] - q_k, q_k - lower[k:stop]), axis=0)
@@ -355,10 +385,24 @@ class CollisionChecker:
         pairs = pairs.tolist()
         uncertified = []
         for j, pair in enumerate(pairs):
-            if collides(geometry, data, pair):
-                return uncertified + pairs[j:]  # in contact at t_k: this interval is checked sample by sample
             column = sweeps[j]
-            covered = int(column.searchsorted(results[pair].distance_lower_bound - CERTIFICATE_SLACK))
+            covered = 0
+            if hulls is not None and not collides(hulls, hull_data, pair):
+                covered = int(column.searchsorted(hull_results[pair].distance_lower_bound - CERTIFICATE_SLACK))
+                if covered == 0:
+                    reach = max(1, min(int(reaches[pair]),
+                                       int(column.searchsorted(SWEEP_QUERY_LIMIT, side="right"))))
+                    request.security_margin = float(base_margins[pair] + column[reach - 1] + CERTIFICATE_SLACK)
+                    if not collides(hulls, hull_data, pair, request):
+                        bound = hull_results[pair].distance_lower_bound + column[reach - 1]
+                        covered = max(reach, int(column.searchsorted(bound)))
+            if covered == 0:  # the meshes, as without the hulls
+                if not meshes_placed:
+                    update(model, model_data, geometry, data, q_k)
+                    meshes_placed = True
+                if collides(geometry, data, pair):
+                    return uncertified + pairs[j:]  # in contact at t_k: this interval is checked sample by sample
+                covered = int(column.searchsorted(results[pair].distance_lower_bound - CERTIFICATE_SLACK))
             if covered == 0:
                 # the lower bound is too loose (it is, near contact): a query with the margin plus the
                 # sweep over as many intervals as the pair covered last time (doubled; sweeps up to
@@ -382,31 +426,53 @@ class CollisionChecker:
     def _first_contact_among(self, q_fine, begin, end, pairs):
         """(index, pair) of the first fine sample in [begin, end) where one of ``pairs`` is in contact
         (plain margins), or None. Pair by pair, a run of fine samples is skipped when the pair is
-        clear at its first sample by its margin plus its sweep over the run (as in motion_collision_run)."""
+        clear at its first sample by its margin plus its sweep over the run (as in motion_collision_run),
+        and a fine sample when the pair's convex hulls are clear of each other by the margin (plus
+        CERTIFICATE_SLACK, beyond coal's tolerance); the meshes are queried where the hulls are not clear."""
         found = None
         request = self._sweep_request
         model, model_data, geometry, data = self.robot.model, self.model_data, self.geometry, self.geometry_data
+        hulls = self._hull_geometry()
+        screened = hulls is not None  # robots without meshes: the shapes only
+        if screened:
+            hulls, hull_data, _ = hulls
         update, collides = pin.updateGeometryPlacements, pin.computeCollision
         for pair in pairs:
             radii = self._sweep_radii[pair]
+            base = float(self._base_margins[pair])
             i, run = begin, 1
             stop = end if found is None else found[0]
             while i < stop:
                 self.checks += 1
                 q_i = q_fine[i]
-                update(model, model_data, geometry, data, q_i)
+                meshes_placed = False
+                if screened:
+                    update(model, model_data, hulls, hull_data, q_i)
                 if run > 1:
                     block = q_fine[i:min(i + run, stop)]
                     sweep = float(np.abs(block - q_i).max(axis=0) @ radii)
-                    request.security_margin = float(self._base_margins[pair] + sweep + CERTIFICATE_SLACK)
-                    if not collides(geometry, data, pair, request):
+                    request.security_margin = base + sweep + CERTIFICATE_SLACK
+                    clear = screened and not collides(hulls, hull_data, pair, request)
+                    if not clear:
+                        update(model, model_data, geometry, data, q_i)
+                        meshes_placed = True
+                        clear = not collides(geometry, data, pair, request)
+                    if clear:
                         i += len(block)
                         run *= 2
                         continue
                     run = 1
-                if collides(geometry, data, pair):
-                    found = (i, pair)
-                    break
+                if screened:
+                    request.security_margin = base + CERTIFICATE_SLACK
+                    clear = not collides(hulls, hull_data, pair, request)
+                else:
+                    clear = False
+                if not clear:
+                    if not meshes_placed:
+                        update(model, model_data, geometry, data, q_i)
+                    if collides(geometry, data, pair):
+                        found = (i, pair)
+                        break
                 i += 1
                 run = 2
         return found
@@ -476,7 +542,8 @@ class CollisionChecker:
         the 5-25 us a query takes on a UR5 or Panda among boxes) and, for a robot with mesh
         geometries, fewer mesh queries: the links' convex hulls (:func:`hull_geometry`) are queried
         first, every pair with :data:`HULL_MARGIN` on top of its margin, and the meshes only where a
-        hull pair comes that close. A hull holds its mesh, so hulls clear by that much leave the
+        hull pair comes that close (with the broad phase: that pair's meshes first, where they are in
+        contact the answer is known). A hull holds its mesh, so hulls clear by that much leave the
         meshes clear (beyond coal's tolerances): the answer is the meshes' query's. About a third
         less CPU for RRTConnect's and the shortcutting's checks on UR5 and Panda box scenes."""
         if self.empty:
@@ -508,11 +575,18 @@ class CollisionChecker:
                 return compute(model, hull_model_data, hulls, hull_data, q, True) and meshes(q)
         else:
             hull_manager = pin.BroadPhaseManager_NaiveCollisionManager(model, hulls, hull_data)
+            # the hull pair found in contact (the broad phase stops at it) is the mesh pair to query first
+            found = pin.CollisionCallBackDefault(hulls, hull_data, True)
+            geometry, geometry_data = self.geometry, self.geometry_data
+            update, one = pin.updateGeometryPlacements, pin.computeCollision
 
             def test(q):
                 self.checks += 1
-                return compute(model, hull_model_data, hull_manager, q, True) and meshes(q)
-            test.keep = (hulls, hull_data)  # the manager refers to them
+                if not compute(model, hull_model_data, hull_manager, found, q):
+                    return False
+                update(model, data, geometry, geometry_data, q)
+                return one(geometry, geometry_data, found.collisionPairIndex) or meshes(q)
+            test.keep = (hulls, hull_data)  # the manager and the callback refer to them
         return test
 
     def first_collision(self, qs) -> int:
