@@ -38,6 +38,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+import pinocchio as pin
 from scipy.interpolate import CubicSpline
 
 from peakforce_ros.cm_planner import CMProblem, minimum_time, plan
@@ -757,7 +758,7 @@ class _CandidatePool:
     def add(self, seed, sampled):
         """Queue ``sampled`` (a SampledPath, certified or not) for its re-timing (:meth:`best` re-times
         the paths that could win)."""
-        bound = 0.0 if self.request.options.minimum_time else _peak_lower_bound(self.request, sampled.path)
+        bound = 0.0 if self.request.options.minimum_time else _peak_lower_bound(self.request, sampled.path, self.limits)
         heapq.heappush(self.waiting, (bound, self._order, seed, sampled))
         self._order += 1
 
@@ -840,23 +841,80 @@ class _CandidatePool:
         return self.winner
 
 
-#: Chords of the CM path summed for :func:`_peak_lower_bound`, and the fraction of the bound kept (the
-#: peak is RNEA's at the output samples, the bound one on the continuous motion).
-BOUND_CHORDS = 64
+#: Points of the joint path at which :func:`_peak_lower_bound` evaluates the CM path, the fraction of the
+#: bound kept (the peak is RNEA's at the output samples, the bound one on the motion through these points)
+#: and the relative tolerance of its bisection (the bound returned is the lower end).
+BOUND_POINTS = 101
 BOUND_SAFETY = 0.9
+BOUND_TOLERANCE = 1e-3
 
 
-def _peak_lower_bound(request, path) -> float:
+def _peak_lower_bound(request, path, limits=None) -> float:
     """A lower bound (N) on the peak base force of any rest-to-rest timing of the joint ``path`` (a
-    toppra spline, rad) in the request's duration, without gravity (0 with it): along the CM's path,
-    of length at least ``l`` (the sum of BOUND_CHORDS chords, m), the tangential CM acceleration alone
-    reaches ``4 l / T^2`` (a rest-to-rest motion over ``l`` in ``T`` s), times the total mass, times
-    BOUND_SAFETY. On the random benchmark's UR5 box scenes the sampled paths' re-timed peaks are
-    1.3-5x this bound before BOUND_SAFETY."""
+    toppra spline, rad) in the request's duration, without gravity (0 with it).
+
+    At BOUND_POINTS points of the path (parameter s) Pinocchio's ``centerOfMass`` with ``q'(s)`` and
+    ``q''(s)`` in place of the joint velocity and acceleration gives the CM's ``c``, ``c'`` and ``c''``
+    (m, base frame). Any timing's CM acceleration has a tangential part ``d(v^2)/dsigma / 2`` (v the CM
+    speed, sigma the arc length of the CM path, summed over its chords) and a normal part ``kappa v^2``
+    (kappa = ``|c''_perp| / |c'|^2``, 1/m); a peak ``A`` (m/s^2) bounds both, and the joint velocity
+    limits (``limits``, default the request's) bound v by ``|c'| min_j v_j / |q'_j|``. The fastest
+    motion under those bounds (v^2 rising and falling by at most 2 A per metre, below
+    ``min(joint ceiling, A / kappa)``, at rest at both ends) takes longer as A shrinks; the least A for
+    which it takes at most T is found by bisection from ``4 l / T^2`` (the tangential part alone over
+    the length l, what bounds a straight path), times the total mass, times BOUND_SAFETY. On 115 sampled
+    paths of the random benchmark's UR5 and Panda box scenes the bound is 0.80 of the re-timed peak
+    (median, at most 0.85); the tangential part alone gave 0.44-0.50 (at most 0.75)."""
     if np.any(request.gravity != 0.0):
         return 0.0
     robot = request.robot
+    limits = joint_limits_of(request) if limits is None else limits
+    model, data = robot.model, robot.model.createData()
     s0, s1 = path.path_interval
-    centres = np.array([robot.cm_position_3d(q) for q in path(np.linspace(s0, s1, BOUND_CHORDS + 1))])
-    length = float(np.sum(np.linalg.norm(np.diff(centres, axis=0), axis=1)))
-    return BOUND_SAFETY * 4.0 * float(robot.total_mass) * length / float(request.duration) ** 2
+    s = np.linspace(s0, s1, BOUND_POINTS)
+    q, dq, ddq = path(s), path(s, 1), path(s, 2)
+    c, c1, c2 = (np.empty((BOUND_POINTS, 3)) for _ in range(3))
+    for i in range(BOUND_POINTS):
+        pin.centerOfMass(model, data, q[i], dq[i], ddq[i], False)
+        c[i], c1[i], c2[i] = data.com[0], data.vcom[0], data.acom[0]
+    chords = np.linalg.norm(np.diff(c, axis=0), axis=1)
+    sigma = np.concatenate(([0.0], np.cumsum(chords)))
+    duration = float(request.duration)
+    low = 4.0 * float(sigma[-1]) / duration**2  # m/s^2: the tangential part alone
+    speed = np.linalg.norm(c1, axis=1)  # |c'|, m per unit of s
+    moving = speed > 1e-9
+    tangent = np.where(moving[:, None], c1 / np.where(moving, speed, 1.0)[:, None], 0.0)
+    normal = np.linalg.norm(c2 - np.sum(c2 * tangent, axis=1)[:, None] * tangent, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rate = np.where(np.abs(dq) > 0.0, limits.velocity[None, :] / np.abs(dq), np.inf).min(axis=1)
+        joint_ceiling = (speed * rate) ** 2  # (m/s)^2
+        turn_ceiling = np.where(moving, np.where(normal > 0.0, speed**2 / normal, np.inf), 0.0)  # 1 / kappa, m
+
+    def fastest(peak):
+        """Duration (s) of the fastest motion along the CM path with both parts at most ``peak``."""
+        ceiling = np.minimum(joint_ceiling, peak * turn_ceiling)
+        ceiling[0] = ceiling[-1] = 0.0
+        ramp = 2.0 * peak * sigma
+        rising = ramp + np.minimum.accumulate(ceiling - ramp)
+        falling = np.minimum.accumulate((ceiling + ramp)[::-1])[::-1] - ramp
+        v = np.sqrt(np.maximum(np.minimum(rising, falling), 0.0))
+        pace = v[:-1] + v[1:]
+        with np.errstate(divide="ignore"):
+            return float(np.sum(np.where(chords > 0.0, 2.0 * chords / pace, 0.0)))
+
+    if not low > 0.0 or fastest(low) <= duration:
+        return BOUND_SAFETY * robot.total_mass * low
+    high = 2.0 * low
+    for _ in range(40):
+        if fastest(high) <= duration:
+            break
+        high *= 2.0
+    else:  # no peak fits (a standstill of the CM on the way): the tangential part alone
+        return BOUND_SAFETY * robot.total_mass * low
+    while high - low > BOUND_TOLERANCE * high:
+        middle = 0.5 * (low + high)
+        if fastest(middle) > duration:
+            low = middle
+        else:
+            high = middle
+    return BOUND_SAFETY * robot.total_mass * low
