@@ -162,7 +162,9 @@ def retime_min_peak_force(robot, path, duration, gravity=(0.0, 0.0, 0.0), limits
 
 #: Sample intervals next to a local maximum of the sampled base force within this fraction of the largest are searched.
 PEAK_SEARCH_FRACTION = 0.01
-#: Intervals given as suspect (a spline knot inside) are searched where one end is within this fraction of the largest.
+#: Suspect intervals (a spline knot inside) are probed at these fractions of their length, and searched where a
+#: probe is within SUSPECT_SEARCH_FRACTION of the largest force (samples and probes).
+SUSPECT_PROBES = np.array([0.25, 0.5, 0.75])
 SUSPECT_SEARCH_FRACTION = 0.1
 #: Points evaluated inside each searched sample interval (then one more, at the vertex of a parabola through the best three).
 PEAK_SEARCH_POINTS = 12
@@ -179,8 +181,9 @@ def with_peak_sample(robot, t, q, qd, qdd, force_norm, gravity=(0.0, 0.0, 0.0), 
     ``suspects``: indices k of sample intervals [t_k, t_k+1] on which the interpolation may depart
     from a smooth motion (:func:`.path_timing.knot_intervals`). Searched: the intervals next to each
     local maximum of the sampled force within :data:`PEAK_SEARCH_FRACTION` of the largest (a smooth
-    peak between samples lies there), and the suspect intervals with an end within
-    :data:`SUSPECT_SEARCH_FRACTION` of it; :data:`PEAK_SEARCH_POINTS` points inside each, and the vertex
+    peak between samples lies there), and the suspect intervals whose force at :data:`SUSPECT_PROBES` comes
+    within :data:`SUSPECT_SEARCH_FRACTION` of the largest (there the interpolation's force can rise 18 %
+    above both ends of the interval, seen on a Panda box plan); :data:`PEAK_SEARCH_POINTS` points inside each, and the vertex
     of the parabola through the highest and its neighbours (to about 1e-5 of the interpolation's peak).
     The highest point becomes a sample, with
     the interpolation's own position, velocity and acceleration there: that leaves the interpolation
@@ -196,9 +199,14 @@ def with_peak_sample(robot, t, q, qd, qdd, force_norm, gravity=(0.0, 0.0, 0.0), 
     value = force_norm[inner]
     local = inner[(value >= force_norm[inner - 1]) & (value >= force_norm[inner + 1])
                   & (value >= (1.0 - PEAK_SEARCH_FRACTION) * top)]
-    suspects = np.asarray(suspects, dtype=int).reshape(-1)
-    ends = np.maximum(force_norm[suspects], force_norm[suspects + 1]) if len(suspects) else np.empty(0)
-    intervals = np.union1d(np.concatenate([local - 1, local]), suspects[ends >= (1.0 - SUSPECT_SEARCH_FRACTION) * top])
+    suspects = np.unique(np.asarray(suspects, dtype=int).reshape(-1))
+    strong = suspects
+    if len(suspects):  # a first look at each suspect interval, at its quarter points
+        probes = (t[suspects, None] + SUSPECT_PROBES[None, :] * (t[suspects + 1] - t[suspects])[:, None]).reshape(-1)
+        _, q_p, qd_p, qdd_p = quintic_at(t, q, qd, qdd, probes)
+        probed = base_wrench(robot, probes, q_p, qd_p, qdd_p, gravity).force_norm.reshape(len(suspects), -1).max(axis=1)
+        strong = suspects[probed >= (1.0 - SUSPECT_SEARCH_FRACTION) * max(top, float(probed.max()))]
+    intervals = np.union1d(np.concatenate([local - 1, local]), strong)
     if not len(intervals):
         return t, q, qd, qdd, top
     fractions = np.arange(1, PEAK_SEARCH_POINTS + 1) / (PEAK_SEARCH_POINTS + 1.0)
