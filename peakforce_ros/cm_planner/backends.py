@@ -169,12 +169,15 @@ class ClarabelBackend:
             data = np.concatenate([_block_data(block) for block in blocks])[cached["permutation"]]
             solver = cached["solver"]
             # send only the entries that changed since the solver's last data (a moved via
-            # time changes a few columns of the via rows): Clarabel rescales just those
+            # time changes a few columns of the via rows): Clarabel rescales just those. Handed over
+            # as lists: Clarabel's binding reads a numpy array element by element through the
+            # sequence protocol (a numpy scalar each), a list of floats at about half that cost
             update = {}
             for name, values, key in (("q", program.c, "c"), ("A", data, "data"), ("b", b, "b")):
                 changed = np.flatnonzero(values != cached[key])
                 if changed.size:
-                    update[name] = (changed, values[changed]) if 2 * changed.size < values.size else values
+                    update[name] = ((changed.tolist(), values[changed].tolist()) if 2 * changed.size < values.size
+                                    else values.tolist())
                     cached[key] = values.copy()
             solver.update(**update, settings=self._settings(time_limit))
         else:
@@ -185,7 +188,8 @@ class ClarabelBackend:
             if inequality_count:
                 cones.append(clarabel.NonnegativeConeT(inequality_count))
             cones.extend(clarabel.SecondOrderConeT(size) for size in program.soc_dims)
-            solver = clarabel.DefaultSolver(sp.csc_matrix((n, n)), program.c, A, b, cones, self._settings(time_limit))
+            solver = clarabel.DefaultSolver(sp.csc_matrix((n, n)), program.c.tolist(), A, b.tolist(), cones,
+                                            self._settings(time_limit))
             if self.reuse:
                 self._solvers[signature] = {
                     "solver": solver,

@@ -42,6 +42,9 @@ from peakforce_ros.errors import GoalUnreachableError, InfeasibleError, InvalidR
 SINGULAR_MARGIN = 1e-6
 #: Largest CM error (m) of a redundant-arm configuration accepted as on the CM path.
 CM_TOLERANCE = 1e-8
+#: ``any()`` / ``max()`` of an array without the methods' Python wrappers (about 1-2 us a call, a few per
+#: projection step); the same values
+_any_true, _largest = np.logical_or.reduce, np.maximum.reduce
 
 
 def solve_small(matrix, rhs):
@@ -257,10 +260,10 @@ class RedundantMapping:
             toward = q_ref - q
             step = toward + jac.T @ solve(jac @ jac.T, residual - jac @ toward)
             trial = q + step
-            if ((trial < lower) | (trial > upper)).any():
+            if _any_true((trial < lower) | (trial > upper)):
                 step = self._limited_step(q, jac, residual, toward)
                 trial = None
-            norm = float(np.abs(step).max())
+            norm = float(_largest(np.abs(step)))
             if norm > max_step:
                 step *= max_step / norm
                 trial = None
@@ -324,7 +327,7 @@ class RedundantMapping:
             limited = np.flatnonzero(np.any((trial < lower) | (trial > upper), axis=1))
             for k in limited:
                 step[k] = self._limited_step(q_active[k], jac[k], residual[k], toward[k])
-            size = np.abs(step).max(axis=1)
+            size = _largest(np.abs(step), axis=1)
             scale = np.minimum(1.0, self.max_step / np.maximum(size, 1e-300))
             q[active] = np.minimum(np.maximum(q_active + step * scale[:, None], lower), upper)
             going_on = (size >= 1e-9) | (np.sqrt((residual**2).sum(axis=1)) >= CM_TOLERANCE)

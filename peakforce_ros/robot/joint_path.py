@@ -207,10 +207,11 @@ def optimise_joint_path(robot, times, cm_targets, q_init, fixed, limit_margin=LI
                             np.maximum(np.minimum(q[free] - lower[None, :], rho), 0.0).reshape(-1),
                             np.zeros(2 * m * d)])
         linear = np.concatenate([2.0 * (difference_t @ (np.diff(q, axis=0).reshape(-1))), np.full(2 * m * d, CM_ERROR_WEIGHT)])
+        # lists, not arrays: Clarabel's binding reads an array element by element (see cm_planner.backends)
         if solver is None:
-            solver = clarabel.DefaultSolver(hessian_upper, linear, constraints, b, cones, settings)
+            solver = clarabel.DefaultSolver(hessian_upper, linear.tolist(), constraints, b.tolist(), cones, settings)
         else:
-            solver.update(q=linear, A=constraints.data, b=b)
+            solver.update(q=linear.tolist(), A=constraints.data.tolist(), b=b.tolist())
         step = solved_step(solver.solve(), (m, nq))
         if step is None:
             rho *= 0.5
