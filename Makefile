@@ -9,7 +9,7 @@ PY := $(VENV)/bin/python
 VENV_STAMP := $(VENV)/.peakforce-setup-stamp
 BUILD_STAMP := install/.peakforce-build-stamp
 PIP_VERSION := 26.3
-BUILD_INPUTS := requirements.txt setup.py setup.cfg package.xml $(wildcard peakforce_interfaces/*.txt peakforce_interfaces/*.xml peakforce_interfaces/msg/* peakforce_interfaces/srv/* peakforce_interfaces/action/*) $(wildcard config/*.yaml config/urdf/* config/scenarios/* launch/*)
+BUILD_INPUTS := requirements.txt setup.py setup.cfg package.xml $(wildcard peakforce_interfaces/*.txt peakforce_interfaces/*.xml peakforce_interfaces/src/* peakforce_interfaces/python/* peakforce_interfaces/msg/* peakforce_interfaces/srv/* peakforce_interfaces/action/*) $(wildcard config/*.yaml config/urdf/* config/scenarios/* launch/*)
 # Every ROS process started from here stays on loopback, in its own domain.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
