@@ -51,7 +51,7 @@ def assert_same_objects(expected, found, path="response"):
 
 def test_the_bulk_converters_are_installed_on_import():
     for metaclass in (METACLASS, type(BaseWrenchProfile)):
-        assert getattr(metaclass, "_bulk_conversion", False)
+        assert getattr(metaclass, "_bulk_CONVERT_TO_PY", False)
         assert metaclass._CONVERT_TO_PY is not metaclass._GENERATED_CONVERT_TO_PY
 
 
@@ -116,7 +116,50 @@ def test_whichever_module_is_imported_first_each_converter_wraps_the_generated_o
               "profile = BaseWrenchProfile(plan_id='y')\n"
               "assert deserialize_message(serialize_message(profile), BaseWrenchProfile) == profile\n"
               "for cls in (PlanManeuver.Response, BaseWrenchProfile):\n"
-              "    assert type(cls)._bulk_conversion and type(cls)._CONVERT_TO_PY is not type(cls)._GENERATED_CONVERT_TO_PY\n"
+              "    assert type(cls)._bulk_CONVERT_TO_PY and type(cls)._CONVERT_TO_PY is not type(cls)._GENERATED_CONVERT_TO_PY\n"
               "print('ok')\n")
     run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
     assert run.returncode == 0 and run.stdout.strip().endswith("ok"), (run.returncode, run.stdout, run.stderr)
+
+
+def test_a_response_is_serialised_as_the_generated_converter_writes_it_also_with_samples_of_other_types():
+    """The bulk writer reads the samples' slots; samples it does not know (a list where the generated classes keep
+    an array.array, an int where they keep a float, a subclass) leave the response to the generated writer."""
+    assert getattr(METACLASS, "_bulk_CONVERT_FROM_PY", False)
+    assert METACLASS._CONVERT_FROM_PY is not METACLASS._GENERATED_CONVERT_FROM_PY
+
+    class Point(JointTrajectoryPoint):
+        pass
+
+    def response_with(change):
+        response = PlanManeuver.Response(plan_id="p", message="m")
+        for index in range(4):
+            point = JointTrajectoryPoint(positions=[0.5 * index, 1.0], velocities=[index, 2.0])
+            response.trajectory.points.append(point)
+            response.base_wrench.time_from_start.append(Duration(sec=index, nanosec=7))
+            response.base_wrench.wrench.append(Wrench(force=Vector3(x=1.5 * index), torque=Vector3(z=-2.0)))
+        change(response)
+        return response
+
+    def positions_as_list(response):
+        response.trajectory.points[2]._positions = [3.0, 4.0]
+
+    def an_int_force(response):
+        response.base_wrench.wrench[1].force._x = 3
+
+    def a_subclass(response):
+        response.trajectory.points[3] = Point(positions=[5.0, 6.0])
+
+    for change in (lambda response: None, positions_as_list, an_int_force, a_subclass):
+        response = response_with(change)
+        written = serialize_message(response)
+        bulk = METACLASS._CONVERT_FROM_PY
+        METACLASS._CONVERT_FROM_PY = METACLASS._GENERATED_CONVERT_FROM_PY
+        try:
+            generated = serialize_message(response)
+        finally:
+            METACLASS._CONVERT_FROM_PY = bulk
+        expected = deserialize_message(generated, PlanManeuver.Response)
+        assert_same_objects(expected, deserialize_message(written, PlanManeuver.Response))
+        assert [list(p.positions) for p in expected.trajectory.points][2:] == [
+            list(p.positions) for p in response.trajectory.points][2:]

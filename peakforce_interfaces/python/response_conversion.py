@@ -21,9 +21,13 @@ import os
 #: Message classes whose instances the bulk converters make themselves (module, class).
 BULK_CLASSES = (("trajectory_msgs.msg", "JointTrajectoryPoint"), ("builtin_interfaces.msg", "Duration"),
                 ("geometry_msgs.msg", "Wrench"), ("geometry_msgs.msg", "Vector3"))
-#: (module, metaclass, the extension's function that wraps its generated converter)
-CONVERTED = (("peakforce_interfaces.srv._plan_maneuver", "Metaclass_PlanManeuver_Response", "wrap_response"),
-             ("peakforce_interfaces.msg._base_wrench_profile", "Metaclass_BaseWrenchProfile", "wrap_profile"))
+#: (module, metaclass, capsule attribute, the extension's function that wraps the generated converter's capsule)
+CONVERTED = (
+    ("peakforce_interfaces.srv._plan_maneuver", "Metaclass_PlanManeuver_Response", "_CONVERT_TO_PY", "wrap_response"),
+    ("peakforce_interfaces.srv._plan_maneuver", "Metaclass_PlanManeuver_Response", "_CONVERT_FROM_PY",
+     "wrap_response_from_py"),
+    ("peakforce_interfaces.msg._base_wrench_profile", "Metaclass_BaseWrenchProfile", "_CONVERT_TO_PY", "wrap_profile"),
+)
 
 
 def _plain_slots(cls) -> bool:
@@ -40,9 +44,10 @@ def applies() -> bool:
     return all(_plain_slots(getattr(importlib.import_module(module), name)) for module, name in BULK_CLASSES)
 
 
-def _install_one(module: str, metaclass_name: str, wrapper: str) -> bool:
+def _install_one(module: str, metaclass_name: str, attribute: str, wrapper: str) -> bool:
     metaclass = getattr(importlib.import_module(module), metaclass_name)
-    if getattr(metaclass, "_bulk_conversion", False):
+    flag = f"_bulk{attribute}"  # e.g. _bulk_CONVERT_TO_PY
+    if getattr(metaclass, flag, False):
         return True
     from peakforce_interfaces import _response_conversion
 
@@ -50,19 +55,19 @@ def _install_one(module: str, metaclass_name: str, wrapper: str) -> bool:
         # sets the generated capsules (rclpy then leaves them as they are) and imports the types of the fields,
         # which may install this converter already (peakforce_interfaces.msg does on import)
         metaclass.__import_type_support__()
-        if getattr(metaclass, "_bulk_conversion", False):
+        if getattr(metaclass, flag, False):
             return True
-    generated = metaclass._CONVERT_TO_PY
+    generated = getattr(metaclass, attribute)
     if generated is None:  # the type support did not import: nothing to replace
         return False
-    metaclass._CONVERT_TO_PY = getattr(_response_conversion, wrapper)(generated)
-    metaclass._GENERATED_CONVERT_TO_PY = generated  # kept for comparisons (test_ros_response_conversion.py)
-    metaclass._bulk_conversion = True
+    setattr(metaclass, attribute, getattr(_response_conversion, wrapper)(generated))
+    setattr(metaclass, f"_GENERATED{attribute}", generated)  # kept for comparisons (test_ros_response_conversion.py)
+    setattr(metaclass, flag, True)
     return True
 
 
 def install() -> bool:
-    """Put the bulk converters into their metaclasses (once each); True if both are there."""
+    """Put the bulk converters into their metaclasses (once each); True if all are there."""
     try:
         if not applies():
             return False
