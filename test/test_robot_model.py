@@ -166,6 +166,10 @@ def test_base_wrench_is_minus_mass_times_cm_acceleration(name, two_link, ur5, pa
         total = sum((data.liMi[j].act(data.f[j]) for j in robot.root_joints), pin.Force.Zero())
         np.testing.assert_allclose(with_g.torque[k], -total.angular, atol=1e-9)
     assert with_g.frame == robot.base_frame
+    # the force magnitudes alone, as the peak search evaluates them, are the wrench's
+    from peakforce_ros.robot.wrench import base_force_norms
+    np.testing.assert_array_equal(base_force_norms(robot, q, qd, qdd), zero_g.force_norm)
+    np.testing.assert_allclose(base_force_norms(robot, q, qd, qdd, gravity), with_g.force_norm, rtol=1e-15)
 
 
 @pytest.mark.parametrize("name", ["two_link", "ur5", "panda"])

@@ -310,7 +310,7 @@ def test_the_peak_sample_is_found_inside_a_suspect_interval_away_from_the_sample
     """Samples whose quintic interpolation bulges inside two intervals (one sample moved by 1 urad, as the
     interpolation departs from the motion where the path has a spline knot) on the flank of the sampled
     force's peak (5.6 % below it): searched as suspects, the intervals give the interpolation's true peak
-    (a 100 kHz reference, to 1e-4) as a new sample, and the interpolation stays as it was; not searched, the bulge
+    (a 100 kHz reference, to 1e-6) as a new sample, and the interpolation stays as it was; not searched, the bulge
     is missed."""
     from peakforce_ros.robot.retiming import with_peak_sample
 
@@ -332,7 +332,7 @@ def test_the_peak_sample_is_found_inside_a_suspect_interval_away_from_the_sample
     t_new, q_new, qd_new, qdd_new, peak = with_peak_sample(robot, t, q, qd, qdd, force, suspects=[149, 150])
     added = np.setdiff1d(t_new, t)
     assert len(t_new) == len(t) + 1 and 1.49 < added[0] < 1.51
-    assert reference * (1.0 - 1e-4) < peak <= reference * (1.0 + 1e-12)  # measured 1.8e-5 below
+    assert peak == pytest.approx(reference, rel=1e-6)  # (the reference: a 10 us grid)
     _, q_again, _, qdd_again = quintic_at(t_new, q_new, qd_new, qdd_new, fine)
     np.testing.assert_allclose(q_again, q_f, atol=1e-12)
     np.testing.assert_allclose(qdd_again, qdd_f, rtol=1e-7, atol=1e-7)

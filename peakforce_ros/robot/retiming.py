@@ -32,7 +32,7 @@ from peakforce_ros.robot.cone_timing import ConeSolverError, min_force_timing_co
 from peakforce_ros.robot.path_dynamics import CONDITIONING_SPEED, LIMIT_SAFETY, imposed_joint_bounds
 from peakforce_ros.robot.toppra_timing import (DEFAULT_GRIDPOINTS, POLYGON_EDGES, SPHERE_DIRECTIONS, force_directions,
                                                min_force_timing, time_optimal_duration)
-from peakforce_ros.robot.wrench import base_wrench
+from peakforce_ros.robot.wrench import base_force_norms, base_wrench
 
 __all__ = ["CONDITIONING_SPEED", "DEFAULT_GRIDPOINTS", "LIMIT_SAFETY", "POLYGON_EDGES", "SPHERE_DIRECTIONS",
            "PathTiming", "Retiming", "as_joint_path", "averaged_samples", "force_directions", "joint_path",
@@ -160,16 +160,27 @@ def retime_min_peak_force(robot, path, duration, gravity=(0.0, 0.0, 0.0), limits
     return Retiming(JointTrajectorySamples(t, q, qd, qdd), peak, timing.force_bound, duration, v_ratio, a_ratio, runs)
 
 
-#: Sample intervals next to a local maximum of the sampled base force within this fraction of the largest are searched.
-PEAK_SEARCH_FRACTION = 0.01
-#: Suspect intervals (a spline knot inside) are probed at these fractions of their length, and searched where a
-#: probe is within SUSPECT_SEARCH_FRACTION of the largest force (samples and probes).
+#: Suspect intervals (a spline knot inside) are probed at these fractions of their length; a probe within
+#: SUSPECT_SEARCH_FRACTION of the largest force (samples and probes) starts a search there.
 SUSPECT_PROBES = np.array([0.25, 0.5, 0.75])
-SUSPECT_SEARCH_FRACTION = 0.1
-#: Points evaluated inside each searched sample interval (then one more, at the vertex of a parabola through the best three).
-PEAK_SEARCH_POINTS = 12
+SUSPECT_SEARCH_FRACTION = 0.02
+#: Rounds of the parabola search (each quarters its spacing, from a quarter or an eighth of a sample period).
+PEAK_SEARCH_ROUNDS = 3
 #: A peak found closer than this (s) to a sample gets no sample of its own.
 PEAK_SAMPLE_SEPARATION = 1e-6
+
+
+def _parabola_vertex(x0, y0, x1, y1, x2, y2):
+    """(x, y) of the vertex of the parabola through three points (x0 < x1 < x2) where it opens downward, else
+    (x1, y1)."""
+    d0, d2 = x0 - x1, x2 - x1
+    s0, s2 = (y0 - y1) / d0, (y2 - y1) / d2  # slopes from the middle point
+    curvature = (s2 - s0) / (d2 - d0)  # half the second derivative
+    down = curvature < 0.0
+    safe = np.where(down, curvature, -1.0)
+    slope = s0 - curvature * d0  # the derivative at x1
+    offset = np.where(down, -slope / (2.0 * safe), 0.0)
+    return x1 + offset, y1 + np.where(down, -slope**2 / (4.0 * safe), 0.0)
 
 
 def with_peak_sample(robot, t, q, qd, qdd, force_norm, gravity=(0.0, 0.0, 0.0), suspects=()):
@@ -178,60 +189,71 @@ def with_peak_sample(robot, t, q, qd, qdd, force_norm, gravity=(0.0, 0.0, 0.0), 
     and that peak (N): ``(t, q, qd, qdd, peak)``; the samples unchanged when it peaks at a sample.
 
     ``force_norm`` (N,) N: the base force at the samples (``gravity`` (3,) m/s^2, base frame).
-    ``suspects``: indices k of sample intervals [t_k, t_k+1] on which the interpolation may depart
-    from a smooth motion (:func:`.path_timing.knot_intervals`). Searched: the intervals next to each
-    local maximum of the sampled force within :data:`PEAK_SEARCH_FRACTION` of the largest (a smooth
-    peak between samples lies there), and the suspect intervals whose force at :data:`SUSPECT_PROBES` comes
-    within :data:`SUSPECT_SEARCH_FRACTION` of the largest (there the interpolation's force can rise 18 %
-    above both ends of the interval, seen on a Panda box plan); :data:`PEAK_SEARCH_POINTS` points inside each, and the vertex
-    of the parabola through the highest and its neighbours (to about 1e-5 of the interpolation's peak).
-    The highest point becomes a sample, with
-    the interpolation's own position, velocity and acceleration there: that leaves the interpolation
-    as it was (a quintic through its own values and two derivatives is itself), and the reported peak
-    is the peak of the executed motion, not only of the samples (on re-timed box plans the controller's
-    interpolation peaked up to 3 % above the samples).
+    ``suspects``: indices k of sample intervals [t_k, t_k+1] on which the interpolation may depart from
+    a smooth motion (:func:`.path_timing.knot_intervals`). Searched: each local maximum of the sampled
+    force whose parabola through it and its neighbours rises above the largest sample (a smooth peak
+    between samples), and each suspect interval whose force at :data:`SUSPECT_PROBES` comes within
+    :data:`SUSPECT_SEARCH_FRACTION` of the largest (there the interpolation's force rose 18 % above
+    both ends of an interval on a Panda box plan). From each start, :data:`PEAK_SEARCH_ROUNDS` rounds
+    of a parabola through the point and two neighbours, a quarter of the spacing apart each round, climb
+    to the peak (to about 1e-6 of it). The highest point becomes a sample, with the interpolation's own
+    position, velocity and acceleration there: that leaves the interpolation as it was (a quintic through
+    its own values and two derivatives is itself), and the reported peak is the peak of the executed
+    motion, not only of the samples (on re-timed box plans the interpolation peaked up to 3 % above them).
     """
     t = np.asarray(t, dtype=float)
     top = float(np.max(force_norm)) if len(force_norm) else 0.0
     if len(t) < 3:
         return t, q, qd, qdd, top
+
+    data = robot.model.createData()
+
+    def force_at(times):
+        _, q_at, qd_at, qdd_at = quintic_at(t, q, qd, qdd, times)
+        return base_force_norms(robot, q_at, qd_at, qdd_at, gravity, data)
+
     inner = np.arange(1, len(t) - 1)
     value = force_norm[inner]
-    local = inner[(value >= force_norm[inner - 1]) & (value >= force_norm[inner + 1])
-                  & (value >= (1.0 - PEAK_SEARCH_FRACTION) * top)]
+    local = inner[(value >= force_norm[inner - 1]) & (value >= force_norm[inner + 1])]
+    x, y = _parabola_vertex(t[local - 1], force_norm[local - 1], t[local], force_norm[local], t[local + 1],
+                            force_norm[local + 1])
+    rising = y > top
+    centres, spacing = x[rising], 0.25 * (t[local + 1] - t[local - 1])[rising]
     suspects = np.unique(np.asarray(suspects, dtype=int).reshape(-1))
-    strong = suspects
     if len(suspects):  # a first look at each suspect interval, at its quarter points
-        probes = (t[suspects, None] + SUSPECT_PROBES[None, :] * (t[suspects + 1] - t[suspects])[:, None]).reshape(-1)
-        _, q_p, qd_p, qdd_p = quintic_at(t, q, qd, qdd, probes)
-        probed = base_wrench(robot, probes, q_p, qd_p, qdd_p, gravity).force_norm.reshape(len(suspects), -1).max(axis=1)
-        strong = suspects[probed >= (1.0 - SUSPECT_SEARCH_FRACTION) * max(top, float(probed.max()))]
-    intervals = np.union1d(np.concatenate([local - 1, local]), strong)
-    if not len(intervals):
+        step = t[suspects + 1] - t[suspects]
+        probes = t[suspects, None] + SUSPECT_PROBES[None, :] * step[:, None]
+        probed = force_at(probes.reshape(-1)).reshape(probes.shape)
+        best = np.argmax(probed, axis=1)
+        high = probed[np.arange(len(suspects)), best]
+        strong = high >= (1.0 - SUSPECT_SEARCH_FRACTION) * max(top, float(high.max()))
+        centres = np.concatenate([centres, probes[np.arange(len(suspects)), best][strong]])
+        spacing = np.concatenate([spacing, 0.125 * step[strong]])
+    if not len(centres):
         return t, q, qd, qdd, top
-    fractions = np.arange(1, PEAK_SEARCH_POINTS + 1) / (PEAK_SEARCH_POINTS + 1.0)
-    step = t[intervals + 1] - t[intervals]
-    times = (t[intervals, None] + fractions[None, :] * step[:, None]).reshape(-1)
-    _, q_at, qd_at, qdd_at = quintic_at(t, q, qd, qdd, times)
-    force = base_wrench(robot, times, q_at, qd_at, qdd_at, gravity).force_norm
-    best = int(np.argmax(force))
-    if 0 < best % PEAK_SEARCH_POINTS < PEAK_SEARCH_POINTS - 1:  # the parabola through the best and its neighbours
-        left, middle, right = force[best - 1: best + 2]
-        curvature = left - 2.0 * middle + right
-        if curvature < 0.0:
-            spacing = times[best + 1] - times[best]
-            vertex = np.array([times[best] + 0.5 * spacing * (left - right) / curvature])
-            _, q_v, qd_v, qdd_v = quintic_at(t, q, qd, qdd, vertex)
-            force_v = base_wrench(robot, vertex, q_v, qd_v, qdd_v, gravity).force_norm
-            if force_v[0] > force[best]:
-                times, force = np.append(times, vertex), np.append(force, force_v)
-                q_at, qd_at, qdd_at = np.vstack([q_at, q_v]), np.vstack([qd_at, qd_v]), np.vstack([qdd_at, qdd_v])
-                best = len(times) - 1
-    if force[best] <= top or np.min(np.abs(t - times[best])) < PEAK_SAMPLE_SEPARATION:
+    centres = np.clip(centres, t[0], t[-1])
+    values = force_at(centres)
+    for _ in range(PEAK_SEARCH_ROUNDS):
+        left, right = np.maximum(centres - spacing, t[0]), np.minimum(centres + spacing, t[-1])
+        sides = force_at(np.concatenate([left, right]))
+        f_left, f_right = sides[: len(centres)], sides[len(centres):]
+        vertex, _ = _parabola_vertex(left, f_left, centres, values, right, f_right)
+        vertex = np.clip(vertex, left, right)
+        f_vertex = force_at(vertex)
+        candidates = np.stack([left, centres, right, vertex])
+        scores = np.stack([f_left, values, f_right, f_vertex])
+        pick = np.argmax(scores, axis=0)
+        columns = np.arange(len(centres))
+        centres, values = candidates[pick, columns], scores[pick, columns]
+        spacing = 0.25 * spacing
+    best = int(np.argmax(values))
+    t_peak = float(centres[best])
+    if values[best] <= top or np.min(np.abs(t - t_peak)) < PEAK_SAMPLE_SEPARATION:
         return t, q, qd, qdd, top
-    at = int(np.searchsorted(t, times[best]))
-    q, qd, qdd = (np.insert(x, at, y[best], axis=0) for x, y in ((q, q_at), (qd, qd_at), (qdd, qdd_at)))
-    return np.insert(t, at, times[best]), q, qd, qdd, float(force[best])
+    _, q_at, qd_at, qdd_at = quintic_at(t, q, qd, qdd, np.array([t_peak]))
+    at = int(np.searchsorted(t, t_peak))
+    q, qd, qdd = (np.insert(x, at, y[0], axis=0) for x, y in ((q, q_at), (qd, qd_at), (qdd, qdd_at)))
+    return np.insert(t, at, t_peak), q, qd, qdd, float(values[best])
 
 
 def shortest_duration(robot, path, limits=None, output_rate_hz=100.0, gridpoints=DEFAULT_GRIDPOINTS) -> float:

@@ -93,6 +93,22 @@ def base_wrench(robot, t, q, qd, qdd, gravity=(0.0, 0.0, 0.0)) -> WrenchProfile:
     return WrenchProfile(t, force, torque, robot.base_frame)
 
 
+def base_force_norms(robot, q, qd, qdd, gravity=(0.0, 0.0, 0.0), data=None) -> np.ndarray:
+    """|F| (N) of the force the arm exerts on its base at each sample (q, qd, qdd: (N, nq) rad, rad/s,
+    rad/s^2, ``gravity`` (3,) m/s^2 base frame): the magnitude of :func:`base_wrench`'s force alone, for
+    searches that evaluate it at many points (no torque, no profile). ``data``: a pin.Data of the model
+    to reuse (default: a new one)."""
+    model = robot.model
+    data = model.createData() if data is None else data
+    centroidal_rate = pin.computeCentroidalMomentumTimeVariation
+    linear = np.array([centroidal_rate(model, data, q_k, qd_k, qdd_k).linear for q_k, qd_k, qdd_k in zip(q, qd, qdd)])
+    linear = linear.reshape(-1, 3)
+    gravity = np.asarray(gravity, dtype=float).reshape(3)
+    if np.any(gravity != 0.0):
+        linear = linear - robot.total_mass * gravity
+    return np.linalg.norm(linear, axis=1)
+
+
 def interpolated_base_wrench(robot, trajectory, rate_hz: float, gravity=(0.0, 0.0, 0.0)):
     """The wrench on the base of the motion a joint trajectory controller executes.
 
