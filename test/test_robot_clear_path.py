@@ -69,6 +69,25 @@ def test_the_way_points_keep_the_limit_margin(ur5):
     np.testing.assert_array_equal(path.q[0], start)
 
 
+def test_a_goal_on_a_limit_leaves_the_inner_way_points_inside_the_margin(ur5):
+    """The goal on the upper limit of the base joint (as the random scenes clip goals): the inner way-points
+    keep the limit margin, or no less than their warm start keeps, not the goal's bound; the spline through
+    them stays inside the limits."""
+    from peakforce_ros.robot.geometric_path import path_limit_violation
+    from peakforce_ros.robot.joint_limits import JointLimits
+
+    start, goal = UR5_START.copy(), UR5_GOAL.copy()
+    start[0], goal[0] = ur5.upper_limits[0] - 1.5, ur5.upper_limits[0]
+    checker = _blocked_scene(ur5, start, goal)
+    line = straight_joint_line(np.linspace(0.0, 1.0, 17), start, goal)
+    path = clear_joint_path(ur5, checker, line)
+    assert path.clear
+    upper = np.maximum(ur5.upper_limits - LIMIT_MARGIN, line[1:-1])
+    lower = np.minimum(ur5.lower_limits + LIMIT_MARGIN, line[1:-1])
+    assert np.all(path.q[1:-1] <= upper + 1e-12) and np.all(path.q[1:-1] >= lower - 1e-12)
+    assert path_limit_violation(joint_path(path.q), JointLimits.from_robot(ur5)) is None
+
+
 def test_a_clear_straight_line_is_kept_and_the_result_repeats(ur5):
     box = ObstacleBox("far", (2.0, 2.0, 2.0), size=(0.1, 0.1, 0.1))
     checker = CollisionChecker(ur5, validate_boxes([box], ur5), MARGIN)

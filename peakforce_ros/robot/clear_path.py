@@ -5,7 +5,7 @@ in joint space, from a warm start (the straight joint line, or the SCP path of :
 
     minimise    sum_k |q_{k+1} - q_k|^2  +  w  sum_{i, p} max(0, d_safe_p - d_p(q_i))
     subject to  q_0, q_K fixed (start and goal),
-                lower + margin <= q_k <= upper - margin,
+                lower + margin <= q_k <= upper - margin   (or as far out as the warm start's q_k),
 
 over the check points ``q_i`` (the way-points and :data:`SEGMENT_CHECKS` points inside every segment,
 so the segments come clear too) and the collision pairs ``p`` of a
@@ -281,10 +281,13 @@ def clear_joint_path(robot, checker, q_init, clearance=CLEARANCE, limit_margin=L
     started = time.perf_counter()
     q = np.array(q_init, dtype=float)
     n_points, nq = q.shape
-    held = q[[0, -1]]
-    lower = np.minimum(robot.lower_limits + limit_margin, held.min(axis=0))
-    upper = np.maximum(robot.upper_limits - limit_margin, held.max(axis=0))
-    q[1:-1] = np.minimum(np.maximum(q[1:-1], lower), upper)
+    # each inner way-point keeps the margin from the limits, or where its warm start is closer to a
+    # limit (a start or a goal near one), no less than the warm start keeps: bounds as wide as the
+    # ends' (an inner way-point pushed out onto a limit that the goal sits on) let the spline
+    # through the way-points overshoot the limit, and then no spline through the path stays inside
+    q[1:-1] = np.minimum(np.maximum(q[1:-1], robot.lower_limits), robot.upper_limits)
+    lower = np.minimum(robot.lower_limits + limit_margin, q[1:-1])
+    upper = np.maximum(robot.upper_limits - limit_margin, q[1:-1])
     segments, fractions = _check_points(n_points)
     distances = _PairDistances(robot, checker, clearance, len(segments))
     if n_points < 3 or distances.count == 0:
@@ -322,8 +325,8 @@ def clear_joint_path(robot, checker, q_init, clearance=CLEARANCE, limit_margin=L
             subproblem = (current, P, A, cones, distance_rhs, linear)
         _, P, A, cones, distance_rhs, linear = subproblem
         b = np.concatenate([distance_rhs, np.zeros(len(distance_rhs)),
-                            np.maximum(np.minimum(upper[None, :] - current.q[1:-1], rho), 0.0).reshape(-1),
-                            np.maximum(np.minimum(current.q[1:-1] - lower[None, :], rho), 0.0).reshape(-1)])
+                            np.maximum(np.minimum(upper - current.q[1:-1], rho), 0.0).reshape(-1),
+                            np.maximum(np.minimum(current.q[1:-1] - lower, rho), 0.0).reshape(-1)])
         step = solved_step(clarabel.DefaultSolver(P, linear, A, b, cones, settings).solve(), (m, nq))
         if step is None:
             rho *= 0.5
