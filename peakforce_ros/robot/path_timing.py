@@ -5,7 +5,7 @@ acceleration per stage (TOPP-RA's discretisation). The output is made accelerati
 as a joint trajectory controller's quintic interpolation needs (a step in acceleration between
 two samples overshoots by up to 75 %): the timing ``s*(t)`` is planned for ``T - h`` (h: the
 output sample period), put on the sample grid (path speed joined linearly between the samples)
-and averaged over a window h (see :func:`averaged_samples`). The averaged motion takes ``T``,
+and averaged over a window h (see :func:`averaged_path_samples`). The averaged motion takes ``T``,
 starts and ends at rest, and its path parameter is a cubic in t between samples.
 """
 
@@ -102,12 +102,6 @@ def _evaluate_profile(profile, span, t):
 def sample_step(duration, rate_hz) -> float:
     """The output sample period (s): ``duration`` split into ``ceil(duration * rate_hz)`` (>= 2) equal steps."""
     return duration / max(2, int(math.ceil(duration * rate_hz - 1e-9)))
-
-
-def averaged_samples(path, timing: PathTiming, duration, rate_hz):
-    """Joint samples (t, q, qd, qdd) of ``timing`` (:func:`averaged_path_samples`)."""
-    t, s, sd, sdd = averaged_path_samples(path, timing, duration, rate_hz)
-    return (t, *joint_samples(path, s, sd, sdd))
 
 
 def joint_samples(path, s, sd, sdd):

@@ -26,7 +26,7 @@ from peakforce_ros.robot.geometric_path import (as_joint_path, joint_path, joint
                                                 path_limit_violation)
 from peakforce_ros.robot.interpolation import JointTrajectorySamples, quintic_at
 from peakforce_ros.robot.joint_limits import JointLimits
-from peakforce_ros.robot.path_timing import (PathTiming, averaged_path_samples, averaged_samples, joint_samples,
+from peakforce_ros.robot.path_timing import (PathTiming, averaged_path_samples, joint_samples,
                                             knot_intervals, sample_step, timing_grid)
 from peakforce_ros.robot.cone_timing import ConeSolverError, min_force_timing_cone
 from peakforce_ros.robot.path_dynamics import CONDITIONING_SPEED, LIMIT_SAFETY, imposed_joint_bounds
@@ -35,7 +35,7 @@ from peakforce_ros.robot.toppra_timing import (DEFAULT_GRIDPOINTS, POLYGON_EDGES
 from peakforce_ros.robot.wrench import base_force_norms, base_wrench
 
 __all__ = ["CONDITIONING_SPEED", "DEFAULT_GRIDPOINTS", "LIMIT_SAFETY", "POLYGON_EDGES", "SPHERE_DIRECTIONS",
-           "PathTiming", "Retiming", "as_joint_path", "averaged_samples", "force_directions", "joint_path",
+           "PathTiming", "Retiming", "as_joint_path", "averaged_path_samples", "force_directions", "joint_path",
            "joint_path_from_samples", "min_force_timing", "path_limit_violation", "retime_min_peak_force",
            "sample_step", "shortest_duration", "force_minimal_timing", "METHODS", "DEFAULT_METHOD"]
 
