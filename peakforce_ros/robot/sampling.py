@@ -211,16 +211,18 @@ def sample_collision_free_path(robot, checker, q_start, q_goal, budget_s=5.0, se
     checks = 0
     simplified = np.array([q_start, q_goal])
     solve_s = simplify_s_used = 0.0
-    straight = joint_path(simplified)
     polylines = [simplified]
+    straight = None  # the spline of the straight joint line, made where it is needed
     if straight_blocked is None:
+        straight = joint_path(simplified)
         straight_blocked = path_collision(checker, straight) is not None
     if straight_blocked:
         polylines, checks, solve_s, simplify_s_used = _rrt_connect(
             robot, checker, q_start, q_goal, lower, upper, budget_s, seed, resolution, simplify_s, started,
             shorten_s, clearance, cancelled)
     polyline = polylines[-1]  # the shortened one, when there is one
-    sampled = SampledPath(polyline, straight if polyline is simplified else joint_path(polyline), polyline, 0,
+    path = straight if polyline is simplified and straight is not None else joint_path(polyline)
+    sampled = SampledPath(polyline, path, polyline, 0,
                           solve_s, simplify_s_used, time.perf_counter() - started, checks,
                           shortened=polyline is not polylines[0], simplified_length=polyline_length(polylines[0]),
                           length=polyline_length(polyline), polylines=tuple(polylines), certified=False)
@@ -290,14 +292,21 @@ def _rrt_connect(robot, checker, q_start, q_goal, lower, upper, budget_s, seed, 
     array = np.array
     values = _state_values(n)
 
-    def valid(state):
-        counter[0] += 1
-        return not active[0](array(values(state)))
-
-    setup.setStateValidityChecker(valid)
     info = setup.getSpaceInformation()
     info.setStateValidityCheckingResolution(float(resolution))
     motions = _RememberedMotions(info, space, n, active, counter)
+
+    def valid(state):
+        # kept with the motion validator's answers: RRTConnect's goal tree tests a new state here,
+        # then the motion back to it ends at that state
+        key = values(state)
+        answer = motions.states.get(key)
+        if answer is None:
+            counter[0] += 1
+            answer = motions.states[key] = not active[0](array(key))
+        return answer
+
+    setup.setStateValidityChecker(valid)
     info.setMotionValidator(motions)
     start, goal = space.allocState(), space.allocState()
     for j in range(n):
@@ -380,7 +389,8 @@ class _RememberedMotions(ob.MotionValidator):
     valid) are: the states OMPL's ``DiscreteMotionValidator`` checks, interpolated with the same
     arithmetic (``start + (end - start) * (k / count)``), in its order (only the first invalid one
     found differs where there are several, not the answer). The answer for a segment (its two end
-    states, bit for bit) and each end state's validity are kept, so that the shortcutting's repeated
+    states' values) and each state's validity (the segments' end states, and the states OMPL asks
+    about directly) are kept, so that the shortcutting's repeated
     questions cost a dictionary look-up: the rope shortcut starts its sweep again after every
     shortcut it takes and asks again for the segments it tried, the vertex reduction asks for
     segments the rope shortcut tried, a path's vertices end many segments. So RRTConnect, the
@@ -399,8 +409,8 @@ class _RememberedMotions(ob.MotionValidator):
         self.segments, self.states = {}, {}
 
     def checkMotion(self, first, second):
-        start, end = np.array(self.values(first)), np.array(self.values(second))
-        key = start.tobytes() + end.tobytes()
+        start, end = self.values(first), self.values(second)  # tuples of floats: the keys
+        key = (start, end)
         valid = self.segments.get(key)
         if valid is None:
             valid = self.segments[key] = self._segment_valid(first, second, start, end)
@@ -408,20 +418,22 @@ class _RememberedMotions(ob.MotionValidator):
 
     def _segment_valid(self, first, second, start, end):
         test = self.active[0]
-        end_key = end.tobytes()
-        end_valid = self.states.get(end_key)
+        end_valid = self.states.get(end)
         if end_valid is None:
             self.counter[0] += 1
-            end_valid = self.states[end_key] = not test(end)
+            end_valid = self.states[end] = not test(np.array(end))
         if not end_valid:
             return False
         count = self.space.validSegmentCount(first, second)
         if count < 2:
             return True
-        for q in start + (end - start) * _bisection_fractions(count)[:, None]:
-            self.counter[0] += 1
+        q_start = np.array(start)
+        states = q_start + (np.array(end) - q_start) * _bisection_fractions(count)[:, None]
+        for k, q in enumerate(states):
             if test(q):
+                self.counter[0] += k + 1
                 return False
+        self.counter[0] += len(states)
         return True
 
 

@@ -843,9 +843,12 @@ class _CandidatePool:
 
 #: Points of the joint path at which :func:`_peak_lower_bound` evaluates the CM path, the fraction of the
 #: bound kept (the peak is RNEA's at the output samples, the bound one on the motion through these points)
-#: and the relative tolerance of its bisection (the bound returned is the lower end).
+#: and the relative tolerance of its bisection (the bound returned is the lower end). On the 799 sampled and
+#: clear-path candidates of the random benchmark's 100 UR5 and 100 Panda box scenes (seed 1) the bound kept at
+#: 0.95 is at most 0.92 of the candidate's re-timed peak (0.9 re-timed 441 of them, 0.95 re-times 372, the
+#: same winners).
 BOUND_POINTS = 101
-BOUND_SAFETY = 0.9
+BOUND_SAFETY = 0.95
 BOUND_TOLERANCE = 1e-3
 
 
@@ -862,9 +865,9 @@ def _peak_lower_bound(request, path, limits=None) -> float:
     motion under those bounds (v^2 rising and falling by at most 2 A per metre, below
     ``min(joint ceiling, A / kappa)``, at rest at both ends) takes longer as A shrinks; the least A for
     which it takes at most T is found by bisection from ``4 l / T^2`` (the tangential part alone over
-    the length l, what bounds a straight path), times the total mass, times BOUND_SAFETY. On 115 sampled
-    paths of the random benchmark's UR5 and Panda box scenes the bound is 0.80 of the re-timed peak
-    (median, at most 0.85); the tangential part alone gave 0.44-0.50 (at most 0.75)."""
+    the length l, what bounds a straight path), times the total mass, times BOUND_SAFETY. On 799 sampled
+    and clear-path candidates of the random benchmark's UR5 and Panda box scenes the bound is 0.85 of the
+    re-timed peak (median, at most 0.92); the tangential part alone gave about 0.5 of it (at most 0.8)."""
     if np.any(request.gravity != 0.0):
         return 0.0
     robot = request.robot
