@@ -140,7 +140,8 @@ def smooth_for_peak_force(robot, checker, path, plan, peak, gravity, limits, eva
     started = time.thread_time()
     path = as_joint_path(path)
     knots = np.array(path.ss_waypoints, dtype=float)  # kept: a step moves the way-points, not their parameters
-    current = (np.array(path.waypoints[1], dtype=float), plan, float(peak))  # duplicates dropped
+    W = np.array(path.waypoints[1], dtype=float)  # duplicates dropped
+    current = (W, plan, float(peak), _spline(knots, W))  # way-points, plan, peak (N), their spline
     initial = float(peak)
     rho = TRUST_FIRST
     evaluations = accepted = 0
@@ -157,9 +158,9 @@ def smooth_for_peak_force(robot, checker, path, plan, peak, gravity, limits, eva
         if cancelled is not None and cancelled.is_set():
             stopped = "cancelled"
             break
-        W, plan_now, peak_now = current
+        W, plan_now, peak_now, path_now = current
         if linearised is None:
-            linearised = _ConeStep(robot, checker, knots, W, plan_now, gravity, limits, peak_now, rho)
+            linearised = _ConeStep(robot, checker, knots, W, plan_now, gravity, limits, peak_now, rho, path_now)
         step, predicted = linearised.solve(rho)
         if step is None or predicted > peak_now * (1.0 - MIN_GAIN):
             rho *= 0.5
@@ -168,11 +169,12 @@ def smooth_for_peak_force(robot, checker, path, plan, peak, gravity, limits, eva
                 break
             continue
         trial = W + step
+        trial_path = _spline(knots, trial)
         evaluations += 1
-        result = evaluate(_spline(knots, trial), peak_now * (1.0 - MIN_GAIN))
+        result = evaluate(trial_path, peak_now * (1.0 - MIN_GAIN))
         if result is not None and result[0] < peak_now * (1.0 - MIN_GAIN):
             chain.append(current)
-            current = (trial, result[1], float(result[0]))
+            current = (trial, result[1], float(result[0]), trial_path)
             linearised = None
             accepted += 1
             rho = min(TRUST_MAX, 2.0 * rho)
@@ -186,8 +188,8 @@ def smooth_for_peak_force(robot, checker, path, plan, peak, gravity, limits, eva
             current = chain.pop()
             accepted -= 1
             stopped += ", collided"
-    W, plan_now, peak_now = current
-    return SmoothedPath(_spline(knots, W), plan_now, peak_now, initial, evaluations, accepted, time.thread_time() - started, stopped)
+    _, plan_now, peak_now, path_now = current
+    return SmoothedPath(path_now, plan_now, peak_now, initial, evaluations, accepted, time.thread_time() - started, stopped)
 
 
 def _spline(knots, waypoints):
@@ -230,14 +232,14 @@ class _ConeStep:
     (free * nq), the joint changes at the samples (tied to dW by ``dq_k = B_k dW``, so that the
     distance and force rows stay sparse) and the peak F (N)."""
 
-    def __init__(self, robot, checker, knots, W, plan, gravity, limits, peak, rho):
+    def __init__(self, robot, checker, knots, W, plan, gravity, limits, peak, rho, path=None):
         self.shape = W.shape
         K, nq = W.shape
         free = K - 2
         self.ready = free >= 1  # else nothing to move
         if not self.ready:
             return
-        path = _spline(knots, W)
+        path = _spline(knots, W) if path is None else path
         s, q, qd, qdd, h = _resampled(plan, path, 2 * FORCE_SAMPLES)
         spline = CubicSpline(knots, np.eye(K), bc_type="natural")
         basis = [spline(s, order)[:, 1:-1] for order in (0, 1, 2)]  # (M, free): dq, dq/ds, d2q/ds2 per dW
@@ -339,7 +341,9 @@ class _ConeStep:
         self.cones = ([clarabel.ZeroConeT(n_q), clarabel.NonnegativeConeT(linear_rows)]
                       + [clarabel.SecondOrderConeT(4)] * len(force_at))
         weight = STEP_WEIGHT * max(peak, 1e-9)
-        self.P = sp.diags(np.concatenate([np.full(n_w, 2.0 * weight), np.zeros(n_q + 1)]), format="csc")
+        diagonal = np.arange(n_w)  # the step's weight on dW alone (built as CSC: a fifth of sp.diags' time)
+        self.P = sp.csc_matrix((np.full(n_w, 2.0 * weight), diagonal, np.concatenate([diagonal, np.full(n_q + 2, n_w)])),
+                               shape=(self.col_f + 1, self.col_f + 1))
         self.c = np.zeros(self.col_f + 1)
         self.c[self.col_f] = 1.0
         self.rho = float(rho)
