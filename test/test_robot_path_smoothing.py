@@ -182,3 +182,22 @@ def test_lazily_checked_steps_end_on_the_last_clear_plan(two_link):
                                  PeakOnly(two_link, checker, limits), cpu_budget_s=10.0, max_evaluations=6,
                                  collision_free=lambda result: False)
     assert none.plan is plan and none.peak == peak and none.accepted == 0
+
+
+def test_the_cone_steps_local_spline_terms_are_the_natural_splines_cardinal_functions():
+    """The cone step writes each sample's joint change with the way-points and second derivatives of its
+    knot interval; with the second derivatives of the natural spline that is the spline itself."""
+    from scipy.interpolate import CubicSpline
+
+    from peakforce_ros.robot.path_smoothing import _local_spline_rows
+
+    rng = np.random.default_rng(4)
+    knots = np.concatenate([[0.0], np.cumsum(rng.uniform(0.2, 1.5, 6))])
+    waypoints = rng.normal(size=(len(knots), 3))
+    spline = CubicSpline(knots, waypoints, bc_type="natural")
+    s = np.concatenate([knots, rng.uniform(knots[0], knots[-1], 40)])
+    knot, local = _local_spline_rows(knots, s)
+    moments = spline(knots, 2)
+    terms = np.concatenate([waypoints[knot], moments[knot]], axis=1)  # (M, 4, 3): W_i, W_i+1, m_i, m_i+1
+    for order in range(3):
+        np.testing.assert_allclose(np.einsum("mt,mtj->mj", local[order], terms), spline(s, order), atol=1e-10)
