@@ -33,10 +33,10 @@ import weakref
 
 import numpy as np
 import pinocchio as pin
-from scipy.interpolate import CubicSpline
 from scipy.linalg import lapack
 
 from peakforce_ros.errors import GoalUnreachableError, InfeasibleError, InvalidRequestError
+from peakforce_ros.robot.interpolation import cubic_spline
 
 #: Closest approach (in |cos(q2 + beta)|) to the stretched/folded singularity of a 2-joint arm.
 SINGULAR_MARGIN = 1e-6
@@ -300,7 +300,7 @@ class RedundantMapping:
         times = np.array([w[0] for w in waypoints], dtype=float)
         configs = np.array([w[1] for w in waypoints], dtype=float)
         order = np.argsort(times)
-        return CubicSpline(times[order], configs[order], axis=0, bc_type="clamped")
+        return cubic_spline(times[order], configs[order], "clamped")
 
     def _jacobians(self, q):
         """CM (n, d) and CM Jacobians (n, d, nq) at the rows of q."""
@@ -387,7 +387,7 @@ class RedundantMapping:
             )
         q[0], q[-1] = q_start, q_goal
         self._last = (t.copy(), np.array(c, copy=True), q_ref, q.copy())
-        spline = CubicSpline(t, q, axis=0, bc_type="clamped")
+        spline = cubic_spline(t, q, "clamped")
         qd_null = spline(t, 1)
         qdd_null = spline(t, 2)
         if jac is None:

@@ -10,6 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.interpolate import CubicSpline, PPoly
+from scipy.linalg import lapack
 
 from peakforce_ros.errors import InvalidRequestError
 
@@ -170,3 +172,49 @@ def _scaled_segments(t, q, qd, qdd):
     q, qd, qdd = (np.asarray(a, dtype=float).reshape(len(t), -1) for a in (q, qd, qdd))
     h = np.diff(t)[:, None]
     return h, qd[:-1] * h, qd[1:] * h, qdd[:-1] * h**2, qdd[1:] * h**2, q
+
+
+def cubic_spline(t, y, ends="clamped"):
+    """The cubic spline through the rows of ``y`` (n, dim) at the strictly increasing, finite times
+    ``t`` (n,; s): zero first derivative at both ends (``ends="clamped"``) or the third derivative
+    continuous across the second and last-but-one knots (``"not-a-knot"``). The same piecewise
+    polynomial (:class:`scipy.interpolate.PPoly`, evaluated as ``spline(times, derivative)``) as
+    ``CubicSpline(t, y, axis=0, bc_type=ends)``, its coefficients the same bit for bit, without that
+    class's input checks and conversions: these cost several times the arithmetic for the few
+    way-points or the output samples of a maneuver (about 0.15 ms a spline)."""
+    t = np.asarray(t, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    n = len(t)
+    if y.ndim != 2 or n < (2 if ends == "clamped" else 4) or ends not in ("clamped", "not-a-knot"):
+        return CubicSpline(t, y, axis=0, bc_type=ends)  # the special cases (a parabola for 3 not-a-knot knots)
+    dx = np.diff(t)
+    dxr = dx.reshape(-1, 1)
+    slope = np.diff(y, axis=0) / dxr
+    # the tridiagonal system of the knots' first derivatives, as CubicSpline sets it up
+    diagonal, upper, lower = np.empty(n), np.empty(n - 1), np.empty(n - 1)
+    b = np.empty((n, y.shape[1]))
+    diagonal[1:-1] = 2 * (dx[:-1] + dx[1:])
+    upper[1:] = dx[:-1]
+    lower[:-1] = dx[1:]
+    b[1:-1] = 3 * (dxr[1:] * slope[:-1] + dxr[:-1] * slope[1:])
+    if ends == "clamped":
+        diagonal[0] = diagonal[-1] = 1.0
+        upper[0] = lower[-1] = 0.0
+        b[0] = b[-1] = 0.0
+    else:
+        diagonal[0] = dx[1]
+        d = t[2] - t[0]
+        upper[0] = d
+        b[0] = ((dxr[0] + 2 * d) * dxr[1] * slope[0] + dxr[0] ** 2 * slope[1]) / d
+        diagonal[-1] = dx[-2]
+        d = t[-1] - t[-3]
+        lower[-1] = d
+        b[-1] = (dxr[-1] ** 2 * slope[-2] + (2 * d + dxr[-1]) * dxr[-2] * slope[-1]) / d
+    _, _, _, s, info = lapack.dgtsv(lower, diagonal, upper, b, 1, 1, 1, 1)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"the spline's knot system is singular (LAPACK dgtsv info {info})")
+    s = np.ascontiguousarray(s)  # LAPACK's answer is column-major: the arithmetic below runs faster on rows
+    # the Hermite form's coefficients, as CubicHermiteSpline computes them from the knots' derivatives
+    step = (s[:-1] + s[1:] - 2 * slope) / dxr
+    coefficients = np.stack((step / dxr, (slope - s[:-1]) / dxr - step, s[:-1], y[:-1]))
+    return PPoly.construct_fast(coefficients, t, extrapolate=True, axis=0)

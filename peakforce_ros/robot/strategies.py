@@ -39,7 +39,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
-from scipy.interpolate import CubicSpline
 
 from peakforce_ros.cm_planner import CMProblem, minimum_time, plan
 from peakforce_ros.errors import (
@@ -63,6 +62,7 @@ from peakforce_ros.robot.joint_path import (
     optimise_joint_path,
     straight_joint_line,
 )
+from peakforce_ros.robot.interpolation import cubic_spline
 from peakforce_ros.robot.joint_limits import JointLimits
 from peakforce_ros.robot.path_minimum_time import minimum_time_retiming
 from peakforce_ros.robot.path_smoothing import smooth_for_peak_force
@@ -330,7 +330,7 @@ class CMOptimal:
             grid = np.sort(np.concatenate([grid[:1], grid[1:-1][keep], extra, grid[-1:]]))
         targets = trajectory.sample(grid)[0]
         if last_path is not None:
-            spline = CubicSpline(last_path.times, last_path.q, axis=0)
+            spline = cubic_spline(last_path.times, last_path.q, "not-a-knot")
             q_init = spline(np.clip(grid, last_path.times[0], last_path.times[-1]))
         else:
             q_init = straight_joint_line(grid, request.q_start, request.q_goal)
