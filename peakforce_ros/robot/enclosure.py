@@ -123,22 +123,51 @@ _GEOMETRY_SIDES = weakref.WeakKeyDictionary()
 _SIDES = weakref.WeakKeyDictionary()
 
 
+def _side_arrays(checker):
+    """:func:`_mesh_sides` flattened for one vectorised bounding-box screen: ``(sides, pair of each
+    side, outer indices, inner indices, inner points (S, 3; the inner geometry's frame), the outer
+    meshes' local bounding boxes' min and max (S, 3))``, the sides in pair order. Once per checker."""
+    arrays = _SIDE_ARRAYS.get(checker)
+    if arrays is None:
+        flat = [(pair, side) for pair, sides in enumerate(_mesh_sides(checker)) for side in sides]
+        sides = [side for _, side in flat]
+        arrays = _SIDE_ARRAYS[checker] = (
+            sides, [pair for pair, _ in flat], np.array([side[0] for side in sides], dtype=int),
+            np.array([side[1] for side in sides], dtype=int), np.array([side[3] for side in sides]).reshape(-1, 3),
+            np.array([side[4] for side in sides]).reshape(-1, 3), np.array([side[5] for side in sides]).reshape(-1, 3))
+    return arrays
+
+
+_SIDE_ARRAYS = weakref.WeakKeyDictionary()
+
+
 def enclosed_pairs(checker, q) -> list[tuple[str, str]]:
     """(inner, outer) names of the checked geometry pairs of ``checker`` (an
     :class:`.obstacles.CollisionChecker`) where, at configuration ``q`` (rad), one geometry lies
-    wholly inside the other's closed mesh (boxes by their id, robot geometries by name)."""
+    wholly inside the other's closed mesh (boxes by their id, robot geometries by name).
+
+    The inner geometry's point is brought into every outer mesh's frame at once; only the points
+    inside the mesh's bounding box get the winding number."""
     if checker.empty:
+        return []
+    sides, pair_of, outer, inner, points, box_min, box_max = _side_arrays(checker)
+    if not sides:
         return []
     placements = checker.geometry_data.oMg
     pin.updateGeometryPlacements(checker.robot.model, checker.model_data, checker.geometry, checker.geometry_data,
                                  np.asarray(q, dtype=float))
-    found = []
-    for sides in _mesh_sides(checker):
-        for outer, inner, triangles, inner_point, box_min, box_max, inner_name, outer_name in sides:
-            point = placements[outer].actInv(placements[inner].act(inner_point))
-            if (point < box_min).any() or (point > box_max).any():
-                continue
-            if winding_number(triangles, point) > INSIDE_WINDING:
-                found.append((inner_name, outer_name))
-                break
+    rotations = np.array([placement.rotation for placement in placements])
+    translations = np.array([placement.translation for placement in placements])
+    # the inner point in the world frame, then in the outer mesh's frame
+    world = np.einsum("sij,sj->si", rotations[inner], points) + translations[inner]
+    local = np.einsum("sji,sj->si", rotations[outer], world - translations[outer])
+    found, done = [], set()
+    for index in np.flatnonzero(((local >= box_min) & (local <= box_max)).all(axis=1)):
+        pair = pair_of[index]
+        if pair in done:
+            continue
+        _, _, triangles, _, _, _, inner_name, outer_name = sides[index]
+        if winding_number(triangles, local[index]) > INSIDE_WINDING:
+            found.append((inner_name, outer_name))
+            done.add(pair)
     return found
