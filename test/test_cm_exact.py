@@ -148,3 +148,26 @@ def test_a_transcriptions_later_programs_equal_a_new_transcriptions(via):
         assert later.via_rows == first.via_rows
     with pytest.raises(ValueError):
         kept.build((1.0,), ConeBound()).soc_A.indices[0] = 1
+
+
+def test_clarabel_reads_the_listed_matrix_as_the_scipy_one():
+    """ClarabelMatrix (lists, for a faster set-up) gives Clarabel the same program: the same solution, bit for bit."""
+    import clarabel
+    import scipy.sparse as sp
+
+    from peakforce_ros.cm_planner.backends import ClarabelBackend, ClarabelMatrix
+
+    rng = np.random.default_rng(5)
+    n = 12
+    A = sp.random(20, n, density=0.4, random_state=rng, format="csc") + sp.vstack([sp.eye(n), -sp.eye(n)]).tocsc()[:20]
+    A = sp.vstack([A, sp.eye(n), -sp.eye(n)], format="csc")
+    b = np.concatenate([rng.uniform(1.0, 2.0, 20), np.ones(2 * n)])
+    P = sp.triu(sp.diags(rng.uniform(0.5, 1.5, n)), format="csc")
+    c = rng.normal(size=n)
+    settings = ClarabelBackend()._settings()
+    cones = [clarabel.NonnegativeConeT(A.shape[0])]
+    expected = clarabel.DefaultSolver(P, c.tolist(), A, b.tolist(), cones, settings).solve()
+    listed = clarabel.DefaultSolver(ClarabelMatrix.of(P), c.tolist(), ClarabelMatrix.of(A), b.tolist(), cones,
+                                    settings).solve()
+    assert str(listed.status) == str(expected.status) == "Solved"
+    assert list(listed.x) == list(expected.x) and list(listed.z) == list(expected.z)

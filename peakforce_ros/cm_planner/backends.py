@@ -18,6 +18,29 @@ import scipy.sparse as sp
 from peakforce_ros.cm_planner.transcription import ConvexProgram, dense_rows_as_sparse
 
 
+class ClarabelMatrix:
+    """A CSC matrix (``shape``; ``data``, row ``indices`` and column starts ``indptr``) in the form Clarabel's
+    Python binding reads, with lists in place of scipy's arrays. The binding takes the five attributes below
+    from any object and reads each array element by element through the sequence protocol, a numpy scalar
+    per element; a list costs a third of that (a solver for the fine CM program, about 3100 entries, sets up
+    in 0.44 ms instead of 0.64 ms). ``has_canonical_format``: sorted row indices without duplicates, as
+    scipy's matrices built from coordinates have them."""
+
+    __slots__ = ("shape", "data", "indices", "indptr", "has_canonical_format")
+
+    def __init__(self, shape, data, indices, indptr, has_canonical_format=True):
+        self.shape = (int(shape[0]), int(shape[1]))
+        self.data, self.indices, self.indptr = (part if isinstance(part, list) else part.tolist()
+                                                for part in (data, indices, indptr))
+        self.has_canonical_format = bool(has_canonical_format)
+
+    @classmethod
+    def of(cls, matrix) -> "ClarabelMatrix":
+        """A scipy sparse matrix's CSC form as lists."""
+        matrix = matrix.tocsc()
+        return cls(matrix.shape, matrix.data, matrix.indices, matrix.indptr, matrix.has_canonical_format)
+
+
 def _block_data(block) -> np.ndarray:
     """Values of a block in CSC order (a dense block is stored with its full pattern)."""
     return block.T.ravel() if isinstance(block, np.ndarray) else block.data
@@ -182,8 +205,9 @@ class ClarabelBackend:
             solver.update(**update, settings=self._settings(time_limit))
         else:
             patterns, permutation, indices, indptr = _stacked_structure(blocks, signature)
-            values = np.concatenate([_block_data(block) for block in blocks])
-            A = sp.csc_matrix((values[permutation], indices, indptr), shape=(sum(block.shape[0] for block in blocks), n))
+            data = np.concatenate([_block_data(block) for block in blocks])[permutation]
+            # the stacked structure comes from coordinates (scipy sorts and merges them): canonical
+            A = ClarabelMatrix((sum(block.shape[0] for block in blocks), n), data, indices, indptr)
             cones = [clarabel.ZeroConeT(program.A_eq.shape[0])]
             if inequality_count:
                 cones.append(clarabel.NonnegativeConeT(inequality_count))
@@ -196,7 +220,7 @@ class ClarabelBackend:
                     "permutation": permutation,
                     "patterns": patterns,
                     "c": program.c.copy(),
-                    "data": A.data.copy(),
+                    "data": data,
                     "b": b.copy(),
                 }
         if interrupt is None:

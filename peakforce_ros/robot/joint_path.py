@@ -31,6 +31,8 @@ import numpy as np
 import pinocchio as pin
 import scipy.sparse as sp
 
+from peakforce_ros.cm_planner.backends import ClarabelMatrix
+
 #: Joint limit margin (rad or m) kept by the way-points (less where start or goal is closer).
 LIMIT_MARGIN = 0.02
 #: Way-points of the optimised path (intervals; the fixed ones come on top).
@@ -123,7 +125,9 @@ def _subproblem_structure(n_points, free, nq, d):
     optimised, share whatever the data: the transpose of the first-difference matrix of the whole
     path restricted to the free way-points' steps, the upper triangle of the QP's Hessian, the constraint matrix
     with zero CM-Jacobian entries and their places in its data (see :func:`_constraint_matrix`),
-    and the cones. Built once per shape and kept (read only: callers copy the constraint matrix)."""
+    and the cones, and the Hessian and the constraint matrix's row indices and column starts as Clarabel
+    reads them (:class:`.cm_planner.backends.ClarabelMatrix`). Built once per shape and kept (read only:
+    callers copy the constraint matrix's data)."""
     m = len(free)
     rows, cols, vals = [], [], []
     position = {k: i for i, k in enumerate(free)}
@@ -143,7 +147,9 @@ def _subproblem_structure(n_points, free, nq, d):
     for matrix in (difference, hessian_upper, constraints):
         for array in (matrix.data, matrix.indices, matrix.indptr):
             array.flags.writeable = False
-    return difference.T, hessian_upper, constraints, jacobian_slots, cones
+    clarabel_hessian = ClarabelMatrix.of(hessian_upper)
+    constraint_pattern = (constraints.indices.tolist(), constraints.indptr.tolist(), constraints.has_canonical_format)
+    return difference.T, hessian_upper, constraints, jacobian_slots, cones, clarabel_hessian, constraint_pattern
 
 
 def solved_step(solution, shape) -> np.ndarray | None:
@@ -179,9 +185,9 @@ def optimise_joint_path(robot, times, cm_targets, q_init, fixed, limit_margin=LI
         return JointPath(np.asarray(times, dtype=float), q, np.linalg.norm(_cm(robot, q) - targets, axis=1), 0,
                          time.perf_counter() - started)
     m = free.size
-    difference_t, hessian_upper, constraint_template, jacobian_slots, cones = _subproblem_structure(
+    difference_t, _, constraint_template, jacobian_slots, cones, hessian, constraint_pattern = _subproblem_structure(
         n_points, tuple(int(k) for k in free), nq, d)
-    constraints = constraint_template.copy()  # its Jacobian entries are filled in per iteration
+    constraint_data = constraint_template.data.copy()  # its Jacobian entries are filled in per iteration
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     settings.presolve_enable = False  # keeps the rows, so the data can be updated in place
@@ -201,7 +207,7 @@ def optimise_joint_path(robot, times, cm_targets, q_init, fixed, limit_margin=LI
     for iterations in range(1, max_iterations + 1):
         if deadline is not None and time.monotonic() > deadline:
             break
-        constraints.data[jacobian_slots] = jac[free].reshape(-1)
+        constraint_data[jacobian_slots] = jac[free].reshape(-1)
         b = np.concatenate([(targets - com)[free].reshape(-1),
                             np.maximum(np.minimum(upper[None, :] - q[free], rho), 0.0).reshape(-1),
                             np.maximum(np.minimum(q[free] - lower[None, :], rho), 0.0).reshape(-1),
@@ -209,9 +215,10 @@ def optimise_joint_path(robot, times, cm_targets, q_init, fixed, limit_margin=LI
         linear = np.concatenate([2.0 * (difference_t @ (np.diff(q, axis=0).reshape(-1))), np.full(2 * m * d, CM_ERROR_WEIGHT)])
         # lists, not arrays: Clarabel's binding reads an array element by element (see cm_planner.backends)
         if solver is None:
-            solver = clarabel.DefaultSolver(hessian_upper, linear.tolist(), constraints, b.tolist(), cones, settings)
+            constraints = ClarabelMatrix(constraint_template.shape, constraint_data, *constraint_pattern)
+            solver = clarabel.DefaultSolver(hessian, linear.tolist(), constraints, b.tolist(), cones, settings)
         else:
-            solver.update(q=linear.tolist(), A=constraints.data.tolist(), b=b.tolist())
+            solver.update(q=linear.tolist(), A=constraint_data.tolist(), b=b.tolist())
         step = solved_step(solver.solve(), (m, nq))
         if step is None:
             rho *= 0.5
