@@ -130,16 +130,17 @@ class ClarabelBackend:
         self.reuse = reuse
         self._solvers = {}
 
-    def _settings(self, time_limit: float | None = None):
+    def _settings(self, time_limit: float | None = None, tolerance: float | None = None):
         import clarabel
 
         settings = clarabel.DefaultSettings()
         if time_limit is not None:
             settings.time_limit = float(time_limit)
         settings.verbose = False
-        settings.tol_gap_abs = self.tolerance
-        settings.tol_gap_rel = self.tolerance
-        settings.tol_feas = self.tolerance
+        tolerance = self.tolerance if tolerance is None else float(tolerance)
+        settings.tol_gap_abs = tolerance
+        settings.tol_gap_rel = tolerance
+        settings.tol_feas = tolerance
         # presolve would drop rows and forbid in-place data updates
         settings.presolve_enable = False
         # the stopping tolerances above hold without it; on these small, well-scaled systems it only
@@ -172,9 +173,11 @@ class ClarabelBackend:
         """``program`` for repeated solves with changed variable bounds (each an in-place update)."""
         return ProgramModel(self, program)
 
-    def solve(self, program: ConvexProgram, time_limit: float | None = None, interrupt=None) -> BackendSolution:
+    def solve(self, program: ConvexProgram, time_limit: float | None = None, interrupt=None,
+              tolerance: float | None = None) -> BackendSolution:
         """Solve ``program``; Clarabel stops after ``time_limit`` seconds (None: no limit), or at the
-        first iteration at which ``interrupt()`` (a callable, or None) returns True."""
+        first iteration at which ``interrupt()`` (a callable, or None) returns True. ``tolerance``: the
+        stopping tolerances (gap and feasibility) of this solve (None: the backend's)."""
         import clarabel
 
         n = program.num_variables
@@ -202,7 +205,7 @@ class ClarabelBackend:
                     update[name] = ((changed.tolist(), values[changed].tolist()) if 2 * changed.size < values.size
                                     else values.tolist())
                     cached[key] = values.copy()
-            solver.update(**update, settings=self._settings(time_limit))
+            solver.update(**update, settings=self._settings(time_limit, tolerance))
         else:
             patterns, permutation, indices, indptr = _stacked_structure(blocks, signature)
             data = np.concatenate([_block_data(block) for block in blocks])[permutation]
@@ -213,7 +216,7 @@ class ClarabelBackend:
                 cones.append(clarabel.NonnegativeConeT(inequality_count))
             cones.extend(clarabel.SecondOrderConeT(size) for size in program.soc_dims)
             solver = clarabel.DefaultSolver(sp.csc_matrix((n, n)), program.c.tolist(), A, b.tolist(), cones,
-                                            self._settings(time_limit))
+                                            self._settings(time_limit, tolerance))
             if self.reuse:
                 self._solvers[signature] = {
                     "solver": solver,

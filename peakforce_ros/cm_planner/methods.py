@@ -40,9 +40,10 @@ class SolverCallBudget:
         self.cancelled = cancelled
         self.count = 0
 
-    def solve(self, backend, program):
-        """``backend.solve(program)``, counted and within the deadline."""
-        return self.run(lambda time_limit, interrupt: backend.solve(program, time_limit=time_limit, interrupt=interrupt))
+    def solve(self, backend, program, **options):
+        """``backend.solve(program, **options)``, counted and within the deadline."""
+        return self.run(lambda time_limit, interrupt: backend.solve(program, time_limit=time_limit, interrupt=interrupt,
+                                                                    **options))
 
     def _check_cancelled(self, when: str) -> None:
         if self.cancelled is not None and self.cancelled.is_set():
@@ -96,9 +97,12 @@ class ExactMethod:
         self.bound = ConeBound()
         self.backend = backend or ClarabelBackend()
 
-    def solve(self, transcription, via_times, calls: SolverCallBudget) -> FixedViaSolution:
+    def solve(self, transcription, via_times, calls: SolverCallBudget, tolerance=None) -> FixedViaSolution:
+        """M and dM/d(via time) for fixed ``via_times``; ``tolerance``: Clarabel's stopping tolerances for
+        this solve (None: the backend's, 1e-9)."""
         program = transcription.build(via_times, self.bound)
-        solution = calls.solve(self.backend, program)
+        solution = calls.solve(self.backend, program) if tolerance is None else calls.solve(
+            self.backend, program, tolerance=tolerance)
         if not solution.optimal:
             return FixedViaSolution(np.inf, None, solution.status)
         gradient = transcription.via_time_gradient(

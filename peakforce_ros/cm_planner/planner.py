@@ -13,7 +13,7 @@ from peakforce_ros.cm_planner.methods import FixedViaSolution, SolverCallBudget,
 from peakforce_ros.cm_planner.options import PlannerOptions
 from peakforce_ros.cm_planner.problem import CMProblem, as_positive_float
 from peakforce_ros.cm_planner.transcription import Transcription
-from peakforce_ros.cm_planner.via_search import search_via_times
+from peakforce_ros.cm_planner.via_search import COARSE_SOLVER_TOLERANCE, search_via_times
 from peakforce_ros.errors import InvalidRequestError
 
 
@@ -107,7 +107,7 @@ def _plan(problem: CMProblem, options: PlannerOptions, calls: SolverCallBudget, 
         coarse = Transcription(problem, options.resolved_coarse_time_steps, transcription.discretisation)
 
         def coarse_evaluate(via_times):
-            return method.solve(coarse, via_times, calls)
+            return method.solve(coarse, via_times, calls, tolerance=COARSE_SOLVER_TOLERANCE)
 
     if problem.vias:
         search = search_via_times(

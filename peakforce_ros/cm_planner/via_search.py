@@ -29,6 +29,11 @@ import numpy as np
 PEAK_RELATIVE_TOLERANCE = 1e-6
 # The same for the coarse pass, which only has to bring the via time close.
 COARSE_PEAK_RELATIVE_TOLERANCE = 1e-5
+# Clarabel's stopping tolerances (gap and feasibility) on the coarse time grid: 100 times below what the
+# coarse pass resolves (the full-resolution programs keep the backend's 1e-9). About a third fewer
+# interior-point iterations on the coarse programs; the answers move by ~1e-9 relative (the via time is
+# refined at full resolution all the same).
+COARSE_SOLVER_TOLERANCE = 1e-7
 MAX_SECANT_STEPS = 12
 MAX_SWEEPS = 4
 

@@ -42,6 +42,11 @@ from peakforce_ros.robot.interpolation import cubic_spline
 SINGULAR_MARGIN = 1e-6
 #: Largest CM error (m) of a redundant-arm configuration accepted as on the CM path.
 CM_TOLERANCE = 1e-8
+#: rad: the batched projection (:meth:`RedundantMapping._project_all`) stops moving a sample once its
+#: Newton step is below this (and its CM error below CM_TOLERANCE): the next step would be about its
+#: square, far below what anything downstream resolves (the shipped UR5 and Panda scenarios' samples move
+#: by 1e-14 and 1e-11 rad against a bound of 1e-9, their peak forces by 1e-15 relative)
+PROJECTION_STEP_TOLERANCE = 1e-7
 #: ``any()`` / ``max()`` of an array without the methods' Python wrappers (about 1-2 us a call, a few per
 #: projection step); the same values
 _any_true, _largest = np.logical_or.reduce, np.maximum.reduce
@@ -309,8 +314,9 @@ class RedundantMapping:
     def _project_all(self, c, q_ref, q_init=None):
         """Batched SQP projection of every sample (independent, started at q_init, default q_ref).
 
-        A sample leaves the iteration once its step is below 1e-9 rad and its CM error below
-        CM_TOLERANCE (further steps would move it by less than that); the others go on. Returns
+        A sample leaves the iteration once its step is below PROJECTION_STEP_TOLERANCE and its CM error
+        below CM_TOLERANCE (the iteration converges quadratically: a further step would move it by about
+        the square of that); the others go on. Returns
         (q, cm errors, CMs, CM Jacobians), the last three at the returned q."""
         lower, upper = self.lower, self.upper
         q = np.minimum(np.maximum(q_ref if q_init is None else q_init, lower), upper)
@@ -330,7 +336,7 @@ class RedundantMapping:
             size = _largest(np.abs(step), axis=1)
             scale = np.minimum(1.0, self.max_step / np.maximum(size, 1e-300))
             q[active] = np.minimum(np.maximum(q_active + step * scale[:, None], lower), upper)
-            going_on = (size >= 1e-9) | (np.sqrt((residual**2).sum(axis=1)) >= CM_TOLERANCE)
+            going_on = (size >= PROJECTION_STEP_TOLERANCE) | (np.sqrt((residual**2).sum(axis=1)) >= CM_TOLERANCE)
             active = active[going_on]
             if active.size == 0:
                 break
