@@ -147,6 +147,8 @@ assert client.wait_for_service(30.0)
 # One answered call first: wait_for_service sees the server in the graph, not that this client's
 # request writer has been matched to it yet (a request sent before that is lost).
 assert client.call(paper_request(goal=PAPER_Q_START, cm_via=None), timeout=30.0).error_code == 1
+print("connected", flush=True)
+sys.stdin.readline()  # the test has seen that call's end in the planner's log
 request = paper_request()
 request.method, request.time_steps, request.circle_segments, request.via_samples = SLOW_REQUEST
 client.call_async(request)
@@ -162,16 +164,22 @@ def test_a_client_killed_in_the_middle_of_a_call_does_not_hurt_the_planner(nodes
     has logged its receipt and before it has logged its end. The planner finishes it, cannot deliver the
     answer, and keeps serving."""
     planner = nodes["planner_node"]
-    known = set(received_plan_ids(planner))
+    before = set(received_plan_ids(planner))
     vanishing = subprocess.Popen([sys.executable, "-c", f"SLOW_REQUEST = {SLOW_REQUEST!r}\n" + VANISHING_CLIENT],
                                  stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=dict(os.environ), start_new_session=True)
     slow = []
     try:
+        assert vanishing.stdout.readline().strip() == b"connected"
+        # its connecting call was answered; the planner logs a request's end just after its answer, so wait
+        # for that (and any other call of this client) to be logged as ended before the client may send the
+        # slow request: then the slow request is the one request taken after that
+        assert wait_until(lambda: all(finished(planner, plan_id) for plan_id in received_plan_ids(planner)
+                                      if plan_id not in before), PLANNING_TIMEOUT), \
+            "the client's connecting call was never logged as ended"
+        known = set(received_plan_ids(planner))
+        vanishing.stdin.write(b"go\n")
+        vanishing.stdin.flush()
         assert vanishing.stdout.readline().strip() == b"sent"
-        # its probes and connecting call were answered (their ends logged) before "sent"; the slow request
-        # is the one other request it sent, received now or soon
-        answered = {plan_id for plan_id in received_plan_ids(planner) if plan_id not in known and finished(planner, plan_id)}
-        known.update(answered)
         new = lambda: [plan_id for plan_id in received_plan_ids(planner) if plan_id not in known]  # noqa: E731
         assert wait_until(lambda: bool(new()), PLANNING_TIMEOUT), "the slow request never reached the planner"
         slow = new()
