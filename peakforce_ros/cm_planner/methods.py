@@ -101,8 +101,7 @@ class ExactMethod:
         """M and dM/d(via time) for fixed ``via_times``; ``tolerance``: Clarabel's stopping tolerances for
         this solve (None: the backend's, 1e-9)."""
         program = transcription.build(via_times, self.bound)
-        solution = calls.solve(self.backend, program) if tolerance is None else calls.solve(
-            self.backend, program, tolerance=tolerance)
+        solution = calls.solve(self.backend, program, tolerance=tolerance)
         if not solution.optimal:
             return FixedViaSolution(np.inf, None, solution.status)
         gradient = transcription.via_time_gradient(

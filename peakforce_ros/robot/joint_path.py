@@ -123,10 +123,10 @@ def _constraint_matrix(m, nq, d):
 def _subproblem_structure(n_points, free, nq, d):
     """What the SCP subproblems of a path with ``n_points`` way-points, the ``free`` ones (indices)
     optimised, share whatever the data: the transpose of the first-difference matrix of the whole
-    path restricted to the free way-points' steps, the upper triangle of the QP's Hessian, the constraint matrix
-    with zero CM-Jacobian entries and their places in its data (see :func:`_constraint_matrix`),
-    and the cones, and the Hessian and the constraint matrix's row indices and column starts as Clarabel
-    reads them (:class:`.cm_planner.backends.ClarabelMatrix`). Built once per shape and kept (read only:
+    path restricted to the free way-points' steps, the constraint matrix with zero CM-Jacobian entries
+    and their places in its data (see :func:`_constraint_matrix`), the cones, and the upper triangle of
+    the QP's Hessian and the constraint matrix's row indices and column starts as Clarabel reads them
+    (:class:`.cm_planner.backends.ClarabelMatrix`). Built once per shape and kept (read only:
     callers copy the constraint matrix's data)."""
     m = len(free)
     rows, cols, vals = [], [], []
@@ -141,15 +141,14 @@ def _subproblem_structure(n_points, free, nq, d):
     difference = sp.csc_matrix((vals, (rows, cols)), shape=((n_points - 1) * nq, m * nq))
     hessian = sp.block_diag([2.0 * (difference.T @ difference) + 1e-9 * sp.eye(m * nq),
                              sp.csc_matrix((2 * m * d, 2 * m * d))], format="csc")
-    hessian_upper = sp.triu(hessian, format="csc")
     constraints, jacobian_slots = _constraint_matrix(m, nq, d)
     cones = [clarabel.ZeroConeT(m * d), clarabel.NonnegativeConeT(2 * m * nq + 2 * m * d)]
-    for matrix in (difference, hessian_upper, constraints):
+    for matrix in (difference, constraints):
         for array in (matrix.data, matrix.indices, matrix.indptr):
             array.flags.writeable = False
-    clarabel_hessian = ClarabelMatrix.of(hessian_upper)
+    clarabel_hessian = ClarabelMatrix.of(sp.triu(hessian, format="csc"))
     constraint_pattern = (constraints.indices.tolist(), constraints.indptr.tolist(), constraints.has_canonical_format)
-    return difference.T, hessian_upper, constraints, jacobian_slots, cones, clarabel_hessian, constraint_pattern
+    return difference.T, constraints, jacobian_slots, cones, clarabel_hessian, constraint_pattern
 
 
 def solved_step(solution, shape) -> np.ndarray | None:
@@ -185,7 +184,7 @@ def optimise_joint_path(robot, times, cm_targets, q_init, fixed, limit_margin=LI
         return JointPath(np.asarray(times, dtype=float), q, np.linalg.norm(_cm(robot, q) - targets, axis=1), 0,
                          time.perf_counter() - started)
     m = free.size
-    difference_t, _, constraint_template, jacobian_slots, cones, hessian, constraint_pattern = _subproblem_structure(
+    difference_t, constraint_template, jacobian_slots, cones, hessian, constraint_pattern = _subproblem_structure(
         n_points, tuple(int(k) for k in free), nq, d)
     constraint_data = constraint_template.data.copy()  # its Jacobian entries are filled in per iteration
     settings = clarabel.DefaultSettings()
