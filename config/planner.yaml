@@ -1,7 +1,8 @@
 # Parameters of the planner node `peakforce_planner` (executable planner_node).
 # Load with: ros2 run peakforce_ros planner_node --ros-args --params-file config/planner.yaml
 # Units: seconds, metres, Hz, m/s^2. Every value here can also be set at run time
-# (except the read-only robot selection, base_frame and max_concurrent_plans); invalid values are refused.
+# (except the read-only robot selection, base_frame, max_concurrent_plans and sampling_workers); invalid values
+# are refused.
 peakforce_planner:
   ros__parameters:
     # Robot: at most one of robot_description (URDF text), robot_name (example-robot-data) or
@@ -42,6 +43,9 @@ peakforce_planner:
     joint_state_timeout: 1.0
     # Requests planned at the same time; more wait in the queue.
     max_concurrent_plans: 2
+    # Worker processes drawing the sampled strategy's RRTConnect seeds beside the planner (read-only):
+    # -1 one per further core (at most 4), 0 none. The same plans either way, in less wall time.
+    sampling_workers: -1
     # Command topic of the joint trajectory controller that executes plans (requests with execute: true).
     controller_topic: /joint_trajectory_controller/joint_trajectory
     # Execution needs the arm (/joint_states) within this distance of the plan's start (rad or m).

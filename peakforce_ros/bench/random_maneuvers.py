@@ -51,6 +51,8 @@ from peakforce_ros.robot.enclosure import enclosed_pairs
 from peakforce_ros.robot.obstacles import validate_boxes
 from peakforce_ros.robot.retiming import retime_min_peak_force
 from peakforce_ros.robot.sampling import sample_collision_free_path
+from peakforce_ros.robot.sampling_workers import default_worker_count, workers_for
+from peakforce_ros.robot.strategies import SAMPLING_SEEDS
 from peakforce_ros.scenarios.robot import shipped_robot
 
 ROBOTS = ("ur5", "panda", "two_link")
@@ -322,6 +324,9 @@ def run(robots, box_counts, scenes, seed, duration=DURATION, ompl_budget_s=OMPL_
     rows = []
     for name in robots:
         robot = load_robot(name)
+        workers = workers_for(robot, default_worker_count(SAMPLING_SEEDS))
+        if workers is not None:  # started before the first plan is timed, as the planner node starts them
+            workers.wait_ready()
         for boxes in box_counts:
             results = []
             for scene in make_scenes(robot, scenes, boxes, seed):
@@ -373,7 +378,8 @@ def main(argv=None) -> int:
           f"{' '.join(r[0]['boxes'] for r in rows[:len(args.boxes)])} --seed {args.seed}"
           f"{' --quick' if args.quick else ''}{'' if only is None else ' --only ' + ' '.join(map(str, args.only))}")
     print(f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {machine_description()}, load average "
-          f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f} at the end, {time.time() - started:.0f} s")
+          f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f} at the end, {time.time() - started:.0f} s, "
+          f"{default_worker_count(SAMPLING_SEEDS)} sampling worker process(es)")
     print(format_tables([row for row, _ in rows]))
     for row, results in rows:
         for r in results:

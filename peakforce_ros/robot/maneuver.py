@@ -106,6 +106,9 @@ class ManeuverOptions:
     ends at its next budget check (between CM plans, mappings, repairs and re-timings; inside a CM
     solver call at the solver's next iteration) with
     PlanningInterruptedError, so a cancelled request stops using the CPU.
+    ``sampling_workers``: worker processes that draw the sampled strategy's RRTConnect seeds beside
+    the planning process (:mod:`.sampling_workers`; the same paths as drawn one after the other), 0
+    for none, None (default) for one per further core, at most ``strategies.SAMPLING_SEEDS - 1``.
     """
 
     method: str = "exact"
@@ -123,6 +126,7 @@ class ManeuverOptions:
     peak_force_limit: float | None = None
     jerk_limit: float | None = None
     collision_check_rate_hz: float = 1000.0
+    sampling_workers: int | None = None
     progress: object = field(default=None, compare=False, repr=False)
     cancelled: object = field(default=None, compare=False, repr=False)
 
@@ -143,6 +147,9 @@ class ManeuverOptions:
         positive("timeout_s", self.timeout_s)
         if isinstance(self.max_iterations, bool) or not isinstance(self.max_iterations, int) or self.max_iterations < 0:
             raise InvalidRequestError(f"max_iterations must be an integer >= 0, got {self.max_iterations!r}")
+        workers = self.sampling_workers
+        if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 0):
+            raise InvalidRequestError(f"sampling_workers must be an integer >= 0 or None, got {workers!r}")
         try:
             gravity = np.array(self.gravity, dtype=float)
         except (TypeError, ValueError):

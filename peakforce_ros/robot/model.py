@@ -195,6 +195,12 @@ class RobotModel:
         reach = max(np.linalg.norm(data.oMi[j].translation) for j in range(1, model.njoints))
         self.reach_scale = float(max(reach, 0.1))
 
+    def __reduce__(self):
+        """Pickled as its Pinocchio models and what the constructor was given (the sampling's worker
+        processes, :mod:`.sampling_workers`, get the robot this way); the rest is derived again."""
+        return (RobotModel, (self.model, self.collision_model, self.name, self.base_frame, self.locked_joint_names,
+                             self.source, self.srdf_path, self.continuous_joints))
+
     # ----------------------------------------------------------------- constructors
     @classmethod
     def from_urdf_string(cls, xml: str, name=None, package_dirs=None, locked_joints=()):

@@ -32,6 +32,7 @@ and the shortest wins (no smoothing of the sampled path: it lowers the peak at a
 
 from __future__ import annotations
 
+import dataclasses
 import heapq
 import math
 import time
@@ -70,6 +71,7 @@ from peakforce_ros.robot.repair import Collision, CollisionRepair, via_key
 from peakforce_ros.robot.retiming import joint_path, retime_min_peak_force, shortest_duration
 from peakforce_ros.robot.sampling import (SampledPath, certified_path, polyline_length, sample_collision_free_path,
                                           straight_line_blocked)
+from peakforce_ros.robot.sampling_workers import default_worker_count, workers_for
 from peakforce_ros.robot.wrench import base_wrench
 
 #: Wall time (s) the sampling planner may take to find a collision-free joint path.
@@ -679,32 +681,48 @@ class SampledPathRetimed:
         request.diagnostics["sampled_seeds"] = 0
         # one look at the straight joint line for all seeds (where it is clear, it is every seed's path)
         straight_blocked = straight_line_blocked(request.checker, request.q_start, request.q_goal)
+        drawn = self._drawn_in_workers(request, limits, started) if straight_blocked else {}
         for seed in range(SAMPLING_MAX_SEEDS):
             if seed >= SAMPLING_SEEDS and (pool.best() is not None or not too_long):
                 break  # further seeds only while every path found is too long for the duration
             if seed and not straight_blocked:
                 break  # every seed's path is the clear straight joint line
-            # the first seed has the whole sampling budget; further ones only what it left over
-            share = SAMPLING_BUDGET_S - (time.perf_counter() - started) if seed else SAMPLING_BUDGET_S
-            share = min(share, budget.remaining())
-            if seed and (share < SAMPLING_MIN_SHARE_S or budget.remaining() < SAMPLING_MIN_SHARE_S):
-                break
-            budget.check("before sampling a collision-free joint path")
-            request.diagnostics["sampled_seeds"] = seed + 1
-            tick = time.perf_counter()
-            try:
-                sampled = sample_collision_free_path(request.robot, request.checker, request.q_start, request.q_goal,
-                                                     share, seed=seed, limits=limits, shorten_s=SAMPLING_SHORTEN_S,
-                                                     certify=False, cancelled=budget.cancelled,
-                                                     straight_blocked=straight_blocked)
-            except NoCollisionFreePlanError as exc:
-                failures.append(exc)
-                used_budget = time.perf_counter() - tick >= SAMPLING_EXHAUSTED * share
+            draw = drawn.pop(seed, None)
+            if draw is not None:  # drawn beside the others (see _drawn_in_workers), the same path
+                if draw.skipped:
+                    break  # less than SAMPLING_MIN_SHARE_S was left for it
+                request.diagnostics["sampled_seeds"] = seed + 1
+                sampled, error, share, seconds = draw.sampled, draw.error, draw.share, draw.seconds
+                if error is not None and not isinstance(error, NoCollisionFreePlanError):
+                    raise error
+                if sampled is not None and sampled.path is None:
+                    sampled = dataclasses.replace(sampled, path=joint_path(sampled.waypoints))
+            else:
+                # the first seed has the whole sampling budget; further ones only what it left over
+                share = SAMPLING_BUDGET_S - (time.perf_counter() - started) if seed else SAMPLING_BUDGET_S
+                share = min(share, budget.remaining())
+                if seed and (share < SAMPLING_MIN_SHARE_S or budget.remaining() < SAMPLING_MIN_SHARE_S):
+                    break
+                budget.check("before sampling a collision-free joint path")
+                request.diagnostics["sampled_seeds"] = seed + 1
+                tick = time.perf_counter()
+                sampled = error = None
+                try:
+                    sampled = sample_collision_free_path(request.robot, request.checker, request.q_start,
+                                                         request.q_goal, share, seed=seed, limits=limits,
+                                                         shorten_s=SAMPLING_SHORTEN_S, certify=False,
+                                                         cancelled=budget.cancelled, straight_blocked=straight_blocked)
+                except NoCollisionFreePlanError as exc:
+                    error = exc
+                finally:
+                    seconds = time.perf_counter() - tick
+                    request.timings["sampling_s"] = request.timings.get("sampling_s", 0.0) + seconds
+            if error is not None:
+                failures.append(error)
+                used_budget = seconds >= SAMPLING_EXHAUSTED * share
                 if used_budget and not any(isinstance(e, InfeasibleError) for e in failures) and pool.best() is None:
                     break  # RRTConnect used its whole budget and found nothing: another seed would not either
                 continue
-            finally:
-                request.timings["sampling_s"] = request.timings.get("sampling_s", 0.0) + time.perf_counter() - tick
             pool.add(seed, sampled)
         best = pool.best()
         if best is None:
@@ -721,6 +739,27 @@ class SampledPathRetimed:
         smoothed, request.diagnostics["smoothing"], request.timings["smoothing_s"] = _smoothed(
             request, best[0], joint_plan, sampled.path, limits)
         return smoothed
+
+    @staticmethod
+    def _drawn_in_workers(request, limits, started):
+        """The first SAMPLING_SEEDS seeds' draws made side by side in worker processes
+        (:mod:`.sampling_workers`; ``options.sampling_workers``), {seed: SeedDraw}, or {} without
+        workers (the loop then draws them one after the other, the same paths)."""
+        count = request.options.sampling_workers
+        count = default_worker_count(SAMPLING_SEEDS) if count is None else count
+        workers = workers_for(request.robot, count)
+        if workers is None:
+            return {}
+        budget = request.budget
+        budget.check("before sampling a collision-free joint path")
+        tick = time.perf_counter()
+        draws = workers.draw(request.robot, request.checker, request.q_start, request.q_goal, range(SAMPLING_SEEDS),
+                             SAMPLING_BUDGET_S - (time.perf_counter() - started), SAMPLING_MIN_SHARE_S, limits,
+                             SAMPLING_SHORTEN_S, budget.deadline, budget.cancelled)
+        request.timings["sampling_s"] = request.timings.get("sampling_s", 0.0) + time.perf_counter() - tick
+        request.diagnostics["sampling_workers"] = 0 if draws is None else workers.processes
+        request.diagnostics["sampling_worker_seeds"] = 0 if draws is None else sum(draw.in_worker for draw in draws)
+        return {} if draws is None else {draw.seed: draw for draw in draws}
 
     @staticmethod
     def _too_long(request, paths, limits):

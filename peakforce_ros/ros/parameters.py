@@ -27,6 +27,7 @@ class PlannerDefaults:
     ``time_steps`` / ``via_samples`` 0 mean "the method's default"; ``gravity`` in m/s^2, base frame;
     ``output_rate_hz`` in Hz; ``collision_margin`` in metres; ``planning_timeout`` in seconds;
     ``joint_limits``: the ``JointLimits`` read from ``joint_limits_file`` at start-up, or None.
+    ``sampling_workers``: worker processes for the sampled strategy's draws (None: one per further core).
     """
 
     method: str = "exact"
@@ -39,6 +40,7 @@ class PlannerDefaults:
     planning_timeout: float = 10.0
     max_iterations: int = 8
     joint_limits: Any = None  # JointLimits from joint_limits_file, or None (the URDF's limits)
+    sampling_workers: int | None = None
 
 
 
@@ -200,6 +202,9 @@ PLANNER_PARAMETERS = ROBOT_PARAMETERS + (
                   "empty: the URDF's limits, no acceleration limits", read_only=True),
     ParameterSpec("joint_state_timeout", 1.0, float, "an empty start uses /joint_states only if it is younger than this (s)", value_range=(0.001, 3600.0)),
     ParameterSpec("max_concurrent_plans", 2, int, "requests planned at the same time; more wait their turn", value_range=(1, 16), read_only=True),
+    ParameterSpec("sampling_workers", -1, int, "worker processes that draw the sampled strategy's RRTConnect seeds beside the "
+                  "planner (the same plans, in less wall time); -1: one per further core, at most 4; 0: none",
+                  value_range=(-1, 16), read_only=True),
     CONTROLLER_TOPIC,
     START_TOLERANCE,
     ParameterSpec("start_velocity_tolerance", 0.01, float,

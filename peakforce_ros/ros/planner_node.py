@@ -251,6 +251,14 @@ class PlannerNode(Node):
         self.base_placement = self.robot.frame_placement(self.base_frame)  # base_frame in the root frame
         self.max_concurrent_plans = int(self.get_parameter("max_concurrent_plans").value)
         self.controller_topic = self.get_parameter("controller_topic").value
+        # the sampled strategy's worker processes, started now (each is ready about a second later; until
+        # then this process draws the seeds itself)
+        from peakforce_ros.robot.sampling_workers import default_worker_count, workers_for
+        from peakforce_ros.robot.strategies import SAMPLING_SEEDS
+
+        workers = int(self.get_parameter("sampling_workers").value)
+        self.sampling_workers = default_worker_count(SAMPLING_SEEDS) if workers < 0 else workers
+        self._sampling_workers = workers_for(self.robot, self.sampling_workers)
 
         self._joint_state_lock = threading.Lock()
         self._latest_joint_state: JointState | None = None
@@ -293,7 +301,8 @@ class PlannerNode(Node):
         )
         self.get_logger().info(
             f"ready: robot '{self.robot.name}' joints {self.robot.joint_names}, base frame '{self.base_frame}', "
-            f"service {self.resolve_service_name('~/plan_maneuver')}, executes on {self.controller_topic}"
+            f"service {self.resolve_service_name('~/plan_maneuver')}, executes on {self.controller_topic}, "
+            f"{self.sampling_workers} sampling worker process(es)"
         )
 
     def value(self, name: str):
@@ -352,6 +361,7 @@ class PlannerNode(Node):
             via_samples=value("via_samples"), gravity=tuple(value("gravity")), output_rate_hz=value("output_rate"),
             collision_margin=value("collision_margin"), planning_timeout=value("planning_timeout"),
             max_iterations=value("max_iterations"), joint_limits=self.joint_limits,
+            sampling_workers=self.sampling_workers,
         )
 
     def tolerances(self) -> requests.StartTolerances:
@@ -755,6 +765,8 @@ class PlannerNode(Node):
 
     def destroy_node(self):
         self.interrupt_pending()
+        if self._sampling_workers is not None:
+            self._sampling_workers.shutdown()
         self._deadlines.close()
         self.action_server.destroy()
         return super().destroy_node()

@@ -202,6 +202,7 @@ def maneuver_options(request, defaults: PlannerDefaults, robot, timeout_s: float
         minimum_time=minimum_time,
         peak_force_limit=float(request.peak_force_limit) if minimum_time else None,
         joint_limits=defaults.joint_limits,
+        sampling_workers=defaults.sampling_workers,
     )
 
 

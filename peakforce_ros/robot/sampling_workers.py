@@ -1,0 +1,416 @@
+"""RRTConnect seeds drawn in worker processes, beside the planning process's own draws.
+
+The sampled strategy (:class:`.strategies.SampledPathRetimed`) draws :data:`.strategies.SAMPLING_SEEDS`
+collision-free joint paths, one per OMPL seed, and keeps the one that re-times lowest. The draws
+are independent (each seeds OMPL's generators itself, :func:`.sampling.sample_collision_free_path`)
+and they are most of a sampled plan's CPU time; Python's interpreter lock keeps threads from
+running them side by side (OMPL calls back into Python for every validity test), so they run in
+processes.
+
+:class:`SamplingWorkers` keeps worker processes for one robot: each is this module run as a
+program (``python -c``, so nothing of the caller's script runs in it, and nothing is forked from a
+process that may have ROS threads), gets the robot pickled once, and then waits on its pipes
+(no CPU while idle). For a request, the planning process sends the request (boxes, margins, start,
+goal, budget) to every worker and puts one ticket per further seed into a pipe shared by all; the
+workers take tickets (a pipe read of one ticket is atomic) and draw those seeds, while the
+planning process draws seed 0 and then takes tickets itself until none are left, and waits for
+the rest. The draws are handed back in seed order: the same paths as drawn one after the other in
+one process, as long as no draw runs out of its time (RRTConnect's budget, the shortening's
+limit; see :mod:`.sampling`). A worker still starting up takes no ticket, so the first request
+never waits for one. A draw no longer needed (the call ended, was cancelled or timed out) stops at
+RRTConnect's next iteration: the workers read the newest abandoned request from a shared page. A
+worker that dies is started again on the next request; the seeds it held are drawn here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import errno
+import mmap
+import os
+import pickle
+import select
+import struct
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import weakref
+from multiprocessing.connection import Connection, wait
+
+from peakforce_ros.errors import PeakforceError, PlanningInterruptedError
+
+#: Seconds between looks at the planning call's cancellation while it waits for the workers' draws.
+WAIT_POLL_S = 0.02
+#: A ticket: the request's generation and the seed (two unsigned 32-bit integers).
+_TICKET = struct.Struct("=II")
+#: The shared page: the newest abandoned generation (a signed 64-bit integer at offset 0).
+_ABANDONED = struct.Struct("=q")
+
+
+def default_worker_count(seeds: int) -> int:
+    """Worker processes for ``seeds`` draws on this machine: one per further core, at most one per
+    seed beyond the planning process's own (0 on a single core)."""
+    return max(0, min(int(seeds) - 1, (os.cpu_count() or 1) - 1))
+
+
+@dataclasses.dataclass(frozen=True)
+class SeedDraw:
+    """One seed's draw: ``sampled`` (a :class:`.sampling.SampledPath`; from a worker with ``path``
+    None, the caller joins its way-points, :func:`.retiming.joint_path`) or ``error`` (the
+    PeakforceError it raised), ``seconds`` (wall time of the draw), ``share`` (s, the budget it was
+    given), ``skipped`` (True: less than the minimum share was left when it came up, nothing was drawn),
+    ``in_worker`` (drawn in a worker process)."""
+
+    seed: int
+    sampled: object = None
+    error: BaseException | None = None
+    seconds: float = 0.0
+    share: float = 0.0
+    skipped: bool = False
+    in_worker: bool = False
+
+
+@dataclasses.dataclass(frozen=True)
+class _Request:
+    """What a worker needs for one request's draws (sent to every worker)."""
+
+    generation: int
+    boxes: tuple
+    margin: float
+    self_collision: bool
+    self_margin: float
+    q_start: object
+    q_goal: object
+    end: float  # time.monotonic() at which the sampling budget ends
+    min_share: float
+    limits: object
+    shorten_s: float
+
+
+class _Abandoned:
+    """``is_set()`` once the request ``generation`` is given up (the shared page holds the newest one
+    given up), or once ``cancelled`` (the planning call's, may be None) is set."""
+
+    def __init__(self, page, generation, cancelled=None):
+        self.page, self.generation, self.cancelled = page, generation, cancelled
+
+    def is_set(self) -> bool:
+        if self.cancelled is not None and self.cancelled.is_set():
+            return True
+        return _ABANDONED.unpack_from(self.page, 0)[0] >= self.generation
+
+
+def _draw(robot, checker, request, seed, cancelled, keep_path=True, first=False) -> SeedDraw:
+    """One seed's draw for ``request`` (a :class:`_Request`), with what is left of its budget (the
+    ``first`` seed is drawn with whatever is left, as when the seeds are drawn one after the other)."""
+    from peakforce_ros.robot.sampling import sample_collision_free_path
+
+    share = request.end - time.monotonic()
+    if first:
+        share = max(share, 0.0)
+    elif share < request.min_share:
+        return SeedDraw(seed, share=share, skipped=True)
+    tick = time.perf_counter()
+    try:
+        sampled = sample_collision_free_path(robot, checker, request.q_start, request.q_goal, share, seed=seed,
+                                             limits=request.limits, shorten_s=request.shorten_s, certify=False,
+                                             cancelled=cancelled, straight_blocked=True)
+    except PeakforceError as exc:
+        return SeedDraw(seed, error=exc, seconds=time.perf_counter() - tick, share=share)
+    if not keep_path:
+        sampled = dataclasses.replace(sampled, path=None)
+    return SeedDraw(seed, sampled=sampled, seconds=time.perf_counter() - tick, share=share, in_worker=not keep_path)
+
+
+def _read_ticket(fd):
+    """(generation, seed) of a ticket taken from the shared pipe ``fd`` (non-blocking), or None."""
+    try:
+        data = os.read(fd, _TICKET.size)
+    except BlockingIOError:
+        return None
+    except OSError as exc:
+        if exc.errno in (errno.EAGAIN, errno.EWOULDBLOCK):
+            return None
+        raise
+    if len(data) != _TICKET.size:  # the pipe's writers are gone
+        return None
+    return _TICKET.unpack(data)
+
+
+# --------------------------------------------------------------------------- the planning process side
+class _Worker:
+    """One worker process and its two pipes (requests to it, draws from it)."""
+
+    def __init__(self, robot_fd, ticket_fd, page_fd):
+        requests_read, requests_write = os.pipe()
+        draws_read, draws_write = os.pipe()
+        path = [entry for entry in sys.path if entry]
+        environment = dict(os.environ, PYTHONPATH=os.pathsep.join(path))
+        fds = (requests_read, draws_write, ticket_fd, page_fd, robot_fd)
+        try:
+            self.process = subprocess.Popen(
+                [sys.executable, "-c", f"from peakforce_ros.robot.sampling_workers import _serve; _serve{fds}"],
+                stdin=subprocess.DEVNULL, pass_fds=fds, env=environment)
+        finally:
+            os.close(requests_read)
+            os.close(draws_write)
+        self.requests = Connection(requests_write, readable=False)
+        self.draws = Connection(draws_read, writable=False)
+        self.ready = False  # it said so (after loading the robot)
+
+    def alive(self) -> bool:
+        return self.process.poll() is None
+
+    def close(self):
+        for connection in (self.requests, self.draws):
+            try:
+                connection.close()
+            except OSError:
+                pass
+        try:
+            self.process.wait(timeout=2.0)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+
+
+class SamplingWorkers:
+    """``processes`` worker processes that draw RRTConnect seeds for requests on ``robot`` (a
+    :class:`.model.RobotModel`, pickled to each worker once). Made by :func:`workers_for`."""
+
+    def __init__(self, robot, processes: int):
+        self.processes = int(processes)
+        self._robot_file = tempfile.TemporaryFile()  # the robot, pickled once, read by every worker it starts
+        pickle.dump(robot, self._robot_file)
+        self._robot_file.flush()
+        ticket_read, self._ticket_write = os.pipe()
+        self._ticket_read = ticket_read
+        os.set_blocking(ticket_read, False)  # the pipe's file status: every reader's reads are non-blocking
+        self._page_file = tempfile.TemporaryFile()
+        self._page_file.write(bytes(mmap.PAGESIZE))
+        self._page_file.flush()
+        self._page = mmap.mmap(self._page_file.fileno(), mmap.PAGESIZE)
+        self._generation = 0
+        self._lock = threading.Lock()  # one request's draws at a time
+        self._workers = [self._start() for _ in range(self.processes)]
+        self._closed = False
+
+    def wait_ready(self, timeout_s: float = 30.0) -> bool:
+        """Wait until every worker has started (imported the planner and loaded the robot: about a
+        second); True when all have, False at the timeout. Not needed: a worker still starting takes
+        no ticket, the planning process then draws the seeds itself."""
+        end = time.monotonic() + float(timeout_s)
+        with self._lock:
+            for worker in self._workers:
+                while not worker.ready:
+                    left = end - time.monotonic()
+                    if left <= 0.0 or not worker.draws.poll(left):
+                        return False
+                    try:
+                        kind, _, _ = pickle.loads(worker.draws.recv_bytes())
+                    except (EOFError, OSError):
+                        return False
+                    worker.ready = worker.ready or kind == "ready"
+        return True
+
+    @property
+    def pids(self) -> list:
+        """The worker processes' ids."""
+        return [worker.process.pid for worker in self._workers]
+
+    def _start(self) -> _Worker:
+        return _Worker(self._robot_file.fileno(), self._ticket_read, self._page_file.fileno())
+
+    def shutdown(self):
+        """Stop the worker processes (their draws abandoned)."""
+        if self._closed:
+            return
+        self._closed = True
+        _ABANDONED.pack_into(self._page, 0, self._generation + 1)
+        for worker in self._workers:
+            worker.close()
+        for fd in (self._ticket_read, self._ticket_write):
+            os.close(fd)
+        self._robot_file.close()
+
+    def draw(self, robot, checker, q_start, q_goal, seeds, budget_s, min_share, limits, shorten_s, deadline,
+             cancelled=None):
+        """Draw ``seeds`` (ints, in order) for one request: the first here, the others in the workers or
+        here when no worker takes them. ``budget_s``: the sampling budget from now, shared by all
+        seeds (a draw gets what is left of it when it starts, at most what is left until ``deadline``, a
+        ``time.monotonic()`` value; with less than ``min_share`` s left it is skipped). ``checker``: the
+        request's :class:`.obstacles.CollisionChecker` (the workers make their own of its boxes and
+        margins). ``cancelled``: the planning call's (``is_set()``), or None. Returns the
+        :class:`SeedDraw` of every seed, in seed order, or None while another request's draws hold the
+        workers (the caller then draws its own); PlanningInterruptedError when cancelled."""
+        seeds = [int(seed) for seed in seeds]
+        if not seeds or self._closed or not self._lock.acquire(blocking=False):
+            return None
+        try:
+            self._generation += 1
+            generation = self._generation
+            request = _Request(generation, tuple(checker.boxes), checker.margin, checker.self_pair_count > 0,
+                               checker.self_margin, q_start, q_goal, min(time.monotonic() + float(budget_s),
+                                                                         float(deadline)),
+                               min_share, limits, shorten_s)
+            stop = _Abandoned(self._page, generation, cancelled)
+            try:
+                return self._draw_request(robot, checker, request, seeds, stop, cancelled)
+            finally:
+                _ABANDONED.pack_into(self._page, 0, generation)  # whatever still runs for it stops
+                while _read_ticket(self._ticket_read) is not None:  # the tickets nobody took
+                    pass
+        finally:
+            self._lock.release()
+
+    def _draw_request(self, robot, checker, request, seeds, stop, cancelled):
+        generation = request.generation
+        self._workers = [worker if worker.alive() else self._replaced(worker) for worker in self._workers]
+        message = pickle.dumps(request)
+        live = []
+        for worker in self._workers:
+            try:
+                worker.requests.send_bytes(message)
+                live.append(worker)
+            except OSError:
+                pass
+        if live and len(seeds) > 1:
+            os.write(self._ticket_write, b"".join(_TICKET.pack(generation, seed) for seed in seeds[1:]))
+        else:
+            live = []
+        draws = {seeds[0]: self._here(robot, checker, request, seeds[0], stop, cancelled, first=True)}
+        if not live:
+            for seed in seeds[1:]:
+                draws[seed] = self._here(robot, checker, request, seed, stop, cancelled)
+            return [draws[seed] for seed in seeds]
+        while True:  # the tickets no worker has taken
+            ticket = _read_ticket(self._ticket_read)
+            if ticket is None:
+                break
+            if ticket[0] == generation:
+                draws[ticket[1]] = self._here(robot, checker, request, ticket[1], stop, cancelled)
+        missing = set(seeds) - set(draws)
+        held = {id(worker): set() for worker in live}  # the seeds each worker took and has not handed back
+        lost = False  # a worker died during this request
+        while missing:
+            ready = wait([worker.draws for worker in live], timeout=WAIT_POLL_S)
+            if cancelled is not None and cancelled.is_set():
+                raise PlanningInterruptedError("planning was cancelled (while sampling collision-free joint paths)")
+            for connection in ready:
+                worker = next(w for w in live if w.draws is connection)
+                try:
+                    kind, drawn_generation, content = pickle.loads(connection.recv_bytes())
+                except (EOFError, OSError, pickle.UnpicklingError):
+                    live.remove(worker)  # it died: what it held is drawn here
+                    for seed in sorted(held.pop(id(worker)) & missing):
+                        draws[seed] = self._here(robot, checker, request, seed, stop, cancelled)
+                        missing.discard(seed)
+                    lost = True
+                    continue
+                if kind == "ready":
+                    worker.ready = True
+                if drawn_generation != generation:
+                    continue  # from a request given up, or "ready"
+                if kind == "took":
+                    held[id(worker)].add(content)
+                elif content.seed in missing:
+                    held[id(worker)].discard(content.seed)
+                    draws[content.seed] = content
+                    missing.discard(content.seed)
+            if missing and (not live or (lost and not any(held.values()))):
+                for seed in sorted(missing):  # taken by a worker that died before it said so
+                    draws[seed] = self._here(robot, checker, request, seed, stop, cancelled)
+                missing.clear()
+        return [draws[seed] for seed in seeds]
+
+    def _replaced(self, worker) -> _Worker:
+        worker.close()
+        return self._start()
+
+    @staticmethod
+    def _here(robot, checker, request, seed, stop, cancelled, first=False) -> SeedDraw:
+        draw = _draw(robot, checker, request, seed, stop, first=first)
+        if cancelled is not None and cancelled.is_set():
+            raise PlanningInterruptedError("planning was cancelled (while sampling collision-free joint paths)")
+        return draw
+
+
+_WORKERS = weakref.WeakKeyDictionary()  # robot -> SamplingWorkers
+_WORKERS_LOCK = threading.Lock()
+
+
+def workers_for(robot, processes: int) -> SamplingWorkers | None:
+    """The :class:`SamplingWorkers` of ``robot`` with ``processes`` workers (started on first use, kept
+    while the robot lives; a different count replaces them), or None for 0 processes."""
+    if processes <= 0:
+        return None
+    with _WORKERS_LOCK:
+        found = _WORKERS.get(robot)
+        if found is not None and found.processes == processes and not found._closed:
+            return found
+        if found is not None:
+            found.shutdown()
+        found = _WORKERS[robot] = SamplingWorkers(robot, processes)
+        weakref.finalize(robot, found.shutdown)
+        return found
+
+
+# --------------------------------------------------------------------------- the worker process side
+def _serve(requests_fd, draws_fd, ticket_fd, page_fd, robot_fd):
+    """A worker's life (the program a worker process runs): the robot (pickled in the file ``robot_fd``),
+    then for every request the tickets it can take, until the planning process closes its pipe."""
+    from peakforce_ros.robot.obstacles import CollisionChecker
+
+    requests = Connection(requests_fd, writable=False)
+    draws = Connection(draws_fd, readable=False)
+    page = mmap.mmap(page_fd, mmap.PAGESIZE, access=mmap.ACCESS_READ)
+    with os.fdopen(robot_fd, "rb") as handle:
+        robot = pickle.loads(os.pread(handle.fileno(), os.fstat(handle.fileno()).st_size, 0))
+    try:
+        draws.send_bytes(pickle.dumps(("ready", 0, None)))
+    except OSError:
+        return
+    checkers = {}  # pickled (boxes, margins) -> CollisionChecker, the last two requests'
+    request = None
+
+    def newest(wanted=None):
+        """The newest request received (blocking until ``wanted``'s generation has come)."""
+        nonlocal request
+        while requests.poll(0.0) or (wanted is not None and (request is None or request.generation < wanted)):
+            request = pickle.loads(requests.recv_bytes())
+        return request
+
+    while True:
+        readable, _, _ = select.select([requests_fd, ticket_fd], [], [])
+        try:
+            newest()
+        except EOFError:
+            return
+        if ticket_fd not in readable:
+            continue
+        ticket = _read_ticket(ticket_fd)
+        if ticket is None:
+            continue
+        generation, seed = ticket
+        try:
+            current = newest(wanted=generation)
+        except EOFError:
+            return
+        if current.generation != generation:
+            continue  # a ticket of a request given up
+        key = pickle.dumps((current.boxes, current.margin, current.self_collision, current.self_margin))
+        checker = checkers.get(key)
+        if checker is None:
+            if len(checkers) >= 2:
+                checkers.pop(next(iter(checkers)))
+            checker = checkers[key] = CollisionChecker(robot, current.boxes, current.margin,
+                                                       self_collision=current.self_collision,
+                                                       self_margin=current.self_margin)
+        try:
+            draws.send_bytes(pickle.dumps(("took", generation, seed)))
+            draw = _draw(robot, checker, current, seed, _Abandoned(page, generation), keep_path=False)
+            draws.send_bytes(pickle.dumps(("drew", generation, draw)))
+        except OSError:
+            return
+

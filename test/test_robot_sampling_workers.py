@@ -1,0 +1,141 @@
+"""RRTConnect seeds drawn in worker processes: the same plans, a dead worker replaced, no CPU while
+idle, a cancel that stops them, and no trace of the caller's script in a worker."""
+
+import os
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from peakforce_ros.errors import PlanningInterruptedError
+from peakforce_ros.robot import ObstacleBox, RobotModel, plan_maneuver
+from peakforce_ros.robot.joint_limits import JointLimits
+from peakforce_ros.robot.maneuver import ManeuverOptions
+from peakforce_ros.robot.obstacles import CollisionChecker, validate_boxes
+from peakforce_ros.robot.sampling_workers import SamplingWorkers, default_worker_count, workers_for
+from peakforce_ros.robot.strategies import SAMPLING_SEEDS
+
+DURATION = 3.0
+
+
+@pytest.fixture(scope="module")
+def ur5_scene():
+    """UR5 box scene 5 of peakforce-bench-random (seed 1): planned by the sampled strategy."""
+    from peakforce_ros.bench.random_maneuvers import load_robot, make_scenes
+
+    robot = load_robot("ur5")
+    return robot, make_scenes(robot, 6, (1, 3), 1)[5]
+
+
+def _plan(robot, scene, workers):
+    return plan_maneuver(robot, scene.q_start, scene.q_goal, DURATION, boxes=scene.boxes,
+                         options=ManeuverOptions(sampling_workers=workers))
+
+
+def _cpu_ticks(pid):
+    with open(f"/proc/{pid}/stat") as handle:
+        fields = handle.read().rsplit(")", 1)[1].split()
+    return int(fields[11]) + int(fields[12])  # utime + stime
+
+
+def test_default_worker_count_is_one_per_further_core_and_at_most_one_per_further_seed():
+    assert default_worker_count(SAMPLING_SEEDS) == max(0, min(SAMPLING_SEEDS - 1, (os.cpu_count() or 1) - 1))
+    assert default_worker_count(1) == 0
+    assert workers_for(object(), 0) is None
+
+
+def test_seeds_drawn_in_workers_give_the_plan_drawn_one_after_the_other(ur5_scene):
+    robot, scene = ur5_scene
+    alone = _plan(robot, scene, 0)
+    assert alone.strategy == "sampled_path"
+    assert alone.diagnostics.get("sampling_worker_seeds", 0) == 0
+    assert workers_for(robot, 1).wait_ready(60.0)
+    beside = _plan(robot, scene, 1)
+    assert beside.diagnostics["sampling_workers"] == 1
+    assert beside.diagnostics["sampling_worker_seeds"] >= 1  # the worker drew some of the five seeds
+    assert beside.diagnostics["sampled_seeds"] == alone.diagnostics["sampled_seeds"] == SAMPLING_SEEDS
+    assert beside.diagnostics["sampled_peaks"] == alone.diagnostics["sampled_peaks"]
+    assert beside.strategy == alone.strategy
+    assert beside.peak_base_force == alone.peak_base_force
+    np.testing.assert_array_equal(beside.trajectory.positions, alone.trajectory.positions)
+
+
+def test_a_worker_that_died_is_replaced_and_the_plan_stays_the_same(ur5_scene):
+    robot, scene = ur5_scene
+    workers = workers_for(robot, 1)
+    assert workers.wait_ready(60.0)
+    expected = _plan(robot, scene, 1)
+    (pid,) = workers.pids
+    os.kill(pid, 9)
+    time.sleep(0.2)
+    after = _plan(robot, scene, 1)  # the dead worker's seeds are drawn here
+    np.testing.assert_array_equal(after.trajectory.positions, expected.trajectory.positions)
+    (new_pid,) = workers.pids
+    assert new_pid != pid
+    assert workers.wait_ready(60.0)
+    again = _plan(robot, scene, 1)
+    assert again.diagnostics["sampling_worker_seeds"] >= 1
+    np.testing.assert_array_equal(again.trajectory.positions, expected.trajectory.positions)
+
+
+def test_idle_workers_use_no_cpu(ur5_scene):
+    robot, scene = ur5_scene
+    workers = workers_for(robot, 1)
+    assert workers.wait_ready(60.0)
+    _plan(robot, scene, 1)
+    time.sleep(0.3)  # the worker's last draw is handed back before the plan ends; then it waits on its pipes
+    before = {pid: _cpu_ticks(pid) for pid in workers.pids}
+    time.sleep(1.0)
+    assert {pid: _cpu_ticks(pid) for pid in workers.pids} == before
+
+
+def test_a_cancel_stops_the_draws_here_and_in_the_workers():
+    robot = RobotModel.paper_two_link()
+    # a wall across the whole sweep of the arm between start and goal: RRTConnect would use its whole budget
+    wall = ObstacleBox("wall", (0.0, 4.5, 0.0), size=(0.2, 7.0, 1.0))
+    checker = CollisionChecker(robot, validate_boxes([wall], robot), 0.01)
+    workers = SamplingWorkers(robot, 1)
+    try:
+        assert workers.wait_ready(60.0)
+        cancelled = threading.Event()
+        threading.Timer(0.3, cancelled.set).start()
+        start, goal = np.array([0.3, 0.5]), np.array([2.8, 0.5])
+        tick = time.monotonic()
+        with pytest.raises(PlanningInterruptedError):
+            workers.draw(robot, checker, start, goal, range(3), 30.0, 0.5, JointLimits.from_robot(robot), 0.0,
+                         time.monotonic() + 60.0, cancelled)
+        assert time.monotonic() - tick < 2.3  # a cancel 0.3 s in, not the 30 s budget
+        (pid,) = workers.pids
+        time.sleep(0.3)
+        ticks = _cpu_ticks(pid)
+        time.sleep(0.5)
+        assert _cpu_ticks(pid) == ticks  # its draw stopped too
+    finally:
+        workers.shutdown()
+
+
+def test_a_script_without_a_main_guard_runs_once(tmp_path):
+    script = tmp_path / "plan_once.py"
+    script.write_text(textwrap.dedent("""
+        from peakforce_ros.bench.random_maneuvers import load_robot, make_scenes
+        from peakforce_ros.robot import plan_maneuver
+        from peakforce_ros.robot.maneuver import ManeuverOptions
+        from peakforce_ros.robot.sampling_workers import workers_for
+
+        robot = load_robot("ur5")
+        scene = make_scenes(robot, 6, (1, 3), 1)[5]
+        assert workers_for(robot, 1).wait_ready(60.0)
+        result = plan_maneuver(robot, scene.q_start, scene.q_goal, 3.0, boxes=scene.boxes,
+                               options=ManeuverOptions(sampling_workers=1))
+        print("planned", result.strategy, result.diagnostics["sampling_worker_seeds"])
+    """))
+    run = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    lines = [line for line in run.stdout.splitlines() if line.startswith("planned")]
+    assert len(lines) == 1  # the workers do not run the script again
+    strategy, worker_seeds = lines[0].split()[1:]
+    assert strategy == "sampled_path" and int(worker_seeds) >= 1
