@@ -139,3 +139,23 @@ def test_a_script_without_a_main_guard_runs_once(tmp_path):
     assert len(lines) == 1  # the workers do not run the script again
     strategy, worker_seeds = lines[0].split()[1:]
     assert strategy == "sampled_path" and int(worker_seeds) >= 1
+
+
+def test_draws_begun_before_the_strategies_stop_when_the_cm_optimal_plan_wins(ur5_scene):
+    from peakforce_ros.bench.random_maneuvers import make_scenes
+
+    robot, sampled_scene = ur5_scene
+    workers = workers_for(robot, 1)
+    assert workers.wait_ready(60.0)
+    scene = make_scenes(robot, 9, (1, 3), 1)[8]  # planned CM-optimal around its boxes
+    first = _plan(robot, scene, 1)
+    assert first.strategy == "cm_optimal"
+    assert "sampling_worker_seeds" not in first.diagnostics  # the sampled strategy did not run
+    time.sleep(0.3)  # the worker's draw for it stops at RRTConnect's next iteration
+    (pid,) = workers.pids
+    ticks = _cpu_ticks(pid)
+    time.sleep(0.5)
+    assert _cpu_ticks(pid) == ticks
+    after = _plan(robot, sampled_scene, 1)  # the workers are free for the next request
+    assert after.strategy == "sampled_path" and after.diagnostics["sampling_worker_seeds"] >= 1
+    np.testing.assert_array_equal(_plan(robot, scene, 0).trajectory.positions, first.trajectory.positions)

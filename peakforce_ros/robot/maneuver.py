@@ -323,30 +323,36 @@ def plan_maneuver(robot, q_start, q_goal, duration, boxes=(), options=ManeuverOp
     limits = joint_limits_of(request)
     failures = []
     best = None
-    for strategy in STRATEGIES:
-        tried = strategy
-        try:
-            joint_plan = strategy(request)
-            _check_joint_limits(robot, limits, joint_plan)
-        except NotApplicable:
-            continue
-        except FALLBACK_ERRORS as exc:
-            failures.append((strategy, exc))
-            continue
-        except PlanningTimeoutError:
-            if best is None:
-                raise
-            break  # the competing strategies ran out of time: the plan found stands
-        competing = bool(request.boxes) and strategy.name in COMPETING_WITH_BOXES
-        peak = 0.0
-        if competing or best is not None:  # minimum time: the shorter plan within the limit wins
-            peak = float(joint_plan.t[-1]) if request.options.minimum_time else peak_base_force(request, joint_plan)
-        if best is None or peak < best[0]:
-            best = (peak, strategy, joint_plan)
-        if not competing:
-            break
-    if request.boxes and tried is STRATEGIES[-1]:  # the sampled strategy ran: won, lost or failed
-        best = _clear_path_rescue(request, limits, best)
+    if request.boxes:  # the sampled strategy's seeds are drawn in the workers while the others try
+        request.seed_draws = SampledPathRetimed.begin_draws(request)
+    try:
+        for strategy in STRATEGIES:
+            tried = strategy
+            try:
+                joint_plan = strategy(request)
+                _check_joint_limits(robot, limits, joint_plan)
+            except NotApplicable:
+                continue
+            except FALLBACK_ERRORS as exc:
+                failures.append((strategy, exc))
+                continue
+            except PlanningTimeoutError:
+                if best is None:
+                    raise
+                break  # the competing strategies ran out of time: the plan found stands
+            competing = bool(request.boxes) and strategy.name in COMPETING_WITH_BOXES
+            peak = 0.0
+            if competing or best is not None:  # minimum time: the shorter plan within the limit wins
+                peak = float(joint_plan.t[-1]) if request.options.minimum_time else peak_base_force(request, joint_plan)
+            if best is None or peak < best[0]:
+                best = (peak, strategy, joint_plan)
+            if not competing:
+                break
+        if request.boxes and tried is STRATEGIES[-1]:  # the sampled strategy ran: won, lost or failed
+            best = _clear_path_rescue(request, limits, best)
+    finally:
+        if request.seed_draws is not None:  # the sampled strategy did not run: its draws stop
+            request.seed_draws.close()
     if best is None:
         # the last strategy tried is the most general one: its reason is the answer
         raise failures[-1][1]

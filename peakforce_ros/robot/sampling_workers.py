@@ -87,6 +87,7 @@ class _Request:
     min_share: float
     limits: object
     shorten_s: float
+    first_seed: int  # drawn with whatever is left of the budget (as the first of one after the other)
 
 
 class _Abandoned:
@@ -234,106 +235,137 @@ class SamplingWorkers:
             os.close(fd)
         self._robot_file.close()
 
-    def draw(self, robot, checker, q_start, q_goal, seeds, budget_s, min_share, limits, shorten_s, deadline,
-             cancelled=None):
-        """Draw ``seeds`` (ints, in order) for one request: the first here, the others in the workers or
-        here when no worker takes them. ``budget_s``: the sampling budget from now, shared by all
-        seeds (a draw gets what is left of it when it starts, at most what is left until ``deadline``, a
-        ``time.monotonic()`` value; with less than ``min_share`` s left it is skipped). ``checker``: the
-        request's :class:`.obstacles.CollisionChecker` (the workers make their own of its boxes and
-        margins). ``cancelled``: the planning call's (``is_set()``), or None. Returns the
-        :class:`SeedDraw` of every seed, in seed order, or None while another request's draws hold the
-        workers (the caller then draws its own); PlanningInterruptedError when cancelled."""
+    def begin(self, checker, q_start, q_goal, seeds, budget_s, min_share, limits, shorten_s, deadline):
+        """Start drawing ``seeds`` (ints, in order) for one request in the workers: a :class:`SeedDraws`
+        whose :meth:`SeedDraws.finish` draws the seeds no worker has taken and collects the rest, or
+        None while another request's draws hold the workers (the caller then draws its own).
+        ``budget_s``: the sampling budget from now, shared by all seeds (a draw gets what is left of
+        it when it starts, at most what is left until ``deadline``, a ``time.monotonic()`` value; with
+        less than ``min_share`` s left it is skipped, bar the first seed, drawn with what is left).
+        ``checker``: the request's :class:`.obstacles.CollisionChecker` (the workers make their own of
+        its boxes and margins)."""
         seeds = [int(seed) for seed in seeds]
         if not seeds or self._closed or not self._lock.acquire(blocking=False):
             return None
         try:
             self._generation += 1
-            generation = self._generation
-            request = _Request(generation, tuple(checker.boxes), checker.margin, checker.self_pair_count > 0,
-                               checker.self_margin, q_start, q_goal, min(time.monotonic() + float(budget_s),
-                                                                         float(deadline)),
-                               min_share, limits, shorten_s)
-            stop = _Abandoned(self._page, generation, cancelled)
-            try:
-                return self._draw_request(robot, checker, request, seeds, stop, cancelled)
-            finally:
-                _ABANDONED.pack_into(self._page, 0, generation)  # whatever still runs for it stops
-                while _read_ticket(self._ticket_read) is not None:  # the tickets nobody took
-                    pass
-        finally:
-            self._lock.release()
-
-    def _draw_request(self, robot, checker, request, seeds, stop, cancelled):
-        generation = request.generation
-        self._workers = [worker if worker.alive() else self._replaced(worker) for worker in self._workers]
-        message = pickle.dumps(request)
-        live = []
-        for worker in self._workers:
-            try:
-                worker.requests.send_bytes(message)
-                live.append(worker)
-            except OSError:
-                pass
-        if live and len(seeds) > 1:
-            os.write(self._ticket_write, b"".join(_TICKET.pack(generation, seed) for seed in seeds[1:]))
-        else:
+            request = _Request(self._generation, tuple(checker.boxes), checker.margin, checker.self_pair_count > 0,
+                               checker.self_margin, q_start, q_goal,
+                               min(time.monotonic() + float(budget_s), float(deadline)), min_share, limits, shorten_s,
+                               seeds[0])
+            self._workers = [worker if worker.alive() else self._replaced(worker) for worker in self._workers]
+            message = pickle.dumps(request)
             live = []
-        draws = {seeds[0]: self._here(robot, checker, request, seeds[0], stop, cancelled, first=True)}
-        if not live:
-            for seed in seeds[1:]:
-                draws[seed] = self._here(robot, checker, request, seed, stop, cancelled)
-            return [draws[seed] for seed in seeds]
-        while True:  # the tickets no worker has taken
-            ticket = _read_ticket(self._ticket_read)
-            if ticket is None:
-                break
-            if ticket[0] == generation:
-                draws[ticket[1]] = self._here(robot, checker, request, ticket[1], stop, cancelled)
-        missing = set(seeds) - set(draws)
-        held = {id(worker): set() for worker in live}  # the seeds each worker took and has not handed back
-        lost = False  # a worker died during this request
-        while missing:
-            ready = wait([worker.draws for worker in live], timeout=WAIT_POLL_S)
-            if cancelled is not None and cancelled.is_set():
-                raise PlanningInterruptedError("planning was cancelled (while sampling collision-free joint paths)")
-            for connection in ready:
-                worker = next(w for w in live if w.draws is connection)
+            for worker in self._workers:
                 try:
-                    kind, drawn_generation, content = pickle.loads(connection.recv_bytes())
-                except (EOFError, OSError, pickle.UnpicklingError):
-                    live.remove(worker)  # it died: what it held is drawn here
-                    for seed in sorted(held.pop(id(worker)) & missing):
-                        draws[seed] = self._here(robot, checker, request, seed, stop, cancelled)
-                        missing.discard(seed)
-                    lost = True
-                    continue
-                if kind == "ready":
-                    worker.ready = True
-                if drawn_generation != generation:
-                    continue  # from a request given up, or "ready"
-                if kind == "took":
-                    held[id(worker)].add(content)
-                elif content.seed in missing:
-                    held[id(worker)].discard(content.seed)
-                    draws[content.seed] = content
-                    missing.discard(content.seed)
-            if missing and (not live or (lost and not any(held.values()))):
-                for seed in sorted(missing):  # taken by a worker that died before it said so
-                    draws[seed] = self._here(robot, checker, request, seed, stop, cancelled)
-                missing.clear()
-        return [draws[seed] for seed in seeds]
+                    worker.requests.send_bytes(message)
+                    live.append(worker)
+                except OSError:
+                    pass
+            if live:
+                os.write(self._ticket_write, b"".join(_TICKET.pack(request.generation, seed) for seed in seeds))
+            return SeedDraws(self, request, seeds, live)
+        except BaseException:
+            self._lock.release()
+            raise
+
+    def draw(self, robot, checker, q_start, q_goal, seeds, budget_s, min_share, limits, shorten_s, deadline,
+             cancelled=None):
+        """:meth:`begin`, then :meth:`SeedDraws.finish`: the :class:`SeedDraw` of every seed, in seed
+        order, or None while another request's draws hold the workers."""
+        draws = self.begin(checker, q_start, q_goal, seeds, budget_s, min_share, limits, shorten_s, deadline)
+        return None if draws is None else draws.finish(robot, checker, cancelled)
 
     def _replaced(self, worker) -> _Worker:
         worker.close()
         return self._start()
 
-    @staticmethod
-    def _here(robot, checker, request, seed, stop, cancelled, first=False) -> SeedDraw:
-        draw = _draw(robot, checker, request, seed, stop, first=first)
-        if cancelled is not None and cancelled.is_set():
-            raise PlanningInterruptedError("planning was cancelled (while sampling collision-free joint paths)")
-        return draw
+
+class SeedDraws:
+    """One request's draws, begun by :meth:`SamplingWorkers.begin`: the workers take the seeds' tickets
+    until :meth:`finish` (the planning process takes the rest and collects the workers' draws) or
+    :meth:`close` (given up: every draw still running for it stops)."""
+
+    def __init__(self, workers, request, seeds, live):
+        self._workers, self.request, self.seeds, self._live = workers, request, seeds, list(live)
+        self.workers = len(self._live)  # worker processes the tickets went to
+        self._closed = False
+
+    def finish(self, robot, checker, cancelled=None) -> list:
+        """The :class:`SeedDraw` of every seed, in seed order: the seeds no worker has taken are drawn
+        here (``robot``, ``checker``: the request's), then the workers' draws are collected.
+        ``cancelled``: the planning call's (``is_set()``), or None: PlanningInterruptedError once set."""
+        request, seeds, live = self.request, self.seeds, self._live
+        generation = request.generation
+        stop = _Abandoned(self._workers._page, generation, cancelled)
+
+        def here(seed):
+            draw = _draw(robot, checker, request, seed, stop, first=seed == request.first_seed)
+            if cancelled is not None and cancelled.is_set():
+                raise PlanningInterruptedError("planning was cancelled (while sampling collision-free joint paths)")
+            return draw
+
+        try:
+            draws = {}
+            if not live:
+                for seed in seeds:
+                    draws[seed] = here(seed)
+                return [draws[seed] for seed in seeds]
+            while True:  # the tickets no worker has taken
+                ticket = _read_ticket(self._workers._ticket_read)
+                if ticket is None:
+                    break
+                if ticket[0] == generation:
+                    draws[ticket[1]] = here(ticket[1])
+            missing = set(seeds) - set(draws)
+            held = {id(worker): set() for worker in live}  # the seeds each worker took and has not handed back
+            lost = False  # a worker died during this request
+            while missing:
+                ready = wait([worker.draws for worker in live], timeout=WAIT_POLL_S)
+                if cancelled is not None and cancelled.is_set():
+                    raise PlanningInterruptedError("planning was cancelled (while sampling collision-free joint paths)")
+                for connection in ready:
+                    worker = next(w for w in live if w.draws is connection)
+                    try:
+                        kind, drawn_generation, content = pickle.loads(connection.recv_bytes())
+                    except (EOFError, OSError, pickle.UnpicklingError):
+                        live.remove(worker)  # it died: what it held is drawn here
+                        for seed in sorted(held.pop(id(worker)) & missing):
+                            draws[seed] = here(seed)
+                            missing.discard(seed)
+                        lost = True
+                        continue
+                    if kind == "ready":
+                        worker.ready = True
+                    if drawn_generation != generation:
+                        continue  # from a request given up, or "ready"
+                    if kind == "took":
+                        held[id(worker)].add(content)
+                    elif content.seed in missing:
+                        held[id(worker)].discard(content.seed)
+                        draws[content.seed] = content
+                        missing.discard(content.seed)
+                if missing and (not live or (lost and not any(held.values()))):
+                    for seed in sorted(missing):  # taken by a worker that died before it said so
+                        draws[seed] = here(seed)
+                    missing.clear()
+            return [draws[seed] for seed in seeds]
+        finally:
+            self.close()
+
+    def close(self):
+        """Give the draws up (after :meth:`finish` too): whatever still runs for them stops at
+        RRTConnect's next iteration, the tickets nobody took are dropped, the workers are free."""
+        if self._closed:
+            return
+        self._closed = True
+        workers = self._workers
+        try:
+            _ABANDONED.pack_into(workers._page, 0, self.request.generation)
+            while _read_ticket(workers._ticket_read) is not None:
+                pass
+        finally:
+            workers._lock.release()
 
 
 _WORKERS = weakref.WeakKeyDictionary()  # robot -> SamplingWorkers
@@ -409,7 +441,8 @@ def _serve(requests_fd, draws_fd, ticket_fd, page_fd, robot_fd):
                                                        self_margin=current.self_margin)
         try:
             draws.send_bytes(pickle.dumps(("took", generation, seed)))
-            draw = _draw(robot, checker, current, seed, _Abandoned(page, generation), keep_path=False)
+            draw = _draw(robot, checker, current, seed, _Abandoned(page, generation), keep_path=False,
+                     first=seed == current.first_seed)
             draws.send_bytes(pickle.dumps(("drew", generation, draw)))
         except OSError:
             return

@@ -144,7 +144,9 @@ class ManeuverRequest:
     ``user_vias``: the caller's CM vias in CM coordinates, or None; ``planner_options`` and
     ``cm_backend`` for every CM plan of the call; ``near_optimal_path``: way-points (K+1, nq) of
     the SCP joint path along the CM-optimal path without vias, once a strategy computed it;
-    ``timings`` (s) and ``diagnostics`` are filled in by the strategies.
+    ``straight_blocked``: whether the straight joint line meets a box or the robot, once looked at;
+    ``seed_draws``: the sampled strategy's draws begun in worker processes before the strategies
+    ran (:meth:`SampledPathRetimed.begin_draws`), or None; ``timings`` (s) and ``diagnostics`` are filled in by the strategies.
     """
 
     robot: object
@@ -168,6 +170,8 @@ class ManeuverRequest:
     budget: Budget
     near_optimal_path: np.ndarray | None = None
     too_short: bool = False
+    straight_blocked: bool | None = None
+    seed_draws: object = None
     timings: dict = field(default_factory=dict)
     diagnostics: dict = field(default_factory=dict)
 
@@ -394,6 +398,13 @@ def joint_limits_of(request):
     """The request's joint limits (``options.joint_limits``, default the URDF's, no acceleration limits)."""
     limits = request.options.joint_limits
     return JointLimits.from_robot(request.robot) if limits is None else limits
+
+
+def _straight_blocked(request) -> bool:
+    """Whether the straight joint line from start to goal meets a box or the robot (looked at once per request)."""
+    if request.straight_blocked is None:
+        request.straight_blocked = straight_line_blocked(request.checker, request.q_start, request.q_goal)
+    return request.straight_blocked
 
 
 def _retimed_plan(request, waypoints, label, check=True):
@@ -680,8 +691,11 @@ class SampledPathRetimed:
         pool = _CandidatePool(request, limits, failures, too_long)
         request.diagnostics["sampled_seeds"] = 0
         # one look at the straight joint line for all seeds (where it is clear, it is every seed's path)
-        straight_blocked = straight_line_blocked(request.checker, request.q_start, request.q_goal)
-        drawn = self._drawn_in_workers(request, limits, started) if straight_blocked else {}
+        straight_blocked = _straight_blocked(request)
+        draws = request.seed_draws  # begun before the strategies ran, or now
+        if draws is None and straight_blocked:
+            draws = request.seed_draws = self.begin_draws(request)
+        drawn = self._finished_draws(request, draws) if draws is not None else {}
         for seed in range(SAMPLING_MAX_SEEDS):
             if seed >= SAMPLING_SEEDS and (pool.best() is not None or not too_long):
                 break  # further seeds only while every path found is too long for the duration
@@ -740,26 +754,38 @@ class SampledPathRetimed:
             request, best[0], joint_plan, sampled.path, limits)
         return smoothed
 
-    @staticmethod
-    def _drawn_in_workers(request, limits, started):
-        """The first SAMPLING_SEEDS seeds' draws made side by side in worker processes
-        (:mod:`.sampling_workers`; ``options.sampling_workers``), {seed: SeedDraw}, or {} without
-        workers (the loop then draws them one after the other, the same paths)."""
+    @classmethod
+    def begin_draws(cls, request):
+        """Begin the first SAMPLING_SEEDS seeds' draws in worker processes (:mod:`.sampling_workers`,
+        ``options.sampling_workers``), where this strategy applies and the straight joint line is
+        blocked: the :class:`.sampling_workers.SeedDraws`, or None (no workers, or busy). Called before
+        the strategies run (:func:`.maneuver.plan_maneuver`), the workers draw while the CM-optimal and
+        fixed-path strategies try; the caller closes them when this strategy does not run. The
+        sampling budget starts now."""
+        try:
+            _check_retiming_applies(request, cls.name, minimum_time=True)
+        except NotApplicable:
+            return None
+        if request.checker.empty or not _straight_blocked(request):
+            return None
         count = request.options.sampling_workers
-        count = default_worker_count(SAMPLING_SEEDS) if count is None else count
-        workers = workers_for(request.robot, count)
+        workers = workers_for(request.robot, default_worker_count(SAMPLING_SEEDS) if count is None else count)
         if workers is None:
-            return {}
-        budget = request.budget
-        budget.check("before sampling a collision-free joint path")
+            return None
+        return workers.begin(request.checker, request.q_start, request.q_goal, range(SAMPLING_SEEDS),
+                             SAMPLING_BUDGET_S, SAMPLING_MIN_SHARE_S, joint_limits_of(request), SAMPLING_SHORTEN_S,
+                             request.budget.deadline)
+
+    @staticmethod
+    def _finished_draws(request, draws):
+        """{seed: SeedDraw} of the begun ``draws`` (the seeds no worker took drawn here; they are closed
+        then): the same paths as the loop draws one after the other."""
         tick = time.perf_counter()
-        draws = workers.draw(request.robot, request.checker, request.q_start, request.q_goal, range(SAMPLING_SEEDS),
-                             SAMPLING_BUDGET_S - (time.perf_counter() - started), SAMPLING_MIN_SHARE_S, limits,
-                             SAMPLING_SHORTEN_S, budget.deadline, budget.cancelled)
+        drawn = draws.finish(request.robot, request.checker, request.budget.cancelled)
         request.timings["sampling_s"] = request.timings.get("sampling_s", 0.0) + time.perf_counter() - tick
-        request.diagnostics["sampling_workers"] = 0 if draws is None else workers.processes
-        request.diagnostics["sampling_worker_seeds"] = 0 if draws is None else sum(draw.in_worker for draw in draws)
-        return {} if draws is None else {draw.seed: draw for draw in draws}
+        request.diagnostics["sampling_workers"] = draws.workers
+        request.diagnostics["sampling_worker_seeds"] = sum(draw.in_worker for draw in drawn)
+        return {draw.seed: draw for draw in drawn}
 
     @staticmethod
     def _too_long(request, paths, limits):
