@@ -196,6 +196,21 @@ def test_quintic_positions_by_segment_are_the_numbers_of_quintic_at():
         np.testing.assert_array_equal(quintic_positions(quintic_coefficients(t, q, qd, qdd), segment, t_new), expected)
 
 
+def test_quintic_states_from_the_coefficients_are_the_numbers_of_quintic_at():
+    """The re-timing's peak search evaluates the controller's quintic from its coefficients: bit for bit the
+    positions, velocities and accelerations quintic_at computes, in and outside [t0, tN], for 1 and 7 joints."""
+    from peakforce_ros.robot.interpolation import quintic_at, quintic_coefficients, quintic_states
+
+    rng = np.random.default_rng(5)
+    for joints in (1, 7):
+        t = np.cumsum(rng.uniform(0.005, 0.02, 41))
+        q, qd, qdd = (rng.normal(size=(41, joints)) for _ in range(3))
+        t_new = np.concatenate([np.linspace(t[0], t[-1], 997), rng.uniform(t[0] - 0.1, t[-1] + 0.1, 50)])
+        expected = quintic_at(t, q, qd, qdd, t_new)[1:]
+        for got, want in zip(quintic_states(quintic_coefficients(t, q, qd, qdd), t_new), expected):
+            np.testing.assert_array_equal(got, want)
+
+
 @pytest.mark.parametrize("name", ["ur5", "panda"])
 def test_the_hull_screened_test_says_what_in_collision_says(name):
     """The sampling's validity test queries the links' convex hulls first (the meshes only where a hull is

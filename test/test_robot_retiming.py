@@ -306,6 +306,27 @@ def test_the_reported_peak_is_the_peak_of_the_controllers_interpolation(arms, un
     np.testing.assert_allclose(qdd_u, qdd, atol=1e-8)
 
 
+
+def test_a_peak_bar_below_the_samples_peak_leaves_out_the_search_between_them(arms):
+    """A caller that refuses a timing whose peak is not below ``peak_bar`` gets the output samples' own
+    peak when it reaches the bar (``peak_searched`` False, no sample added): a lower bound of the full
+    search's peak, on the same samples; a bar above the peak changes nothing."""
+    ur5 = arms["ur5"]
+    path = _densified_polyline()
+    full = retime_min_peak_force(ur5, path, 3.0, output_rate_hz=RATE)
+    assert full.peak_searched
+    uniform = np.abs(full.trajectory.t / WINDOW - np.round(full.trajectory.t / WINDOW)) < 1e-9
+    samples_peak = base_wrench(ur5, full.trajectory.t[uniform], full.trajectory.positions[uniform],
+                               full.trajectory.velocities[uniform], full.trajectory.accelerations[uniform]).peak_force
+    assert samples_peak < full.peak_base_force  # (the search found a higher peak between the samples)
+    barred = retime_min_peak_force(ur5, path, 3.0, output_rate_hz=RATE, peak_bar=0.5 * samples_peak)
+    assert not barred.peak_searched
+    assert barred.peak_base_force == samples_peak and len(barred.trajectory.t) == np.count_nonzero(uniform)
+    np.testing.assert_array_equal(barred.trajectory.positions, full.trajectory.positions[uniform])
+    above = retime_min_peak_force(ur5, path, 3.0, output_rate_hz=RATE, peak_bar=2.0 * full.peak_base_force)
+    assert above.peak_searched and above.peak_base_force == full.peak_base_force
+    np.testing.assert_array_equal(above.trajectory.t, full.trajectory.t)
+
 def test_the_peak_sample_is_found_inside_a_suspect_interval_away_from_the_sampled_maxima():
     """Samples whose quintic interpolation bulges inside two intervals (one sample moved by 1 urad, as the
     interpolation departs from the motion where the path has a spline knot) on the flank of the sampled

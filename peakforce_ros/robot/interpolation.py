@@ -132,6 +132,22 @@ def quintic_positions(coefficients, segment, t_new) -> np.ndarray:
     return c0 + s * (c1 + s * (c2 + s * (c3 + s * (c4 + s * c5))))
 
 
+def quintic_states(coefficients, t_new):
+    """``(q, qd, qdd)`` (rad, rad/s, rad/s^2; (len(t_new), nq) each) at the times ``t_new`` (s; clamped onto
+    the first and last segment outside the samples) of :func:`quintic_coefficients`' ``(t, h, c)``:
+    :func:`quintic_at`'s numbers there, for searches that evaluate one interpolation many times."""
+    t, h, c = coefficients
+    t_new = np.asarray(t_new, dtype=float).reshape(-1)
+    segment = np.clip(np.searchsorted(t, t_new, side="right") - 1, 0, len(t) - 2)
+    h = h[segment]
+    s = (t_new - t[segment])[:, None] / h
+    c0, c1, c2, c3, c4, c5 = c[:, segment]
+    pos = c0 + s * (c1 + s * (c2 + s * (c3 + s * (c4 + s * c5))))
+    vel = (c1 + s * (2 * c2 + s * (3 * c3 + s * (4 * c4 + s * 5 * c5)))) / h
+    acc = (2 * c2 + s * (6 * c3 + s * (12 * c4 + s * 20 * c5))) / h**2
+    return pos, vel, acc
+
+
 def quintic_rate_bounds(t, q, qd, qdd):
     """Upper bounds (nq,) of ``|qd|`` (rad/s) and ``|qdd|`` (rad/s^2) of each joint over the whole
     piecewise quintic through the samples (as :func:`quintic_resample` interpolates them; arrays

@@ -47,10 +47,11 @@ def path_force(robot, path, grid, gravity) -> PathForce:
     A = np.empty((len(grid), 3))
     B = np.empty((len(grid), 3))
     centre_of_mass = pin.centerOfMass
-    for k in range(len(grid)):
-        centre_of_mass(model, data, q[k], dq[k], ddq[k], False)
-        A[k] = data.vcom[0]
-        B[k] = data.acom[0]
+    velocity, acceleration = data.vcom[0], data.acom[0]  # views of the CM's rates, updated in place by each call
+    for k, (q_k, dq_k, ddq_k) in enumerate(zip(q, dq, ddq)):
+        centre_of_mass(model, data, q_k, dq_k, ddq_k, False)
+        A[k] = velocity
+        B[k] = acceleration
     gravity = np.asarray(gravity, dtype=float).reshape(3)
     return PathForce(grid, mass * A, mass * B, -mass * gravity)
 

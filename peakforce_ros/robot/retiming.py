@@ -24,7 +24,7 @@ from peakforce_ros.cm_planner.problem import as_positive_float
 from peakforce_ros.errors import InfeasibleError, InvalidRequestError
 from peakforce_ros.robot.geometric_path import (as_joint_path, joint_path, joint_path_from_samples,
                                                 path_limit_violation)
-from peakforce_ros.robot.interpolation import JointTrajectorySamples, quintic_at
+from peakforce_ros.robot.interpolation import JointTrajectorySamples, quintic_coefficients, quintic_states
 from peakforce_ros.robot.joint_limits import JointLimits
 from peakforce_ros.robot.path_timing import (PathTiming, averaged_path_samples, joint_samples,
                                             knot_intervals, sample_step, timing_grid)
@@ -32,7 +32,7 @@ from peakforce_ros.robot.cone_timing import ConeSolverError, min_force_timing_co
 from peakforce_ros.robot.path_dynamics import CONDITIONING_SPEED, LIMIT_SAFETY, imposed_joint_bounds
 from peakforce_ros.robot.toppra_timing import (DEFAULT_GRIDPOINTS, POLYGON_EDGES, SPHERE_DIRECTIONS, force_directions,
                                                min_force_timing, time_optimal_duration)
-from peakforce_ros.robot.wrench import base_force_norms, base_wrench
+from peakforce_ros.robot.wrench import base_force_norms
 
 __all__ = ["CONDITIONING_SPEED", "DEFAULT_GRIDPOINTS", "LIMIT_SAFETY", "POLYGON_EDGES", "SPHERE_DIRECTIONS",
            "PathTiming", "Retiming", "as_joint_path", "averaged_path_samples", "force_directions", "joint_path",
@@ -50,7 +50,9 @@ class Retiming:
     """Result of :func:`retime_min_peak_force`.
 
     ``trajectory``: joint samples (rest to rest, ``duration`` s). ``peak_base_force`` (N): RNEA
-    on those samples, with the given gravity. ``force_bound`` (N): the TOPP-RA bound that gave
+    on those samples, with the given gravity (with :func:`with_peak_sample`'s sample where the
+    interpolation peaks between them; ``peak_searched`` False: the samples' peak was at least the
+    caller's ``peak_bar`` and that search was left out, so it is a lower bound of the executed peak). ``force_bound`` (N): the TOPP-RA bound that gave
     them. ``max_velocity_ratio`` / ``max_acceleration_ratio``: largest ``|qd_j| / v_max_j`` and
     ``|qdd_j| / a_max_j`` over the samples (0 where no joint is limited). ``toppra_runs``.
     """
@@ -62,6 +64,7 @@ class Retiming:
     max_velocity_ratio: float
     max_acceleration_ratio: float
     toppra_runs: int
+    peak_searched: bool = True
 
 
 def _largest_ratio(values, limits):
@@ -93,7 +96,7 @@ def force_minimal_timing(robot, path, duration, gravity, limits, gridpoints=DEFA
 
 
 def retime_min_peak_force(robot, path, duration, gravity=(0.0, 0.0, 0.0), limits=None, output_rate_hz=100.0,
-                          gridpoints=DEFAULT_GRIDPOINTS, rel_tol=1e-4, method=DEFAULT_METHOD) -> Retiming:
+                          gridpoints=DEFAULT_GRIDPOINTS, rel_tol=1e-4, method=DEFAULT_METHOD, peak_bar=None) -> Retiming:
     """The timing of the fixed joint ``path`` that minimises the peak base force in ``duration`` s.
 
     ``path``: joint waypoints (K, nq) rad, joined by :func:`joint_path`, or a toppra geometric
@@ -104,6 +107,11 @@ def retime_min_peak_force(robot, path, duration, gravity=(0.0, 0.0, 0.0), limits
 
     ``method``: "cone" (default, one second-order cone program) or "toppra" (TOPP-RA under a
     force polytope, secant on its bound); see :func:`force_minimal_timing`.
+
+    ``peak_bar`` (N) or None: a caller that refuses a timing whose peak is not below this (a
+    smoothing step that does not gain) gets, when the output samples' own peak already reaches it,
+    that peak without the search between the samples (:func:`with_peak_sample`, which can only
+    raise it): ``peak_searched`` False, the samples as they are.
 
     Raises InfeasibleError when ``duration`` is shorter than the limits allow (the message gives
     :func:`shortest_duration`), InvalidRequestError for a bad path or duration.
@@ -155,8 +163,12 @@ def retime_min_peak_force(robot, path, duration, gravity=(0.0, 0.0, 0.0), limits
             f"the re-timed path keeps exceeding the joint limits after averaging (velocity ratio {v_ratio:.4g}, "
             f"acceleration ratio {a_ratio:.4g}); a longer duration than {duration:.6g} s may fit"
         )
-    wrench = base_wrench(robot, t, q, qd, qdd, gravity)
-    t, q, qd, qdd, peak = with_peak_sample(robot, t, q, qd, qdd, wrench.force_norm, gravity, knot_intervals(path, s))
+    force_norm = base_force_norms(robot, q, qd, qdd, gravity)  # base_wrench's |F|, without the torque
+    top = float(np.max(force_norm))
+    if peak_bar is not None and top >= peak_bar:  # refused whatever the search between the samples finds
+        return Retiming(JointTrajectorySamples(t, q, qd, qdd), top, timing.force_bound, duration, v_ratio, a_ratio,
+                        runs, peak_searched=False)
+    t, q, qd, qdd, peak = with_peak_sample(robot, t, q, qd, qdd, force_norm, gravity, knot_intervals(path, s))
     return Retiming(JointTrajectorySamples(t, q, qd, qdd), peak, timing.force_bound, duration, v_ratio, a_ratio, runs)
 
 
@@ -207,10 +219,15 @@ def with_peak_sample(robot, t, q, qd, qdd, force_norm, gravity=(0.0, 0.0, 0.0), 
         return t, q, qd, qdd, top
 
     data = robot.model.createData()
+    segments = []  # the interpolation's coefficients, computed once at the first look (8-10 per search)
+
+    def states_at(times):
+        if not segments:
+            segments.append(quintic_coefficients(t, q, qd, qdd))
+        return quintic_states(segments[0], times)
 
     def force_at(times):
-        _, q_at, qd_at, qdd_at = quintic_at(t, q, qd, qdd, times)
-        return base_force_norms(robot, q_at, qd_at, qdd_at, gravity, data)
+        return base_force_norms(robot, *states_at(times), gravity, data)
 
     inner = np.arange(1, len(t) - 1)
     value = force_norm[inner]
@@ -250,7 +267,7 @@ def with_peak_sample(robot, t, q, qd, qdd, force_norm, gravity=(0.0, 0.0, 0.0), 
     t_peak = float(centres[best])
     if values[best] <= top or np.min(np.abs(t - t_peak)) < PEAK_SAMPLE_SEPARATION:
         return t, q, qd, qdd, top
-    _, q_at, qd_at, qdd_at = quintic_at(t, q, qd, qdd, np.array([t_peak]))
+    q_at, qd_at, qdd_at = states_at(np.array([t_peak]))
     at = int(np.searchsorted(t, t_peak))
     q, qd, qdd = (np.insert(x, at, y[0], axis=0) for x, y in ((q, q_at), (qd, qd_at), (qdd, qdd_at)))
     return np.insert(t, at, t_peak), q, qd, qdd, float(values[best])

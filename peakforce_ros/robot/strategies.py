@@ -407,10 +407,12 @@ def _straight_blocked(request) -> bool:
     return request.straight_blocked
 
 
-def _retimed_plan(request, waypoints, label, check=True):
+def _retimed_plan(request, waypoints, label, check=True, peak_bar=None):
     """``waypoints`` (K, nq) re-timed force-minimally and checked against the boxes: a JointPlan,
     or NoCollisionFreePlanError naming the collision (InfeasibleError from the re-timing).
-    ``check`` False leaves the collision check to the caller (:func:`_collision_of`)."""
+    ``check`` False leaves the collision check to the caller (:func:`_collision_of`). ``peak_bar``
+    (N): the caller refuses a plan whose peak is not below it (the re-timing may then report the
+    output samples' peak alone, see :func:`.retiming.retime_min_peak_force`)."""
     options = request.options
     path = waypoints if hasattr(waypoints, "path_interval") else np.asarray(waypoints, dtype=float)
     if options.minimum_time:  # the shortest timing within the force limit (RetimedPath only)
@@ -419,7 +421,8 @@ def _retimed_plan(request, waypoints, label, check=True):
                                         check=lambda: request.budget.check("re-timing a joint path for minimum time"))
     else:
         retimed = retime_min_peak_force(request.robot, path, request.duration,
-                                        request.gravity, joint_limits_of(request), options.output_rate_hz)
+                                        request.gravity, joint_limits_of(request), options.output_rate_hz,
+                                        peak_bar=peak_bar)
     samples = retimed.trajectory
     empty = np.zeros(0)
     joint_plan = JointPlan(samples.t, samples.positions, samples.velocities, samples.accelerations, None, (), (),
@@ -574,7 +577,7 @@ def _smoothed(request, peak, joint_plan, path, limits):
 
     def evaluate(path, below):
         try:
-            plan = _retimed_plan(request, path, "smoothed joint path", check=False)
+            plan = _retimed_plan(request, path, "smoothed joint path", check=False, peak_bar=below)
             peak = peak_base_force(request, plan)
             if peak >= below:
                 rejected["peak"] += 1

@@ -101,8 +101,11 @@ def base_force_norms(robot, q, qd, qdd, gravity=(0.0, 0.0, 0.0), data=None) -> n
     model = robot.model
     data = model.createData() if data is None else data
     centroidal_rate = pin.computeCentroidalMomentumTimeVariation
-    linear = np.array([centroidal_rate(model, data, q_k, qd_k, qdd_k).linear for q_k, qd_k, qdd_k in zip(q, qd, qdd)])
-    linear = linear.reshape(-1, 3)
+    linear = np.empty((len(q), 3))
+    rate = data.dhg.linear  # a view of the momentum rate's linear part, updated in place by each call
+    for k, (q_k, qd_k, qdd_k) in enumerate(zip(q, qd, qdd)):
+        centroidal_rate(model, data, q_k, qd_k, qdd_k)
+        linear[k] = rate
     gravity = np.asarray(gravity, dtype=float).reshape(3)
     if np.any(gravity != 0.0):
         linear = linear - robot.total_mass * gravity
