@@ -42,8 +42,11 @@ class ConeSolverError(RuntimeError):
     """Clarabel stopped without a solution or a proof of infeasibility (the caller may fall back)."""
 
 
-#: Clarabel solvers kept per thread for the programs' sparsity patterns last seen (see :func:`_kept_program`).
-KEPT_SOLVERS = 8
+#: Clarabel solvers kept per thread for the programs' sparsity patterns last seen (see :func:`_kept_program`),
+#: about 2 MB each on a 200-stage grid. The 489 programs of the first 50 UR5 and 50 Panda box scenes of
+#: seed 1 have 19 patterns (the grid's length: 200 stages plus the knots kept); 8 kept set up 67 solvers,
+#: 24 set up 19 (2.6 ms of CPU each).
+KEPT_SOLVERS = 24
 _KEPT = threading.local()
 
 
