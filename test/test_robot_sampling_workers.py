@@ -159,3 +159,36 @@ def test_draws_begun_before_the_strategies_stop_when_the_cm_optimal_plan_wins(ur
     after = _plan(robot, sampled_scene, 1)  # the workers are free for the next request
     assert after.strategy == "sampled_path" and after.diagnostics["sampling_worker_seeds"] >= 1
     np.testing.assert_array_equal(_plan(robot, scene, 0).trajectory.positions, first.trajectory.positions)
+
+
+def test_workers_exit_when_their_planning_process_is_killed():
+    code = textwrap.dedent("""
+        import sys
+        from peakforce_ros.robot import RobotModel
+        from peakforce_ros.robot.sampling_workers import workers_for
+        robot = RobotModel.paper_two_link()  # its workers live as long as it does
+        workers = workers_for(robot, 1)
+        assert workers.wait_ready(60.0)
+        print(*workers.pids, flush=True)
+        sys.stdin.read()  # until killed
+    """)
+    parent = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        (pid,) = [int(word) for word in parent.stdout.readline().split()]
+        assert os.path.exists(f"/proc/{pid}")
+        parent.kill()  # no clean-up in the parent: the worker sees its pipe close
+        parent.wait(10.0)
+        deadline = time.monotonic() + 10.0
+        while _alive(pid) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not _alive(pid)
+    finally:
+        parent.kill()
+
+
+def _alive(pid):
+    try:
+        with open(f"/proc/{pid}/stat") as handle:
+            return handle.read().rsplit(")", 1)[1].split()[0] != "Z"  # a zombie waits for init to reap it
+    except FileNotFoundError:
+        return False
