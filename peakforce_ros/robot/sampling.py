@@ -154,16 +154,25 @@ def _contacts_in_the_way(checker, q_start, q_goal, samples=60):
 
 def straight_line_blocked(checker, q_start, q_goal, screen_points=STRAIGHT_SCREEN_POINTS) -> bool:
     """True if the straight joint line from ``q_start`` to ``q_goal`` (rad) meets the checker's boxes
-    or the robot itself: one of ``screen_points`` configurations along it in contact, else its
-    certified check (:func:`path_collision`, as :func:`sample_collision_free_path` checks it)."""
+    or the robot itself: one of ``screen_points`` configurations along it in contact
+    (:func:`straight_line_screen`), else its certified check (:func:`path_collision`, as
+    :func:`sample_collision_free_path` checks it)."""
+    if straight_line_screen(checker, q_start, q_goal, screen_points):
+        return True
+    if checker.empty:
+        return False
+    return path_collision(checker, joint_path(np.array([q_start, q_goal]))) is not None
+
+
+def straight_line_screen(checker, q_start, q_goal, screen_points=STRAIGHT_SCREEN_POINTS) -> bool:
+    """True if one of ``screen_points`` configurations along the straight joint line from ``q_start``
+    to ``q_goal`` (rad) is in contact (a quick look: False does not mean the line is clear)."""
     if checker.empty:
         return False
     q_start = np.asarray(q_start, dtype=float).reshape(-1)
     q_goal = np.asarray(q_goal, dtype=float).reshape(-1)
     fractions = np.linspace(0.0, 1.0, max(2, int(screen_points)))
-    if checker.first_collision(q_start[None, :] + fractions[:, None] * (q_goal - q_start)[None, :]) >= 0:
-        return True
-    return path_collision(checker, joint_path(np.array([q_start, q_goal]))) is not None
+    return checker.first_collision(q_start[None, :] + fractions[:, None] * (q_goal - q_start)[None, :]) >= 0
 
 
 def sample_collision_free_path(robot, checker, q_start, q_goal, budget_s=5.0, seed=0, limits=None,

@@ -70,7 +70,7 @@ from peakforce_ros.robot.path_smoothing import smooth_for_peak_force
 from peakforce_ros.robot.repair import Collision, CollisionRepair, via_key
 from peakforce_ros.robot.retiming import joint_path, retime_min_peak_force, shortest_duration
 from peakforce_ros.robot.sampling import (SampledPath, certified_path, polyline_length, sample_collision_free_path,
-                                          straight_line_blocked)
+                                          straight_line_blocked, straight_line_screen)
 from peakforce_ros.robot.sampling_workers import default_worker_count, workers_for
 from peakforce_ros.robot.wrench import base_wrench
 
@@ -761,7 +761,9 @@ class SampledPathRetimed:
     def begin_draws(cls, request):
         """Begin the first SAMPLING_SEEDS seeds' draws in worker processes (:mod:`.sampling_workers`,
         ``options.sampling_workers``), where this strategy applies and the straight joint line is
-        blocked: the :class:`.sampling_workers.SeedDraws`, or None (no workers, or busy). Called before
+        blocked (at one of the quick look's points, :func:`.sampling.straight_line_screen`; the full
+        check is left to the strategy): the :class:`.sampling_workers.SeedDraws`, or None (no workers,
+        or busy). Called before
         the strategies run (:func:`.maneuver.plan_maneuver`), the workers draw while the CM-optimal and
         fixed-path strategies try; the caller closes them when this strategy does not run. The
         sampling budget starts now."""
@@ -769,7 +771,11 @@ class SampledPathRetimed:
             _check_retiming_applies(request, cls.name, minimum_time=True)
         except NotApplicable:
             return None
-        if request.checker.empty or not _straight_blocked(request):
+        if request.checker.empty:
+            return None
+        if request.straight_blocked is None and straight_line_screen(request.checker, request.q_start, request.q_goal):
+            request.straight_blocked = True  # (where the quick look finds no contact, the strategy looks closer)
+        if not request.straight_blocked:
             return None
         count = request.options.sampling_workers
         workers = workers_for(request.robot, default_worker_count(SAMPLING_SEEDS) if count is None else count)
