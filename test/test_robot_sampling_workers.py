@@ -192,3 +192,40 @@ def _alive(pid):
             return handle.read().rsplit(")", 1)[1].split()[0] != "Z"  # a zombie waits for init to reap it
     except FileNotFoundError:
         return False
+
+
+def test_a_motion_checked_in_a_worker_gets_the_answer_of_a_check_here():
+    robot = RobotModel.paper_two_link()
+    table = ObstacleBox("table", (7.6, -1.0, 0.0), size=(2.8, 2.0, 1.0))  # the paper scenario's table
+    checker = CollisionChecker(robot, validate_boxes([table], robot), 0.01)
+    start, goal = np.array([0.2389, -2.2374]), np.array([0.5641, -0.9799])
+    t = np.linspace(0.0, 2.0, 201)
+    s = t / 2.0
+    blend, rate, bend = 10 * s**3 - 15 * s**4 + 6 * s**5, (30 * s**2 - 60 * s**3 + 30 * s**4) / 2.0, \
+        (60 * s - 180 * s**2 + 120 * s**3) / 4.0
+    motions = {}
+    for name, goal_q in (("through the table", goal), ("clear", start + 0.05 * (goal - start))):
+        step = goal_q - start
+        motions[name] = (t, start + blend[:, None] * step, rate[:, None] * step, bend[:, None] * step)
+    assert checker.first_collision_span(*motions["through the table"], 1000.0) is not None
+    workers = SamplingWorkers(robot, 1)
+    try:
+        assert workers.wait_ready(60.0)
+        checks = workers.motion_checks()
+        assert checks is not None
+        assert workers.motion_checks() is None  # held until closed
+        keys = {name: checks.submit(checker, *motion, 1000.0) for name, motion in motions.items()}
+        for name, motion in motions.items():
+            found, run = checks.answer(keys[name])
+            here = checker.first_collision_span(*motion, 1000.0)
+            assert found
+            if here is None:
+                assert run is None and name == "clear"
+            else:
+                assert name == "through the table"
+                assert run[:2] == here[:2]
+                np.testing.assert_array_equal(run[2], here[2])
+        checks.close()
+        assert workers.motion_checks() is not None
+    finally:
+        workers.shutdown()

@@ -90,6 +90,29 @@ class _Request:
     first_seed: int  # drawn with whatever is left of the budget (as the first of one after the other)
 
 
+@dataclasses.dataclass(frozen=True)
+class _MotionCheck:
+    """A certified collision check of a timed motion (:meth:`.obstacles.CollisionChecker.first_collision_span`)
+    for a worker: the checker's boxes and margins, the samples (s, rad, rad/s, rad/s^2) and the check rate (Hz)."""
+
+    generation: int
+    key: int
+    boxes: tuple
+    margin: float
+    self_collision: bool
+    self_margin: float
+    t: object
+    q: object
+    qd: object
+    qdd: object
+    rate_hz: float
+
+
+def _checker_spec(checker):
+    """What a worker needs to make ``checker`` again: (boxes, margin, self_collision, self_margin)."""
+    return tuple(checker.boxes), float(checker.margin), checker.self_pair_count > 0, float(checker.self_margin)
+
+
 class _Abandoned:
     """``is_set()`` once the request ``generation`` is given up (the shared page holds the newest one
     given up), or once ``cancelled`` (the planning call's, may be None) is set."""
@@ -163,6 +186,17 @@ class _Worker:
 
     def alive(self) -> bool:
         return self.process.poll() is None
+
+    def look_ready(self) -> bool:
+        """Whether it has said it is ready (messages waiting are read: call only while no request's draws
+        or checks are out, their answers are dropped)."""
+        while not self.ready and self.draws.poll(0.0):
+            try:
+                kind, _, _ = pickle.loads(self.draws.recv_bytes())
+            except (EOFError, OSError, pickle.UnpicklingError):
+                return False
+            self.ready = kind == "ready"
+        return self.ready
 
     def close(self):
         for connection in (self.requests, self.draws):
@@ -276,6 +310,22 @@ class SamplingWorkers:
         draws = self.begin(checker, q_start, q_goal, seeds, budget_s, min_share, limits, shorten_s, deadline)
         return None if draws is None else draws.finish(robot, checker, cancelled)
 
+    def motion_checks(self):
+        """:class:`MotionChecks` on a worker that is ready, holding the workers until it is closed, or None
+        (none ready, or another request's draws or checks hold them: the caller checks here)."""
+        if self._closed or not self._lock.acquire(blocking=False):
+            return None
+        try:
+            ready = [worker for worker in self._workers if worker.alive() and worker.look_ready()]
+            if not ready:
+                self._lock.release()
+                return None
+            self._generation += 1
+            return MotionChecks(self, ready[0], self._generation)
+        except BaseException:
+            self._lock.release()
+            raise
+
     def _replaced(self, worker) -> _Worker:
         worker.close()
         return self._start()
@@ -368,6 +418,89 @@ class SeedDraws:
             workers._lock.release()
 
 
+class MotionChecks:
+    """Certified collision checks of timed motions made in one worker process while the planning
+    process goes on (the smoothing's accepted steps, checked lazily at its end: their answers are
+    then waiting). Made by :meth:`SamplingWorkers.motion_checks`; :meth:`close` frees the workers."""
+
+    def __init__(self, workers, worker, generation):
+        self._workers, self._worker, self.generation = workers, worker, generation
+        self._answers = {}  # key -> the check's answer
+        self._next = 0
+        self._broken = False
+        self._closed = False
+
+    def submit(self, checker, t, q, qd, qdd, rate_hz):
+        """Send the check of the motion (samples ``t`` s, ``q``, ``qd``, ``qdd``) at ``rate_hz`` against
+        ``checker``'s boxes and margins; its key for :meth:`answer`, or None (the worker is gone)."""
+        if self._broken or self._closed:
+            return None
+        key = self._next
+        self._next += 1
+        task = _MotionCheck(self.generation, key, *_checker_spec(checker), t, q, qd, qdd, float(rate_hz))
+        try:
+            self._worker.requests.send_bytes(pickle.dumps(task))
+        except OSError:
+            self._broken = True
+            return None
+        return key
+
+    def answer(self, key, cancelled=None):
+        """``(True, run)`` with the check's answer (None: clear, else ``(t_first, t_last, q_middle)`` as
+        :meth:`.obstacles.CollisionChecker.first_collision_span` gives it), or ``(False, None)`` when the
+        worker cannot give it (gone): the caller checks here. PlanningInterruptedError once
+        ``cancelled`` (``is_set()``) is set."""
+        while key not in self._answers:
+            if self._broken or key is None:
+                return False, None
+            connection = self._worker.draws
+            if not connection.poll(WAIT_POLL_S):
+                if cancelled is not None and cancelled.is_set():
+                    raise PlanningInterruptedError("planning was cancelled (while checking a motion for collisions)")
+                if not self._worker.alive():
+                    self._broken = True
+                continue
+            try:
+                kind, generation, content = pickle.loads(connection.recv_bytes())
+            except (EOFError, OSError, pickle.UnpicklingError):
+                self._broken = True
+                continue
+            if kind == "ready":
+                self._worker.ready = True
+            elif kind == "checked" and generation == self.generation:
+                self._answers[content[0]] = content[1]
+        return True, self._answers[key]
+
+    def close(self):
+        """Free the workers; checks still queued for this session are skipped."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            _ABANDONED.pack_into(self._workers._page, 0, self.generation)
+            if not self._broken and self._next > len(self._answers):  # answers still to come: wait for them
+                self._drain()
+        finally:
+            self._workers._lock.release()
+
+    def _drain(self):
+        """Read this session's remaining answers (the worker skips the checks of an abandoned session
+        quickly), so that none is left in the pipe for the next request."""
+        deadline = time.monotonic() + 5.0
+        while self._next > len(self._answers) and time.monotonic() < deadline:
+            connection = self._worker.draws
+            if not connection.poll(WAIT_POLL_S):
+                if not self._worker.alive():
+                    return
+                continue
+            try:
+                kind, generation, content = pickle.loads(connection.recv_bytes())
+            except (EOFError, OSError, pickle.UnpicklingError):
+                return
+            if kind == "checked" and generation == self.generation:
+                self._answers[content[0]] = content[1]
+
+
 _WORKERS = weakref.WeakKeyDictionary()  # robot -> SamplingWorkers
 _WORKERS_LOCK = threading.Lock()
 
@@ -406,18 +539,37 @@ def _serve(requests_fd, draws_fd, ticket_fd, page_fd, robot_fd):
     checkers = {}  # pickled (boxes, margins) -> CollisionChecker, the last two requests'
     request = None
 
+    def checker_of(boxes, margin, self_collision, self_margin):
+        key = pickle.dumps((boxes, margin, self_collision, self_margin))
+        found = checkers.get(key)
+        if found is None:
+            if len(checkers) >= 2:
+                checkers.pop(next(iter(checkers)))
+            found = checkers[key] = CollisionChecker(robot, boxes, margin, self_collision=self_collision,
+                                                     self_margin=self_margin)
+        return found
+
     def newest(wanted=None):
-        """The newest request received (blocking until ``wanted``'s generation has come)."""
+        """The newest request received (blocking until ``wanted``'s generation has come); motion checks
+        received on the way are answered at once (skipped once their session is given up)."""
         nonlocal request
         while requests.poll(0.0) or (wanted is not None and (request is None or request.generation < wanted)):
-            request = pickle.loads(requests.recv_bytes())
+            message = pickle.loads(requests.recv_bytes())
+            if isinstance(message, _MotionCheck):
+                run = None
+                if _ABANDONED.unpack_from(page, 0)[0] < message.generation:
+                    checker = checker_of(message.boxes, message.margin, message.self_collision, message.self_margin)
+                    run = checker.first_collision_span(message.t, message.q, message.qd, message.qdd, message.rate_hz)
+                draws.send_bytes(pickle.dumps(("checked", message.generation, (message.key, run))))
+            else:
+                request = message
         return request
 
     while True:
         readable, _, _ = select.select([requests_fd, ticket_fd], [], [])
         try:
             newest()
-        except EOFError:
+        except (EOFError, OSError):
             return
         if ticket_fd not in readable:
             continue
@@ -427,18 +579,11 @@ def _serve(requests_fd, draws_fd, ticket_fd, page_fd, robot_fd):
         generation, seed = ticket
         try:
             current = newest(wanted=generation)
-        except EOFError:
+        except (EOFError, OSError):
             return
         if current.generation != generation:
             continue  # a ticket of a request given up
-        key = pickle.dumps((current.boxes, current.margin, current.self_collision, current.self_margin))
-        checker = checkers.get(key)
-        if checker is None:
-            if len(checkers) >= 2:
-                checkers.pop(next(iter(checkers)))
-            checker = checkers[key] = CollisionChecker(robot, current.boxes, current.margin,
-                                                       self_collision=current.self_collision,
-                                                       self_margin=current.self_margin)
+        checker = checker_of(current.boxes, current.margin, current.self_collision, current.self_margin)
         try:
             draws.send_bytes(pickle.dumps(("took", generation, seed)))
             draw = _draw(robot, checker, current, seed, _Abandoned(page, generation), keep_path=False,

@@ -439,6 +439,12 @@ def _collision_of(request, joint_plan, label):
     clear of the boxes and the robot itself, else the NoCollisionFreePlanError naming the collision."""
     run = request.checker.first_collision_span(joint_plan.t, joint_plan.q, joint_plan.qd, joint_plan.qdd,
                                                request.options.collision_check_rate_hz)
+    return _collision_from_run(request, run, label)
+
+
+def _collision_from_run(request, run, label):
+    """None for ``run`` None, else the NoCollisionFreePlanError naming the collision of a re-timed path
+    (``run``: ``(t_first, t_last, q_middle)`` of :meth:`.obstacles.CollisionChecker.first_collision_span`)."""
     if run is None:
         return None
     t_first, t_last, q_middle = run
@@ -568,12 +574,18 @@ def _smoothed(request, peak, joint_plan, path, limits):
     """The plan along ``path`` (a sampled joint path's spline) with the path reshaped for a lower
     re-timed peak base force (:func:`.path_smoothing.smooth_for_peak_force`); each stepped path is
     re-timed and limit-checked as the sampled ones are, and the plan returned is certified clear of
-    the boxes (lazily: the last accepted step first), so it is never worse than ``joint_plan``.
+    the boxes (lazily: the last accepted step first), so it is never worse than ``joint_plan``. With a
+    sampling worker free (:meth:`.sampling_workers.SamplingWorkers.motion_checks`) each accepted step's
+    certified check is made there while the smoothing goes on (the same answers; here otherwise).
     Returns (plan, report, seconds): the smoothing's diagnostics (peaks before and after, evaluations,
     accepted steps, CPU, why it stopped, the rejected steps) and its wall time, for the caller to file."""
     from peakforce_ros.robot.maneuver import _check_joint_limits  # the pipeline's check (imports this module)
 
     rejected = {"peak": 0, "timing": 0, "collision": 0}
+    count = request.options.sampling_workers
+    workers = workers_for(request.robot, default_worker_count(SAMPLING_SEEDS) if count is None else count)
+    checks = workers.motion_checks() if workers is not None else None  # the accepted steps' certified checks
+    submitted = {}  # id(plan) -> its check's key in the worker
 
     def evaluate(path, below):
         try:
@@ -591,18 +603,29 @@ def _smoothed(request, peak, joint_plan, path, limits):
             # step into a box is rejected here, so that the trust region shrinks as for any collision
             rejected["collision"] += 1
             return None
+        if checks is not None:  # accepted: its certified check starts in the worker now
+            submitted[id(plan)] = (plan, checks.submit(request.checker, plan.t, plan.q, plan.qd, plan.qdd,
+                                                       request.options.collision_check_rate_hz))
         return peak, plan
 
     def collision_free(plan):
-        if _collision_of(request, plan, "smoothed joint path") is None:
+        found, run = checks.answer(submitted[id(plan)][1], request.budget.cancelled) if id(plan) in submitted \
+            else (False, None)
+        collision = (_collision_from_run(request, run, "smoothed joint path") if found
+                     else _collision_of(request, plan, "smoothed joint path"))
+        if collision is None:
             return True
         rejected["collision"] += 1
         return False
 
     tick = time.perf_counter()
-    smoothed = smooth_for_peak_force(request.robot, request.checker, path, joint_plan, peak, request.gravity,
-                                     limits, evaluate, deadline=request.budget.deadline,
-                                     cancelled=request.budget.cancelled, collision_free=collision_free)
+    try:
+        smoothed = smooth_for_peak_force(request.robot, request.checker, path, joint_plan, peak, request.gravity,
+                                         limits, evaluate, deadline=request.budget.deadline,
+                                         cancelled=request.budget.cancelled, collision_free=collision_free)
+    finally:
+        if checks is not None:
+            checks.close()
     seconds = time.perf_counter() - tick
     report = {"initial_peak": smoothed.initial_peak, "peak": smoothed.peak, "evaluations": smoothed.evaluations,
               "accepted": smoothed.accepted, "cpu_s": smoothed.cpu_s, "stopped": smoothed.stopped,
