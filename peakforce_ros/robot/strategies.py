@@ -570,7 +570,55 @@ class RetimedPath:
         return path.q
 
 
-def _smoothed(request, peak, joint_plan, path, limits):
+def _smoothed_winner(request, pool, limits, smooth=True):
+    """The pool's winner (:meth:`_CandidatePool.best`) and, with ``smooth``, its plan smoothed
+    (:func:`_smoothed`): ``(winner or None, (plan, report, seconds) or None)``. With a sampling worker
+    free, each candidate's certified check is made there while the smoothing of that candidate
+    begins here (the lowest re-timed candidate is almost always clear: on the first 20 UR5 box scenes
+    of the random benchmark every first one was); a candidate that collides has its smoothing dropped
+    and the pool goes on as without the worker. The same winner and the same smoothed plan."""
+    checks = _motion_checks(request) if smooth else None
+    if checks is None:
+        winner = pool.best()
+        return winner, (None if winner is None or not smooth else
+                        _smoothed(request, winner[0], winner[2], winner[4].path, limits))
+    smoothed = None
+    try:
+        while True:
+            candidate = pool.next_check()
+            if candidate is None:
+                break
+            tick = time.perf_counter()
+            key = checks.submit(request.checker, candidate[2].t, candidate[2].q, candidate[2].qd, candidate[2].qdd,
+                                request.options.collision_check_rate_hz)
+            request.timings["retiming_s"] = request.timings.get("retiming_s", 0.0) + time.perf_counter() - tick
+            trial = _smoothed(request, candidate[0], candidate[2], candidate[4].path, limits, checks)
+            tick = time.perf_counter()
+            found, run = checks.answer(key, request.budget.cancelled)
+            collision = (_collision_from_run(request, run, pool.label) if found
+                         else _collision_of(request, candidate[2], pool.label))
+            request.timings["retiming_s"] = request.timings.get("retiming_s", 0.0) + time.perf_counter() - tick
+            pool.settle(candidate, collision)
+            if collision is None:
+                smoothed = (candidate, trial)
+    finally:
+        checks.close()
+    winner = pool.winner
+    if winner is None:
+        return None, None
+    if smoothed is None or smoothed[0] is not winner:  # (not seen: the first clear candidate stands)
+        return winner, _smoothed(request, winner[0], winner[2], winner[4].path, limits)
+    return winner, smoothed[1]
+
+
+def _motion_checks(request):
+    """A :class:`.sampling_workers.MotionChecks` session on a free sampling worker, or None."""
+    count = request.options.sampling_workers
+    workers = workers_for(request.robot, default_worker_count(SAMPLING_SEEDS) if count is None else count)
+    return workers.motion_checks() if workers is not None else None
+
+
+def _smoothed(request, peak, joint_plan, path, limits, checks=None):
     """The plan along ``path`` (a sampled joint path's spline) with the path reshaped for a lower
     re-timed peak base force (:func:`.path_smoothing.smooth_for_peak_force`); each stepped path is
     re-timed and limit-checked as the sampled ones are, and the plan returned is certified clear of
@@ -582,10 +630,9 @@ def _smoothed(request, peak, joint_plan, path, limits):
     from peakforce_ros.robot.maneuver import _check_joint_limits  # the pipeline's check (imports this module)
 
     rejected = {"peak": 0, "timing": 0, "collision": 0}
-    count = request.options.sampling_workers
-    workers = workers_for(request.robot, default_worker_count(SAMPLING_SEEDS) if count is None else count)
-    checks = workers.motion_checks() if workers is not None else None  # the accepted steps' certified checks
-    submitted = {}  # id(plan) -> its check's key in the worker
+    own = checks is None  # a session of its own for the accepted steps' certified checks, or the caller's
+    checks = _motion_checks(request) if own else checks
+    submitted = {}  # id(plan) -> (plan, its check's key in the worker)
 
     def evaluate(path, below):
         try:
@@ -624,7 +671,7 @@ def _smoothed(request, peak, joint_plan, path, limits):
                                          limits, evaluate, deadline=request.budget.deadline,
                                          cancelled=request.budget.cancelled, collision_free=collision_free)
     finally:
-        if checks is not None:
+        if own and checks is not None:
             checks.close()
     seconds = time.perf_counter() - tick
     report = {"initial_peak": smoothed.initial_peak, "peak": smoothed.peak, "evaluations": smoothed.evaluations,
@@ -671,11 +718,11 @@ class ClearPathRetimed:
         length = polyline_length(path.q)
         pool.add(0, SampledPath(path.q, joint_path(path.q), path.q, 0, path.solve_s, 0.0, path.solve_s, 0,
                                 simplified_length=length, length=length, polylines=(path.q,), certified=False))
-        best = pool.best()
+        best, smoothing = _smoothed_winner(request, pool, limits)
         if best is None:  # e.g. clear at the SCP's check points, not at the certified check's
             raise failures[-1] if failures else NoCollisionFreePlanError("the clear joint path has no timing")
-        peak, _, joint_plan, _, clear = best
-        smoothed, found["smoothing"], seconds = _smoothed(request, peak, joint_plan, clear.path, limits)
+        peak = best[0]
+        smoothed, found["smoothing"], seconds = smoothing
         request.timings["clear_path_s"] += seconds
         found["initial_peak"] = peak
         found["peak"] = peak_base_force(request, smoothed)
@@ -764,7 +811,8 @@ class SampledPathRetimed:
                     break  # RRTConnect used its whole budget and found nothing: another seed would not either
                 continue
             pool.add(seed, sampled)
-        best = pool.best()
+        # the smoothing lowers the peak at a fixed duration (not for minimum time)
+        best, smoothing = _smoothed_winner(request, pool, limits, smooth=not request.options.minimum_time)
         if best is None:
             if too_long:  # a collision-free path that is too slow says more than a sampling failure
                 raise self._too_long(request, too_long, limits)
@@ -774,10 +822,9 @@ class SampledPathRetimed:
         request.diagnostics["sampled_length"] = sampled.length  # rad, the polyline the spline follows
         request.diagnostics["sampled_seed"] = seed
         request.diagnostics["sampled_candidates_checked"] = pool.checked
-        if request.options.minimum_time:  # the smoothing lowers the peak at a fixed duration
+        if smoothing is None:
             return joint_plan
-        smoothed, request.diagnostics["smoothing"], request.timings["smoothing_s"] = _smoothed(
-            request, best[0], joint_plan, sampled.path, limits)
+        smoothed, request.diagnostics["smoothing"], request.timings["smoothing_s"] = smoothing
         return smoothed
 
     @classmethod
@@ -912,30 +959,42 @@ class _CandidatePool:
         """The collision-free candidate with the lowest peak of those added, or None: the paths whose
         bound is below the winner so far are re-timed, the re-timed ones below it checked, lowest first."""
         while True:
+            candidate = self.next_check()
+            if candidate is None:
+                return self.winner
+            tick = time.perf_counter()
+            collision = _collision_of(self.request, candidate[2], self.label)
+            self.request.timings["retiming_s"] = (self.request.timings.get("retiming_s", 0.0)
+                                                  + time.perf_counter() - tick)
+            self.settle(candidate, collision)
+
+    def next_check(self):
+        """Re-time the paths that could win until the next step is a candidate's certified check: that
+        candidate (taken out; :meth:`settle` gives its check's answer), or None when the winner stands."""
+        while True:
             waiting = self.waiting[0][0] if self.waiting else math.inf
             pending = self.pending[0][0] if self.pending else math.inf
             if not self.waiting and not self.pending:
-                break
+                return None
             if self.winner is not None and min(waiting, pending) >= self.winner[0]:
-                break  # (a bound equal to the winner's peak: its peak is not lower)
+                return None  # (a bound equal to the winner's peak: its peak is not lower)
             if self.waiting and waiting <= pending:
                 _, order, seed, sampled = heapq.heappop(self.waiting)
                 self._retime(order, seed, sampled)
                 continue
-            candidate = heapq.heappop(self.pending)
-            _, _, joint_plan, seed, sampled = candidate
-            tick = time.perf_counter()
             self.checked += 1
-            collision = _collision_of(self.request, joint_plan, self.label)
-            self.request.timings["retiming_s"] = (self.request.timings.get("retiming_s", 0.0)
-                                                  + time.perf_counter() - tick)
-            if collision is None:
-                self.winner = candidate
-                continue
-            self.failures.append(collision)
-            if not sampled.certified:
-                self._certify(seed, sampled)
-        return self.winner
+            return heapq.heappop(self.pending)
+
+    def settle(self, candidate, collision):
+        """The answer of :meth:`next_check`'s ``candidate``'s certified check: None (clear: the winner so
+        far) or its NoCollisionFreePlanError (its certified spline competes instead, if it has one)."""
+        if collision is None:
+            self.winner = candidate
+            return
+        self.failures.append(collision)
+        _, _, _, seed, sampled = candidate
+        if not sampled.certified:
+            self._certify(seed, sampled)
 
 
 #: Points of the joint path at which :func:`_peak_lower_bound` evaluates the CM path, the fraction of the
