@@ -3,8 +3,8 @@
 Starts planner_node, checker_node and fake_arm (installed parameter files; the fake arm publishes
 /joint_states at 100 Hz), lets them settle, then reads each process's CPU time (user + system,
 /proc/<pid>/stat) over ``--seconds`` (default 30) of wall time with no request: the cost of
-receiving /joint_states and of spinning. Prints each node's share of one core and the load average
-before and after. Target (issue 12): the idle planner at most 5 % of a core. With ``--check`` the
+receiving /joint_states and of spinning; a node's child processes (the planner's sampling workers)
+count with it. Prints each node's share of one core and the load average before and after. Target (issue 12): the idle planner at most 5 % of a core. With ``--check`` the
 exit code is 1 when the target is missed. Needs ROS_DOMAIN_ID (source scripts/env.sh). Linux only.
 """
 
@@ -28,23 +28,52 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def measure(seconds: float) -> dict:
-    """Node name -> share of one core (0..1) over ``seconds`` of idle running."""
+def child_pids(pid: int) -> list:
+    """The ids of process ``pid``'s children (e.g. the planner's sampling workers), from /proc."""
+    children = []
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as stat:
+                if int(stat.read().rsplit(")", 1)[1].split()[1]) == pid:
+                    children.append(int(entry))
+        except (FileNotFoundError, ProcessLookupError, ValueError):
+            continue
+    return children
+
+
+def tree_cpu_seconds(pid: int, children: list) -> float:
+    """:func:`cpu_seconds` of ``pid`` and of its ``children`` still running."""
+    total = cpu_seconds(pid)
+    for child in children:
+        try:
+            total += cpu_seconds(child)
+        except FileNotFoundError:
+            pass
+    return total
+
+
+def measure(seconds: float) -> tuple:
+    """(node name -> share of one core (0..1) over ``seconds`` of idle running, its own and its child
+    processes'; node name -> how many child processes it has)."""
     processes = start_nodes()
     try:
         for name, process in processes.items():
             if not process.wait_for_output("ready", timeout=60.0):
                 raise RuntimeError(f"{name} did not start:\n{process.output()}")
         time.sleep(SETTLE_S)
-        before = {name: cpu_seconds(p.process.pid) for name, p in processes.items()}
+        children = {name: child_pids(p.process.pid) for name, p in processes.items()}
+        before = {name: tree_cpu_seconds(p.process.pid, children[name]) for name, p in processes.items()}
         started = time.monotonic()
         time.sleep(seconds)
         elapsed = time.monotonic() - started
-        shares = {name: (cpu_seconds(p.process.pid) - before[name]) / elapsed for name, p in processes.items()}
+        shares = {name: (tree_cpu_seconds(p.process.pid, children[name]) - before[name]) / elapsed
+                  for name, p in processes.items()}
         for name, process in processes.items():
             if not process.running():
                 raise RuntimeError(f"{name} exited during the measurement:\n{process.output()}")
-        return shares
+        return shares, {name: len(pids) for name, pids in children.items()}
     finally:
         stop_nodes(processes)
 
@@ -59,13 +88,14 @@ def main(argv=None) -> int:
         return 2
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     load_before = os.getloadavg()[0]
-    shares = measure(args.seconds)
+    shares, children = measure(args.seconds)
     load_after = os.getloadavg()[0]
     print(f"idle CPU with /joint_states at 100 Hz, {args.seconds:g} s measured, no requests "
           f"({os.cpu_count()} cores, load average {load_before:.2f} before, {load_after:.2f} after):")
     for name, share in shares.items():
         target = f" (target <= {100 * TARGET_PLANNER_SHARE:.0f} %)" if name == "planner_node" else ""
-        print(f"  {name:13s} {100 * share:5.1f} % of one core{target}")
+        with_children = f", with its {children[name]} child process(es)" if children[name] else ""
+        print(f"  {name:13s} {100 * share:5.1f} % of one core{with_children}{target}")
     met = shares["planner_node"] <= TARGET_PLANNER_SHARE
     print(f"  target met: {'yes' if met else 'no'}")
     return 1 if args.check and not met else 0
