@@ -172,6 +172,8 @@ class _Worker:
         draws_read, draws_write = os.pipe()
         path = [entry for entry in sys.path if entry]
         environment = dict(os.environ, PYTHONPATH=os.pathsep.join(path))
+        for threads in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+            environment.setdefault(threads, "1")  # one of several processes on the cores: no thread pools of its own
         fds = (requests_read, draws_write, ticket_fd, page_fd, robot_fd)
         try:
             self.process = subprocess.Popen(
