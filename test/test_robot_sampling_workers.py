@@ -229,3 +229,26 @@ def test_a_motion_checked_in_a_worker_gets_the_answer_of_a_check_here():
         assert workers.motion_checks() is not None
     finally:
         workers.shutdown()
+
+
+def test_workers_that_cannot_start_are_given_up_with_a_warning(ur5_scene, monkeypatch, caplog):
+    import peakforce_ros.robot.sampling_workers as sampling_workers
+
+    robot, scene = ur5_scene
+    monkeypatch.setattr(sampling_workers, "WORKER_PROGRAM", "import sys; sys.exit(3)  # {fds}")
+    workers = SamplingWorkers(robot, 1)
+    try:
+        checker = CollisionChecker(robot, validate_boxes(scene.boxes, robot), 0.01)
+        for attempt in range(sampling_workers.MAX_EARLY_DEATHS + 1):
+            while workers._workers and workers._workers[0].alive():  # the broken worker exits at once
+                time.sleep(0.01)
+            draws = workers.draw(robot, checker, scene.q_start, scene.q_goal, range(2), 5.0, 0.5,
+                                 JointLimits.from_robot(robot), 0.3, time.monotonic() + 30.0)
+            assert draws is None or not any(draw.in_worker for draw in draws)  # drawn here
+        assert workers.disabled is not None and "exited before they were ready" in workers.disabled
+        assert "sampling workers disabled" in caplog.text
+        assert workers.draw(robot, checker, scene.q_start, scene.q_goal, range(2), 5.0, 0.5,
+                            JointLimits.from_robot(robot), 0.3, time.monotonic() + 30.0) is None
+        assert workers.motion_checks() is None
+    finally:
+        workers.shutdown()

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import errno
+import logging
 import mmap
 import os
 import pickle
@@ -43,6 +44,14 @@ from peakforce_ros.errors import PeakforceError, PlanningInterruptedError
 
 #: Seconds between looks at the planning call's cancellation while it waits for the workers' draws.
 WAIT_POLL_S = 0.02
+#: After this many worker processes died before they were ready (a broken environment), no more are
+#: started: the planning process draws and checks everything itself (one warning says why).
+MAX_EARLY_DEATHS = 3
+
+#: What a worker process runs (``python -c``), with its file descriptors.
+WORKER_PROGRAM = "from peakforce_ros.robot.sampling_workers import _serve; _serve{fds}"
+
+_LOG = logging.getLogger(__name__)
 #: A ticket: the request's generation and the seed (two unsigned 32-bit integers).
 _TICKET = struct.Struct("=II")
 #: The shared page: the newest abandoned generation (a signed 64-bit integer at offset 0).
@@ -177,7 +186,7 @@ class _Worker:
         fds = (requests_read, draws_write, ticket_fd, page_fd, robot_fd)
         try:
             self.process = subprocess.Popen(
-                [sys.executable, "-c", f"from peakforce_ros.robot.sampling_workers import _serve; _serve{fds}"],
+                [sys.executable, "-c", WORKER_PROGRAM.format(fds=fds)],
                 stdin=subprocess.DEVNULL, pass_fds=fds, env=environment)
         finally:
             os.close(requests_read)
@@ -230,8 +239,23 @@ class SamplingWorkers:
         self._page = mmap.mmap(self._page_file.fileno(), mmap.PAGESIZE)
         self._generation = 0
         self._lock = threading.Lock()  # one request's draws at a time
-        self._workers = [self._start() for _ in range(self.processes)]
         self._closed = False
+        self.disabled = None  # why no worker is started any more, or None
+        self._early_deaths = 0
+        self._workers = []
+        try:
+            self._workers = [self._start() for _ in range(self.processes)]
+        except OSError as exc:
+            self._disable(f"a worker process could not be started: {exc}")
+
+    def _disable(self, reason):
+        """No worker from now on (each is stopped); the planning process draws and checks itself."""
+        if self.disabled is None:
+            self.disabled = reason
+            _LOG.warning("sampling workers disabled, the planning process draws its seeds itself: %s", reason)
+        for worker in self._workers:
+            worker.close()
+        self._workers = []
 
     def wait_ready(self, timeout_s: float = 30.0) -> bool:
         """Wait until every worker has started (imported the planner and loaded the robot: about a
@@ -281,7 +305,7 @@ class SamplingWorkers:
         ``checker``: the request's :class:`.obstacles.CollisionChecker` (the workers make their own of
         its boxes and margins)."""
         seeds = [int(seed) for seed in seeds]
-        if not seeds or self._closed or not self._lock.acquire(blocking=False):
+        if not seeds or self._closed or self.disabled or not self._lock.acquire(blocking=False):
             return None
         try:
             self._generation += 1
@@ -290,6 +314,7 @@ class SamplingWorkers:
                                min(time.monotonic() + float(budget_s), float(deadline)), min_share, limits, shorten_s,
                                seeds[0])
             self._workers = [worker if worker.alive() else self._replaced(worker) for worker in self._workers]
+            self._workers = [worker for worker in self._workers if worker is not None]
             message = pickle.dumps(request)
             live = []
             for worker in self._workers:
@@ -315,7 +340,7 @@ class SamplingWorkers:
     def motion_checks(self):
         """:class:`MotionChecks` on a worker that is ready, holding the workers until it is closed, or None
         (none ready, or another request's draws or checks hold them: the caller checks here)."""
-        if self._closed or not self._lock.acquire(blocking=False):
+        if self._closed or self.disabled or not self._lock.acquire(blocking=False):
             return None
         try:
             ready = [worker for worker in self._workers if worker.alive() and worker.look_ready()]
@@ -328,9 +353,21 @@ class SamplingWorkers:
             self._lock.release()
             raise
 
-    def _replaced(self, worker) -> _Worker:
+    def _replaced(self, worker):
+        """A new worker for one that died (None once the workers are disabled)."""
+        worker.look_ready()  # (a "ready" it sent before it died is still in its pipe)
         worker.close()
-        return self._start()
+        if not worker.ready:
+            self._early_deaths += 1
+            if self._early_deaths >= MAX_EARLY_DEATHS:
+                self._disable(f"{self._early_deaths} worker processes exited before they were ready "
+                              f"(exit status {worker.process.returncode}; see their error output above)")
+                return None
+        try:
+            return self._start()
+        except OSError as exc:
+            self._disable(f"a worker process could not be started: {exc}")
+            return None
 
 
 class SeedDraws:
@@ -515,7 +552,7 @@ def workers_for(robot, processes: int) -> SamplingWorkers | None:
     with _WORKERS_LOCK:
         found = _WORKERS.get(robot)
         if found is not None and found.processes == processes and not found._closed:
-            return found
+            return None if found.disabled else found
         if found is not None:
             found.shutdown()
         found = _WORKERS[robot] = SamplingWorkers(robot, processes)
