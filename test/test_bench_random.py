@@ -70,3 +70,11 @@ def test_recheck_catches_a_dishonest_plan(two_link):
     problems = recheck_plan(two_link, scene, result, slow)
     assert "collides" in problems and "joint speed" in problems
 
+
+
+def test_the_sampling_workers_are_an_option_and_the_header_says_how_many(capsys):
+    assert main(["--robot", "two_link", "--boxes", "0", "--quick", "--sampling-workers", "0"]) == 0
+    out = capsys.readouterr().out
+    assert "--sampling-workers 0" in out and ", 0 sampling worker process(es)" in out
+    with pytest.raises(SystemExit):
+        main(["--robot", "two_link", "--quick", "--sampling-workers", "-1"])

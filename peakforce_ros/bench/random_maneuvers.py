@@ -318,13 +318,17 @@ def format_tables(rows) -> str:
     return "\n".join(planning + [""] + peers)
 
 
-def run(robots, box_counts, scenes, seed, duration=DURATION, ompl_budget_s=OMPL_BUDGET_S, progress=None, only=None):
+def run(robots, box_counts, scenes, seed, duration=DURATION, ompl_budget_s=OMPL_BUDGET_S, progress=None, only=None,
+        sampling_workers=None):
     """Every (robot, box count) row: ``[(row dict, [SceneResult, ...]), ...]``. ``only``: scene
-    indices (as ``--verbose`` numbers them) to run, of the ``scenes`` drawn; None: all."""
+    indices (as ``--verbose`` numbers them) to run, of the ``scenes`` drawn; None: all.
+    ``sampling_workers``: the planner's (``ManeuverOptions.sampling_workers``; None: its default)."""
     rows = []
+    options = ManeuverOptions(sampling_workers=sampling_workers)
+    count = default_worker_count(SAMPLING_SEEDS) if sampling_workers is None else sampling_workers
     for name in robots:
         robot = load_robot(name)
-        workers = workers_for(robot, default_worker_count(SAMPLING_SEEDS))
+        workers = workers_for(robot, count)
         if workers is not None:  # started before the first plan is timed, as the planner node starts them
             workers.wait_ready()
         for boxes in box_counts:
@@ -332,7 +336,7 @@ def run(robots, box_counts, scenes, seed, duration=DURATION, ompl_budget_s=OMPL_
             for scene in make_scenes(robot, scenes, boxes, seed):
                 if only is not None and scene.index not in only:
                     continue
-                results.append(run_scene(robot, scene, duration, ompl_budget_s))
+                results.append(run_scene(robot, scene, duration, ompl_budget_s, options))
                 if progress is not None:
                     progress(name, boxes, scene, results[-1])
             rows.append((summarise(name, boxes, results), results))
@@ -354,6 +358,9 @@ def main(argv=None) -> int:
     add_scene_arguments(parser, 100)
     parser.add_argument("--quick", action="store_true", help="3 scenes per row, 1 s OMPL budget (a smoke run)")
     parser.add_argument("--verbose", action="store_true", help="one line per scene on stderr")
+    parser.add_argument("--sampling-workers", type=int, default=None, metavar="N",
+                        help="the planner's sampling worker processes (default: one per further core, "
+                             f"{default_worker_count(SAMPLING_SEEDS)} here; 0: none)")
     parser.add_argument("--only", nargs="+", type=int, metavar="INDEX",
                         help="run only these scenes (indices as --verbose numbers them) of the --scenes drawn")
     args = parser.parse_args(argv)
@@ -372,14 +379,19 @@ def main(argv=None) -> int:
     if args.only is not None and not all(0 <= index < scenes for index in args.only):
         parser.error(f"--only: scene indices must lie in 0..{scenes - 1}, got {args.only}")
     only = None if args.only is None else set(args.only)
-    rows = run(args.robot, args.boxes, scenes, args.seed, ompl_budget_s=budget, progress=progress, only=only)
+    if args.sampling_workers is not None and args.sampling_workers < 0:
+        parser.error(f"--sampling-workers must be >= 0, got {args.sampling_workers}")
+    rows = run(args.robot, args.boxes, scenes, args.seed, ompl_budget_s=budget, progress=progress, only=only,
+               sampling_workers=args.sampling_workers)
+    workers = default_worker_count(SAMPLING_SEEDS) if args.sampling_workers is None else args.sampling_workers
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
     print(f"# peakforce-bench-random --robot {' '.join(args.robot)} --scenes {scenes} --boxes "
           f"{' '.join(r[0]['boxes'] for r in rows[:len(args.boxes)])} --seed {args.seed}"
-          f"{' --quick' if args.quick else ''}{'' if only is None else ' --only ' + ' '.join(map(str, args.only))}")
+          f"{' --quick' if args.quick else ''}{'' if only is None else ' --only ' + ' '.join(map(str, args.only))}"
+          f"{'' if args.sampling_workers is None else f' --sampling-workers {args.sampling_workers}'}")
     print(f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {machine_description()}, load average "
           f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f} at the end, {time.time() - started:.0f} s, "
-          f"{default_worker_count(SAMPLING_SEEDS)} sampling worker process(es)")
+          f"{workers} sampling worker process(es)")
     print(format_tables([row for row, _ in rows]))
     for row, results in rows:
         for r in results:
