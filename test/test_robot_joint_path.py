@@ -80,3 +80,21 @@ def test_a_path_planned_after_others_of_its_shape_equals_one_planned_first(panda
     assert joint_path._subproblem_structure.cache_info().hits >= 2
     np.testing.assert_array_equal(again.q, first.q)
     assert again.iterations == first.iterations
+
+
+def test_a_settled_iteration_stops_where_further_steps_would_barely_move_it(panda, monkeypatch):
+    """The SCP stops once its steps predict a next step below SETTLED_STEP (rad): one iteration fewer
+    here than when only its gain test stops it, and the way-points within SETTLED_STEP of that run's."""
+    from peakforce_ros.robot import joint_path
+
+    goal = np.array([0.063, -0.566, 0.32, -1.948, -0.268, 1.781, 1.452])
+    times = np.linspace(0.0, 3.0, 17)
+    targets = bang_bang_cm_path(panda, PANDA_START, goal, times)
+    q_init = straight_joint_line(times, PANDA_START, goal)
+    settled = optimise_joint_path(panda, times, targets, q_init, [0, 16])
+    step = joint_path.SETTLED_STEP
+    monkeypatch.setattr(joint_path, "SETTLED_STEP", 0.0)
+    full = optimise_joint_path(panda, times, targets, q_init, [0, 16])
+    assert settled.on_cm_path and full.on_cm_path
+    assert settled.iterations == full.iterations - 1
+    assert np.abs(settled.q - full.q).max() <= step

@@ -373,3 +373,33 @@ def test_the_planar_mapping_is_made_once_per_robot_and_equals_a_new_one(two_link
     for a, b in zip(kept.joint_trajectory(t, c, cd, cdd, Q_START, Q_GOAL, branch),
                     new.joint_trajectory(t, c, cd, cdd, Q_START, Q_GOAL, branch)):
         np.testing.assert_array_equal(a, b)
+
+
+def test_redundant_projections_meet_the_cm_and_return_the_jacobians_where_they_stop(ur5, monkeypatch):
+    """RedundantMapping: the single projection lands on the target CM (within CM_TOLERANCE) next to where
+    a run to full convergence lands; the batched one returns, per sample, the CM error, CM and CM Jacobian
+    of the configuration it returns (the joint velocities and accelerations are corrected with them)."""
+    from peakforce_ros.robot import cm_mapping
+    from peakforce_ros.robot.cm_mapping import CM_TOLERANCE, RedundantMapping
+
+    mapping = RedundantMapping(ur5)
+    q0 = np.array([0.3, -1.2, 1.4, -1.5, -1.4, 0.2])
+    rng = np.random.default_rng(3)
+    cases = [(q0 + rng.normal(scale=0.05, size=6), ur5.cm_position(q0 + rng.normal(scale=0.05, size=6)))
+             for _ in range(10)]
+    projected = [mapping.project(target, q_seed, q_seed) for q_seed, target in cases]
+    monkeypatch.setattr(cm_mapping, "PROJECTION_SETTLED_STEP", 0.0)
+    for (q_seed, target), (q, error) in zip(cases, projected):
+        assert error <= CM_TOLERANCE
+        assert np.linalg.norm(ur5.cm_position(q) - target) <= CM_TOLERANCE
+        tight, _ = mapping.project(target, q_seed, q_seed, tolerance=0.0)  # all its iterations
+        assert np.abs(q - tight).max() <= 1e-9
+    s = np.linspace(0.0, 1.0, 40)[:, None]
+    q_ref = q0[None, :] + s * np.array([0.4, 0.2, -0.3, 0.1, 0.3, -0.2])[None, :]
+    c = np.array([ur5.cm_position(q) for q in q_ref + 0.01 * np.sin(7 * s)])
+    q, errors, com, jac = mapping._project_all(c, q_ref)
+    expected_com, expected_jac = ur5.cm_jacobians(q)
+    np.testing.assert_allclose(jac, expected_jac, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(com, expected_com, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(errors, np.linalg.norm(c - expected_com, axis=1), rtol=0, atol=1e-15)
+    assert errors.max() <= CM_TOLERANCE

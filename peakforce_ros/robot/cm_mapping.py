@@ -45,11 +45,24 @@ CM_TOLERANCE = 1e-8
 #: rad: the batched projection (:meth:`RedundantMapping._project_all`) stops moving a sample once its
 #: Newton step is below this (and its CM error below CM_TOLERANCE): the next step would be about its
 #: square, far below what anything downstream resolves (the shipped UR5 and Panda scenarios' samples move
-#: by 1e-14 and 1e-11 rad against a bound of 1e-9, their peak forces by 1e-15 relative)
+#: by 1e-14 and 1e-11 rad against a bound of 1e-9, their peak forces by 1e-15 relative); the
+#: single-configuration projection (:meth:`RedundantMapping.project`) stops after such a step too
 PROJECTION_STEP_TOLERANCE = 1e-7
+#: rad: a sample of the batched projection that leaves with a step below this does not take it: it keeps
+#: the configuration, CM and CM Jacobian of that pass (no further Jacobian for it); one whose step is
+#: between this and PROJECTION_STEP_TOLERANCE takes it and gets its CM Jacobian where it lands. The
+#: controller's interpolation differentiates the positions twice over a 10 ms sample interval, so a
+#: position off by an untaken 1e-7 rad step shows as 0.8 % in the base force of a low-force Panda move
+#: (0.9 N from 15 rad/s^2 joint accelerations); below 1e-10 rad nothing moves (0.0055 % either way)
+PROJECTION_KEPT_STEP = 1e-10
 #: ``any()`` / ``max()`` of an array without the methods' Python wrappers (about 1-2 us a call, a few per
 #: projection step); the same values
 _any_true, _largest = np.logical_or.reduce, np.maximum.reduce
+#: rad: a single-configuration projection (:meth:`RedundantMapping.project`) whose Newton step, taken whole
+#: (no limit, no step cap), was shorter than this checks the CM where the step lands and stops there when
+#: it is within 1 % of CM_TOLERANCE: the step it saves would be about the square of this one (the walk's
+#: projections of the collision repair: 1e-5 rad steps leave the CM 2e-11 m off and would move by 2e-10 rad)
+PROJECTION_SETTLED_STEP = 1e-4
 
 
 def solve_small(matrix, rhs):
@@ -241,11 +254,15 @@ class RedundantMapping:
         self.upper = robot.upper_limits
         self._last = None  # (t, c, q_ref, q) of the last joint_trajectory call, for warm starts
 
-    def project(self, target, q_init, q_ref, tolerance=1e-10):
+    def project(self, target, q_init, q_ref, tolerance=PROJECTION_STEP_TOLERANCE, settled_step=PROJECTION_SETTLED_STEP):
         """argmin |q - q_ref| s.t. c(q) = target and the joint limits, from q_init. Returns (q, cm_error).
 
         SQP steps: the step minimises the distance to q_ref subject to the linearised CM
-        constraint; joints that would cross a limit are held at it (active set).
+        constraint; joints that would cross a limit are held at it (active set). The iteration stops
+        after a step shorter than ``tolerance`` (rad) taken where the CM was within CM_TOLERANCE, or
+        after a whole step shorter than ``settled_step`` (rad; 0: never) that lands within 1 % of
+        CM_TOLERANCE (configurations for way-points and vias; the samples of a joint trajectory, whose
+        positions the controller's interpolation differentiates, are projected with 0).
         """
         robot = self.robot
         model, data, basis_t = robot.model, robot.data, robot.cm_basis.T
@@ -275,6 +292,13 @@ class RedundantMapping:
             q = q + step if trial is None else trial
             if norm < tolerance and error < CM_TOLERANCE:
                 break
+            if trial is not None and norm < settled_step:
+                # a whole Newton step this short: the CM where it lands (inside the limits) may already do
+                com = pin.centerOfMass(model, data, q, False)
+                residual = target - (basis_t @ com if planar else com)
+                landed = math.sqrt(residual @ residual)
+                if landed < 1e-2 * CM_TOLERANCE:
+                    return q, landed
         q = np.minimum(np.maximum(q, lower), upper)
         com = pin.centerOfMass(model, data, q, False)
         residual = target - (basis_t @ com if planar else com)
@@ -316,11 +340,18 @@ class RedundantMapping:
 
         A sample leaves the iteration once its step is below PROJECTION_STEP_TOLERANCE and its CM error
         below CM_TOLERANCE (the iteration converges quadratically: a further step would move it by about
-        the square of that); the others go on. Returns
-        (q, cm errors, CMs, CM Jacobians), the last three at the returned q."""
+        the square of that); the others go on. One whose step is below PROJECTION_KEPT_STEP stays where
+        it is, with the CM and CM Jacobian computed there; the CM and Jacobian of the others are computed
+        where their last step took them, in one pass at the end. Returns (q, cm errors, CMs, CM
+        Jacobians), the last three at the returned q."""
         lower, upper = self.lower, self.upper
         q = np.minimum(np.maximum(q_ref if q_init is None else q_init, lower), upper)
-        active = np.arange(len(q))
+        count = len(q)
+        active = np.arange(count)
+        errors = np.empty(count)
+        coms = np.empty((count, self.robot.cm_dim))
+        jacobians = np.empty((count, self.robot.cm_dim, q.shape[1]))
+        stepped = []  # the samples that left with their last step taken
         for _ in range(self.iterations + 8):
             q_active, ref_active = q[active], q_ref[active]
             com, jac = self._jacobians(q_active)
@@ -334,14 +365,25 @@ class RedundantMapping:
             for k in limited:
                 step[k] = self._limited_step(q_active[k], jac[k], residual[k], toward[k])
             size = _largest(np.abs(step), axis=1)
+            error = np.sqrt((residual**2).sum(axis=1))
+            going_on = (size >= PROJECTION_STEP_TOLERANCE) | (error >= CM_TOLERANCE)
+            done = ~going_on
+            kept = done & (size < PROJECTION_KEPT_STEP)
+            if kept.any():  # converged where they are: kept there, with their CM and Jacobian
+                finished = active[kept]
+                errors[finished], coms[finished], jacobians[finished] = error[kept], com[kept], jac[kept]
+                step[kept] = 0.0
             scale = np.minimum(1.0, self.max_step / np.maximum(size, 1e-300))
             q[active] = np.minimum(np.maximum(q_active + step * scale[:, None], lower), upper)
-            going_on = (size >= PROJECTION_STEP_TOLERANCE) | (np.sqrt((residual**2).sum(axis=1)) >= CM_TOLERANCE)
+            stepped.append(active[done & ~kept])
             active = active[going_on]
             if active.size == 0:
                 break
-        com, jac = self._jacobians(q)
-        return q, np.sqrt(((c - com) ** 2).sum(axis=1)), com, jac
+        moved = np.concatenate(stepped + [active])  # their last step taken: CM and Jacobian where it led
+        if moved.size:
+            com, jac = self._jacobians(q[moved])
+            errors[moved], coms[moved], jacobians[moved] = np.sqrt(((c[moved] - com) ** 2).sum(axis=1)), com, jac
+        return q, errors, coms, jacobians
 
     def _project_sequential(self, t, c, q_ref, q_start):
         n = len(t)
@@ -354,7 +396,7 @@ class RedundantMapping:
             else:
                 guess = q[k - 1] + (q[k - 1] - q[k - 2]) * ((t[k] - t[k - 1]) / (t[k - 1] - t[k - 2]))
                 guess = np.minimum(np.maximum(guess, self.lower), self.upper)
-            q[k], errors[k] = self.project(c[k], guess, q_ref[k])
+            q[k], errors[k] = self.project(c[k], guess, q_ref[k], settled_step=0.0)
         return q, errors
 
     def joint_trajectory(self, t, c, cd, cdd, q_start, q_goal, waypoints):

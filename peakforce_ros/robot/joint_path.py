@@ -49,6 +49,11 @@ RELATIVE_GAIN = 1e-3
 #: The iteration also stops when the largest CM error has not fallen below this fraction of its
 #: value this many accepted steps ago.
 STALL_FACTOR, STALL_ITERATIONS = 0.5, 4
+#: rad: on the CM path, the iteration also stops after a step (not bounded by the trust region) whose
+#: size s, after an unbounded step of size s_prev, predicts a next step s^2 / s_prev below this (the
+#: steps shrink at least linearly, at rate s / s_prev, where they are Newton steps of the subproblem):
+#: the path it saves moves by about that much (UR5 and Panda box scenes: 2e-8 and 6e-7 rad)
+SETTLED_STEP = 1e-5
 
 
 @dataclass(frozen=True)
@@ -203,6 +208,7 @@ def optimise_joint_path(robot, times, cm_targets, q_init, fixed, limit_margin=LI
     rho = TRUST_FIRST
     iterations = 0
     history = []
+    previous_size = None  # rad: the last accepted step's size, when the trust region did not bound it
     for iterations in range(1, max_iterations + 1):
         if deadline is not None and time.monotonic() > deadline:
             break
@@ -232,10 +238,15 @@ def optimise_joint_path(robot, times, cm_targets, q_init, fixed, limit_margin=LI
         if trial_merit < current:
             gain = current - trial_merit
             q, com, jac, current = trial, trial_com, trial_jac, trial_merit
-            rho = min(TRUST_MAX, 2.0 * rho) if size > 0.9 * rho else rho
+            bounded = size > 0.9 * rho
+            rho = min(TRUST_MAX, 2.0 * rho) if bounded else rho
             worst = float(np.abs(com - targets).max())
             if worst <= CM_PATH_TOLERANCE and gain <= RELATIVE_GAIN * current:
                 break
+            if (worst <= CM_PATH_TOLERANCE and not bounded and previous_size is not None
+                    and size * size <= SETTLED_STEP * previous_size):
+                break  # settled: the next step would be shorter than SETTLED_STEP
+            previous_size = None if bounded else size
             history.append(worst)
             if len(history) > STALL_ITERATIONS and worst > STALL_FACTOR * history[-1 - STALL_ITERATIONS]:
                 break  # the CM error no longer shrinks: the CM path is out of reach within the limits

@@ -10,6 +10,7 @@ links) come closer than ``self_margin`` (default 0: they touch).
 from __future__ import annotations
 
 import weakref
+from bisect import bisect_left, bisect_right
 from dataclasses import dataclass
 
 import coal
@@ -298,12 +299,13 @@ class CollisionChecker:
             travelled.clear()
 
         def travel(p):
+            """The pair's summed sweeps (m) from fine sample ``first`` on, as a list (searched by bisection)."""
             column = travelled.get(p)
             if column is None:
-                column = travelled[p] = np.concatenate(([0.0], np.cumsum(steps[0] @ self._sweep_radii[p])))
+                column = travelled[p] = np.concatenate(([0.0], np.cumsum(steps[0] @ self._sweep_radii[p]))).tolist()
             return column
 
-        update, collides, margins = pin.updateGeometryPlacements, pin.computeCollision, self._base_margins
+        update, collides, margins = pin.updateGeometryPlacements, pin.computeCollision, self._base_margins.tolist()
         update(model, model_data, geometry, data, ahead[0][0])
         if not collides(geometry, data, pair):
             pair = self._colliding_pair(ahead[0][0])
@@ -311,16 +313,16 @@ class CollisionChecker:
         while pair is not None and last + 1 < count:
             result = results[pair]
             if result.numContacts() > 0:
-                room = float(margins[pair]) - result.getContact(0).penetration_depth - CERTIFICATE_SLACK
+                room = margins[pair] - result.getContact(0).penetration_depth - CERTIFICATE_SLACK
                 if room > 0.0:
                     column = travel(pair)
                     # the samples m > last whose summed sweep from `last` is below the room stay in contact
                     bound = column[last - first] + room
-                    reach = int(column.searchsorted(bound))
+                    reach = bisect_left(column, bound)
                     while reach == len(column) and first + len(column) < count:  # past the positions computed
                         extend()
                         column = travel(pair)
-                        reach = int(column.searchsorted(bound))
+                        reach = bisect_left(column, bound)
                     last = max(last, first + reach - 1)
                     if last + 1 >= count:
                         break
@@ -379,7 +381,8 @@ class CollisionChecker:
         stop = k + CERTIFY_WINDOW
         # largest deviation of each joint from q_k over intervals k..m (m = k .. stop - 1), from the hulls
         deviation = np.maximum.accumulate(np.maximum(upper[k:stop] - q_k, q_k - lower[k:stop]), axis=0)
-        sweeps = self._sweep_radii[pairs] @ deviation.T  # (pairs, intervals from k), each row nondecreasing
+        # (pairs, intervals from k), each row nondecreasing; rows as lists, searched by bisection
+        sweeps = (self._sweep_radii[pairs] @ deviation.T).tolist()
         results, request, reaches = self._results, self._sweep_request, self._reach
         collides, base_margins = pin.computeCollision, self._base_margins
         pairs = pairs.tolist()
@@ -388,32 +391,31 @@ class CollisionChecker:
             column = sweeps[j]
             covered = 0
             if hulls is not None and not collides(hulls, hull_data, pair):
-                covered = int(column.searchsorted(hull_results[pair].distance_lower_bound - CERTIFICATE_SLACK))
+                covered = bisect_left(column, hull_results[pair].distance_lower_bound - CERTIFICATE_SLACK)
                 if covered == 0:
-                    reach = max(1, min(int(reaches[pair]),
-                                       int(column.searchsorted(SWEEP_QUERY_LIMIT, side="right"))))
+                    reach = max(1, min(int(reaches[pair]), bisect_right(column, SWEEP_QUERY_LIMIT)))
                     request.security_margin = float(base_margins[pair] + column[reach - 1] + CERTIFICATE_SLACK)
                     if not collides(hulls, hull_data, pair, request):
                         bound = hull_results[pair].distance_lower_bound + column[reach - 1]
-                        covered = max(reach, int(column.searchsorted(bound)))
+                        covered = max(reach, bisect_left(column, bound))
             if covered == 0:  # the meshes, as without the hulls
                 if not meshes_placed:
                     update(model, model_data, geometry, data, q_k)
                     meshes_placed = True
                 if collides(geometry, data, pair):
                     return uncertified + pairs[j:]  # in contact at t_k: this interval is checked sample by sample
-                covered = int(column.searchsorted(results[pair].distance_lower_bound - CERTIFICATE_SLACK))
+                covered = bisect_left(column, results[pair].distance_lower_bound - CERTIFICATE_SLACK)
             if covered == 0:
                 # the lower bound is too loose (it is, near contact): a query with the margin plus the
                 # sweep over as many intervals as the pair covered last time (doubled; sweeps up to
                 # SWEEP_QUERY_LIMIT: larger margins make coal's query slow), then over this one only
-                reach = max(1, min(int(reaches[pair]), int(column.searchsorted(SWEEP_QUERY_LIMIT, side="right"))))
+                reach = max(1, min(int(reaches[pair]), bisect_right(column, SWEEP_QUERY_LIMIT)))
                 for attempt in (reach, 1) if reach > 1 else (1,):
                     request.security_margin = float(base_margins[pair] + column[attempt - 1] + CERTIFICATE_SLACK)
                     if not collides(geometry, data, pair, request):
                         # clear by that margin: its lower bound may certify further
                         bound = results[pair].distance_lower_bound + column[attempt - 1]
-                        covered = max(attempt, int(column.searchsorted(bound)))
+                        covered = max(attempt, bisect_left(column, bound))
                         break
                 else:
                     uncertified.append(pair)

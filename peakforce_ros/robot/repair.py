@@ -209,22 +209,22 @@ def orthogonal_directions(tangent, count3d=8):
 
 
 def _push_direction(robot, contacts, q):
-    """Joint-space direction (nq,) that moves the robot's contact points away from the boxes."""
+    """Joint-space direction (nq,) that moves the robot's contact points away from the boxes: minus the sum
+    of ``J_p^T n`` over the contacts (base frame), ``J_p = J_v - [l]x J_w`` the Jacobian of the contact point
+    at lever ``l`` (m) from its joint, taken as ``J^T (n, l x n)`` with the joint's Jacobian ``J`` (the
+    contact normal ``n`` as a unit force at the point, in the joint's frame aligned with the base)."""
     model, data = robot.model, robot.data
     pin.computeJointJacobians(model, data, q)
+    placements = data.oMi
     direction = np.zeros(robot.nq)
     for joint, _, point, normal in contacts:
         if joint == 0:
             continue
         jac = pin.getJointJacobian(model, data, joint, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-        lever = point - data.oMi[joint].translation
-        point_jac = jac[:3] - _skew(lever) @ jac[3:]  # v_point = v_joint + omega x lever
-        direction -= point_jac.T @ normal
+        lx, ly, lz = point - placements[joint].translation
+        nx, ny, nz = normal
+        direction -= jac.T @ np.array((nx, ny, nz, ly * nz - lz * ny, lz * nx - lx * nz, lx * ny - ly * nx))
     return direction
-
-
-def _skew(v):
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
 def _cm_null_space_projector(robot, q):
