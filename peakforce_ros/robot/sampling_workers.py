@@ -117,6 +117,20 @@ class _MotionCheck:
     rate_hz: float
 
 
+@dataclasses.dataclass(frozen=True)
+class _Retiming:
+    """A force-minimal re-timing (:func:`.retiming.retime_min_peak_force`) of the joint path through
+    ``waypoints`` (K, nq; rad, joined by :func:`.retiming.joint_path`) in ``duration`` s, for a worker."""
+
+    generation: int
+    key: int
+    waypoints: object
+    duration: float
+    gravity: object
+    limits: object
+    output_rate_hz: float
+
+
 def _checker_spec(checker):
     """What a worker needs to make ``checker`` again: (boxes, margin, self_collision, self_margin)."""
     return tuple(checker.boxes), float(checker.margin), checker.self_pair_count > 0, float(checker.self_margin)
@@ -458,9 +472,10 @@ class SeedDraws:
 
 
 class MotionChecks:
-    """Certified collision checks of timed motions made in one worker process while the planning
-    process goes on (the smoothing's accepted steps, checked lazily at its end: their answers are
-    then waiting). Made by :meth:`SamplingWorkers.motion_checks`; :meth:`close` frees the workers."""
+    """Certified collision checks of timed motions, and force-minimal re-timings of joint paths, made in
+    one worker process while the planning process goes on (the smoothing's accepted steps, checked lazily
+    at its end: their answers are then waiting; the candidate pool's next re-timing). Made by
+    :meth:`SamplingWorkers.motion_checks`; :meth:`close` frees the workers."""
 
     def __init__(self, workers, worker, generation):
         self._workers, self._worker, self.generation = workers, worker, generation
@@ -484,16 +499,37 @@ class MotionChecks:
             return None
         return key
 
-    def answer(self, key, cancelled=None):
-        """``(True, run)`` with the check's answer (None: clear, else ``(t_first, t_last, q_middle)`` as
-        :meth:`.obstacles.CollisionChecker.first_collision_span` gives it), or ``(False, None)`` when the
-        worker cannot give it (gone): the caller checks here. PlanningInterruptedError once
-        ``cancelled`` (``is_set()``) is set."""
+    def submit_retiming(self, waypoints, duration, gravity, limits, output_rate_hz):
+        """Send the re-timing of the joint path through ``waypoints`` (see :class:`_Retiming`); its key for
+        :meth:`answer` (whose answer is the :class:`.retiming.Retiming`, or the PeakforceError it raised),
+        or None (the worker is gone)."""
+        if self._broken or self._closed:
+            return None
+        key = self._next
+        self._next += 1
+        task = _Retiming(self.generation, key, waypoints, float(duration), gravity, limits, float(output_rate_hz))
+        try:
+            self._worker.requests.send_bytes(pickle.dumps(task))
+        except OSError:
+            self._broken = True
+            return None
+        return key
+
+    def answer(self, key, cancelled=None, patience_s=None):
+        """``(True, answer)``: a check's (None: clear, else ``(t_first, t_last, q_middle)`` as
+        :meth:`.obstacles.CollisionChecker.first_collision_span` gives it) or a re-timing's; or
+        ``(False, None)`` when the worker cannot give it (gone), or not within ``patience_s`` (None:
+        no limit; a worker that gets no core, on a busy machine, does not hold the planning up): the
+        caller then makes it here. PlanningInterruptedError once ``cancelled`` (``is_set()``) is set."""
+        end = None if patience_s is None else time.monotonic() + float(patience_s)
         while key not in self._answers:
             if self._broken or key is None:
                 return False, None
+            left = WAIT_POLL_S if end is None else min(WAIT_POLL_S, end - time.monotonic())
+            if end is not None and left <= 0.0:
+                return False, None
             connection = self._worker.draws
-            if not connection.poll(WAIT_POLL_S):
+            if not connection.poll(left):
                 if cancelled is not None and cancelled.is_set():
                     raise PlanningInterruptedError("planning was cancelled (while checking a motion for collisions)")
                 if not self._worker.alive():
@@ -506,7 +542,7 @@ class MotionChecks:
                 continue
             if kind == "ready":
                 self._worker.ready = True
-            elif kind == "checked" and generation == self.generation:
+            elif kind in ("checked", "retimed") and generation == self.generation:
                 self._answers[content[0]] = content[1]
         return True, self._answers[key]
 
@@ -536,7 +572,7 @@ class MotionChecks:
                 kind, generation, content = pickle.loads(connection.recv_bytes())
             except (EOFError, OSError, pickle.UnpicklingError):
                 return
-            if kind == "checked" and generation == self.generation:
+            if kind in ("checked", "retimed") and generation == self.generation:
                 self._answers[content[0]] = content[1]
 
 
@@ -565,6 +601,7 @@ def _serve(requests_fd, draws_fd, ticket_fd, page_fd, robot_fd):
     """A worker's life (the program a worker process runs): the robot (pickled in the file ``robot_fd``),
     then for every request the tickets it can take, until the planning process closes its pipe."""
     from peakforce_ros.robot.obstacles import CollisionChecker
+    from peakforce_ros.robot.retiming import joint_path, retime_min_peak_force
 
     requests = Connection(requests_fd, writable=False)
     draws = Connection(draws_fd, readable=False)
@@ -600,6 +637,15 @@ def _serve(requests_fd, draws_fd, ticket_fd, page_fd, robot_fd):
                     checker = checker_of(message.boxes, message.margin, message.self_collision, message.self_margin)
                     run = checker.first_collision_span(message.t, message.q, message.qd, message.qdd, message.rate_hz)
                 draws.send_bytes(pickle.dumps(("checked", message.generation, (message.key, run))))
+            elif isinstance(message, _Retiming):
+                retimed = None
+                if _ABANDONED.unpack_from(page, 0)[0] < message.generation:
+                    try:
+                        retimed = retime_min_peak_force(robot, joint_path(message.waypoints), message.duration,
+                                                        message.gravity, message.limits, message.output_rate_hz)
+                    except PeakforceError as exc:
+                        retimed = exc
+                draws.send_bytes(pickle.dumps(("retimed", message.generation, (message.key, retimed))))
             else:
                 request = message
         return request

@@ -91,6 +91,9 @@ SAMPLING_EXHAUSTED = 0.9
 SAMPLING_SHORTEN_S = 0.3
 #: A further seed is tried only with at least this much (s) of the sampling budget and of the call's left.
 SAMPLING_MIN_SHARE_S = 0.5
+#: s: how long the planning process waits for a certified check made in a sampling worker before it makes
+#: the check itself (the worker has had the smoothing's time for it; on a busy machine it may have had no core).
+CHECK_PATIENCE_S = 0.02
 #: The shortest duration a refusal offers lies this fraction above the time-optimal one.
 SHORTEST_DURATION_MARGIN = 0.01
 #: How an infeasible CM plan's ``reason`` ends when its solver did not converge (neither an infeasible
@@ -423,15 +426,20 @@ def _retimed_plan(request, waypoints, label, check=True, peak_bar=None):
         retimed = retime_min_peak_force(request.robot, path, request.duration,
                                         request.gravity, joint_limits_of(request), options.output_rate_hz,
                                         peak_bar=peak_bar)
-    samples = retimed.trajectory
-    empty = np.zeros(0)
-    joint_plan = JointPlan(samples.t, samples.positions, samples.velocities, samples.accelerations, None, (), (),
-                           empty, empty, peak_force=retimed.peak_base_force)  # RNEA on these samples
+    joint_plan = _joint_plan_of(retimed)
     if check:
         collision = _collision_of(request, joint_plan, label)
         if collision is not None:
             raise collision
     return joint_plan
+
+
+def _joint_plan_of(retimed) -> JointPlan:
+    """The JointPlan of a re-timing (:class:`.retiming.Retiming`): its samples and their RNEA peak."""
+    samples = retimed.trajectory
+    empty = np.zeros(0)
+    return JointPlan(samples.t, samples.positions, samples.velocities, samples.accelerations, None, (), (),
+                     empty, empty, peak_force=retimed.peak_base_force)  # RNEA on these samples
 
 
 def _collision_of(request, joint_plan, label):
@@ -583,6 +591,7 @@ def _smoothed_winner(request, pool, limits, smooth=True):
         return winner, (None if winner is None or not smooth else
                         _smoothed(request, winner[0], winner[2], winner[4].path, limits))
     smoothed = None
+    pool.tasks = checks  # the next waiting candidate's re-timing made in the worker meanwhile
     try:
         while True:
             candidate = pool.next_check()
@@ -594,7 +603,7 @@ def _smoothed_winner(request, pool, limits, smooth=True):
             request.timings["retiming_s"] = request.timings.get("retiming_s", 0.0) + time.perf_counter() - tick
             trial = _smoothed(request, candidate[0], candidate[2], candidate[4].path, limits, checks)
             tick = time.perf_counter()
-            found, run = checks.answer(key, request.budget.cancelled)
+            found, run = checks.answer(key, request.budget.cancelled, patience_s=CHECK_PATIENCE_S)
             collision = (_collision_from_run(request, run, pool.label) if found
                          else _collision_of(request, candidate[2], pool.label))
             request.timings["retiming_s"] = request.timings.get("retiming_s", 0.0) + time.perf_counter() - tick
@@ -602,6 +611,7 @@ def _smoothed_winner(request, pool, limits, smooth=True):
             if collision is None:
                 smoothed = (candidate, trial)
     finally:
+        pool.tasks = None
         checks.close()
     winner = pool.winner
     if winner is None:
@@ -656,8 +666,8 @@ def _smoothed(request, peak, joint_plan, path, limits, checks=None):
         return peak, plan
 
     def collision_free(plan):
-        found, run = checks.answer(submitted[id(plan)][1], request.budget.cancelled) if id(plan) in submitted \
-            else (False, None)
+        found, run = (checks.answer(submitted[id(plan)][1], request.budget.cancelled, patience_s=CHECK_PATIENCE_S)
+                      if id(plan) in submitted else (False, None))
         collision = (_collision_from_run(request, run, "smoothed joint path") if found
                      else _collision_of(request, plan, "smoothed joint path"))
         if collision is None:
@@ -898,6 +908,9 @@ class _CandidatePool:
         self.winner = None  # the lowest collision-free candidate so far, same tuple as pending's
         self.checked = 0
         self._order = 0
+        self.tasks = None  # a MotionChecks session: the next candidate's re-timing is made there meanwhile
+        self._in_worker = {}  # order -> the key of its re-timing in the worker
+        self._last_retiming_s = 0.05  # how long one took here: how long to wait for the worker's
 
     def add(self, seed, sampled):
         """Queue ``sampled`` (a SampledPath, certified or not) for its re-timing (:meth:`best` re-times
@@ -905,6 +918,21 @@ class _CandidatePool:
         bound = 0.0 if self.request.options.minimum_time else _peak_lower_bound(self.request, sampled.path, self.limits)
         heapq.heappush(self.waiting, (bound, self._order, seed, sampled))
         self._order += 1
+
+    def _retime_next_in_worker(self):
+        """With a worker session (:attr:`tasks`), start the re-timing of the path that waits next (the
+        one :meth:`next_check` may want after the one it re-times now) in the worker; the same timing
+        as made here (:func:`.retiming.retime_min_peak_force` of the same spline)."""
+        if self.tasks is None or not self.waiting or self.request.options.minimum_time:
+            return
+        _, order, _, sampled = self.waiting[0]
+        if order in self._in_worker:
+            return
+        request = self.request
+        key = self.tasks.submit_retiming(sampled.waypoints, request.duration, request.gravity,
+                                         joint_limits_of(request), request.options.output_rate_hz)
+        if key is not None:
+            self._in_worker[order] = key
 
     def _retime(self, order, seed, sampled):
         """Re-time ``sampled`` and queue it: too long for the duration or breaking a limit on the
@@ -915,7 +943,18 @@ class _CandidatePool:
         request = self.request
         tick = time.perf_counter()
         try:
-            joint_plan = _retimed_plan(request, sampled.path, self.label, check=False)
+            retimed = None
+            if order in self._in_worker:  # begun there while the one before was re-timed here
+                found, retimed = self.tasks.answer(self._in_worker.pop(order), request.budget.cancelled,
+                                                   patience_s=self._last_retiming_s)
+                if isinstance(retimed, Exception):
+                    raise retimed
+                retimed = retimed if found else None
+            local = time.perf_counter()
+            joint_plan = (_retimed_plan(request, sampled.path, self.label, check=False) if retimed is None
+                          else _joint_plan_of(retimed))
+            if retimed is None:
+                self._last_retiming_s = time.perf_counter() - local
         except InfeasibleError as exc:
             self.failures.append(exc)  # too slow for the duration: another sampled path may not be
             if not request.options.minimum_time:  # (minimum time: the force limit is out of reach on this path)
@@ -980,6 +1019,7 @@ class _CandidatePool:
                 return None  # (a bound equal to the winner's peak: its peak is not lower)
             if self.waiting and waiting <= pending:
                 _, order, seed, sampled = heapq.heappop(self.waiting)
+                self._retime_next_in_worker()
                 self._retime(order, seed, sampled)
                 continue
             self.checked += 1
