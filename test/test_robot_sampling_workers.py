@@ -252,3 +252,28 @@ def test_workers_that_cannot_start_are_given_up_with_a_warning(ur5_scene, monkey
         assert workers.motion_checks() is None
     finally:
         workers.shutdown()
+
+
+def test_a_path_retimed_in_a_worker_gets_the_timing_made_here(ur5_scene):
+    from peakforce_ros.errors import InfeasibleError
+    from peakforce_ros.robot.retiming import joint_path, retime_min_peak_force
+
+    robot, scene = ur5_scene
+    waypoints = np.array([scene.q_start, 0.5 * (scene.q_start + scene.q_goal) + 0.1, scene.q_goal])
+    limits = JointLimits.from_robot(robot)
+    workers = SamplingWorkers(robot, 1)
+    try:
+        assert workers.wait_ready(60.0)
+        checks = workers.motion_checks()
+        fitting = checks.submit_retiming(waypoints, DURATION, np.zeros(3), limits, 100.0)
+        too_short = checks.submit_retiming(waypoints, 0.05, np.zeros(3), limits, 100.0)
+        found, there = checks.answer(fitting)
+        here = retime_min_peak_force(robot, joint_path(waypoints), DURATION, np.zeros(3), limits, 100.0)
+        assert found and there.peak_base_force == here.peak_base_force
+        for field in ("t", "positions", "velocities", "accelerations"):
+            np.testing.assert_array_equal(getattr(there.trajectory, field), getattr(here.trajectory, field))
+        found, refusal = checks.answer(too_short)
+        assert found and isinstance(refusal, InfeasibleError) and "too short" in str(refusal)
+        checks.close()
+    finally:
+        workers.shutdown()
