@@ -277,3 +277,76 @@ def test_a_path_retimed_in_a_worker_gets_the_timing_made_here(ur5_scene):
         checks.close()
     finally:
         workers.shutdown()
+
+
+# --------------------------------------------------------------------------- races and failures
+def _scenes(robot):
+    """UR5 box scenes 5 (sampled strategy) and 8 (CM-optimal) of peakforce-bench-random (seed 1)."""
+    from peakforce_ros.bench.random_maneuvers import make_scenes
+
+    scenes = make_scenes(robot, 9, (1, 3), 1)
+    return scenes[5], scenes[8]
+
+
+def _plan_with(robot, scene, **options):
+    return plan_maneuver(robot, scene.q_start, scene.q_goal, DURATION, boxes=scene.boxes,
+                         options=ManeuverOptions(**options))
+
+
+@pytest.fixture(scope="module")
+def serial_plans(ur5_scene):
+    """The two scenes' plans with the seeds drawn one after the other here (no workers)."""
+    robot, _ = ur5_scene
+    sampled, optimal = _scenes(robot)
+    return {"sampled": _plan(robot, sampled, 0), "optimal": _plan(robot, optimal, 0)}
+
+
+def _same_plan(result, expected):
+    assert result.strategy == expected.strategy
+    assert result.peak_base_force == expected.peak_base_force
+    np.testing.assert_array_equal(result.trajectory.positions, expected.trajectory.positions)
+
+
+def _bytes_waiting(fd):
+    import fcntl
+    import struct
+    import termios
+
+    return struct.unpack("i", fcntl.ioctl(fd, termios.FIONREAD, struct.pack("i", 0)))[0]
+
+
+def _ready_workers(robot):
+    workers = workers_for(robot, 1)
+    assert workers.wait_ready(60.0)
+    return workers
+
+
+def _child_pids():
+    found = set()
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as handle:
+                    fields = handle.read().rsplit(")", 1)[1].split()
+            except (FileNotFoundError, ProcessLookupError):
+                continue
+            if int(fields[1]) == os.getpid() and fields[0] != "Z":
+                found.add(int(entry))
+    return found
+
+
+def test_box_requests_planned_cm_optimal_in_a_row_leave_no_answers_piling_up_in_the_workers_pipe(ur5_scene,
+                                                                                                 serial_plans):
+    # every such request begins the sampled strategy's draws, which the CM-optimal plan then gives
+    # up; the worker's answers for them must not pile up until its pipe is full (then the worker
+    # blocks writing, stops reading its requests, and a later request blocks sending one: a hang)
+    robot, _ = ur5_scene
+    _, optimal = _scenes(robot)
+    workers = _ready_workers(robot)
+    (worker,) = workers._workers
+    waiting = []
+    for _ in range(8):
+        _same_plan(_plan(robot, optimal, 1), serial_plans["optimal"])
+        waiting.append(_bytes_waiting(worker.draws.fileno()))
+    assert max(waiting) < 16384, waiting  # one request's answers at most (a pipe holds 65536 bytes)
+    assert workers._workers[0] is worker and worker.alive()

@@ -213,14 +213,15 @@ class _Worker:
         return self.process.poll() is None
 
     def look_ready(self) -> bool:
-        """Whether it has said it is ready (messages waiting are read: call only while no request's draws
-        or checks are out, their answers are dropped)."""
-        while not self.ready and self.draws.poll(0.0):
+        """Whether it has said it is ready. Every message waiting is read and dropped: call only while
+        no request's draws or checks are out (what waits then answers requests given up; left there,
+        such answers would fill the pipe, the worker would block writing and stop reading its requests)."""
+        while self.draws.poll(0.0):
             try:
                 kind, _, _ = pickle.loads(self.draws.recv_bytes())
             except (EOFError, OSError, pickle.UnpicklingError):
                 return False
-            self.ready = kind == "ready"
+            self.ready = self.ready or kind == "ready"
         return self.ready
 
     def close(self):
@@ -332,6 +333,7 @@ class SamplingWorkers:
             message = pickle.dumps(request)
             live = []
             for worker in self._workers:
+                worker.look_ready()  # the answers to requests given up are dropped
                 try:
                     worker.requests.send_bytes(message)
                     live.append(worker)
