@@ -350,3 +350,279 @@ def test_box_requests_planned_cm_optimal_in_a_row_leave_no_answers_piling_up_in_
         waiting.append(_bytes_waiting(worker.draws.fileno()))
     assert max(waiting) < 16384, waiting  # one request's answers at most (a pipe holds 65536 bytes)
     assert workers._workers[0] is worker and worker.alive()
+
+
+def _run_in_thread(function, *args, **kwargs):
+    """Start ``function`` in a thread; a callable that joins it (30 s at most: a hang fails) and gives
+    its result or raises its exception."""
+    outcome = {}
+
+    def run():
+        try:
+            outcome["result"] = function(*args, **kwargs)
+        except BaseException as exc:  # handed to the test's thread
+            outcome["error"] = exc
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+
+    def joined():
+        thread.join(30.0)
+        assert not thread.is_alive(), "the plan did not arrive"
+        if "error" in outcome:
+            raise outcome["error"]
+        return outcome["result"]
+
+    return joined
+
+
+def test_two_plans_at_once_on_one_robot_are_both_right_and_the_workers_are_free_after(ur5_scene, serial_plans):
+    robot, _ = ur5_scene
+    sampled, optimal = _scenes(robot)
+    workers = _ready_workers(robot)
+    held = workers.motion_checks()  # the workers busy with another request's checks
+    assert held is not None
+    try:
+        alone = _plan(robot, sampled, 1)  # draws its own seeds
+    finally:
+        held.close()
+    _same_plan(alone, serial_plans["sampled"])
+    assert alone.diagnostics.get("sampling_worker_seeds", 0) == 0
+    start = threading.Barrier(2)
+
+    def planned(scene):
+        start.wait(10.0)
+        return _plan(robot, scene, 1)
+
+    # two sampled plans at once both arrive; each is the serial plan only as long as the two threads'
+    # own draws do not overlap (OMPL's random seed is one for the whole process), so that is not asked
+    both = [_run_in_thread(planned, scene) for scene in (sampled, sampled)]
+    for joined in both:
+        assert joined().strategy == "sampled_path"
+    # with one plan drawing here at a time (the CM-optimal one draws nowhere), both are the serial plans
+    mixed = [_run_in_thread(planned, scene) for scene in (sampled, optimal)]
+    _same_plan(mixed[0](), serial_plans["sampled"])
+    _same_plan(mixed[1](), serial_plans["optimal"])
+    checks = workers.motion_checks()  # both plans gave the workers back
+    assert checks is not None
+    checks.close()
+    after = _plan(robot, sampled, 1)
+    assert after.diagnostics["sampling_worker_seeds"] >= 1
+    _same_plan(after, serial_plans["sampled"])
+
+
+def _worker_holding_a_seed(workers):
+    """Wait until the (one) worker has taken a ticket of the request begun (the planning process takes
+    none while it draws the first seed): the worker is drawing then."""
+    deadline = time.monotonic() + 10.0
+    while _bytes_waiting(workers._ticket_read) == SAMPLING_SEEDS * 8:  # a ticket per seed, 0 included
+        assert time.monotonic() < deadline, "the worker took no ticket"
+        time.sleep(0.001)
+
+
+def test_a_worker_killed_while_it_draws_a_seed_leaves_the_plan_the_same(ur5_scene, serial_plans, monkeypatch):
+    from peakforce_ros.robot import sampling_workers
+
+    robot, _ = ur5_scene
+    sampled, _ = _scenes(robot)
+    workers = _ready_workers(robot)
+    (pid,) = workers.pids
+    begin = sampling_workers.SamplingWorkers.begin
+
+    def begin_then_kill(self, *args, **kwargs):
+        draws = begin(self, *args, **kwargs)
+        if draws is not None:
+            _worker_holding_a_seed(workers)  # its first ticket taken: it draws that seed now
+            os.kill(pid, 9)
+        return draws
+
+    monkeypatch.setattr(sampling_workers.SamplingWorkers, "begin", begin_then_kill)
+    killed = _plan(robot, sampled, 1)
+    monkeypatch.undo()
+    _same_plan(killed, serial_plans["sampled"])  # the seed it held drawn here
+    assert killed.diagnostics.get("sampling_worker_seeds", 0) == 0
+    nxt = _plan(robot, sampled, 1)  # replaced here; still starting, so this one draws its own seeds
+    assert workers.pids != [pid]
+    _same_plan(nxt, serial_plans["sampled"])
+    assert workers.wait_ready(60.0)
+    again = _plan(robot, sampled, 1)
+    assert again.diagnostics["sampling_worker_seeds"] >= 1
+    _same_plan(again, serial_plans["sampled"])
+
+
+def test_a_worker_killed_while_it_checks_a_motion_leaves_the_plan_the_same(ur5_scene, serial_plans, monkeypatch):
+    from peakforce_ros.robot.sampling_workers import MotionChecks
+
+    robot, _ = ur5_scene
+    sampled, _ = _scenes(robot)
+    workers = _ready_workers(robot)
+    (pid,) = workers.pids
+    submit = MotionChecks.submit
+    submitted = []
+
+    def submit_then_kill(self, *args, **kwargs):
+        key = submit(self, *args, **kwargs)
+        submitted.append(key)
+        if len(submitted) == 1:
+            os.kill(pid, 9)  # the check just sent (6-46 ms of work) is not answered
+        return key
+
+    monkeypatch.setattr(MotionChecks, "submit", submit_then_kill)
+    killed = _plan(robot, sampled, 1)
+    monkeypatch.undo()
+    assert submitted[0] is not None
+    _same_plan(killed, serial_plans["sampled"])  # the checks made here
+    nxt = _plan(robot, sampled, 1)  # replaced here; still starting, so this one draws its own seeds
+    assert workers.pids != [pid]
+    _same_plan(nxt, serial_plans["sampled"])
+    assert workers.wait_ready(60.0)
+    again = _plan(robot, sampled, 1)
+    assert again.diagnostics["sampling_worker_seeds"] >= 1
+    _same_plan(again, serial_plans["sampled"])
+
+
+def _next_request_is_served_right(robot, workers, scene, expected):
+    checks = workers.motion_checks()  # the workers are free again
+    assert checks is not None
+    checks.close()
+    nxt = _plan(robot, scene, 1)  # no answer of the cancelled request mixed in
+    assert nxt.diagnostics["sampling_worker_seeds"] >= 1
+    _same_plan(nxt, expected)
+
+
+def test_a_request_cancelled_during_its_draws_stops_and_the_next_is_served_right(ur5_scene, serial_plans,
+                                                                                monkeypatch):
+    from peakforce_ros.robot.sampling_workers import SeedDraws
+
+    robot, _ = ur5_scene
+    sampled, _ = _scenes(robot)
+    workers = _ready_workers(robot)
+    cancelled = threading.Event()
+    cancelled_at = []
+    finish = SeedDraws.finish
+
+    def cancel_then_finish(self, *args, **kwargs):
+        _worker_holding_a_seed(workers)
+        cancelled.set()
+        cancelled_at.append(time.monotonic())
+        return finish(self, *args, **kwargs)
+
+    monkeypatch.setattr(SeedDraws, "finish", cancel_then_finish)
+    with pytest.raises(PlanningInterruptedError):
+        _plan_with(robot, sampled, sampling_workers=1, cancelled=cancelled)
+    assert time.monotonic() - cancelled_at[0] < 0.5
+    monkeypatch.undo()
+    _next_request_is_served_right(robot, workers, sampled, serial_plans["sampled"])
+
+
+def test_a_request_cancelled_during_its_smoothing_ends_as_without_workers_and_the_next_is_served_right(
+        ur5_scene, serial_plans, monkeypatch):
+    # the smoothing stops at a cancel and its last clear step stands (path_smoothing), as without
+    # workers; the certified check of the step accepted just before the cancel is still out in the worker
+    from peakforce_ros.robot import strategies
+
+    robot, _ = ur5_scene
+    sampled, _ = _scenes(robot)
+    workers = _ready_workers(robot)
+    smooth = strategies.smooth_for_peak_force
+
+    def cancelled_run(count):
+        cancelled = threading.Event()
+        cancelled_at = []
+
+        def smooth_then_cancel(robot, checker, path, plan, peak, gravity, limits, evaluate, **kwargs):
+            def evaluated(path, below):
+                found = evaluate(path, below)
+                if found is not None and not cancelled.is_set():  # the first accepted step
+                    cancelled.set()
+                    cancelled_at.append(time.monotonic())
+                return found
+
+            return smooth(robot, checker, path, plan, peak, gravity, limits, evaluated, **kwargs)
+
+        monkeypatch.setattr(strategies, "smooth_for_peak_force", smooth_then_cancel)
+        try:
+            outcome = _plan_with(robot, sampled, sampling_workers=count, cancelled=cancelled)
+        except PlanningInterruptedError as exc:
+            outcome = exc
+        finally:
+            monkeypatch.undo()
+        assert cancelled_at and time.monotonic() - cancelled_at[0] < 0.5
+        return outcome
+
+    alone, beside = cancelled_run(0), cancelled_run(1)
+    # with the worker, the cancel may also come while the plan waits for a certified check's answer:
+    # then it is PlanningInterruptedError; otherwise the plan is the one without workers
+    if not isinstance(beside, PlanningInterruptedError):
+        assert not isinstance(alone, PlanningInterruptedError)
+        assert beside.diagnostics["smoothing"]["stopped"] == alone.diagnostics["smoothing"]["stopped"]
+        _same_plan(beside, alone)
+    _next_request_is_served_right(robot, workers, sampled, serial_plans["sampled"])
+
+
+def test_a_planning_timeout_during_the_draws_is_answered_in_time_and_the_next_is_served_right(ur5_scene,
+                                                                                              serial_plans):
+    from peakforce_ros.errors import PlanningTimeoutError
+
+    robot, _ = ur5_scene
+    sampled, _ = _scenes(robot)
+    workers = _ready_workers(robot)
+    for timeout_s in (0.05, 0.2, 0.4):
+        tick = time.monotonic()
+        try:
+            outcome = _plan_with(robot, sampled, sampling_workers=1, timeout_s=timeout_s)
+        except PlanningTimeoutError as exc:
+            outcome = exc
+        seconds = time.monotonic() - tick
+        assert seconds < timeout_s + 0.5, (timeout_s, seconds)
+        try:
+            alone = _plan_with(robot, sampled, sampling_workers=0, timeout_s=timeout_s)
+        except PlanningTimeoutError as exc:
+            alone = exc
+        if isinstance(outcome, PlanningTimeoutError) or isinstance(alone, PlanningTimeoutError):
+            continue  # (how far each got in its time differs)
+        assert outcome.strategy == alone.strategy
+    _next_request_is_served_right(robot, workers, sampled, serial_plans["sampled"])
+
+
+def _pipes_and_files():
+    """How many of this process's file descriptors are pipes or unlinked files (what the workers use;
+    other tests' threads may open and close sockets meanwhile)."""
+    count = 0
+    for fd in os.listdir("/proc/self/fd"):
+        try:
+            target = os.readlink(f"/proc/self/fd/{fd}")
+        except OSError:
+            continue
+        count += target.startswith("pipe:") or target.endswith("(deleted)")
+    return count
+
+
+def test_many_requests_in_a_row_leak_no_file_descriptor_or_process(ur5_scene, serial_plans):
+    robot, _ = ur5_scene
+    sampled, optimal = _scenes(robot)
+    workers = _ready_workers(robot)
+    _plan(robot, sampled, 1)
+    fds, children, pids = _pipes_and_files(), _child_pids(), workers.pids
+    assert set(pids) <= children
+    for index in range(12):
+        name, scene = ("sampled", sampled) if index % 2 else ("optimal", optimal)
+        result = _plan(robot, scene, 1)
+        _same_plan(result, serial_plans[name])
+        if name == "sampled":
+            assert result.diagnostics["sampling_worker_seeds"] >= 1
+    assert _pipes_and_files() == fds
+    assert not _child_pids() - children and workers.pids == pids  # (other tests' children may end meanwhile)
+
+
+def test_the_workers_of_a_robot_garbage_collected_exit():
+    import gc
+
+    robot = RobotModel.paper_two_link()
+    workers = workers_for(robot, 1)
+    assert workers.wait_ready(60.0)
+    (pid,) = workers.pids
+    del robot, workers
+    gc.collect()  # the robot's finalizer shuts its workers down (and waits for them)
+    assert not _alive(pid)
+
