@@ -626,3 +626,42 @@ def test_the_workers_of_a_robot_garbage_collected_exit():
     gc.collect()  # the robot's finalizer shuts its workers down (and waits for them)
     assert not _alive(pid)
 
+
+def test_workers_shut_down_while_a_request_holds_them_let_it_end_cleanly_then_close_everything():
+    # the planner node shuts its workers down when it is destroyed, perhaps while a plan holds them:
+    # that plan's draws and checks still end as they would (no error from a pipe closed under them),
+    # and the workers' pipes and files are closed once it lets them go
+    robot = RobotModel.paper_two_link()
+    table = ObstacleBox("table", (7.6, -1.0, 0.0), size=(2.8, 2.0, 1.0))
+    checker = CollisionChecker(robot, validate_boxes([table], robot), 0.01)
+    start, goal = np.array([0.2389, -2.2374]), np.array([0.5641, -0.9799])
+    t = np.linspace(0.0, 2.0, 201)
+    q = start + (t / 2.0)[:, None] * (goal - start)
+    fds = _pipes_and_files()
+    for holder in ("checks", "draws"):
+        workers = SamplingWorkers(robot, 1)
+        assert workers.wait_ready(60.0)
+        (pid,) = workers.pids
+        if holder == "checks":
+            checks = workers.motion_checks()
+            workers.shutdown()
+            key = checks.submit(checker, t, q, np.zeros_like(q), np.zeros_like(q), 1000.0)  # (the smoothing goes on)
+            found, run = checks.answer(key)
+            if found:  # not a check skipped as given up, taken for a clear motion
+                here = checker.first_collision_span(t, q, np.zeros_like(q), np.zeros_like(q), 1000.0)
+                assert here is not None and run is not None and run[:2] == here[:2]
+            checks.close()
+        else:
+            draws = workers.begin(checker, start, goal, range(3), 1.0, 0.05, JointLimits.from_robot(robot), 0.0,
+                                  time.monotonic() + 10.0)
+            workers.shutdown()
+            try:
+                drawn = draws.finish(robot, checker)
+                assert [draw.seed for draw in drawn] == [0, 1, 2]
+            except PlanningInterruptedError:
+                pass
+        assert not _alive(pid)
+        assert workers.begin(checker, start, goal, range(3), 1.0, 0.05, JointLimits.from_robot(robot), 0.0,
+                             time.monotonic() + 10.0) is None
+        assert workers.motion_checks() is None and not workers.wait_ready(1.0)
+        assert _pipes_and_files() == fds, holder

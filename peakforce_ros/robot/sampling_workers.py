@@ -254,7 +254,8 @@ class SamplingWorkers:
         self._page = mmap.mmap(self._page_file.fileno(), mmap.PAGESIZE)
         self._generation = 0
         self._lock = threading.Lock()  # one request's draws at a time
-        self._closed = False
+        self._closed = False  # shut down: no further request takes them
+        self._released = False  # their processes stopped, pipes and files closed
         self.disabled = None  # why no worker is started any more, or None
         self._early_deaths = 0
         self._workers = []
@@ -277,7 +278,10 @@ class SamplingWorkers:
         second); True when all have, False at the timeout. Not needed: a worker still starting takes
         no ticket, the planning process then draws the seeds itself."""
         end = time.monotonic() + float(timeout_s)
-        with self._lock:
+        self._lock.acquire()
+        try:
+            if self._closed:
+                return False
             for worker in self._workers:
                 while not worker.ready:
                     left = end - time.monotonic()
@@ -288,6 +292,8 @@ class SamplingWorkers:
                     except (EOFError, OSError):
                         return False
                     worker.ready = worker.ready or kind == "ready"
+        finally:
+            self._release()
         return True
 
     @property
@@ -299,16 +305,50 @@ class SamplingWorkers:
         return _Worker(self._robot_file.fileno(), self._ticket_read, self._page_file.fileno())
 
     def shutdown(self):
-        """Stop the worker processes (their draws abandoned)."""
+        """Stop the worker processes (their draws abandoned). While a request's draws or checks hold
+        them, that request ends as it would (its draws still running stop; what is missing is drawn or
+        checked there), and the processes are stopped when it lets them go."""
         if self._closed:
             return
         self._closed = True
         _ABANDONED.pack_into(self._page, 0, self._generation + 1)
+        if self._lock.acquire(blocking=False):
+            try:
+                self._stop()
+            finally:
+                self._lock.release()
+
+    def _hold(self) -> bool:
+        """Take the workers for one request's draws or checks (False: another request holds them, or
+        they are shut down); :meth:`_release` lets them go."""
+        if self._closed or self.disabled or not self._lock.acquire(blocking=False):
+            return False
+        if self._closed or self.disabled:  # shut down or disabled meanwhile
+            self._release()
+            return False
+        return True
+
+    def _release(self):
+        """Let the workers go; shut down meanwhile, they are stopped now."""
+        self._lock.release()
+        if self._closed and self._lock.acquire(blocking=False):
+            try:
+                self._stop()
+            finally:
+                self._lock.release()
+
+    def _stop(self):
+        """Stop the processes and close the pipes and files (once shut down and not held)."""
+        if self._released:
+            return
+        self._released = True
         for worker in self._workers:
             worker.close()
         for fd in (self._ticket_read, self._ticket_write):
             os.close(fd)
         self._robot_file.close()
+        self._page.close()
+        self._page_file.close()
 
     def begin(self, checker, q_start, q_goal, seeds, budget_s, min_share, limits, shorten_s, deadline):
         """Start drawing ``seeds`` (ints, in order) for one request in the workers: a :class:`SeedDraws`
@@ -320,7 +360,7 @@ class SamplingWorkers:
         ``checker``: the request's :class:`.obstacles.CollisionChecker` (the workers make their own of
         its boxes and margins)."""
         seeds = [int(seed) for seed in seeds]
-        if not seeds or self._closed or self.disabled or not self._lock.acquire(blocking=False):
+        if not seeds or not self._hold():
             return None
         try:
             self._generation += 1
@@ -343,7 +383,7 @@ class SamplingWorkers:
                 os.write(self._ticket_write, b"".join(_TICKET.pack(request.generation, seed) for seed in seeds))
             return SeedDraws(self, request, seeds, live)
         except BaseException:
-            self._lock.release()
+            self._release()
             raise
 
     def draw(self, robot, checker, q_start, q_goal, seeds, budget_s, min_share, limits, shorten_s, deadline,
@@ -356,17 +396,17 @@ class SamplingWorkers:
     def motion_checks(self):
         """:class:`MotionChecks` on a worker that is ready, holding the workers until it is closed, or None
         (none ready, or another request's draws or checks hold them: the caller checks here)."""
-        if self._closed or self.disabled or not self._lock.acquire(blocking=False):
+        if not self._hold():
             return None
         try:
             ready = [worker for worker in self._workers if worker.alive() and worker.look_ready()]
             if not ready:
-                self._lock.release()
+                self._release()
                 return None
             self._generation += 1
             return MotionChecks(self, ready[0], self._generation)
         except BaseException:
-            self._lock.release()
+            self._release()
             raise
 
     def _replaced(self, worker):
@@ -470,7 +510,7 @@ class SeedDraws:
             while _read_ticket(workers._ticket_read) is not None:
                 pass
         finally:
-            workers._lock.release()
+            workers._release()
 
 
 class MotionChecks:
@@ -482,6 +522,7 @@ class MotionChecks:
     def __init__(self, workers, worker, generation):
         self._workers, self._worker, self.generation = workers, worker, generation
         self._answers = {}  # key -> the check's answer
+        self._skipped = set()  # the keys of checks the worker skipped (given up: shut down)
         self._next = 0
         self._broken = False
         self._closed = False
@@ -525,7 +566,7 @@ class MotionChecks:
         caller then makes it here. PlanningInterruptedError once ``cancelled`` (``is_set()``) is set."""
         end = None if patience_s is None else time.monotonic() + float(patience_s)
         while key not in self._answers:
-            if self._broken or key is None:
+            if self._broken or key is None or key in self._skipped:
                 return False, None
             left = WAIT_POLL_S if end is None else min(WAIT_POLL_S, end - time.monotonic())
             if end is not None and left <= 0.0:
@@ -546,6 +587,8 @@ class MotionChecks:
                 self._worker.ready = True
             elif kind in ("checked", "retimed") and generation == self.generation:
                 self._answers[content[0]] = content[1]
+            elif kind == "skipped" and generation == self.generation:
+                self._skipped.add(content[0])  # the workers were shut down meanwhile
         return True, self._answers[key]
 
     def close(self):
@@ -555,16 +598,16 @@ class MotionChecks:
         self._closed = True
         try:
             _ABANDONED.pack_into(self._workers._page, 0, self.generation)
-            if not self._broken and self._next > len(self._answers):  # answers still to come: wait for them
+            if not self._broken and self._next > len(self._answers) + len(self._skipped):  # still to come
                 self._drain()
         finally:
-            self._workers._lock.release()
+            self._workers._release()
 
     def _drain(self):
         """Read this session's remaining answers (the worker skips the checks of an abandoned session
         quickly), so that none is left in the pipe for the next request."""
         deadline = time.monotonic() + 5.0
-        while self._next > len(self._answers) and time.monotonic() < deadline:
+        while self._next > len(self._answers) + len(self._skipped) and time.monotonic() < deadline:
             connection = self._worker.draws
             if not connection.poll(WAIT_POLL_S):
                 if not self._worker.alive():
@@ -576,6 +619,8 @@ class MotionChecks:
                 return
             if kind in ("checked", "retimed") and generation == self.generation:
                 self._answers[content[0]] = content[1]
+            elif kind == "skipped" and generation == self.generation:
+                self._skipped.add(content[0])
 
 
 _WORKERS = weakref.WeakKeyDictionary()  # robot -> SamplingWorkers
@@ -634,10 +679,11 @@ def _serve(requests_fd, draws_fd, ticket_fd, page_fd, robot_fd):
         while requests.poll(0.0) or (wanted is not None and (request is None or request.generation < wanted)):
             message = pickle.loads(requests.recv_bytes())
             if isinstance(message, _MotionCheck):
-                run = None
-                if _ABANDONED.unpack_from(page, 0)[0] < message.generation:
-                    checker = checker_of(message.boxes, message.margin, message.self_collision, message.self_margin)
-                    run = checker.first_collision_span(message.t, message.q, message.qd, message.qdd, message.rate_hz)
+                if _ABANDONED.unpack_from(page, 0)[0] >= message.generation:  # given up: no answer, not "clear"
+                    draws.send_bytes(pickle.dumps(("skipped", message.generation, (message.key, None))))
+                    continue
+                checker = checker_of(message.boxes, message.margin, message.self_collision, message.self_margin)
+                run = checker.first_collision_span(message.t, message.q, message.qd, message.qdd, message.rate_hz)
                 draws.send_bytes(pickle.dumps(("checked", message.generation, (message.key, run))))
             elif isinstance(message, _Retiming):
                 retimed = None
