@@ -394,11 +394,11 @@ def test_two_plans_at_once_on_one_robot_are_both_right_and_the_workers_are_free_
         start.wait(10.0)
         return _plan(robot, scene, 1)
 
-    # two sampled plans at once both arrive; each is the serial plan only as long as the two threads'
-    # own draws do not overlap (OMPL's random seed is one for the whole process), so that is not asked
+    # two sampled plans at once: each is the serial plan (a process draws one seed at a time, OMPL's
+    # random seeding being one for the whole process; the second plan's draws here wait for the first's)
     both = [_run_in_thread(planned, scene) for scene in (sampled, sampled)]
     for joined in both:
-        assert joined().strategy == "sampled_path"
+        _same_plan(joined(), serial_plans["sampled"])
     # with one plan drawing here at a time (the CM-optimal one draws nowhere), both are the serial plans
     mixed = [_run_in_thread(planned, scene) for scene in (sampled, optimal)]
     _same_plan(mixed[0](), serial_plans["sampled"])
@@ -517,8 +517,8 @@ def test_a_request_cancelled_during_its_draws_stops_and_the_next_is_served_right
 
 def test_a_request_cancelled_during_its_smoothing_ends_as_without_workers_and_the_next_is_served_right(
         ur5_scene, serial_plans, monkeypatch):
-    # the smoothing stops at a cancel and its last clear step stands (path_smoothing), as without
-    # workers; the certified check of the step accepted just before the cancel is still out in the worker
+    # the smoothing stops at a cancel, and the call ends with PlanningInterruptedError, with workers (the
+    # certified check of the step accepted just before the cancel is still out in the worker) or without
     from peakforce_ros.robot import strategies
 
     robot, _ = ur5_scene
@@ -551,12 +551,8 @@ def test_a_request_cancelled_during_its_smoothing_ends_as_without_workers_and_th
         return outcome
 
     alone, beside = cancelled_run(0), cancelled_run(1)
-    # with the worker, the cancel may also come while the plan waits for a certified check's answer:
-    # then it is PlanningInterruptedError; otherwise the plan is the one without workers
-    if not isinstance(beside, PlanningInterruptedError):
-        assert not isinstance(alone, PlanningInterruptedError)
-        assert beside.diagnostics["smoothing"]["stopped"] == alone.diagnostics["smoothing"]["stopped"]
-        _same_plan(beside, alone)
+    assert isinstance(alone, PlanningInterruptedError) and isinstance(beside, PlanningInterruptedError)
+    assert "cancelled" in str(alone) and "cancelled" in str(beside)
     _next_request_is_served_right(robot, workers, sampled, serial_plans["sampled"])
 
 
@@ -665,3 +661,19 @@ def test_workers_shut_down_while_a_request_holds_them_let_it_end_cleanly_then_cl
                              time.monotonic() + 10.0) is None
         assert workers.motion_checks() is None and not workers.wait_ready(1.0)
         assert _pipes_and_files() == fds, holder
+
+
+def test_two_threads_drawing_at_once_without_workers_get_the_serial_plans(ur5_scene, serial_plans):
+    # OMPL seeds its generators from one process-wide sequence: one draw at a time per process keeps
+    # each plan its own (without that, 3 of 24 such pairs differed from the serial plan)
+    robot, _ = ur5_scene
+    sampled, _ = _scenes(robot)
+    for _ in range(3):
+        start = threading.Barrier(2)
+
+        def planned():
+            start.wait(10.0)
+            return _plan(robot, sampled, 0)
+
+        for joined in [_run_in_thread(planned) for _ in range(2)]:
+            _same_plan(joined(), serial_plans["sampled"])

@@ -36,6 +36,7 @@ import collections
 import dataclasses
 import math
 import operator
+import threading
 import time
 from dataclasses import dataclass
 
@@ -73,6 +74,8 @@ SHORTEN_CLEARANCE = 0.015
 #: The straight joint line is first looked at in this many configurations (one in contact: blocked,
 #: no certified check needed) by :func:`straight_line_blocked`.
 STRAIGHT_SCREEN_POINTS = 60
+#: One OMPL draw at a time per process (see :func:`sample_collision_free_path`).
+_OMPL_DRAW = threading.Lock()
 #: Joints without position limits (continuous joints, equal URDF limits) get finite sampling bounds
 #: this far (rad) below the lower and above the higher of start and goal.
 UNLIMITED_SPAN = 2.0 * math.pi
@@ -199,7 +202,24 @@ def sample_collision_free_path(robot, checker, q_start, q_goal, budget_s=5.0, se
     Raises InvalidRequestError for a start or goal outside the limits, NoCollisionFreePlanError
     (naming the boxes and self-colliding link pairs on the straight line) when no path is found within the budget or no
     spline through it stays clear.
+
+    One draw at a time per process (OMPL seeds its generators from one process-wide sequence, so two
+    threads drawing at once would get each other's random numbers): a second thread waits for the
+    first, its budget starting once it draws.
     """
+    while not _OMPL_DRAW.acquire(timeout=0.02):
+        if cancelled is not None and cancelled.is_set():
+            raise PlanningInterruptedError("planning was cancelled (while waiting to sample a collision-free joint path)")
+    try:
+        return _sample(robot, checker, q_start, q_goal, budget_s, seed, limits, resolution, simplify_s, refit_step,
+                       shorten_s, clearance, certify, cancelled, straight_blocked)
+    finally:
+        _OMPL_DRAW.release()
+
+
+def _sample(robot, checker, q_start, q_goal, budget_s, seed, limits, resolution, simplify_s, refit_step, shorten_s,
+            clearance, certify, cancelled, straight_blocked) -> SampledPath:
+    """:func:`sample_collision_free_path` (with the process's draw held)."""
     started = time.perf_counter()
     limits = JointLimits.from_robot(robot) if limits is None else limits
     q_start = np.asarray(q_start, dtype=float).reshape(-1)

@@ -44,6 +44,9 @@ from peakforce_ros.errors import PeakforceError, PlanningInterruptedError
 
 #: Seconds between looks at the planning call's cancellation while it waits for the workers' draws.
 WAIT_POLL_S = 0.02
+#: s: how long after the sampling budget's end the planning process still waits for a worker's draw;
+#: then (a stopped worker) the seeds it holds are looked at here (skipped: their budget is spent).
+FINISH_GRACE_S = 1.0
 #: After this many worker processes died before they were ready (a broken environment), no more are
 #: started: the planning process draws and checks everything itself (one warning says why).
 MAX_EARLY_DEATHS = 3
@@ -469,6 +472,9 @@ class SeedDraws:
                 ready = wait([worker.draws for worker in live], timeout=WAIT_POLL_S)
                 if cancelled is not None and cancelled.is_set():
                     raise PlanningInterruptedError("planning was cancelled (while sampling collision-free joint paths)")
+                if not ready and time.monotonic() > request.end + FINISH_GRACE_S:
+                    live = []  # a worker stopped (or starved) past the budget: what it held is looked at here
+                    held = {}
                 for connection in ready:
                     worker = next(w for w in live if w.draws is connection)
                     try:

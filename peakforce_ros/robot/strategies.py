@@ -683,6 +683,9 @@ def _smoothed(request, peak, joint_plan, path, limits, checks=None):
     finally:
         if own and checks is not None:
             checks.close()
+    cancelled = request.budget.cancelled
+    if cancelled is not None and cancelled.is_set():  # (the smoothing stops at a cancel: the call ends here)
+        raise PlanningInterruptedError("planning was cancelled (while smoothing the joint path)")
     seconds = time.perf_counter() - tick
     report = {"initial_peak": smoothed.initial_peak, "peak": smoothed.peak, "evaluations": smoothed.evaluations,
               "accepted": smoothed.accepted, "cpu_s": smoothed.cpu_s, "stopped": smoothed.stopped,
