@@ -441,13 +441,19 @@ def test_a_worker_killed_while_it_draws_a_seed_leaves_the_plan_the_same(ur5_scen
     monkeypatch.undo()
     _same_plan(killed, serial_plans["sampled"])  # the seed it held drawn here
     assert killed.diagnostics.get("sampling_worker_seeds", 0) == 0
-    nxt = _plan(robot, sampled, 1)  # replaced here; still starting, so this one draws its own seeds
+    _replaced_and_serving_again(robot, workers, pid, sampled, serial_plans["sampled"])
+
+
+def _replaced_and_serving_again(robot, workers, pid, scene, expected):
+    """The next plan replaces the killed worker ``pid`` (still starting, it draws nothing yet), and once the
+    new one is ready it draws again: both plans are ``expected``."""
+    nxt = _plan(robot, scene, 1)
     assert workers.pids != [pid]
-    _same_plan(nxt, serial_plans["sampled"])
+    _same_plan(nxt, expected)
     assert workers.wait_ready(60.0)
-    again = _plan(robot, sampled, 1)
+    again = _plan(robot, scene, 1)
     assert again.diagnostics["sampling_worker_seeds"] >= 1
-    _same_plan(again, serial_plans["sampled"])
+    _same_plan(again, expected)
 
 
 def test_a_worker_killed_while_it_checks_a_motion_leaves_the_plan_the_same(ur5_scene, serial_plans, monkeypatch):
@@ -472,13 +478,7 @@ def test_a_worker_killed_while_it_checks_a_motion_leaves_the_plan_the_same(ur5_s
     monkeypatch.undo()
     assert submitted[0] is not None
     _same_plan(killed, serial_plans["sampled"])  # the checks made here
-    nxt = _plan(robot, sampled, 1)  # replaced here; still starting, so this one draws its own seeds
-    assert workers.pids != [pid]
-    _same_plan(nxt, serial_plans["sampled"])
-    assert workers.wait_ready(60.0)
-    again = _plan(robot, sampled, 1)
-    assert again.diagnostics["sampling_worker_seeds"] >= 1
-    _same_plan(again, serial_plans["sampled"])
+    _replaced_and_serving_again(robot, workers, pid, sampled, serial_plans["sampled"])
 
 
 def _next_request_is_served_right(robot, workers, scene, expected):

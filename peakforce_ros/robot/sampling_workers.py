@@ -536,29 +536,24 @@ class MotionChecks:
     def submit(self, checker, t, q, qd, qdd, rate_hz):
         """Send the check of the motion (samples ``t`` s, ``q``, ``qd``, ``qdd``) at ``rate_hz`` against
         ``checker``'s boxes and margins; its key for :meth:`answer`, or None (the worker is gone)."""
-        if self._broken or self._closed:
-            return None
-        key = self._next
-        self._next += 1
-        task = _MotionCheck(self.generation, key, *_checker_spec(checker), t, q, qd, qdd, float(rate_hz))
-        try:
-            self._worker.requests.send_bytes(pickle.dumps(task))
-        except OSError:
-            self._broken = True
-            return None
-        return key
+        return self._send(lambda key: _MotionCheck(self.generation, key, *_checker_spec(checker), t, q, qd, qdd,
+                                                   float(rate_hz)))
 
     def submit_retiming(self, waypoints, duration, gravity, limits, output_rate_hz):
         """Send the re-timing of the joint path through ``waypoints`` (see :class:`_Retiming`); its key for
         :meth:`answer` (whose answer is the :class:`.retiming.Retiming`, or the PeakforceError it raised),
         or None (the worker is gone)."""
+        return self._send(lambda key: _Retiming(self.generation, key, waypoints, float(duration), gravity, limits,
+                                                float(output_rate_hz)))
+
+    def _send(self, task_of):
+        """Send the task ``task_of(key)`` to the worker under the next key: the key, or None (gone)."""
         if self._broken or self._closed:
             return None
         key = self._next
         self._next += 1
-        task = _Retiming(self.generation, key, waypoints, float(duration), gravity, limits, float(output_rate_hz))
         try:
-            self._worker.requests.send_bytes(pickle.dumps(task))
+            self._worker.requests.send_bytes(pickle.dumps(task_of(key)))
         except OSError:
             self._broken = True
             return None
