@@ -367,8 +367,7 @@ class SamplingWorkers:
             return None
         try:
             self._generation += 1
-            request = _Request(self._generation, tuple(checker.boxes), checker.margin, checker.self_pair_count > 0,
-                               checker.self_margin, q_start, q_goal,
+            request = _Request(self._generation, *_checker_spec(checker), q_start, q_goal,
                                min(time.monotonic() + float(budget_s), float(deadline)), min_share, limits, shorten_s,
                                seeds[0])
             self._workers = [worker if worker.alive() else self._replaced(worker) for worker in self._workers]

@@ -621,10 +621,16 @@ def _smoothed_winner(request, pool, limits, smooth=True):
     return winner, smoothed[1]
 
 
+def _sampling_workers(request):
+    """The request's :class:`.sampling_workers.SamplingWorkers` (``options.sampling_workers``, None: one per
+    further core), or None."""
+    count = request.options.sampling_workers
+    return workers_for(request.robot, default_worker_count(SAMPLING_SEEDS) if count is None else count)
+
+
 def _motion_checks(request):
     """A :class:`.sampling_workers.MotionChecks` session on a free sampling worker, or None."""
-    count = request.options.sampling_workers
-    workers = workers_for(request.robot, default_worker_count(SAMPLING_SEEDS) if count is None else count)
+    workers = _sampling_workers(request)
     return workers.motion_checks() if workers is not None else None
 
 
@@ -788,7 +794,7 @@ class SampledPathRetimed:
             if seed and not straight_blocked:
                 break  # every seed's path is the clear straight joint line
             draw = drawn.pop(seed, None)
-            if draw is not None:  # drawn beside the others (see _drawn_in_workers), the same path
+            if draw is not None:  # drawn beside the others (see begin_draws), the same path
                 if draw.skipped:
                     break  # less than SAMPLING_MIN_SHARE_S was left for it
                 request.diagnostics["sampled_seeds"] = seed + 1
@@ -846,10 +852,9 @@ class SampledPathRetimed:
         ``options.sampling_workers``), where this strategy applies and the straight joint line is
         blocked (at one of the quick look's points, :func:`.sampling.straight_line_screen`; the full
         check is left to the strategy): the :class:`.sampling_workers.SeedDraws`, or None (no workers,
-        or busy). Called before
-        the strategies run (:func:`.maneuver.plan_maneuver`), the workers draw while the CM-optimal and
-        fixed-path strategies try; the caller closes them when this strategy does not run. The
-        sampling budget starts now."""
+        or busy). Called before the strategies run (:func:`.maneuver.plan_maneuver`), the workers draw
+        while the CM-optimal and fixed-path strategies try; the caller closes them when this strategy
+        does not run. The sampling budget starts now."""
         try:
             _check_retiming_applies(request, cls.name, minimum_time=True)
         except NotApplicable:
@@ -860,8 +865,7 @@ class SampledPathRetimed:
             request.straight_blocked = True  # (where the quick look finds no contact, the strategy looks closer)
         if not request.straight_blocked:
             return None
-        count = request.options.sampling_workers
-        workers = workers_for(request.robot, default_worker_count(SAMPLING_SEEDS) if count is None else count)
+        workers = _sampling_workers(request)
         if workers is None:
             return None
         return workers.begin(request.checker, request.q_start, request.q_goal, range(SAMPLING_SEEDS),
